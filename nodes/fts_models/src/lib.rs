@@ -1,0 +1,1 @@
+//! fts_models (being written).

@@ -1,0 +1,1 @@
+//! fts_node (being written).

@@ -1,0 +1,1 @@
+//! obstacle_avoidance (being written).

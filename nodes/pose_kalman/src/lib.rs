@@ -1,0 +1,1 @@
+//! pose_kalman (being written).
