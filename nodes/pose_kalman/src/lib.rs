@@ -1,1 +1,45 @@
-//! pose_kalman (being written).
+//! pose_kalman: relative pose and motion filter of the target, with the paper's Table 1 outputs.
+//!
+//! ERIM 1988, section 2: pose measurements from the model matcher (direction-cosine matrix and position)
+//! are fed "into a Kalman filter. This provides for continuous prediction of spacecraft motion and
+//! estimation of probable errors in location", riding through missing measurements.
+//!
+//! * [`params`] — the typed parameters (also the ROS parameters of the node).
+//! * [`model`] — process models: constant velocity / Clohessy–Wiltshire translation, torque-free rotation.
+//! * [`filter`] — the error-state (multiplicative) EKF with input checks, gating, symmetry handling,
+//!   late-measurement re-filtering and re-initialisation.
+//! * [`outputs`] — Table 1 quantities with 1σ and ROS-layout covariances.
+//!
+//! Time is `f64` seconds on any monotonic clock shared by the measurements and the queries (the node uses
+//! header stamps). Pure and deterministic: no I/O, no middleware, no global state.
+//!
+//! Frames: the state lives in the reference frame (default `scanner_optical_frame`, in which all pose
+//! measurements are expressed); the attitude is `scanner_from_target`.
+
+#![warn(missing_docs)]
+
+pub mod filter;
+pub mod model;
+pub mod outputs;
+pub mod params;
+pub mod so3;
+
+pub use filter::{Accepted, Counters, Pose, PoseFilter, PoseMeasurement, Rejection, StateBlock};
+pub use model::{Cov12, Model, Nominal};
+pub use outputs::{DockingQuantities, Estimate, Quantity, Status, TABLE1_LEN, table1_values};
+pub use params::{Params, ProcessModel};
+
+/// Errors of the pose_kalman library.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Error {
+    /// A parameter is outside its allowed range.
+    #[error("parameter {name} = {value} is out of range: allowed {allowed}")]
+    InvalidParameter {
+        /// Parameter name.
+        name: &'static str,
+        /// The value given.
+        value: String,
+        /// The allowed range.
+        allowed: &'static str,
+    },
+}

@@ -1,0 +1,52 @@
+# pose_kalman: relative pose and motion filter (ERIM 1988 section 2, Table 1 outputs).
+# Every parameter with its default. SI units and radians; units are in the names.
+pose_kalman:
+  ros__parameters:
+    # Reference frame of the state and of every output (header.frame_id); measurements in another frame
+    # are rejected and counted. Default scanner_optical_frame.
+    reference_frame: scanner_optical_frame
+    # Target body frame (odometry child_frame_id, TF child). Default target.
+    target_frame: target
+    # Publication rate of the predicted state [Hz]. Default 50. Range (0, 1000].
+    publish_rate_hz: 50.0
+    # Also subscribe to matching/match for the model's symmetry-equivalent poses. Default true.
+    use_equivalent_poses: true
+    # Publish TF reference_frame -> target_frame. Default true.
+    publish_tf: true
+    # constant_velocity (open space) or clohessy_wiltshire (orbital). Default constant_velocity.
+    process_model: constant_velocity
+    # Mean motion of the chaser's circular orbit [rad/s] (clohessy_wiltshire only). Default 0.0011313
+    # (400 km altitude). Range [0, 0.01].
+    mean_motion_radps: 0.0011313
+    # LVLH-from-reference rotation as roll, pitch, yaw [rad] (R = Rz Ry Rx); LVLH x radial out,
+    # y along-track, z orbit normal; the chaser holds this attitude in LVLH. Default identity.
+    lvlh_from_reference_rpy_rad: [0.0, 0.0, 0.0]
+    # Rotation from the reference frame to the roll/pitch/yaw body axes (x forward, y left, z up), URDF
+    # rpy [rad]. Default [-pi/2, 0, -pi/2] (optical frame -> scanner_link).
+    body_from_reference_rpy_rad: [-1.5707963267948966, 0.0, -1.5707963267948966]
+    # Unmodelled relative acceleration, white, isotropic [m/s^2/sqrt(Hz)]. Default 0.002. Range (0, 10].
+    linear_accel_noise_mps2_per_sqrt_hz: 0.002
+    # Unmodelled angular acceleration, white, isotropic [rad/s^2/sqrt(Hz)]. Default 0.001. Range (0, 10].
+    angular_accel_noise_radps2_per_sqrt_hz: 0.001
+    # Initial 1-sigma of the relative velocity per axis [m/s]. Default 0.5. Range (0, 100].
+    initial_velocity_sigma_mps: 0.5
+    # Initial 1-sigma of the angular rate per axis [rad/s]. Default 0.1. Range (0, 10].
+    initial_angular_rate_sigma_radps: 0.1
+    # Mahalanobis gate (squared distance, chi-square 6 dof); 22.458 is p = 0.999. Range (0, 1e9].
+    mahalanobis_gate_chi2: 22.458
+    # Floor for zero/negative/tiny position variances of a measurement [m^2] (counted). Default 1e-8.
+    min_position_variance_m2: 1.0e-8
+    # Floor for zero/negative/tiny rotation variances of a measurement [rad^2] (counted). Default 1e-10.
+    min_rotation_variance_rad2: 1.0e-10
+    # Late measurements up to this much older than the newest are re-filtered in stamp order; older ones
+    # are rejected and counted [s]. 0 disables. Default 1.0. Range [0, 60].
+    history_s: 1.0
+    # Status "coasting" after this long without an accepted measurement [s]. Default 0.5.
+    # Range (0, reinit_timeout_s].
+    coasting_after_s: 0.5
+    # Status "lost" (outputs not published) and re-initialisation on the next measurement after this long
+    # without an accepted measurement [s]. Default 5.0. Range (0, 3600].
+    reinit_timeout_s: 5.0
+    # Status "initialising" until this many measurements were accepted since (re)initialisation.
+    # Default 3. Range [1, 1000].
+    tracking_after_measurements: 3

@@ -1,0 +1,755 @@
+//! The error-state (multiplicative) extended Kalman filter on relative pose and motion.
+//!
+//! Paper section 2: "it is advisable to feed the measurements into a Kalman filter. This provides for
+//! continuous prediction of spacecraft motion and estimation of probable errors in location."
+//!
+//! * Nominal state: [`Nominal`] (position, velocity, attitude quaternion, body rate); error state of
+//!   dimension 12 in the order of [`StateBlock`], with the attitude error a rotation vector on the left in
+//!   reference axes (no Euler angles anywhere in the filter, so any attitude works).
+//! * Update: Joseph form `P = (I-KH) P (I-KH)ᵀ + K R Kᵀ`, error injection, the ESKF reset Jacobian, and
+//!   symmetrisation.
+//! * Input checks (robot_localization style): non-finite stamps, poses or covariances and degenerate
+//!   quaternions are rejected; variances below the floors (zero, negative) are raised and counted; a
+//!   covariance that is not positive definite after that has its correlations dropped (counted).
+//! * Mahalanobis gate at [`Params::mahalanobis_gate_chi2`] (6 degrees of freedom).
+//! * Symmetry: a measurement may carry the model's symmetry-equivalent poses; the one nearest the prediction
+//!   (smallest Mahalanobis distance) is used, so the estimate never flips between them. The measurement
+//!   covariance is applied unchanged to the chosen equivalent (the rotation covariance is in reference axes,
+//!   which a body-fixed symmetry leaves unchanged).
+//! * Late measurements (policy): the filter keeps the measurements of the last [`Params::history_s`] seconds
+//!   with the state before each. A measurement older than the newest one but inside that window is inserted
+//!   in stamp order and the filter is re-run from the stored state before it (robot_localization's
+//!   "smooth lagged data"). Older ones are rejected and counted; one older than the newest by more than
+//!   `max(history_s, reinit_timeout_s)` is taken as the clock jumping back, and re-initialises the filter. A
+//!   measurement with the same stamp as one already accepted is a duplicate (counted, ignored) — this is how
+//!   the pose and the match of the same frame combine.
+//! * Re-initialisation: once [`Params::reinit_timeout_s`] has passed without an accepted measurement, the next
+//!   valid one initialises the filter afresh (position and attitude from the measurement and its covariance,
+//!   relative velocity and rate zero with the initial sigmas).
+
+use std::collections::VecDeque;
+
+use nalgebra::{Matrix6, Quaternion, SMatrix, UnitQuaternion, Vector3, Vector6};
+
+use crate::model::{Cov12, Model, Nominal};
+use crate::outputs::{Estimate, Status};
+use crate::params::Params;
+use crate::{Error, so3};
+
+/// Named blocks of the 12-dimensional error state (offset of each 3-vector).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StateBlock {
+    /// Position error, reference frame [m].
+    Position = 0,
+    /// Velocity error, reference frame [m/s].
+    Velocity = 3,
+    /// Attitude error, rotation vector in reference axes (left) [rad].
+    Attitude = 6,
+    /// Body angular-rate error, target axes [rad/s].
+    AngularRate = 9,
+}
+
+impl StateBlock {
+    /// Index of the first component of the block in the error state.
+    pub fn offset(self) -> usize {
+        self as usize
+    }
+}
+
+/// A pose: position and orientation (`reference_from_target`) as it comes from a message (the quaternion may
+/// be unnormalised or invalid; the filter checks it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    /// Position of the target origin in the reference frame [m].
+    pub position_m: Vector3<f64>,
+    /// Orientation `reference_from_target` (x, y, z, w as in geometry_msgs/Quaternion).
+    pub orientation: Quaternion<f64>,
+}
+
+impl Pose {
+    /// A pose from a position and a unit quaternion.
+    pub fn new(position_m: Vector3<f64>, orientation: UnitQuaternion<f64>) -> Self {
+        Self {
+            position_m,
+            orientation: orientation.into_inner(),
+        }
+    }
+}
+
+/// One pose measurement (geometry_msgs/PoseWithCovarianceStamped, plus the symmetry-equivalent poses of a
+/// fts_msgs/ModelMatch when available).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PoseMeasurement {
+    /// Measurement time [s] (the header stamp).
+    pub stamp_s: f64,
+    /// The measured pose.
+    pub pose: Pose,
+    /// Row-major 6×6 covariance over (x, y, z, rotation about x, y, z) — the ROS PoseWithCovariance layout;
+    /// rotations about the fixed axes of the reference frame [m², rad²].
+    pub covariance: [f64; 36],
+    /// Poses equivalent to `pose` under the model's symmetry (may include `pose`; may be empty).
+    pub equivalent_poses: Vec<Pose>,
+}
+
+/// Why a measurement was not used. Each is counted in [`Counters`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Rejection {
+    /// Non-finite or degenerate input.
+    #[error("invalid measurement: {0}")]
+    Invalid(String),
+    /// Failed the Mahalanobis gate.
+    #[error(
+        "outlier: squared Mahalanobis distance {mahalanobis_d2:.3} exceeds the gate {gate:.3} (mahalanobis_gate_chi2)"
+    )]
+    Gated {
+        /// Squared Mahalanobis distance of the nearest equivalent pose.
+        mahalanobis_d2: f64,
+        /// The gate.
+        gate: f64,
+    },
+    /// Older than the re-filtering window.
+    #[error(
+        "late measurement: {age_s:.3} s older than the newest, beyond history_s = {history_s} s"
+    )]
+    TooOld {
+        /// How much older than the newest measurement [s].
+        age_s: f64,
+        /// The window [s].
+        history_s: f64,
+    },
+    /// Same stamp as a measurement already accepted.
+    #[error("duplicate: a measurement with stamp {stamp_s} s was already accepted")]
+    Duplicate {
+        /// The stamp [s].
+        stamp_s: f64,
+    },
+    /// The innovation covariance or the updated covariance was not positive definite.
+    #[error("numerical failure: {0}")]
+    Numerical(&'static str),
+}
+
+/// How a measurement was used.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Accepted {
+    /// It (re-)initialised the filter.
+    Initialised {
+        /// True when a previous track existed (timeout or clock jump).
+        reinitialised: bool,
+    },
+    /// It updated the filter.
+    Updated {
+        /// Squared Mahalanobis distance of the innovation.
+        mahalanobis_d2: f64,
+        /// Index of the pose used: 0 is `pose`, `i >= 1` is `equivalent_poses[i - 1]`.
+        pose_index: usize,
+        /// True when it arrived late and the filter was re-run from the stored state before it.
+        refiltered: bool,
+    },
+}
+
+/// Counters for `/diagnostics`; never reset except by [`PoseFilter::reset`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Measurements given to [`PoseFilter::process`].
+    pub received: u64,
+    /// Used (initialisations and updates).
+    pub accepted: u64,
+    /// Rejected as non-finite or degenerate.
+    pub rejected_invalid: u64,
+    /// Rejected by the Mahalanobis gate.
+    pub rejected_outlier: u64,
+    /// Rejected as older than the re-filtering window.
+    pub rejected_late: u64,
+    /// Ignored as duplicates of an accepted stamp.
+    pub duplicates: u64,
+    /// Rejected for a numerical failure.
+    pub rejected_numerical: u64,
+    /// Late measurements inserted in order with the filter re-run.
+    pub refiltered: u64,
+    /// Variances raised to the floors (zero, negative or tiny).
+    pub floored_variances: u64,
+    /// Covariances not positive definite whose correlations were dropped.
+    pub repaired_covariances: u64,
+    /// Quaternions that were normalised (norm off 1 by more than 1e-3).
+    pub renormalised_quaternions: u64,
+    /// Invalid equivalent poses dropped from otherwise valid measurements.
+    pub dropped_equivalent_poses: u64,
+    /// Updates that used a symmetry-equivalent pose rather than the primary one.
+    pub equivalent_pose_used: u64,
+    /// First initialisations.
+    pub initialisations: u64,
+    /// Re-initialisations (timeout without accepted measurements or clock jump back).
+    pub reinitialisations: u64,
+}
+
+/// Sanitised measurement.
+#[derive(Debug, Clone)]
+struct Clean {
+    stamp_s: f64,
+    candidates: Vec<(Vector3<f64>, UnitQuaternion<f64>)>,
+    r: Matrix6<f64>,
+}
+
+/// Filter state at a time.
+#[derive(Debug, Clone)]
+struct State {
+    t_s: f64,
+    x: Nominal,
+    p: Cov12,
+    last_accepted_s: f64,
+    accepted_since_init: u32,
+}
+
+#[derive(Debug, Clone)]
+struct Entry {
+    m: Clean,
+    before: Option<State>,
+    accepted: bool,
+}
+
+/// The pose filter: owns the state, the measurement history and the counters.
+///
+/// # Example
+/// ```
+/// use nalgebra::{UnitQuaternion, Vector3};
+/// use pose_kalman::{Params, PoseFilter, PoseMeasurement, Pose};
+/// let mut f = PoseFilter::new(&Params::default()).unwrap();
+/// let mut cov = [0.0; 36];
+/// for i in 0..3 { cov[i * 7] = 1e-4; cov[(i + 3) * 7] = 1e-5; }
+/// for k in 0..10 {
+///     let t = 0.1 * k as f64;
+///     let m = PoseMeasurement {
+///         stamp_s: t,
+///         pose: Pose::new(Vector3::new(0.0, 0.0, 20.0 - 0.1 * t), UnitQuaternion::identity()),
+///         covariance: cov,
+///         equivalent_poses: vec![],
+///     };
+///     f.process(&m).unwrap();
+/// }
+/// let e = f.estimate(1.0).unwrap();
+/// let d = e.docking();
+/// assert!((d.range_m.value - 19.9).abs() < 0.02);
+/// assert!((d.range_rate_mps.value + 0.1).abs() < 0.05);
+/// ```
+#[derive(Debug, Clone)]
+pub struct PoseFilter {
+    params: Params,
+    model: Model,
+    body_from_reference: UnitQuaternion<f64>,
+    state: Option<State>,
+    history: VecDeque<Entry>,
+    counters: Counters,
+}
+
+/// Maximum number of measurements kept for re-filtering, whatever `history_s`.
+const MAX_HISTORY: usize = 4096;
+/// Stamps closer than this are the same stamp [s].
+const SAME_STAMP_S: f64 = 1e-9;
+
+fn symmetrise<const N: usize>(m: &mut SMatrix<f64, N, N>) {
+    let t = m.transpose();
+    *m = (*m + t) * 0.5;
+}
+
+impl PoseFilter {
+    /// Builds a filter after validating the parameters.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] from [`Params::validate`].
+    pub fn new(params: &Params) -> Result<Self, Error> {
+        params.validate()?;
+        let [r, p, y] = params.body_from_reference_rpy_rad;
+        Ok(Self {
+            params: params.clone(),
+            model: Model::new(params),
+            body_from_reference: UnitQuaternion::from_euler_angles(r, p, y),
+            state: None,
+            history: VecDeque::new(),
+            counters: Counters::default(),
+        })
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The counters.
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// True once a measurement has initialised the filter.
+    pub fn is_initialised(&self) -> bool {
+        self.state.is_some()
+    }
+
+    /// Time of the filter state (the newest accepted measurement) [s].
+    pub fn state_time_s(&self) -> Option<f64> {
+        self.state.as_ref().map(|s| s.t_s)
+    }
+
+    /// Time of the newest accepted measurement [s].
+    pub fn last_accepted_s(&self) -> Option<f64> {
+        self.state.as_ref().map(|s| s.last_accepted_s)
+    }
+
+    /// Forgets the state, history and counters.
+    pub fn reset(&mut self) {
+        self.state = None;
+        self.history.clear();
+        self.counters = Counters::default();
+    }
+
+    /// Processes one measurement (see the module documentation for the policies).
+    ///
+    /// # Errors
+    /// The [`Rejection`] that kept the measurement out; it is counted in [`Counters`].
+    pub fn process(&mut self, m: &PoseMeasurement) -> Result<Accepted, Rejection> {
+        self.counters.received += 1;
+        let clean = match self.sanitise(m) {
+            Ok(c) => c,
+            Err(e) => {
+                self.counters.rejected_invalid += 1;
+                return Err(e);
+            }
+        };
+        let latest = self.history.back().map(|e| e.m.stamp_s);
+        let result = match latest {
+            Some(latest) if clean.stamp_s <= latest + SAME_STAMP_S => {
+                self.process_late(clean, latest)
+            }
+            _ => {
+                let before = self.state.clone();
+                let (state, result) = self.step(before.as_ref(), &clean);
+                if let Some(s) = state {
+                    self.state = Some(s);
+                }
+                self.history.push_back(Entry {
+                    m: clean,
+                    before,
+                    accepted: result.is_ok(),
+                });
+                self.prune();
+                result
+            }
+        };
+        self.count(&result);
+        result
+    }
+
+    fn count(&mut self, r: &Result<Accepted, Rejection>) {
+        let c = &mut self.counters;
+        match r {
+            Ok(a) => {
+                c.accepted += 1;
+                match a {
+                    Accepted::Initialised { reinitialised } => {
+                        if *reinitialised {
+                            c.reinitialisations += 1;
+                        } else {
+                            c.initialisations += 1;
+                        }
+                    }
+                    Accepted::Updated {
+                        pose_index,
+                        refiltered,
+                        ..
+                    } => {
+                        if *pose_index > 0 {
+                            c.equivalent_pose_used += 1;
+                        }
+                        if *refiltered {
+                            c.refiltered += 1;
+                        }
+                    }
+                }
+            }
+            Err(Rejection::Invalid(_)) => c.rejected_invalid += 1,
+            Err(Rejection::Gated { .. }) => c.rejected_outlier += 1,
+            Err(Rejection::TooOld { .. }) => c.rejected_late += 1,
+            Err(Rejection::Duplicate { .. }) => c.duplicates += 1,
+            Err(Rejection::Numerical(_)) => c.rejected_numerical += 1,
+        }
+    }
+
+    fn prune(&mut self) {
+        let Some(latest) = self.history.back().map(|e| e.m.stamp_s) else {
+            return;
+        };
+        while self.history.len() > 1
+            && (self.history.len() > MAX_HISTORY
+                || self
+                    .history
+                    .front()
+                    .is_some_and(|e| e.m.stamp_s < latest - self.params.history_s))
+        {
+            self.history.pop_front();
+        }
+    }
+
+    fn process_late(&mut self, clean: Clean, latest: f64) -> Result<Accepted, Rejection> {
+        let age_s = latest - clean.stamp_s;
+        let window = self.params.history_s;
+        if age_s > window.max(self.params.reinit_timeout_s) {
+            // Clock jumped back (simulation restart, bag loop): start again from this measurement.
+            let had = self.state.is_some();
+            self.state = None;
+            self.history.clear();
+            let (state, result) = self.step(None, &clean);
+            self.state = state;
+            self.history.push_back(Entry {
+                m: clean,
+                before: None,
+                accepted: result.is_ok(),
+            });
+            return result.map(|a| match a {
+                Accepted::Initialised { .. } => Accepted::Initialised { reinitialised: had },
+                other => other,
+            });
+        }
+        // Duplicate of an accepted stamp; a rejected entry of the same stamp is replaced.
+        if let Some(i) = self
+            .history
+            .iter()
+            .position(|e| (e.m.stamp_s - clean.stamp_s).abs() <= SAME_STAMP_S)
+        {
+            if self.history[i].accepted {
+                return Err(Rejection::Duplicate {
+                    stamp_s: clean.stamp_s,
+                });
+            }
+            let _ = self.history.remove(i);
+        }
+        if age_s > window {
+            return Err(Rejection::TooOld {
+                age_s,
+                history_s: window,
+            });
+        }
+        let k = self
+            .history
+            .iter()
+            .position(|e| e.m.stamp_s > clean.stamp_s)
+            .unwrap_or(self.history.len());
+        let start = if k < self.history.len() {
+            self.history[k].before.clone()
+        } else {
+            self.state.clone()
+        };
+        self.history.insert(
+            k,
+            Entry {
+                m: clean,
+                before: None,
+                accepted: false,
+            },
+        );
+        let mut state = start;
+        let mut own: Option<Result<Accepted, Rejection>> = None;
+        for i in k..self.history.len() {
+            self.history[i].before = state.clone();
+            let (next, r) = self.step(state.as_ref(), &self.history[i].m);
+            self.history[i].accepted = r.is_ok();
+            if next.is_some() {
+                state = next;
+            }
+            if i == k {
+                own = Some(r);
+            }
+        }
+        self.state = state;
+        self.prune();
+        match own {
+            Some(Ok(Accepted::Updated {
+                mahalanobis_d2,
+                pose_index,
+                ..
+            })) => Ok(Accepted::Updated {
+                mahalanobis_d2,
+                pose_index,
+                refiltered: true,
+            }),
+            Some(r) => r,
+            None => Err(Rejection::Numerical("late measurement not replayed")),
+        }
+    }
+
+    /// One filter step from `state` (pure): initialise, re-initialise or predict + update.
+    fn step(
+        &self,
+        state: Option<&State>,
+        m: &Clean,
+    ) -> (Option<State>, Result<Accepted, Rejection>) {
+        match state {
+            None => (
+                Some(self.initialise(m)),
+                Ok(Accepted::Initialised {
+                    reinitialised: false,
+                }),
+            ),
+            Some(s) if m.stamp_s - s.last_accepted_s > self.params.reinit_timeout_s => (
+                Some(self.initialise(m)),
+                Ok(Accepted::Initialised {
+                    reinitialised: true,
+                }),
+            ),
+            Some(s) => {
+                let pred = self.predict(s, m.stamp_s);
+                match self.update(pred, m) {
+                    Ok((next, d2, idx)) => (
+                        Some(next),
+                        Ok(Accepted::Updated {
+                            mahalanobis_d2: d2,
+                            pose_index: idx,
+                            refiltered: false,
+                        }),
+                    ),
+                    Err(e) => (None, Err(e)),
+                }
+            }
+        }
+    }
+
+    fn initialise(&self, m: &Clean) -> State {
+        let (pos, att) = m.candidates[0];
+        let rel_zero = att.inverse() * self.model.reference_rate();
+        let mut p = Cov12::zeros();
+        for (i, a) in [0usize, 1, 2, 6, 7, 8].iter().enumerate() {
+            for (j, b) in [0usize, 1, 2, 6, 7, 8].iter().enumerate() {
+                p[(*a, *b)] = m.r[(i, j)];
+            }
+        }
+        let sv = self.params.initial_velocity_sigma_mps.powi(2);
+        let sw = self.params.initial_angular_rate_sigma_radps.powi(2);
+        for i in 0..3 {
+            p[(3 + i, 3 + i)] = sv;
+            p[(9 + i, 9 + i)] = sw;
+        }
+        State {
+            t_s: m.stamp_s,
+            x: Nominal {
+                position_m: pos,
+                velocity_mps: Vector3::zeros(),
+                attitude: att,
+                inertial_rate_radps: rel_zero,
+            },
+            p,
+            last_accepted_s: m.stamp_s,
+            accepted_since_init: 1,
+        }
+    }
+
+    fn predict(&self, s: &State, t_s: f64) -> State {
+        let dt = t_s - s.t_s;
+        if dt <= 0.0 {
+            return s.clone();
+        }
+        let x = self.model.predict_nominal(&s.x, dt);
+        let f = self
+            .model
+            .transition(dt, &x.attitude, &s.x.inertial_rate_radps);
+        let q = self
+            .model
+            .process_noise(dt, &x.attitude, &s.x.inertial_rate_radps);
+        let mut p = f * s.p * f.transpose() + q;
+        symmetrise(&mut p);
+        State {
+            t_s,
+            x,
+            p,
+            last_accepted_s: s.last_accepted_s,
+            accepted_since_init: s.accepted_since_init,
+        }
+    }
+
+    fn update(&self, mut s: State, m: &Clean) -> Result<(State, f64, usize), Rejection> {
+        const IDX: [usize; 6] = [0, 1, 2, 6, 7, 8];
+        // P Hᵀ (12×6) and H P Hᵀ (6×6): H selects position and attitude.
+        let mut pht = SMatrix::<f64, 12, 6>::zeros();
+        for (j, c) in IDX.iter().enumerate() {
+            pht.set_column(j, &s.p.column(*c));
+        }
+        let mut hph = Matrix6::zeros();
+        for (i, r) in IDX.iter().enumerate() {
+            hph.set_row(i, &pht.row(*r));
+        }
+        let mut sm = hph + m.r;
+        symmetrise(&mut sm);
+        let chol = sm.cholesky().ok_or(Rejection::Numerical(
+            "innovation covariance not positive definite",
+        ))?;
+        let residual = |(pos, att): &(Vector3<f64>, UnitQuaternion<f64>)| {
+            let dp = pos - s.x.position_m;
+            let dth = so3::log(&(att * s.x.attitude.inverse()));
+            Vector6::new(dp.x, dp.y, dp.z, dth.x, dth.y, dth.z)
+        };
+        let mut best: Option<(f64, usize, Vector6<f64>)> = None;
+        for (i, c) in m.candidates.iter().enumerate() {
+            let r = residual(c);
+            let d2 = r.dot(&chol.solve(&r));
+            if best.as_ref().is_none_or(|b| d2 < b.0) {
+                best = Some((d2, i, r));
+            }
+        }
+        let (d2, idx, r) = best.ok_or(Rejection::Numerical("no candidate pose"))?;
+        if !d2.is_finite() {
+            return Err(Rejection::Numerical("non-finite Mahalanobis distance"));
+        }
+        if d2 > self.params.mahalanobis_gate_chi2 {
+            return Err(Rejection::Gated {
+                mahalanobis_d2: d2,
+                gate: self.params.mahalanobis_gate_chi2,
+            });
+        }
+        // K = P Hᵀ S⁻¹.
+        let k: SMatrix<f64, 12, 6> = chol.solve(&pht.transpose()).transpose();
+        let dx = k * r;
+        let mut ikh = Cov12::identity();
+        for (j, c) in IDX.iter().enumerate() {
+            for i in 0..12 {
+                ikh[(i, *c)] -= k[(i, j)];
+            }
+        }
+        let mut p = ikh * s.p * ikh.transpose() + k * m.r * k.transpose();
+        // Inject the error and reset (global attitude error: G = I + [δθ/2]×).
+        let dth = Vector3::new(dx[6], dx[7], dx[8]);
+        s.x.position_m += Vector3::new(dx[0], dx[1], dx[2]);
+        s.x.velocity_mps += Vector3::new(dx[3], dx[4], dx[5]);
+        s.x.attitude = UnitQuaternion::new_normalize((so3::exp(&dth) * s.x.attitude).into_inner());
+        s.x.inertial_rate_radps += Vector3::new(dx[9], dx[10], dx[11]);
+        let mut g = Cov12::identity();
+        g.fixed_view_mut::<3, 3>(6, 6)
+            .copy_from(&(nalgebra::Matrix3::identity() + so3::skew(&(dth * 0.5))));
+        p = g * p * g.transpose();
+        symmetrise(&mut p);
+        if p.iter().any(|v| !v.is_finite()) || (0..12).any(|i| p[(i, i)] <= 0.0) {
+            return Err(Rejection::Numerical(
+                "updated covariance not positive definite",
+            ));
+        }
+        s.p = p;
+        s.last_accepted_s = m.stamp_s;
+        s.accepted_since_init = s.accepted_since_init.saturating_add(1);
+        Ok((s, d2, idx))
+    }
+
+    fn sanitise(&mut self, m: &PoseMeasurement) -> Result<Clean, Rejection> {
+        if !m.stamp_s.is_finite() {
+            return Err(Rejection::Invalid(format!(
+                "stamp {} s is not finite",
+                m.stamp_s
+            )));
+        }
+        if let Some(i) = m.covariance.iter().position(|v| !v.is_finite()) {
+            return Err(Rejection::Invalid(format!(
+                "covariance[{i}] = {} is not finite",
+                m.covariance[i]
+            )));
+        }
+        let primary = match check_pose(&m.pose) {
+            Ok((p, q, renorm)) => {
+                if renorm {
+                    self.counters.renormalised_quaternions += 1;
+                }
+                (p, q)
+            }
+            Err(e) => return Err(Rejection::Invalid(format!("pose: {e}"))),
+        };
+        let mut candidates = vec![primary];
+        for e in &m.equivalent_poses {
+            match check_pose(e) {
+                Ok((p, q, _)) => {
+                    // Skip the primary if the list repeats it.
+                    let same = (p - primary.0).norm() < 1e-9 && q.angle_to(&primary.1) < 1e-9;
+                    if !same {
+                        candidates.push((p, q));
+                    }
+                }
+                Err(_) => self.counters.dropped_equivalent_poses += 1,
+            }
+        }
+        let mut r = Matrix6::from_row_slice(&m.covariance);
+        symmetrise(&mut r);
+        for i in 0..6 {
+            let floor = if i < 3 {
+                self.params.min_position_variance_m2
+            } else {
+                self.params.min_rotation_variance_rad2
+            };
+            if r[(i, i)] < floor {
+                r[(i, i)] = floor;
+                self.counters.floored_variances += 1;
+            }
+        }
+        if r.cholesky().is_none() {
+            r = Matrix6::from_diagonal(&r.diagonal());
+            self.counters.repaired_covariances += 1;
+        }
+        Ok(Clean {
+            stamp_s: m.stamp_s,
+            candidates,
+            r,
+        })
+    }
+
+    /// The estimate predicted to `t_s` (never before the state time: earlier requests get the state itself).
+    /// `None` before the first measurement. Does not change the filter.
+    pub fn estimate(&self, t_s: f64) -> Option<Estimate> {
+        let s = self.state.as_ref()?;
+        let t = if t_s.is_finite() {
+            t_s.max(s.t_s)
+        } else {
+            s.t_s
+        };
+        let pred = self.predict(s, t);
+        let since = t - s.last_accepted_s;
+        let status = if since > self.params.reinit_timeout_s {
+            Status::Lost
+        } else if s.accepted_since_init < self.params.tracking_after_measurements {
+            Status::Initialising
+        } else if since > self.params.coasting_after_s {
+            Status::Coasting
+        } else {
+            Status::Tracking
+        };
+        Some(Estimate {
+            stamp_s: t,
+            status,
+            time_since_measurement_s: since,
+            state: pred.x,
+            covariance: pred.p,
+            reference_rate_radps: self.model.reference_rate(),
+            body_from_reference: self.body_from_reference,
+        })
+    }
+}
+
+/// Checks a pose: finite, non-degenerate quaternion. Returns the unit quaternion and whether it was
+/// renormalised (norm off 1 by more than 1e-3).
+fn check_pose(p: &Pose) -> Result<(Vector3<f64>, UnitQuaternion<f64>, bool), String> {
+    if p.position_m.iter().any(|v| !v.is_finite()) {
+        return Err(format!(
+            "position {:?} is not finite",
+            p.position_m.as_slice()
+        ));
+    }
+    let q = p.orientation;
+    if q.coords.iter().any(|v| !v.is_finite()) {
+        return Err(format!(
+            "orientation {:?} is not finite",
+            q.coords.as_slice()
+        ));
+    }
+    let n = q.norm();
+    if n < 1e-6 {
+        return Err(format!(
+            "orientation quaternion has norm {n:e} (not a rotation)"
+        ));
+    }
+    Ok((
+        p.position_m,
+        UnitQuaternion::new_normalize(q),
+        (n - 1.0).abs() > 1e-3,
+    ))
+}

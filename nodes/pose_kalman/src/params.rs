@@ -1,0 +1,295 @@
+//! Parameters of the filter and of the `pose_kalman` node (one typed struct, as `ros2 param` shows it).
+//!
+//! Loaded from `config/pose_kalman.yaml` (`pose_kalman: ros__parameters:`); every field has a default and
+//! [`Params::validate`] checks every range once, before the filter is built.
+
+use serde::{Deserialize, Serialize};
+
+use crate::Error;
+
+/// Which process model propagates the relative translational state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ProcessModel {
+    /// Open space: constant relative velocity (the reference frame is taken as inertial).
+    #[default]
+    ConstantVelocity,
+    /// Orbital: Clohessy–Wiltshire (Hill) relative motion about a chaser on a circular orbit with mean motion
+    /// [`Params::mean_motion_radps`]; the reference frame is a fixed rotation of the chaser's LVLH frame.
+    ClohessyWiltshire,
+}
+
+/// All parameters of pose_kalman. Units are in the names; defaults in each comment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Params {
+    /// Reference frame of the state and of every output (`header.frame_id`). Default `scanner_optical_frame`.
+    /// Incoming measurements in another frame are rejected (counted).
+    pub reference_frame: String,
+    /// Target body frame (`child_frame_id` of odometry and TF). Default `target`.
+    pub target_frame: String,
+    /// Rate at which the node publishes the predicted state [Hz]. Default 50. Range (0, 1000].
+    pub publish_rate_hz: f64,
+    /// Also subscribe to `matching/match` (fts_msgs/ModelMatch) to receive the model's symmetry-equivalent
+    /// poses. Default true.
+    pub use_equivalent_poses: bool,
+    /// Publish TF `reference_frame -> target_frame`. Default true.
+    pub publish_tf: bool,
+
+    /// Process model: `constant_velocity` (default) or `clohessy_wiltshire`.
+    pub process_model: ProcessModel,
+    /// Mean motion n of the chaser's circular orbit [rad/s] (Clohessy–Wiltshire only). Default 0.0011313
+    /// (400 km altitude, period 92.6 min). Range [0, 0.01].
+    pub mean_motion_radps: f64,
+    /// Rotation LVLH-from-reference as roll, pitch, yaw [rad] (R = Rz(yaw) Ry(pitch) Rx(roll)); LVLH is the
+    /// Hill frame x radial (away from Earth), y along-track, z orbit normal. Clohessy–Wiltshire only; the
+    /// chaser is assumed to hold this attitude in its LVLH frame. Default [0, 0, 0] (identity). Each in [-pi, pi].
+    pub lvlh_from_reference_rpy_rad: [f64; 3],
+    /// Rotation from the reference frame to the body axes in which roll/pitch/yaw are reported (x forward,
+    /// y left, z up: `scanner_link` for `scanner_optical_frame`), as roll, pitch, yaw [rad], URDF convention.
+    /// Default [-pi/2, 0, -pi/2] (REP-103 optical frame). Each in [-pi, pi].
+    pub body_from_reference_rpy_rad: [f64; 3],
+
+    /// Amplitude spectral density of the unmodelled relative acceleration, white, isotropic, in the
+    /// reference frame [m/s^2/sqrt(Hz)] (process noise PSD is its square). Default 0.002. Range (0, 10].
+    pub linear_accel_noise_mps2_per_sqrt_hz: f64,
+    /// Amplitude spectral density of the unmodelled angular acceleration of the target, white, isotropic
+    /// [rad/s^2/sqrt(Hz)]. Default 0.001. Range (0, 10].
+    pub angular_accel_noise_radps2_per_sqrt_hz: f64,
+    /// 1-sigma of the initial relative velocity, per axis [m/s]. Default 0.5. Range (0, 100].
+    pub initial_velocity_sigma_mps: f64,
+    /// 1-sigma of the initial angular rate, per axis [rad/s]. Default 0.1 (~6 deg/s, Table 1's attitude-rate
+    /// range). Range (0, 10].
+    pub initial_angular_rate_sigma_radps: f64,
+
+    /// Mahalanobis gate: a measurement whose squared Mahalanobis distance to the prediction exceeds this
+    /// (chi-square, 6 degrees of freedom) is rejected and counted. Default 22.458 (p = 0.999). Range (0, 1e9].
+    pub mahalanobis_gate_chi2: f64,
+    /// Floor for zero/negative position variances in a measurement [m^2]; each floored value is counted.
+    /// Default 1e-8 (0.1 mm). Range (0, 1].
+    pub min_position_variance_m2: f64,
+    /// Floor for zero/negative rotation variances in a measurement [rad^2]; counted. Default 1e-10
+    /// (1e-5 rad). Range (0, 1].
+    pub min_rotation_variance_rad2: f64,
+    /// Out-of-order policy: measurements up to this much older than the newest one are inserted in stamp
+    /// order and the filter is re-run from the stored state before them [s]; older ones are rejected and
+    /// counted. 0 disables re-filtering (every late measurement is rejected). Default 1.0. Range [0, 60].
+    pub history_s: f64,
+    /// Status becomes `coasting` when no measurement was accepted for longer than this [s]. Default 0.5.
+    /// Range (0, reinit_timeout_s].
+    pub coasting_after_s: f64,
+    /// After this long without an accepted measurement the estimate is `lost` (not published) and the next
+    /// valid measurement re-initialises the filter [s]. Default 5.0. Range (0, 3600].
+    pub reinit_timeout_s: f64,
+    /// Status stays `initialising` until this many measurements were accepted since (re)initialisation
+    /// (velocity and rate need at least two). Default 3. Range [1, 1000].
+    pub tracking_after_measurements: u32,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            reference_frame: "scanner_optical_frame".into(),
+            target_frame: "target".into(),
+            publish_rate_hz: 50.0,
+            use_equivalent_poses: true,
+            publish_tf: true,
+            process_model: ProcessModel::ConstantVelocity,
+            mean_motion_radps: 0.001_131_3,
+            lvlh_from_reference_rpy_rad: [0.0, 0.0, 0.0],
+            body_from_reference_rpy_rad: [
+                -std::f64::consts::FRAC_PI_2,
+                0.0,
+                -std::f64::consts::FRAC_PI_2,
+            ],
+            linear_accel_noise_mps2_per_sqrt_hz: 0.002,
+            angular_accel_noise_radps2_per_sqrt_hz: 0.001,
+            initial_velocity_sigma_mps: 0.5,
+            initial_angular_rate_sigma_radps: 0.1,
+            mahalanobis_gate_chi2: 22.458,
+            min_position_variance_m2: 1e-8,
+            min_rotation_variance_rad2: 1e-10,
+            history_s: 1.0,
+            coasting_after_s: 0.5,
+            reinit_timeout_s: 5.0,
+            tracking_after_measurements: 3,
+        }
+    }
+}
+
+fn check(name: &'static str, value: f64, ok: bool, allowed: &'static str) -> Result<(), Error> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::InvalidParameter {
+            name,
+            value: value.to_string(),
+            allowed,
+        })
+    }
+}
+
+impl Params {
+    /// Checks every parameter against its documented range.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the first offending parameter, its value and the allowed range.
+    pub fn validate(&self) -> Result<(), Error> {
+        let pi = std::f64::consts::PI;
+        for (name, s) in [
+            ("reference_frame", &self.reference_frame),
+            ("target_frame", &self.target_frame),
+        ] {
+            if s.trim().is_empty() {
+                return Err(Error::InvalidParameter {
+                    name,
+                    value: format!("{s:?}"),
+                    allowed: "a non-empty frame id",
+                });
+            }
+        }
+        if self.reference_frame == self.target_frame {
+            return Err(Error::InvalidParameter {
+                name: "target_frame",
+                value: format!("{:?}", self.target_frame),
+                allowed: "a frame id different from reference_frame",
+            });
+        }
+        let p = self.publish_rate_hz;
+        check("publish_rate_hz", p, p > 0.0 && p <= 1000.0, "(0, 1000]")?;
+        let n = self.mean_motion_radps;
+        check(
+            "mean_motion_radps",
+            n,
+            (0.0..=0.01).contains(&n),
+            "[0, 0.01]",
+        )?;
+        for a in self.lvlh_from_reference_rpy_rad {
+            check(
+                "lvlh_from_reference_rpy_rad",
+                a,
+                a.abs() <= pi + 1e-9,
+                "each in [-pi, pi]",
+            )?;
+        }
+        for a in self.body_from_reference_rpy_rad {
+            check(
+                "body_from_reference_rpy_rad",
+                a,
+                a.abs() <= pi + 1e-9,
+                "each in [-pi, pi]",
+            )?;
+        }
+        let v = self.linear_accel_noise_mps2_per_sqrt_hz;
+        check(
+            "linear_accel_noise_mps2_per_sqrt_hz",
+            v,
+            v > 0.0 && v <= 10.0,
+            "(0, 10]",
+        )?;
+        let v = self.angular_accel_noise_radps2_per_sqrt_hz;
+        check(
+            "angular_accel_noise_radps2_per_sqrt_hz",
+            v,
+            v > 0.0 && v <= 10.0,
+            "(0, 10]",
+        )?;
+        let v = self.initial_velocity_sigma_mps;
+        check(
+            "initial_velocity_sigma_mps",
+            v,
+            v > 0.0 && v <= 100.0,
+            "(0, 100]",
+        )?;
+        let v = self.initial_angular_rate_sigma_radps;
+        check(
+            "initial_angular_rate_sigma_radps",
+            v,
+            v > 0.0 && v <= 10.0,
+            "(0, 10]",
+        )?;
+        let v = self.mahalanobis_gate_chi2;
+        check("mahalanobis_gate_chi2", v, v > 0.0 && v <= 1e9, "(0, 1e9]")?;
+        let v = self.min_position_variance_m2;
+        check("min_position_variance_m2", v, v > 0.0 && v <= 1.0, "(0, 1]")?;
+        let v = self.min_rotation_variance_rad2;
+        check(
+            "min_rotation_variance_rad2",
+            v,
+            v > 0.0 && v <= 1.0,
+            "(0, 1]",
+        )?;
+        let v = self.history_s;
+        check("history_s", v, (0.0..=60.0).contains(&v), "[0, 60]")?;
+        let v = self.reinit_timeout_s;
+        check("reinit_timeout_s", v, v > 0.0 && v <= 3600.0, "(0, 3600]")?;
+        let v = self.coasting_after_s;
+        check(
+            "coasting_after_s",
+            v,
+            v > 0.0 && v <= self.reinit_timeout_s,
+            "(0, reinit_timeout_s]",
+        )?;
+        let k = self.tracking_after_measurements;
+        if !(1..=1000).contains(&k) {
+            return Err(Error::InvalidParameter {
+                name: "tracking_after_measurements",
+                value: k.to_string(),
+                allowed: "[1, 1000]",
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        Params::default().validate().unwrap();
+    }
+
+    #[test]
+    fn out_of_range_names_parameter_value_and_range() {
+        let p = Params {
+            mahalanobis_gate_chi2: -1.0,
+            ..Params::default()
+        };
+        let e = p.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("mahalanobis_gate_chi2") && e.contains("-1") && e.contains("(0, 1e9]"),
+            "{e}"
+        );
+        let p = Params {
+            coasting_after_s: 10.0,
+            ..Params::default()
+        };
+        assert!(
+            p.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("coasting_after_s")
+        );
+        let p = Params {
+            linear_accel_noise_mps2_per_sqrt_hz: f64::NAN,
+            ..Params::default()
+        };
+        assert!(p.validate().is_err());
+    }
+
+    #[test]
+    fn yaml_file_matches_defaults_and_unknown_keys_are_refused() {
+        let text = include_str!("../../../config/pose_kalman.yaml");
+        let doc: serde_yaml_ng::Value = serde_yaml_ng::from_str(text).unwrap();
+        let inner = doc["pose_kalman"]["ros__parameters"].clone();
+        let p: Params = serde_yaml_ng::from_value(inner).unwrap();
+        assert_eq!(p, Params::default());
+        let bad: Result<Params, _> = serde_yaml_ng::from_str("publish_rate: 5.0");
+        assert!(bad.is_err());
+        let m: Params = serde_yaml_ng::from_str("process_model: clohessy_wiltshire").unwrap();
+        assert_eq!(m.process_model, ProcessModel::ClohessyWiltshire);
+    }
+}
