@@ -1,1 +1,118 @@
-//! segmentation (being written).
+//! Segmentation of range images into a composite symbolic feature map: VISTA phases 1 and 2 of
+//! ERIM's 1988 docking paper (section 4).
+//!
+//! Pipeline of [`segment`]:
+//! 1. [`frame::back_project`]: every pixel to 3D with the angular model of ScanInfo, each row
+//!    rotated by its recorded platform attitude into the frame at the mid-scan stamp (the paper's
+//!    egocentric-to-world correction of roll, pitch and yaw).
+//! 2. [`local::local_fits`]: a plane fitted to the (2h+1)^2 window of every pixel from box-summed
+//!    moments (O(1) per pixel); residual judged against the range-noise model gives the state
+//!    image: flat / step / roof / invalid ([`STATE_FLAT`] ...).
+//! 3. Grouping: smooth flat pixels grow into regions, each explained by the lowest-order model
+//!    (plane, cylinder, sphere: Besl and Jain's variable order), split when no model fits,
+//!    merged when noise split a surface, small regions counted as noise, boundaries reclaimed.
+//! 4. [`features`]: surfaces, edges, vertices and the adjacency graph.
+//!
+//! [`eval::hoover_metrics`] scores a label image against ground truth (Hoover et al. 1996);
+//! [`msgs`] converts from and to the ROS messages of `fts_msgs`.
+//!
+//! # Example
+//! ```
+//! use segmentation::{segment, synthetic, SegmentationParams};
+//! let scene = synthetic::Scene::box_on_wall();
+//! use rand::SeedableRng;
+//! let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+//! let frame = synthetic::render(&scene, &synthetic::Camera::default(), &mut rng).frame;
+//! let seg = segment(&frame, &SegmentationParams::default()).expect("valid frame");
+//! assert!(seg.surfaces.len() >= 3);
+//! ```
+
+#![warn(missing_docs)]
+
+mod error;
+pub mod eval;
+pub mod features;
+pub mod fit;
+pub mod frame;
+pub mod grow;
+pub mod local;
+pub mod msgs;
+mod params;
+pub mod synthetic;
+
+pub use error::SegmentationError;
+pub use features::{EdgeFeature, EdgeKind, SurfaceFeature, VertexFeature};
+pub use fit::{SurfaceFit, SurfaceModel};
+pub use frame::{RangeFrame, Stamp};
+pub use local::{STATE_FLAT, STATE_INVALID, STATE_ROOF, STATE_STEP};
+pub use params::SegmentationParams;
+
+/// The result of segmenting one frame.
+#[derive(Clone, Debug)]
+pub struct Segmentation {
+    /// Width [px].
+    pub width: usize,
+    /// Height [px].
+    pub height: usize,
+    /// Stamp of the frame.
+    pub stamp: Stamp,
+    /// Frame id of the frame.
+    pub frame_id: String,
+    /// State of every pixel ([`STATE_INVALID`], [`STATE_FLAT`], [`STATE_ROOF`], [`STATE_STEP`]).
+    pub states: Vec<u8>,
+    /// Surface id of every pixel, 0 = none.
+    pub labels: Vec<u16>,
+    /// Surfaces; `surfaces[k].id == k + 1`.
+    pub surfaces: Vec<SurfaceFeature>,
+    /// Edges between adjacent surfaces.
+    pub edges: Vec<EdgeFeature>,
+    /// Vertices where three surfaces meet.
+    pub vertices: Vec<VertexFeature>,
+    /// Regions below the size threshold.
+    pub noise_regions: u32,
+    /// Pixels of the noise regions.
+    pub noise_pixels: u32,
+    /// Pixels with a return.
+    pub valid_pixels: u32,
+    /// Valid pixels whose range sigma was unusable and replaced by the floor.
+    pub sanitized_sigma_pixels: u32,
+}
+
+/// Segments one frame (phases 1 and 2).
+///
+/// # Errors
+/// [`SegmentationError::Parameter`] for parameters out of range, [`SegmentationError::AllInvalid`]
+/// when the frame has no valid pixel.
+pub fn segment(frame: &RangeFrame, params: &SegmentationParams) -> Result<Segmentation, SegmentationError> {
+    params.validate()?;
+    segment_validated(frame, params)
+}
+
+/// [`segment`] with parameters already validated (saves the check per frame in the node).
+pub fn segment_validated(frame: &RangeFrame, params: &SegmentationParams) -> Result<Segmentation, SegmentationError> {
+    let cloud = frame::back_project(frame);
+    let valid_pixels = cloud.valid.iter().filter(|v| **v).count();
+    if valid_pixels == 0 {
+        return Err(SegmentationError::AllInvalid);
+    }
+    let local = local::local_fits(frame, &cloud, params);
+    let ctx = grow::Ctx { frame, cloud: &cloud, local: &local, params };
+    let grouping = grow::group(&ctx);
+    let (surfaces, edges, vertices) = features::build(frame, &cloud, params, &grouping);
+    let labels = grouping.labels.iter().map(|&l| l.min(u16::MAX as u32) as u16).collect();
+    Ok(Segmentation {
+        width: frame.width,
+        height: frame.height,
+        stamp: frame.stamp,
+        frame_id: frame.frame_id.clone(),
+        states: local.states,
+        labels,
+        surfaces,
+        edges,
+        vertices,
+        noise_regions: grouping.noise_regions,
+        noise_pixels: grouping.noise_pixels,
+        valid_pixels: valid_pixels as u32,
+        sanitized_sigma_pixels: frame.sanitized_sigma_pixels() as u32,
+    })
+}

@@ -1,0 +1,454 @@
+//! VISTA phase 2, second half: the composite symbolic feature map. Surfaces with their
+//! parameters, area from the pixel footprints, area-weighted centroid and boundary polygon;
+//! edges between adjacent surfaces (convex roof, concave roof, occluding step) with their 3D
+//! line clipped to the visible extent and dihedral angle; vertices where three surfaces meet
+//! along roof edges; the adjacency graph.
+
+use crate::fit::{SurfaceFit, SurfaceModel};
+use crate::frame::{Cloud, RangeFrame};
+use crate::grow::{contact_is_jump, contacts, Contact, Grouping};
+use crate::SegmentationParams;
+use nalgebra::{Matrix3, Vector3};
+use std::collections::{BTreeMap, BTreeSet};
+
+/// Kind of an edge (the codes of `Edge.msg`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum EdgeKind {
+    /// Orientation crease, surfaces bending away from the sensor (an outside corner).
+    ConvexRoof,
+    /// Orientation crease, an inside corner.
+    ConcaveRoof,
+    /// Range discontinuity: one surface occludes the other.
+    OccludingStep,
+}
+
+impl EdgeKind {
+    /// `Edge.msg` type code.
+    pub fn code(self) -> u8 {
+        match self {
+            EdgeKind::ConvexRoof => 0,
+            EdgeKind::ConcaveRoof => 1,
+            EdgeKind::OccludingStep => 2,
+        }
+    }
+}
+
+/// One surface of the feature map.
+#[derive(Clone, Debug)]
+pub struct SurfaceFeature {
+    /// Id (= its value in the label image).
+    pub id: u32,
+    /// Fit of the surface (model, covariance, residuals).
+    pub fit: SurfaceFit,
+    /// Unit outward normal at the centroid.
+    pub normal: Vector3<f64>,
+    /// Area-weighted centroid on the surface [m].
+    pub centroid: Vector3<f64>,
+    /// Visible area from the pixel footprints [m^2].
+    pub area_m2: f64,
+    /// Outer boundary polygon, ordered, on the surface [m].
+    pub boundary: Vec<Vector3<f64>>,
+    /// Boundary polygon in image coordinates (row, column).
+    pub boundary_px: Vec<(u32, u32)>,
+    /// Pixels of the surface.
+    pub pixel_count: u32,
+    /// Mean reflectance 0..1.
+    pub mean_reflectance: f32,
+    /// Ids of adjacent surfaces (sorted).
+    pub adjacent_surface_ids: Vec<u32>,
+}
+
+/// One edge of the feature map.
+#[derive(Clone, Debug)]
+pub struct EdgeFeature {
+    /// Id.
+    pub id: u32,
+    /// Kind.
+    pub kind: EdgeKind,
+    /// First surface (smaller id).
+    pub surface_a: u32,
+    /// Second surface.
+    pub surface_b: u32,
+    /// For steps: the surface in front; for roofs 0.
+    pub occluding_surface: u32,
+    /// Start of the visible segment [m].
+    pub start: Vector3<f64>,
+    /// End of the visible segment [m].
+    pub end: Vector3<f64>,
+    /// Unit direction start -> end.
+    pub direction: Vector3<f64>,
+    /// Angle between the outward normals where the surfaces meet [rad].
+    pub dihedral_angle_rad: f64,
+    /// Contact pixels supporting the edge.
+    pub pixel_count: u32,
+}
+
+/// One vertex of the feature map.
+#[derive(Clone, Debug)]
+pub struct VertexFeature {
+    /// Id.
+    pub id: u32,
+    /// Position [m].
+    pub position: Vector3<f64>,
+    /// Covariance of the position [m^2].
+    pub covariance: Matrix3<f64>,
+    /// The surfaces meeting there (sorted).
+    pub surface_ids: Vec<u32>,
+    /// The edges meeting there (sorted).
+    pub edge_ids: Vec<u32>,
+}
+
+/// Footprint area of pixel `p` on a surface with unit normal `n` [m^2].
+pub fn pixel_area_m2(frame: &RangeFrame, cloud: &Cloud, p: usize, n: &Vector3<f64>) -> f64 {
+    let (row, col) = (p / frame.width, p % frame.width);
+    let (daz, del) = frame.pixel_pitch_rad(row, col);
+    let r = frame.range_m[p] as f64;
+    let cos_el = frame.row_elevation_rad[row].cos();
+    let cos_inc = n.dot(&cloud.rays[p]).abs().max(0.05);
+    r * r * daz * del * cos_el / cos_inc
+}
+
+/// Outer boundary of the 8-connected pixel set containing `start` (its first pixel in raster
+/// order), traced clockwise by Moore-neighbour tracing, as (row, col).
+pub fn trace_boundary(labels: &[u32], w: usize, h: usize, start: usize, label: u32) -> Vec<(i64, i64)> {
+    const DIRS: [(i64, i64); 8] = [(0, -1), (-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1)];
+    let inside = |r: i64, c: i64| r >= 0 && c >= 0 && (r as usize) < h && (c as usize) < w && labels[r as usize * w + c as usize] == label;
+    let s = ((start / w) as i64, (start % w) as i64);
+    let mut out = vec![s];
+    let mut cur = s;
+    let mut back = 0usize; // direction from cur to the backtrack pixel (west of start is outside)
+    let mut first_move: Option<usize> = None;
+    let limit = 4 * labels.len() + 16;
+    for _ in 0..limit {
+        let mut found = None;
+        for k in 1..=8 {
+            let d = (back + k) % 8;
+            let (r, c) = (cur.0 + DIRS[d].0, cur.1 + DIRS[d].1);
+            if inside(r, c) {
+                found = Some(d);
+                break;
+            }
+        }
+        let Some(d) = found else { break };
+        if cur == s {
+            match first_move {
+                None => first_move = Some(d),
+                Some(f) if f == d => break,
+                _ => {}
+            }
+        }
+        let prev = (cur.0 + DIRS[(d + 7) % 8].0, cur.1 + DIRS[(d + 7) % 8].1);
+        let next = (cur.0 + DIRS[d].0, cur.1 + DIRS[d].1);
+        let rel = (prev.0 - next.0, prev.1 - next.1);
+        back = DIRS.iter().position(|&x| x == rel).unwrap_or(0);
+        cur = next;
+        if cur == s && first_move.is_some() {
+            // Continue once more to test Jacob's criterion on the next move.
+            continue;
+        }
+        out.push(cur);
+    }
+    out
+}
+
+fn point_segment_distance(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 { (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    let (qx, qy) = (a.0 + t * dx - p.0, a.1 + t * dy - p.1);
+    (qx * qx + qy * qy).sqrt()
+}
+
+fn douglas_peucker(pts: &[(i64, i64)], lo: usize, hi: usize, tol: f64, keep: &mut [bool]) {
+    if hi <= lo + 1 {
+        return;
+    }
+    let f = |k: usize| (pts[k].0 as f64, pts[k].1 as f64);
+    let (mut best, mut bi) = (-1.0, lo);
+    for k in lo + 1..hi {
+        let d = point_segment_distance(f(k), f(lo), f(hi));
+        if d > best {
+            best = d;
+            bi = k;
+        }
+    }
+    if best > tol {
+        keep[bi] = true;
+        douglas_peucker(pts, lo, bi, tol, keep);
+        douglas_peucker(pts, bi, hi, tol, keep);
+    }
+}
+
+/// Simplifies a closed polygon (Douglas-Peucker, split at the vertex farthest from the first).
+pub fn simplify_closed(pts: &[(i64, i64)], tol: f64) -> Vec<(i64, i64)> {
+    if pts.len() <= 3 {
+        return pts.to_vec();
+    }
+    let (mut far, mut fd) = (0usize, -1.0);
+    for (k, p) in pts.iter().enumerate() {
+        let d = ((p.0 - pts[0].0).pow(2) + (p.1 - pts[0].1).pow(2)) as f64;
+        if d > fd {
+            fd = d;
+            far = k;
+        }
+    }
+    let mut closed = pts.to_vec();
+    closed.push(pts[0]);
+    let mut keep = vec![false; closed.len()];
+    keep[0] = true;
+    keep[far] = true;
+    douglas_peucker(&closed, 0, far, tol, &mut keep);
+    douglas_peucker(&closed, far, closed.len() - 1, tol, &mut keep);
+    closed.pop();
+    pts.iter().zip(&keep).filter(|(_, k)| **k).map(|(p, _)| *p).collect()
+}
+
+/// Line through points (centroid and principal direction).
+fn pca_line(points: &[Vector3<f64>]) -> (Vector3<f64>, Vector3<f64>) {
+    let c = points.iter().sum::<Vector3<f64>>() / points.len().max(1) as f64;
+    let mut s = Matrix3::zeros();
+    for p in points {
+        let d = p - c;
+        s += d * d.transpose();
+    }
+    let eig = s.symmetric_eigen();
+    (c, eig.eigenvectors.column(eig.eigenvalues.imax()).into_owned())
+}
+
+/// Builds the feature map of a grouping.
+pub(crate) fn build(
+    frame: &RangeFrame,
+    cloud: &Cloud,
+    params: &SegmentationParams,
+    grouping: &Grouping,
+) -> (Vec<SurfaceFeature>, Vec<EdgeFeature>, Vec<VertexFeature>) {
+    let (w, h) = (frame.width, frame.height);
+    let labels = &grouping.labels;
+    let mut surfaces: Vec<SurfaceFeature> = grouping
+        .regions
+        .iter()
+        .enumerate()
+        .map(|(k, r)| {
+            let id = k as u32 + 1;
+            let model = r.fit.model;
+            let (mut area, mut cw) = (0.0, Vector3::zeros());
+            let (mut refl, mut nrefl) = (0.0f64, 0usize);
+            for &q in &r.pixels {
+                let q = q as usize;
+                let x = model.project(&cloud.points[q]);
+                let a = pixel_area_m2(frame, cloud, q, &model.normal_at(&x));
+                area += a;
+                cw += x * a;
+                let rf = frame.reflectance[q];
+                if rf.is_finite() {
+                    refl += rf as f64;
+                    nrefl += 1;
+                }
+            }
+            let centroid = model.project(&(cw / area.max(1e-300)));
+            let normal = model.normal_at(&centroid);
+            let ring = trace_boundary(labels, w, h, r.pixels[0] as usize, id);
+            let simple = simplify_closed(&ring, params.polygon_tolerance_px);
+            let boundary = simple.iter().map(|&(i, j)| model.project(&cloud.points[i as usize * w + j as usize])).collect();
+            SurfaceFeature {
+                id,
+                fit: r.fit.clone(),
+                normal,
+                centroid,
+                area_m2: area,
+                boundary,
+                boundary_px: simple.iter().map(|&(i, j)| (i as u32, j as u32)).collect(),
+                pixel_count: r.pixels.len() as u32,
+                mean_reflectance: if nrefl > 0 { (refl / nrefl as f64) as f32 } else { f32::NAN },
+                adjacent_surface_ids: Vec::new(),
+            }
+        })
+        .collect();
+
+    // Edges.
+    let cts = contacts(labels, &cloud.valid, w, h, params.adjacency_max_gap_px as usize);
+    let mut edges: Vec<EdgeFeature> = Vec::new();
+    let mut edge_of: BTreeMap<(u32, u32), usize> = BTreeMap::new();
+    for (&(la, lb), list) in &cts {
+        if (list.len() as u32) < params.min_edge_pixels {
+            continue;
+        }
+        let (sa, sb) = (&surfaces[la as usize - 1], &surfaces[lb as usize - 1]);
+        let (ma, mb): (SurfaceModel, SurfaceModel) = (sa.fit.model, sb.fit.model);
+        let jumps = list.iter().filter(|c| contact_is_jump(frame, params, c)).count();
+        let is_step = 2 * jumps > list.len();
+        let mid = |c: &Contact| {
+            let pa = ma.project(&cloud.points[c.a as usize]);
+            let pb = mb.project(&cloud.points[c.b as usize]);
+            (pa, pb)
+        };
+        let (na, nb) = {
+            let (mut na, mut nb) = (Vector3::zeros(), Vector3::zeros());
+            for c in list {
+                let (pa, pb) = mid(c);
+                na += ma.normal_at(&pa);
+                nb += mb.normal_at(&pb);
+            }
+            (na.normalize(), nb.normalize())
+        };
+        let dihedral = na.dot(&nb).clamp(-1.0, 1.0).acos();
+        let (kind, occluding, support): (EdgeKind, u32, Vec<Vector3<f64>>) = if is_step {
+            let a_front = list.iter().filter(|c| frame.range_m[c.a as usize] < frame.range_m[c.b as usize]).count();
+            let a_is_front = 2 * a_front >= list.len();
+            let front = if a_is_front { la } else { lb };
+            let pts = list.iter().map(|c| if a_is_front { mid(c).0 } else { mid(c).1 }).collect();
+            (EdgeKind::OccludingStep, front, pts)
+        } else {
+            let s = ma.distance(&sb.centroid) + mb.distance(&sa.centroid);
+            let kind = if s < 0.0 { EdgeKind::ConvexRoof } else { EdgeKind::ConcaveRoof };
+            let pts = list.iter().map(|c| {
+                let (pa, pb) = mid(c);
+                (pa + pb) * 0.5
+            });
+            (kind, 0, pts.collect())
+        };
+        let (origin, dir) = match (ma, mb, is_step) {
+            (
+                SurfaceModel::Plane { normal: n1, offset_m: d1 },
+                SurfaceModel::Plane { normal: n2, offset_m: d2 },
+                false,
+            ) if n1.cross(&n2).norm() > 0.05 => {
+                let u = n1.cross(&n2);
+                let p0 = (n2.cross(&u) * d1 + u.cross(&n1) * d2) / u.norm_squared();
+                (p0, u.normalize())
+            }
+            _ => pca_line(&support),
+        };
+        let (mut tmin, mut tmax) = (f64::INFINITY, f64::NEG_INFINITY);
+        for p in &support {
+            let t = (p - origin).dot(&dir);
+            tmin = tmin.min(t);
+            tmax = tmax.max(t);
+        }
+        let id = edges.len() as u32 + 1;
+        edge_of.insert((la, lb), edges.len());
+        edges.push(EdgeFeature {
+            id,
+            kind,
+            surface_a: la,
+            surface_b: lb,
+            occluding_surface: occluding,
+            start: origin + dir * tmin,
+            end: origin + dir * tmax,
+            direction: dir,
+            dihedral_angle_rad: dihedral,
+            pixel_count: list.len() as u32,
+        });
+    }
+    for e in &edges {
+        surfaces[e.surface_a as usize - 1].adjacent_surface_ids.push(e.surface_b);
+        surfaces[e.surface_b as usize - 1].adjacent_surface_ids.push(e.surface_a);
+    }
+    for s in &mut surfaces {
+        s.adjacent_surface_ids.sort_unstable();
+        s.adjacent_surface_ids.dedup();
+    }
+
+    // Vertices: image windows where three surfaces meet, all three pairs joined by roof edges.
+    let rad = params.vertex_window_px as i64;
+    let mut junctions: BTreeMap<[u32; 3], Vec<usize>> = BTreeMap::new();
+    for i in 0..h {
+        for j in 0..w {
+            let p = i * w + j;
+            let l = labels[p];
+            if l == 0 {
+                continue;
+            }
+            let boundary = [(0i64, 1i64), (1, 0), (0, -1), (-1, 0)].iter().any(|&(di, dj)| {
+                let (r, c) = (i as i64 + di, j as i64 + dj);
+                r >= 0 && c >= 0 && (r as usize) < h && (c as usize) < w && labels[r as usize * w + c as usize] != l
+            });
+            if !boundary {
+                continue;
+            }
+            let mut set = BTreeSet::new();
+            for di in -rad..=rad {
+                for dj in -rad..=rad {
+                    let (r, c) = (i as i64 + di, j as i64 + dj);
+                    if r >= 0 && c >= 0 && (r as usize) < h && (c as usize) < w {
+                        let q = labels[r as usize * w + c as usize];
+                        if q != 0 {
+                            set.insert(q);
+                        }
+                    }
+                }
+            }
+            if set.len() < 3 {
+                continue;
+            }
+            let v: Vec<u32> = set.into_iter().collect();
+            for a in 0..v.len() {
+                for b in a + 1..v.len() {
+                    for c in b + 1..v.len() {
+                        junctions.entry([v[a], v[b], v[c]]).or_default().push(p);
+                    }
+                }
+            }
+        }
+    }
+    let mut vertices = Vec::new();
+    for (tri, pix) in junctions {
+        let pairs = [(tri[0], tri[1]), (tri[0], tri[2]), (tri[1], tri[2])];
+        let eids: Option<Vec<usize>> = pairs.iter().map(|k| edge_of.get(k).copied()).collect();
+        let Some(eids) = eids else { continue };
+        if eids.iter().any(|&e| edges[e].kind == EdgeKind::OccludingStep) {
+            continue;
+        }
+        let pts: Vec<Vector3<f64>> = pix.iter().map(|&p| cloud.points[p]).collect();
+        let mean = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
+        let mut scatter = Matrix3::zeros();
+        for p in &pts {
+            let d = p - mean;
+            scatter += d * d.transpose();
+        }
+        scatter /= pts.len() as f64;
+        let models: Vec<&SurfaceFeature> = tri.iter().map(|&s| &surfaces[s as usize - 1]).collect();
+        let planes: Option<Vec<(Vector3<f64>, f64, &SurfaceFit)>> = models
+            .iter()
+            .map(|s| match s.fit.model {
+                SurfaceModel::Plane { normal, offset_m } => Some((normal, offset_m, &s.fit)),
+                _ => None,
+            })
+            .collect();
+        let mut position = mean;
+        let mut covariance = scatter;
+        if let Some(pl) = planes {
+            let nmat = Matrix3::from_rows(&[pl[0].0.transpose(), pl[1].0.transpose(), pl[2].0.transpose()]);
+            if nmat.determinant().abs() > 0.05
+                && let Some(inv) = nmat.try_inverse()
+            {
+                let x = inv * Vector3::new(pl[0].1, pl[1].1, pl[2].1);
+                // Accept the intersection if it lies near the junction seen in the image.
+                let r = x.norm();
+                let (paz, pel) = frame.pixel_pitch_rad(h / 2, w / 2);
+                let tol = 3.0 * (rad as f64 + 1.0) * r * paz.max(pel) + 3.0 * scatter.trace().sqrt();
+                if (x - mean).norm() <= tol {
+                    position = x;
+                    // delta(n_k . x - d_k) = x . dn_k - dd_k, propagated through N^-1.
+                    let mut dvar = Matrix3::zeros();
+                    for (k, (_, _, fit)) in pl.iter().enumerate() {
+                        let jrow = nalgebra::Vector4::new(x.x, x.y, x.z, -1.0);
+                        let cov4 = fit.covariance.fixed_view::<4, 4>(0, 0).into_owned();
+                        dvar[(k, k)] = (jrow.transpose() * cov4 * jrow)[(0, 0)];
+                    }
+                    covariance = inv * dvar * inv.transpose();
+                }
+            }
+        }
+        let mut edge_ids: Vec<u32> = eids.iter().map(|&e| edges[e].id).collect();
+        edge_ids.sort_unstable();
+        vertices.push(VertexFeature {
+            id: vertices.len() as u32 + 1,
+            position,
+            covariance,
+            surface_ids: tri.to_vec(),
+            edge_ids,
+        });
+    }
+    (surfaces, edges, vertices)
+}

@@ -1,0 +1,460 @@
+//! Surface fits of variable order (Besl and Jain, cited in the paper's section 4): plane, then
+//! cylinder, then sphere, each a weighted least-squares fit whose weights and covariance come
+//! from the per-pixel range-noise model.
+//!
+//! The noise of a point is along its ray (the scanner's angles are exact), so the predicted
+//! point-to-surface sigma of pixel i is `sigma_perp = sqrt((sigma_r * |n . ray|)^2 + floor^2)`.
+//! A model is accepted when its RMS residual is within `model_accept_factor` of the RMS of
+//! `sigma_perp`. Covariances are the inverse information matrix, inflated by the reduced
+//! chi-square when it exceeds 1.
+
+use nalgebra::{DMatrix, Matrix3, Matrix4, SMatrix, SVector, Vector3};
+
+/// Geometric surface model in the common frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SurfaceModel {
+    /// Points p with `normal . p = offset_m`; `normal` is unit and points towards the sensor.
+    Plane {
+        /// Unit normal, towards the sensor.
+        normal: Vector3<f64>,
+        /// Offset d [m].
+        offset_m: f64,
+    },
+    /// Cylinder with unit `axis` through `point` (the axis point nearest the centroid).
+    Cylinder {
+        /// Unit axis direction.
+        axis: Vector3<f64>,
+        /// Point on the axis nearest the surface centroid [m].
+        point: Vector3<f64>,
+        /// Radius [m].
+        radius_m: f64,
+    },
+    /// Sphere.
+    Sphere {
+        /// Centre [m].
+        center: Vector3<f64>,
+        /// Radius [m].
+        radius_m: f64,
+    },
+}
+
+impl SurfaceModel {
+    /// Signed distance of `x` from the surface [m]: positive on the normal side (towards the
+    /// sensor for planes, outside for cylinders and spheres).
+    pub fn distance(&self, x: &Vector3<f64>) -> f64 {
+        match *self {
+            SurfaceModel::Plane { normal, offset_m } => normal.dot(x) - offset_m,
+            SurfaceModel::Cylinder { axis, point, radius_m } => {
+                let w = x - point;
+                (w - axis * w.dot(&axis)).norm() - radius_m
+            }
+            SurfaceModel::Sphere { center, radius_m } => (x - center).norm() - radius_m,
+        }
+    }
+
+    /// Unit outward normal of the surface at (the projection of) `x`.
+    pub fn normal_at(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        match *self {
+            SurfaceModel::Plane { normal, .. } => normal,
+            SurfaceModel::Cylinder { axis, point, .. } => {
+                let w = x - point;
+                (w - axis * w.dot(&axis)).try_normalize(1e-12).unwrap_or_else(|| any_perpendicular(&axis))
+            }
+            SurfaceModel::Sphere { center, .. } => (x - center).try_normalize(1e-12).unwrap_or_else(Vector3::z),
+        }
+    }
+
+    /// Closest point of the surface to `x`.
+    pub fn project(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        x - self.normal_at(x) * self.distance(x)
+    }
+
+    /// Parameter vector in the layout of `Surface.msg`.
+    pub fn parameters(&self) -> Vec<f64> {
+        match *self {
+            SurfaceModel::Plane { normal: n, offset_m } => vec![n.x, n.y, n.z, offset_m],
+            SurfaceModel::Cylinder { axis: a, point: p, radius_m } => vec![a.x, a.y, a.z, p.x, p.y, p.z, radius_m],
+            SurfaceModel::Sphere { center: c, radius_m } => vec![c.x, c.y, c.z, radius_m],
+        }
+    }
+
+    /// Number of free parameters (plane 3, sphere 4, cylinder 5).
+    pub fn dof(&self) -> usize {
+        match self {
+            SurfaceModel::Plane { .. } => 3,
+            SurfaceModel::Sphere { .. } => 4,
+            SurfaceModel::Cylinder { .. } => 5,
+        }
+    }
+}
+
+/// A fitted surface model with its covariance and residual statistics.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SurfaceFit {
+    /// The model.
+    pub model: SurfaceModel,
+    /// Covariance of [`SurfaceModel::parameters`] (square, same order).
+    pub covariance: DMatrix<f64>,
+    /// RMS of the point-to-surface residual [m].
+    pub rms_m: f64,
+    /// RMS of the predicted point-to-surface sigma [m].
+    pub expected_rms_m: f64,
+    /// Points used.
+    pub points: usize,
+}
+
+impl SurfaceFit {
+    /// True when the residual is explained by the noise model within `factor`.
+    pub fn accepted(&self, factor: f64) -> bool {
+        self.rms_m <= factor * self.expected_rms_m
+    }
+}
+
+/// Points of one region with their rays and range sigmas.
+#[derive(Clone, Copy, Debug)]
+pub struct FitData<'a> {
+    /// Points [m].
+    pub points: &'a [Vector3<f64>],
+    /// Unit rays of the points.
+    pub rays: &'a [Vector3<f64>],
+    /// Range sigma of each point [m].
+    pub sigmas: &'a [f64],
+    /// Floor added to every point-to-surface sigma [m].
+    pub floor_m: f64,
+}
+
+impl FitData<'_> {
+    #[inline]
+    fn var_perp(&self, i: usize, n: &Vector3<f64>) -> f64 {
+        let c = n.dot(&self.rays[i]);
+        let s = self.sigmas[i] * c;
+        (s * s + self.floor_m * self.floor_m).max(1e-18)
+    }
+
+    fn stats(&self, model: &SurfaceModel) -> (f64, f64, f64) {
+        let (mut r2, mut e2, mut chi2) = (0.0, 0.0, 0.0);
+        for (i, x) in self.points.iter().enumerate() {
+            let r = model.distance(x);
+            let v = self.var_perp(i, &model.normal_at(x));
+            r2 += r * r;
+            e2 += v;
+            chi2 += r * r / v;
+        }
+        let n = self.points.len().max(1) as f64;
+        ((r2 / n).sqrt(), (e2 / n).sqrt(), chi2)
+    }
+}
+
+/// A unit vector perpendicular to `a`.
+pub fn any_perpendicular(a: &Vector3<f64>) -> Vector3<f64> {
+    let t = if a.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    a.cross(&t).normalize()
+}
+
+fn basis(a: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let b1 = any_perpendicular(a);
+    (b1, a.cross(&b1))
+}
+
+fn centroid(points: &[Vector3<f64>]) -> Vector3<f64> {
+    points.iter().sum::<Vector3<f64>>() / points.len().max(1) as f64
+}
+
+/// Weighted total-least-squares plane with the covariance of `[nx, ny, nz, d]` (rank 3: the
+/// normal varies in its tangent plane). `None` with fewer than 3 points or collinear points.
+pub fn fit_plane(data: &FitData) -> Option<SurfaceFit> {
+    let n_pts = data.points.len();
+    if n_pts < 3 {
+        return None;
+    }
+    let mut normal: Option<Vector3<f64>> = None;
+    let mut c = Vector3::zeros();
+    let mut evecs = Matrix3::identity();
+    for _ in 0..2 {
+        let mut sw = 0.0;
+        let mut sc = Vector3::zeros();
+        for (i, x) in data.points.iter().enumerate() {
+            let w = match normal {
+                Some(n) => 1.0 / data.var_perp(i, &n),
+                None => 1.0 / (data.sigmas[i] * data.sigmas[i] + data.floor_m * data.floor_m).max(1e-18),
+            };
+            sw += w;
+            sc += x * w;
+        }
+        c = sc / sw;
+        let mut s = Matrix3::zeros();
+        for (i, x) in data.points.iter().enumerate() {
+            let w = match normal {
+                Some(n) => 1.0 / data.var_perp(i, &n),
+                None => 1.0 / (data.sigmas[i] * data.sigmas[i] + data.floor_m * data.floor_m).max(1e-18),
+            };
+            let d = x - c;
+            s += d * d.transpose() * w;
+        }
+        let eig = s.symmetric_eigen();
+        let mut idx = [0usize, 1, 2];
+        idx.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+        if eig.eigenvalues[idx[1]] <= 1e-12 * eig.eigenvalues[idx[0]].max(1e-300) {
+            return None;
+        }
+        let mut n = eig.eigenvectors.column(idx[2]).into_owned();
+        if n.dot(&c) > 0.0 {
+            n = -n;
+        }
+        let e1 = eig.eigenvectors.column(idx[0]).into_owned();
+        let e2 = n.cross(&e1);
+        evecs = Matrix3::from_columns(&[e1, e2, n]);
+        normal = Some(n);
+    }
+    let n = normal?;
+    let d = n.dot(&c);
+    let model = SurfaceModel::Plane { normal: n, offset_m: d };
+    let (e1, e2) = (evecs.column(0).into_owned(), evecs.column(1).into_owned());
+    // Information of (alpha, beta, d') with residual n.(x - c) + alpha e1.(x-c) + beta e2.(x-c) - d'.
+    let mut info = Matrix3::zeros();
+    for (i, x) in data.points.iter().enumerate() {
+        let w = 1.0 / data.var_perp(i, &n);
+        let dx = x - c;
+        let j = Vector3::new(e1.dot(&dx), e2.dot(&dx), -1.0);
+        info += j * j.transpose() * w;
+    }
+    let cov3 = info.try_inverse()?;
+    let (rms, exp, chi2) = data.stats(&model);
+    let scale = (chi2 / (n_pts as f64 - 3.0).max(1.0)).max(1.0);
+    // Map to [n, d]: n = n0 + alpha e1 + beta e2, d = d' + (alpha e1 + beta e2) . c.
+    let mut t = SMatrix::<f64, 4, 3>::zeros();
+    for k in 0..3 {
+        t[(k, 0)] = e1[k];
+        t[(k, 1)] = e2[k];
+    }
+    t[(3, 0)] = e1.dot(&c);
+    t[(3, 1)] = e2.dot(&c);
+    t[(3, 2)] = 1.0;
+    let cov4: Matrix4<f64> = t * cov3 * t.transpose() * scale;
+    Some(SurfaceFit {
+        model,
+        covariance: DMatrix::from_iterator(4, 4, cov4.iter().copied()),
+        rms_m: rms,
+        expected_rms_m: exp,
+        points: n_pts,
+    })
+}
+
+/// Damped Gauss-Newton over K local parameters; `linearize` returns (residual, Jacobian, weight)
+/// per point at the current model, `update` applies a step. Returns the final information.
+fn levenberg_marquardt<const K: usize, M: Copy>(
+    data: &FitData,
+    mut model: M,
+    iterations: u32,
+    linearize: impl Fn(&M, &Vector3<f64>, usize) -> (f64, SVector<f64, K>, f64),
+    update: impl Fn(&M, &SVector<f64, K>) -> Option<M>,
+) -> Option<(M, SMatrix<f64, K, K>)> {
+    let cost = |m: &M| -> (f64, SMatrix<f64, K, K>, SVector<f64, K>) {
+        let mut c = 0.0;
+        let mut jtj = SMatrix::<f64, K, K>::zeros();
+        let mut jtr = SVector::<f64, K>::zeros();
+        for (i, x) in data.points.iter().enumerate() {
+            let (r, j, w) = linearize(m, x, i);
+            c += w * r * r;
+            jtj += j * j.transpose() * w;
+            jtr += j * (w * r);
+        }
+        (c, jtj, jtr)
+    };
+    let (mut c, mut jtj, mut jtr) = cost(&model);
+    let mut lambda = 1e-3;
+    for _ in 0..iterations {
+        let mut improved = false;
+        for _ in 0..10 {
+            let mut a = jtj;
+            for k in 0..K {
+                a[(k, k)] += lambda * jtj[(k, k)].max(1e-12);
+            }
+            let Some(chol) = a.cholesky() else {
+                lambda *= 10.0;
+                continue;
+            };
+            let step = -chol.solve(&jtr);
+            let Some(candidate) = update(&model, &step) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let (c2, jtj2, jtr2) = cost(&candidate);
+            if c2.is_finite() && c2 <= c {
+                let rel = (c - c2) / c.max(1e-300);
+                model = candidate;
+                c = c2;
+                jtj = jtj2;
+                jtr = jtr2;
+                lambda = (lambda * 0.3).max(1e-9);
+                improved = rel > 1e-10;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    Some((model, jtj))
+}
+
+#[derive(Clone, Copy)]
+struct Cyl {
+    a: Vector3<f64>,
+    p: Vector3<f64>,
+    r: f64,
+}
+
+/// Cylinder fit: axis from the local normals (the normals of a cylinder are perpendicular to
+/// its axis), radius and axis point from a circle fit in the perpendicular plane, then weighted
+/// Levenberg-Marquardt on the geometric distance. `None` when ill-posed or the radius exceeds
+/// `max_radius_m`.
+pub fn fit_cylinder(data: &FitData, local_normals: &[Vector3<f64>], max_radius_m: f64, iterations: u32) -> Option<SurfaceFit> {
+    let n_pts = data.points.len();
+    if n_pts < 8 {
+        return None;
+    }
+    let mut m = Matrix3::zeros();
+    for nrm in local_normals {
+        m += nrm * nrm.transpose();
+    }
+    let eig = m.symmetric_eigen();
+    let imin = eig.eigenvalues.imin();
+    let a0 = eig.eigenvectors.column(imin).into_owned().try_normalize(1e-12)?;
+    let c = centroid(data.points);
+    let (b1, b2) = basis(&a0);
+    // Kasa circle fit on centred 2D coordinates.
+    let mut ata = Matrix3::zeros();
+    let mut atb = Vector3::zeros();
+    for x in data.points {
+        let d = x - c;
+        let (u, v) = (d.dot(&b1), d.dot(&b2));
+        let row = Vector3::new(u, v, 1.0);
+        ata += row * row.transpose();
+        atb += row * -(u * u + v * v);
+    }
+    let sol = ata.cholesky()?.solve(&atb);
+    let (cu, cv) = (-sol.x / 2.0, -sol.y / 2.0);
+    let r2 = cu * cu + cv * cv - sol.z;
+    if r2 <= 0.0 {
+        return None;
+    }
+    let p0 = c + b1 * cu + b2 * cv;
+    let init = Cyl { a: a0, p: p0, r: r2.sqrt() };
+    let recentre = |cy: Cyl| Cyl { p: cy.p + cy.a * (c - cy.p).dot(&cy.a), ..cy };
+    let (cyl, _) = levenberg_marquardt::<5, Cyl>(
+        data,
+        recentre(init),
+        iterations,
+        |cy, x, i| {
+            let (b1, b2) = basis(&cy.a);
+            let w = x - cy.p;
+            let t = w.dot(&cy.a);
+            let q = w - cy.a * t;
+            let rho = q.norm().max(1e-12);
+            let nq = q / rho;
+            let j = SVector::<f64, 5>::from([-t * nq.dot(&b1), -t * nq.dot(&b2), -nq.dot(&b1), -nq.dot(&b2), -1.0]);
+            (rho - cy.r, j, 1.0 / data.var_perp(i, &nq))
+        },
+        |cy, s| {
+            let (b1, b2) = basis(&cy.a);
+            let a = (cy.a + b1 * s[0] + b2 * s[1]).try_normalize(1e-12)?;
+            let r = cy.r + s[4];
+            (r > 0.0).then(|| recentre(Cyl { a, p: cy.p + b1 * s[2] + b2 * s[3], r }))
+        },
+    )?;
+    if !(cyl.r.is_finite() && cyl.r <= max_radius_m) {
+        return None;
+    }
+    // Information at the solution, in the basis of the final axis.
+    let (b1, b2) = basis(&cyl.a);
+    let mut info = SMatrix::<f64, 5, 5>::zeros();
+    for (i, x) in data.points.iter().enumerate() {
+        let w = x - cyl.p;
+        let t = w.dot(&cyl.a);
+        let q = w - cyl.a * t;
+        let rho = q.norm().max(1e-12);
+        let nq = q / rho;
+        let j = SVector::<f64, 5>::from([-t * nq.dot(&b1), -t * nq.dot(&b2), -nq.dot(&b1), -nq.dot(&b2), -1.0]);
+        info += j * j.transpose() / data.var_perp(i, &nq);
+    }
+    let cov5 = info.try_inverse()?;
+    let model = SurfaceModel::Cylinder { axis: cyl.a, point: cyl.p, radius_m: cyl.r };
+    let (rms, exp, chi2) = data.stats(&model);
+    let scale = (chi2 / (n_pts as f64 - 5.0).max(1.0)).max(1.0);
+    let mut t = SMatrix::<f64, 7, 5>::zeros();
+    let cp = c - cyl.p;
+    for k in 0..3 {
+        t[(k, 0)] = b1[k];
+        t[(k, 1)] = b2[k];
+        t[(3 + k, 0)] = cp.dot(&b1) * cyl.a[k];
+        t[(3 + k, 1)] = cp.dot(&b2) * cyl.a[k];
+        t[(3 + k, 2)] = b1[k];
+        t[(3 + k, 3)] = b2[k];
+    }
+    t[(6, 4)] = 1.0;
+    let cov7 = t * cov5 * t.transpose() * scale;
+    Some(SurfaceFit {
+        model,
+        covariance: DMatrix::from_iterator(7, 7, cov7.iter().copied()),
+        rms_m: rms,
+        expected_rms_m: exp,
+        points: n_pts,
+    })
+}
+
+/// Sphere fit: algebraic initial estimate, then weighted Levenberg-Marquardt on the geometric
+/// distance. `None` when ill-posed or the radius exceeds `max_radius_m`.
+pub fn fit_sphere(data: &FitData, max_radius_m: f64, iterations: u32) -> Option<SurfaceFit> {
+    let n_pts = data.points.len();
+    if n_pts < 8 {
+        return None;
+    }
+    let c0 = centroid(data.points);
+    let mut ata = Matrix4::zeros();
+    let mut atb = nalgebra::Vector4::zeros();
+    for x in data.points {
+        let d = x - c0;
+        let row = nalgebra::Vector4::new(2.0 * d.x, 2.0 * d.y, 2.0 * d.z, 1.0);
+        ata += row * row.transpose();
+        atb += row * d.norm_squared();
+    }
+    let sol = ata.cholesky()?.solve(&atb);
+    let centre = Vector3::new(sol.x, sol.y, sol.z);
+    let r2 = sol.w + centre.norm_squared();
+    if r2 <= 0.0 {
+        return None;
+    }
+    let init = (c0 + centre, r2.sqrt());
+    let lin = |m: &(Vector3<f64>, f64), x: &Vector3<f64>, i: usize| {
+        let d = x - m.0;
+        let dist = d.norm().max(1e-12);
+        let u = d / dist;
+        (dist - m.1, SVector::<f64, 4>::from([-u.x, -u.y, -u.z, -1.0]), 1.0 / data.var_perp(i, &u))
+    };
+    let (sph, info) = levenberg_marquardt::<4, (Vector3<f64>, f64)>(data, init, iterations, lin, |m, s| {
+        let r = m.1 + s[3];
+        (r > 0.0).then(|| (m.0 + Vector3::new(s[0], s[1], s[2]), r))
+    })?;
+    if !(sph.1.is_finite() && sph.1 <= max_radius_m) {
+        return None;
+    }
+    let model = SurfaceModel::Sphere { center: sph.0, radius_m: sph.1 };
+    let (rms, exp, chi2) = data.stats(&model);
+    let scale = (chi2 / (n_pts as f64 - 4.0).max(1.0)).max(1.0);
+    let mut info_final = SMatrix::<f64, 4, 4>::zeros();
+    for (i, x) in data.points.iter().enumerate() {
+        let (_, j, w) = lin(&sph, x, i);
+        info_final += j * j.transpose() * w;
+    }
+    let _ = info;
+    let cov = info_final.try_inverse()? * scale;
+    Some(SurfaceFit {
+        model,
+        covariance: DMatrix::from_iterator(4, 4, cov.iter().copied()),
+        rms_m: rms,
+        expected_rms_m: exp,
+        points: n_pts,
+    })
+}

@@ -1,0 +1,200 @@
+//! One range frame and its back-projection to 3D (the egocentric-to-common-frame step of the
+//! paper's section 4: every row is rotated by the platform attitude recorded for its time).
+
+use crate::SegmentationError;
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+
+/// Time stamp of a frame (mirrors `builtin_interfaces/Time`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Stamp {
+    /// Seconds.
+    pub sec: i32,
+    /// Nanoseconds, 0..1e9.
+    pub nanosec: u32,
+}
+
+/// A validated range frame: images (row-major, row 0 top) plus the angular model of ScanInfo.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RangeFrame {
+    /// Width [px].
+    pub width: usize,
+    /// Height [px].
+    pub height: usize,
+    /// Range [m]; NaN (or non-positive) where there is no return.
+    pub range_m: Vec<f32>,
+    /// 1-sigma range uncertainty [m].
+    pub range_sigma_m: Vec<f32>,
+    /// Reflectance 0..1.
+    pub reflectance: Vec<f32>,
+    /// Azimuth of each column [rad], positive right.
+    pub column_azimuth_rad: Vec<f64>,
+    /// Elevation of each row [rad], positive up.
+    pub row_elevation_rad: Vec<f64>,
+    /// Rotation of row i's measurements into the frame at `stamp` (`reference_from_scanner`).
+    pub row_reference_from_scanner: Vec<UnitQuaternion<f64>>,
+    /// Mid-scan stamp shared by every image of the frame.
+    pub stamp: Stamp,
+    /// Frame id of the images (the scanner optical frame).
+    pub frame_id: String,
+}
+
+impl RangeFrame {
+    /// Builds a frame from plain arrays, checking every length and the angular model.
+    ///
+    /// Range pixels that are NaN, infinite or non-positive are "no return". A range sigma that
+    /// is not finite or negative at a valid pixel is replaced by 0 (the residual floor then
+    /// applies); [`RangeFrame::sanitized_sigma_pixels`] counts them for diagnostics.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        width: usize,
+        height: usize,
+        range_m: Vec<f32>,
+        range_sigma_m: Vec<f32>,
+        reflectance: Vec<f32>,
+        column_azimuth_rad: Vec<f64>,
+        row_elevation_rad: Vec<f64>,
+        row_reference_from_scanner: Vec<UnitQuaternion<f64>>,
+        stamp: Stamp,
+        frame_id: String,
+    ) -> Result<Self, SegmentationError> {
+        if width == 0 || height == 0 {
+            return Err(SegmentationError::Size {
+                image: "range",
+                width: width as u32,
+                height: height as u32,
+                expected_width: width.max(1) as u32,
+                expected_height: height.max(1) as u32,
+            });
+        }
+        let n = width * height;
+        for (image, len) in [("range", range_m.len()), ("range_sigma", range_sigma_m.len()), ("reflectance", reflectance.len())] {
+            if len != n {
+                return Err(SegmentationError::Layout {
+                    image,
+                    problem: format!("{len} pixels, expected {width}x{height} = {n}"),
+                });
+            }
+        }
+        let len_check = |field: &'static str, found: usize, expected: usize| {
+            if found == expected { Ok(()) } else { Err(SegmentationError::ScanInfoLength { field, found, expected }) }
+        };
+        len_check("column_azimuth_rad", column_azimuth_rad.len(), width)?;
+        len_check("row_elevation_rad", row_elevation_rad.len(), height)?;
+        len_check("row_reference_from_scanner", row_reference_from_scanner.len(), height)?;
+        for (field, values) in [("column_azimuth_rad", &column_azimuth_rad), ("row_elevation_rad", &row_elevation_rad)] {
+            for (index, v) in values.iter().enumerate() {
+                if !v.is_finite() || v.abs() > std::f64::consts::PI {
+                    return Err(SegmentationError::ScanInfoValue {
+                        field,
+                        index,
+                        problem: format!("{v} is not a finite angle in [-pi, pi]"),
+                    });
+                }
+            }
+        }
+        for (index, q) in row_reference_from_scanner.iter().enumerate() {
+            if !q.coords.iter().all(|c| c.is_finite()) {
+                return Err(SegmentationError::ScanInfoValue {
+                    field: "row_reference_from_scanner",
+                    index,
+                    problem: "quaternion is not finite".into(),
+                });
+            }
+        }
+        let frame = Self {
+            width,
+            height,
+            range_m,
+            range_sigma_m,
+            reflectance,
+            column_azimuth_rad,
+            row_elevation_rad,
+            row_reference_from_scanner,
+            stamp,
+            frame_id,
+        };
+        Ok(frame)
+    }
+
+    /// True where pixel `idx` has a return.
+    #[inline]
+    pub fn is_valid(&self, idx: usize) -> bool {
+        let r = self.range_m[idx];
+        r.is_finite() && r > 0.0
+    }
+
+    /// Number of pixels with a return.
+    pub fn valid_pixels(&self) -> usize {
+        (0..self.range_m.len()).filter(|&i| self.is_valid(i)).count()
+    }
+
+    /// Valid pixels whose range sigma was not usable (non-finite or negative).
+    pub fn sanitized_sigma_pixels(&self) -> usize {
+        (0..self.range_m.len())
+            .filter(|&i| self.is_valid(i) && !(self.range_sigma_m[i].is_finite() && self.range_sigma_m[i] >= 0.0))
+            .count()
+    }
+
+    /// Sigma of pixel `idx` [m] (0 where unusable).
+    #[inline]
+    pub fn sigma(&self, idx: usize) -> f64 {
+        let s = self.range_sigma_m[idx];
+        if s.is_finite() && s >= 0.0 { s as f64 } else { 0.0 }
+    }
+
+    /// Unit ray of pixel (row, col) in the scanner optical frame at the row's time.
+    pub fn ray_scanner(&self, row: usize, col: usize) -> Vector3<f64> {
+        let (se, ce) = self.row_elevation_rad[row].sin_cos();
+        let (sa, ca) = self.column_azimuth_rad[col].sin_cos();
+        Vector3::new(ce * sa, -se, ce * ca)
+    }
+
+    /// Angular pitch of column `col` and row `row` [rad] (centred differences; one-sided at the
+    /// border; a 1-pixel image uses 1 mrad).
+    pub fn pixel_pitch_rad(&self, row: usize, col: usize) -> (f64, f64) {
+        fn pitch(v: &[f64], i: usize) -> f64 {
+            let n = v.len();
+            if n < 2 {
+                return 1e-3;
+            }
+            let (a, b) = if i == 0 { (0, 1) } else if i == n - 1 { (n - 2, n - 1) } else { (i - 1, i + 1) };
+            ((v[b] - v[a]) / (b - a) as f64).abs().max(1e-9)
+        }
+        (pitch(&self.column_azimuth_rad, col), pitch(&self.row_elevation_rad, row))
+    }
+}
+
+/// Back-projected frame: unit rays and 3D points in the common (reference) frame.
+#[derive(Clone, Debug)]
+pub struct Cloud {
+    /// Unit ray of each pixel in the reference frame (after the per-row rotation).
+    pub rays: Vec<Vector3<f64>>,
+    /// Point of each pixel in the reference frame [m]; zero where invalid.
+    pub points: Vec<Vector3<f64>>,
+    /// Validity of each pixel.
+    pub valid: Vec<bool>,
+}
+
+/// Back-projects every pixel: `p = row_reference_from_scanner[i] * (range * d_ij)`.
+pub fn back_project(frame: &RangeFrame) -> Cloud {
+    let (w, h) = (frame.width, frame.height);
+    let n = w * h;
+    let mut rays = Vec::with_capacity(n);
+    let mut points = Vec::with_capacity(n);
+    let mut valid = Vec::with_capacity(n);
+    let cols: Vec<(f64, f64)> = frame.column_azimuth_rad.iter().map(|a| a.sin_cos()).collect();
+    for i in 0..h {
+        let (se, ce) = frame.row_elevation_rad[i].sin_cos();
+        let q = frame.row_reference_from_scanner[i];
+        let rot: Matrix3<f64> = q.to_rotation_matrix().into_inner();
+        for (j, &(sa, ca)) in cols.iter().enumerate() {
+            let d = rot * Vector3::new(ce * sa, -se, ce * ca);
+            let idx = i * w + j;
+            let ok = frame.is_valid(idx);
+            rays.push(d);
+            points.push(if ok { d * frame.range_m[idx] as f64 } else { Vector3::zeros() });
+            valid.push(ok);
+        }
+    }
+    Cloud { rays, points, valid }
+}

@@ -1,0 +1,250 @@
+//! VISTA phase 1: local plane estimates and the state-labelled map.
+//!
+//! For every pixel the points of its (2h+1)^2 window are fitted by a plane in O(1) per pixel:
+//! the first and second moments of the window come from separable box sums (a row prefix sum,
+//! then a ring of 2h+1 row sums), the plane normal is the eigenvector of the smallest eigenvalue
+//! of the window's scatter matrix (closed form), and that eigenvalue is the mean squared
+//! point-to-plane residual. The paper's rule is applied to it: **flat** where the points fit the
+//! local plane within the range-noise model, otherwise a discontinuity — **step** where the range
+//! jumps inside the window, **roof** where it does not; **invalid** where there is no return.
+
+use crate::frame::{Cloud, RangeFrame};
+use crate::SegmentationParams;
+use nalgebra::Vector3;
+
+/// State code of a pixel without a return (mono8 value 0).
+pub const STATE_INVALID: u8 = 0;
+/// State code of a flat pixel: its window fits a plane within noise (mono8 value 1).
+pub const STATE_FLAT: u8 = 1;
+/// State code of a roof (orientation) discontinuity (mono8 value 2).
+pub const STATE_ROOF: u8 = 2;
+/// State code of a step (range) discontinuity, including the silhouette against "no return"
+/// (mono8 value 3).
+pub const STATE_STEP: u8 = 3;
+
+const CH: usize = 12;
+
+/// Per-pixel result of phase 1.
+#[derive(Clone, Debug)]
+pub struct LocalFits {
+    /// State of every pixel (`STATE_*`).
+    pub states: Vec<u8>,
+    /// Unit normal of the local plane, towards the sensor (zero where no fit).
+    pub normals: Vec<Vector3<f64>>,
+    /// Mean squared residual of the local plane fit [m^2] (infinite where no fit).
+    pub residual_m2: Vec<f64>,
+    /// Predicted point-to-plane variance of one point in the window [m^2], floor included.
+    pub expected_m2: Vec<f64>,
+    /// True where pixel p has a range jump to its right or lower neighbour (or to no return).
+    pub jump_right: Vec<bool>,
+    /// Same for the lower neighbour.
+    pub jump_down: Vec<bool>,
+}
+
+/// Range-jump threshold between two neighbouring valid pixels [m].
+#[inline]
+pub fn jump_threshold(p: &SegmentationParams, r: f64, s1: f64, s2: f64, pitch_rad: f64, pixels: f64) -> f64 {
+    let geometric = r * pitch_rad * pixels * p.max_incidence_angle_rad.tan();
+    let noise = p.step_jump_sigma_factor * (s1 * s1 + s2 * s2).sqrt();
+    geometric.max(noise).max(p.step_min_jump_m)
+}
+
+/// Smallest eigenvalue and its unit eigenvector, plus the middle eigenvalue, of the symmetric
+/// matrix `[a00 a01 a02; . a11 a12; . . a22]` (closed form, Smith 1961).
+#[inline]
+pub fn smallest_eigen(a00: f64, a01: f64, a02: f64, a11: f64, a12: f64, a22: f64) -> (f64, f64, Vector3<f64>) {
+    let p1 = a01 * a01 + a02 * a02 + a12 * a12;
+    let q = (a00 + a11 + a22) / 3.0;
+    let b00 = a00 - q;
+    let b11 = a11 - q;
+    let b22 = a22 - q;
+    let p2 = b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * p1;
+    if p2 <= 1e-300 {
+        return (q, q, Vector3::z());
+    }
+    let p = (p2 / 6.0).sqrt();
+    let det = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02);
+    let r = (det / (2.0 * p * p * p)).clamp(-1.0, 1.0);
+    let phi = r.acos() / 3.0;
+    let l1 = q + 2.0 * p * phi.cos();
+    let l3 = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
+    let l2 = 3.0 * q - l1 - l3;
+    let r0 = Vector3::new(a00 - l3, a01, a02);
+    let r1 = Vector3::new(a01, a11 - l3, a12);
+    let r2 = Vector3::new(a02, a12, a22 - l3);
+    let c0 = r0.cross(&r1);
+    let c1 = r0.cross(&r2);
+    let c2 = r1.cross(&r2);
+    let (n0, n1, n2) = (c0.norm_squared(), c1.norm_squared(), c2.norm_squared());
+    let (c, nn) = if n0 >= n1 && n0 >= n2 { (c0, n0) } else if n1 >= n2 { (c1, n1) } else { (c2, n2) };
+    let v = if nn > 0.0 { c / nn.sqrt() } else { Vector3::z() };
+    (l3.max(0.0), l2.max(0.0), v)
+}
+
+/// Phase 1: local plane fits and the state image.
+pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams) -> LocalFits {
+    let (w, h) = (frame.width, frame.height);
+    let n = w * h;
+    let hr = params.window_radius_px as usize;
+    let floor2 = params.residual_floor_m * params.residual_floor_m;
+
+    // Jumps between 4-neighbours.
+    let mut jump_right = vec![false; n];
+    let mut jump_down = vec![false; n];
+    let mut jump_any = vec![0.0f64; n];
+    for i in 0..h {
+        for j in 0..w {
+            let p = i * w + j;
+            if !cloud.valid[p] {
+                continue;
+            }
+            let (paz, pel) = frame.pixel_pitch_rad(i, j);
+            let r = frame.range_m[p] as f64;
+            let sp = frame.sigma(p);
+            if j + 1 < w {
+                let q = p + 1;
+                let jump = !cloud.valid[q] || {
+                    let rq = frame.range_m[q] as f64;
+                    (r - rq).abs() > jump_threshold(params, r.min(rq), sp, frame.sigma(q), paz, 1.0)
+                };
+                if jump {
+                    jump_right[p] = true;
+                    jump_any[p] = 1.0;
+                    if cloud.valid[q] {
+                        jump_any[q] = 1.0;
+                    }
+                }
+            }
+            if i + 1 < h {
+                let q = p + w;
+                let jump = !cloud.valid[q] || {
+                    let rq = frame.range_m[q] as f64;
+                    (r - rq).abs() > jump_threshold(params, r.min(rq), sp, frame.sigma(q), pel, 1.0)
+                };
+                if jump {
+                    jump_down[p] = true;
+                    jump_any[p] = 1.0;
+                    if cloud.valid[q] {
+                        jump_any[q] = 1.0;
+                    }
+                }
+            }
+            // Jumps from invalid left/upper neighbours.
+            if (j > 0 && !cloud.valid[p - 1]) || (i > 0 && !cloud.valid[p - w]) {
+                jump_any[p] = 1.0;
+            }
+        }
+    }
+
+    // Reference point for numerical conditioning of the moments.
+    let mut origin = Vector3::zeros();
+    let mut count = 0usize;
+    for p in 0..n {
+        if cloud.valid[p] {
+            origin += cloud.points[p];
+            count += 1;
+        }
+    }
+    if count > 0 {
+        origin /= count as f64;
+    }
+
+    // Horizontal window sums of each row, kept in a ring of 2h+1 rows.
+    let ring_len = 2 * hr + 1;
+    let mut ring = vec![0.0f64; ring_len * w * CH];
+    let mut prefix = vec![0.0f64; (w + 1) * CH];
+    let row_sums = |i: usize, out: &mut [f64], prefix: &mut [f64]| {
+        prefix[..CH].iter_mut().for_each(|v| *v = 0.0);
+        for j in 0..w {
+            let p = i * w + j;
+            let (src, dst) = prefix.split_at_mut((j + 1) * CH);
+            let prev = &src[j * CH..];
+            let cur = &mut dst[..CH];
+            if cloud.valid[p] {
+                let x = cloud.points[p] - origin;
+                let s = frame.sigma(p);
+                let v = [1.0, x.x, x.y, x.z, x.x * x.x, x.x * x.y, x.x * x.z, x.y * x.y, x.y * x.z, x.z * x.z, s * s, jump_any[p]];
+                for c in 0..CH {
+                    cur[c] = prev[c] + v[c];
+                }
+            } else {
+                for c in 0..CH {
+                    cur[c] = prev[c];
+                }
+            }
+        }
+        for j in 0..w {
+            let lo = j.saturating_sub(hr);
+            let hi = (j + hr + 1).min(w);
+            for c in 0..CH {
+                out[j * CH + c] = prefix[hi * CH + c] - prefix[lo * CH + c];
+            }
+        }
+    };
+
+    let mut states = vec![STATE_INVALID; n];
+    let mut normals = vec![Vector3::zeros(); n];
+    let mut residual_m2 = vec![f64::INFINITY; n];
+    let mut expected_m2 = vec![floor2; n];
+    let mut sums = vec![0.0f64; w * CH];
+    for i in 0..hr.min(h) {
+        let (a, b) = (i % ring_len * w * CH, (i % ring_len + 1) * w * CH);
+        row_sums(i, &mut ring[a..b], &mut prefix);
+    }
+    for i in 0..h {
+        let next = i + hr;
+        if next < h {
+            let (a, b) = (next % ring_len * w * CH, (next % ring_len + 1) * w * CH);
+            row_sums(next, &mut ring[a..b], &mut prefix);
+        }
+        let lo = i.saturating_sub(hr);
+        let hi = (i + hr + 1).min(h);
+        sums.iter_mut().for_each(|v| *v = 0.0);
+        for r in lo..hi {
+            let base = r % ring_len * w * CH;
+            for (s, v) in sums.iter_mut().zip(&ring[base..base + w * CH]) {
+                *s += *v;
+            }
+        }
+        for j in 0..w {
+            let p = i * w + j;
+            if !cloud.valid[p] {
+                continue;
+            }
+            let s = &sums[j * CH..(j + 1) * CH];
+            let cnt = s[0];
+            if cnt < params.min_window_points as f64 {
+                states[p] = STATE_STEP;
+                continue;
+            }
+            let inv = 1.0 / cnt;
+            let m = Vector3::new(s[1] * inv, s[2] * inv, s[3] * inv);
+            let cxx = s[4] * inv - m.x * m.x;
+            let cxy = s[5] * inv - m.x * m.y;
+            let cxz = s[6] * inv - m.x * m.z;
+            let cyy = s[7] * inv - m.y * m.y;
+            let cyz = s[8] * inv - m.y * m.z;
+            let czz = s[9] * inv - m.z * m.z;
+            let (l3, l2, mut nrm) = smallest_eigen(cxx, cxy, cxz, cyy, cyz, czz);
+            let ray = cloud.rays[p];
+            if nrm.dot(&ray) > 0.0 {
+                nrm = -nrm;
+            }
+            let cosi = nrm.dot(&ray).abs();
+            let expected = s[10] * inv * cosi * cosi + floor2;
+            normals[p] = nrm;
+            residual_m2[p] = l3;
+            expected_m2[p] = expected;
+            // A window whose points are (nearly) collinear has no plane.
+            let planar_support = l2 > 4.0 * l3 && l2 > 4.0 * expected;
+            if planar_support && l3 <= params.flat_residual_factor * expected {
+                states[p] = STATE_FLAT;
+            } else if s[11] > 0.5 {
+                states[p] = STATE_STEP;
+            } else {
+                states[p] = STATE_ROOF;
+            }
+        }
+    }
+    LocalFits { states, normals, residual_m2, expected_m2, jump_right, jump_down }
+}
