@@ -1,0 +1,346 @@
+//! Dropout, outliers, symmetry-equivalent poses, input checks, late measurements and re-initialisation.
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use common::{Noise, Truth, error12, propagate_truth};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use pose_kalman::{Accepted, Params, Pose, PoseFilter, PoseMeasurement, Rejection, Status, so3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn truth0() -> Truth {
+    Truth {
+        p: Vector3::new(1.0, -0.5, 20.0),
+        v: Vector3::new(0.02, 0.01, -0.1),
+        q: UnitQuaternion::from_euler_angles(2.0, -0.7, 3.0),
+        w: Vector3::new(0.02, -0.03, 0.05),
+    }
+}
+
+fn position_sigma(e: &pose_kalman::Estimate) -> f64 {
+    (e.covariance[(0, 0)] + e.covariance[(1, 1)] + e.covariance[(2, 2)]).sqrt()
+}
+
+/// 10 Hz measurements, none from 5 s to 7 s: the estimate coasts (status coasting), its covariance grows
+/// monotonically during the gap and the error stays within 3σ; after measurements return it reconverges to
+/// the pre-gap accuracy.
+#[test]
+fn dropout_coasts_with_growing_covariance_then_reconverges() {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let params = Params::default();
+    let mut f = PoseFilter::new(&params).unwrap();
+    let noise = Noise::matcher();
+    let mut x = truth0();
+    let mut sigma_before = 0.0;
+    let mut last_sigma = 0.0;
+    for k in 0..150 {
+        let t = k as f64 * 0.1;
+        if k > 0 {
+            propagate_truth(&mut rng, &mut x, 0.1, 0.002, 0.001, 10);
+        }
+        let in_gap = (5.0..7.0).contains(&t);
+        if !in_gap {
+            f.process(&noise.measure(&mut rng, t, &x.p, &x.q)).unwrap();
+        }
+        let e = f.estimate(t).unwrap();
+        let err = error12(&e, &x);
+        let s = position_sigma(&e);
+        if (4.9..5.0).contains(&t) {
+            sigma_before = s;
+        }
+        if in_gap {
+            assert!(
+                s > last_sigma,
+                "covariance must grow while coasting: {s} after {last_sigma}"
+            );
+            if t > 5.55 {
+                assert_eq!(e.status, Status::Coasting);
+            }
+            assert!(
+                err.fixed_rows::<3>(0).norm() < 3.0 * s,
+                "coasting error {} vs 3σ {}",
+                err.norm(),
+                3.0 * s
+            );
+        }
+        if t >= 8.0 {
+            assert_eq!(e.status, Status::Tracking);
+            assert!(
+                s < 1.5 * sigma_before,
+                "σ {s} not back to pre-gap {sigma_before}"
+            );
+            assert!(err.fixed_rows::<3>(0).norm() < 3.0 * s);
+        }
+        last_sigma = s;
+    }
+    assert_eq!(f.counters().rejected_outlier, 0);
+    // Growth over the gap is more than the measurement-limited level: the filter knew it was coasting.
+    let mid = f.estimate(15.0).unwrap();
+    assert!(position_sigma(&mid) < sigma_before * 1.5);
+}
+
+/// 5% of the measurements replaced by gross errors (0.3–2 m or 5–60°): every one is rejected and counted,
+/// and the estimate is as good as without them.
+#[test]
+fn outliers_are_rejected_and_counted() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let mut f = PoseFilter::new(&Params::default()).unwrap();
+    let noise = Noise::matcher();
+    let mut x = truth0();
+    let mut injected = 0;
+    let mut max_err: f64 = 0.0;
+    for k in 0..400 {
+        let t = k as f64 * 0.1;
+        if k > 0 {
+            propagate_truth(&mut rng, &mut x, 0.1, 0.002, 0.001, 10);
+        }
+        let mut m = noise.measure(&mut rng, t, &x.p, &x.q);
+        if k > 10 && rng.random_range(0..20) == 0 {
+            injected += 1;
+            if rng.random_bool(0.5) {
+                let dir = common::gauss3(&mut rng).normalize();
+                m.pose.position_m += dir * rng.random_range(0.3..2.0);
+            } else {
+                let axis = common::gauss3(&mut rng).normalize();
+                let angle = rng.random_range(5.0f64..60.0).to_radians();
+                m.pose.orientation = (so3::exp(&(axis * angle)) * x.q).into_inner();
+            }
+            assert!(matches!(f.process(&m), Err(Rejection::Gated { .. })));
+        } else {
+            let _ = f.process(&m);
+        }
+        if k > 20 {
+            let e = f.estimate(t).unwrap();
+            max_err = max_err.max(error12(&e, &x).fixed_rows::<3>(0).norm());
+        }
+    }
+    let c = f.counters();
+    assert!(injected > 10);
+    // Every injected outlier and at most a couple of genuine measurements (the gate is at p = 0.999).
+    assert!(
+        c.rejected_outlier >= injected && c.rejected_outlier <= injected + 3,
+        "{c:?} injected {injected}"
+    );
+    assert!(max_err < 0.03, "position error {max_err} m");
+}
+
+/// A target with a 2-fold symmetry about its body z axis: the matcher reports either of the two
+/// equivalent poses first, at random. With the equivalents supplied the filter picks the one nearest its
+/// prediction every time and never flips; without them, the flipped ones are gated as outliers.
+#[test]
+fn symmetric_model_never_flips() {
+    let sym = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let noise = Noise::matcher();
+    for with_equivalents in [true, false] {
+        let mut f = PoseFilter::new(&Params::default()).unwrap();
+        let mut x = truth0();
+        let mut flipped = 0;
+        for k in 0..200 {
+            let t = k as f64 * 0.1;
+            if k > 0 {
+                propagate_truth(&mut rng, &mut x, 0.1, 0.002, 0.001, 10);
+            }
+            let mut m = noise.measure(&mut rng, t, &x.p, &x.q);
+            let q = UnitQuaternion::new_normalize(m.pose.orientation);
+            let other = Pose::new(m.pose.position_m, q * sym);
+            // The first one initialises with the truth-side pose; later the primary is random.
+            if k > 0 && rng.random_bool(0.5) {
+                flipped += 1;
+                m.pose = other;
+                if with_equivalents {
+                    m.equivalent_poses = vec![other, Pose::new(m.pose.position_m, q)];
+                }
+            } else if with_equivalents {
+                m.equivalent_poses = vec![m.pose, other];
+            }
+            let _ = f.process(&m);
+            let e = f.estimate(t).unwrap();
+            let att_err = so3::log(&(x.q * e.state.attitude.inverse())).norm();
+            // A flip would be a 180 deg error; early on the rate is still unknown (sigma 0.1 rad/s).
+            let bound = if k > 30 { 0.5f64 } else { 5.0 }.to_radians();
+            assert!(
+                att_err < bound,
+                "attitude error {} deg at k={k} with_equivalents={with_equivalents} {:?}",
+                att_err.to_degrees(),
+                f.counters()
+            );
+        }
+        let c = f.counters();
+        if with_equivalents {
+            // The p = 0.999 gate may reject a genuine one or two of the 200.
+            assert!(c.rejected_outlier <= 2, "{c:?}");
+            assert!(
+                c.equivalent_pose_used + c.rejected_outlier >= flipped
+                    && c.equivalent_pose_used <= flipped
+            );
+        } else {
+            assert!(
+                c.rejected_outlier >= flipped && c.rejected_outlier <= flipped + 2,
+                "{c:?}"
+            );
+            assert_eq!(c.equivalent_pose_used, 0);
+        }
+    }
+}
+
+fn good(t: f64) -> PoseMeasurement {
+    Noise::matcher().measure(
+        &mut ChaCha8Rng::seed_from_u64(t.to_bits()),
+        t,
+        &Vector3::new(0.0, 0.0, 10.0),
+        &UnitQuaternion::identity(),
+    )
+}
+
+#[test]
+fn invalid_inputs_are_rejected_or_floored_and_counted() {
+    let mut f = PoseFilter::new(&Params::default()).unwrap();
+    let mut m = good(0.0);
+    m.covariance[7] = f64::NAN;
+    let e = f.process(&m).unwrap_err();
+    assert!(e.to_string().contains("covariance[7]"), "{e}");
+    let mut m = good(0.0);
+    m.pose.position_m.x = f64::INFINITY;
+    assert!(matches!(f.process(&m), Err(Rejection::Invalid(_))));
+    let mut m = good(0.0);
+    m.pose.orientation = Quaternion::new(0.0, 0.0, 0.0, 0.0);
+    let e = f.process(&m).unwrap_err();
+    assert!(e.to_string().contains("norm"), "{e}");
+    let mut m = good(0.0);
+    m.stamp_s = f64::NAN;
+    assert!(f.process(&m).is_err());
+    assert_eq!(f.counters().rejected_invalid, 4);
+    assert!(!f.is_initialised());
+
+    // Zero and negative variances floored (6 of them), quaternion renormalised; the filter still works.
+    let mut m = good(0.0);
+    m.covariance = [0.0; 36];
+    m.covariance[7] = -1.0;
+    m.pose.orientation *= 2.0;
+    assert_eq!(
+        f.process(&m).unwrap(),
+        Accepted::Initialised {
+            reinitialised: false
+        }
+    );
+    assert_eq!(f.counters().floored_variances, 6);
+    assert_eq!(f.counters().renormalised_quaternions, 1);
+    let e = f.estimate(0.0).unwrap();
+    assert!((e.covariance[(1, 1)] - 1e-8).abs() < 1e-20);
+    // A non-positive-definite covariance (correlation > 1) has its correlations dropped.
+    let mut m = good(0.1);
+    m.covariance[1] = 1.0;
+    m.covariance[6] = 1.0;
+    f.process(&m).unwrap();
+    assert_eq!(f.counters().repaired_covariances, 1);
+    // An invalid equivalent pose is dropped, the measurement kept.
+    let mut m = good(0.2);
+    m.equivalent_poses = vec![Pose {
+        position_m: Vector3::zeros(),
+        orientation: Quaternion::new(f64::NAN, 0.0, 0.0, 0.0),
+    }];
+    f.process(&m).unwrap();
+    assert_eq!(f.counters().dropped_equivalent_poses, 1);
+}
+
+/// Law: measurements delivered out of order within the history window give the same estimate as in order.
+#[test]
+fn out_of_order_measurements_are_refiltered_to_the_in_order_result() {
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let noise = Noise::matcher();
+    let mut x = truth0();
+    let mut ms = vec![];
+    for k in 0..60 {
+        if k > 0 {
+            propagate_truth(&mut rng, &mut x, 0.1, 0.002, 0.001, 10);
+        }
+        ms.push(noise.measure(&mut rng, k as f64 * 0.1, &x.p, &x.q));
+    }
+    let mut in_order = PoseFilter::new(&Params::default()).unwrap();
+    for m in &ms {
+        in_order.process(m).unwrap();
+    }
+    // Swap neighbours and delay every 7th by 0.5 s (5 frames): all within history_s = 1 s.
+    let mut shuffled = ms.clone();
+    for i in (0..shuffled.len() - 1).step_by(3) {
+        shuffled.swap(i, i + 1);
+    }
+    let mut i = 7;
+    while i + 5 < shuffled.len() {
+        let m = shuffled.remove(i);
+        shuffled.insert(i + 5, m);
+        i += 7;
+    }
+    let mut out_of_order = PoseFilter::new(&Params::default()).unwrap();
+    for m in &shuffled {
+        out_of_order.process(m).unwrap();
+    }
+    assert!(out_of_order.counters().refiltered > 20);
+    let a = in_order.estimate(6.0).unwrap();
+    let b = out_of_order.estimate(6.0).unwrap();
+    assert!((a.state.position_m - b.state.position_m).norm() < 1e-9);
+    assert!(a.state.attitude.angle_to(&b.state.attitude) < 1e-9);
+    assert!((a.covariance - b.covariance).abs().max() < 1e-12);
+
+    // Beyond the window: rejected and counted; a repeated stamp is a duplicate.
+    let mut late = ms[40].clone();
+    late.stamp_s = ms[59].stamp_s - 1.5;
+    assert!(matches!(
+        out_of_order.process(&late),
+        Err(Rejection::TooOld { .. })
+    ));
+    assert!(matches!(
+        out_of_order.process(&ms[59]),
+        Err(Rejection::Duplicate { .. })
+    ));
+    assert_eq!(out_of_order.counters().rejected_late, 1);
+    assert_eq!(out_of_order.counters().duplicates, 1);
+    // history_s = 0: every late measurement rejected.
+    let mut strict = PoseFilter::new(&Params {
+        history_s: 0.0,
+        ..Params::default()
+    })
+    .unwrap();
+    strict.process(&ms[1]).unwrap();
+    assert!(matches!(
+        strict.process(&ms[0]),
+        Err(Rejection::TooOld { .. })
+    ));
+}
+
+/// After reinit_timeout_s without accepted measurements the track is lost; the next valid measurement
+/// re-initialises it (even at a pose the gate would reject), and a clock jump back does too.
+#[test]
+fn reinitialises_after_timeout_and_clock_jump() {
+    let params = Params::default();
+    let mut f = PoseFilter::new(&params).unwrap();
+    for k in 0..10 {
+        f.process(&good(k as f64 * 0.1)).unwrap();
+    }
+    assert_eq!(f.estimate(0.95).unwrap().status, Status::Tracking);
+    assert_eq!(f.estimate(3.0).unwrap().status, Status::Coasting);
+    assert_eq!(f.estimate(6.0).unwrap().status, Status::Lost);
+    let mut far = good(6.5);
+    far.pose.position_m = Vector3::new(3.0, 1.0, 25.0);
+    assert_eq!(
+        f.process(&far).unwrap(),
+        Accepted::Initialised {
+            reinitialised: true
+        }
+    );
+    let e = f.estimate(6.5).unwrap();
+    assert_eq!(e.status, Status::Initialising);
+    assert!((e.state.position_m - far.pose.position_m).norm() < 1e-12);
+    assert_eq!(f.counters().reinitialisations, 1);
+    // Clock jumps back by 100 s.
+    assert_eq!(
+        f.process(&good(0.3)).unwrap(),
+        Accepted::Initialised {
+            reinitialised: true
+        }
+    );
+    assert_eq!(f.counters().reinitialisations, 2);
+    assert_eq!(f.state_time_s(), Some(0.3));
+}
