@@ -1,0 +1,327 @@
+//! The ROS 2 command line: `--ros-args` with `-r`, `-p`, `--params-file`, `--log-level` and the
+//! rcl logging flags, parsed as rcl does.
+
+use std::path::PathBuf;
+
+/// One parameter source, in command-line order (later sources win).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ParamSource {
+    /// `--params-file FILE`.
+    File(PathBuf),
+    /// `-p [node:]name:=value` (value as YAML text).
+    Assignment {
+        /// Node the assignment is restricted to, if any.
+        node: Option<String>,
+        /// Parameter name (dotted for nested parameters).
+        name: String,
+        /// Value as written (parsed as YAML).
+        value: String,
+    },
+}
+
+/// A topic remapping rule `-r [node:]from:=to`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Remap {
+    /// Node the rule is restricted to, if any.
+    pub node: Option<String>,
+    /// Name as the node uses it (relative, absolute or `~/` private).
+    pub from: String,
+    /// Replacement name.
+    pub to: String,
+}
+
+/// Everything the ROS command line says.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RosArgs {
+    /// `-r __node:=NAME` (or `__name`).
+    pub node_name: Option<String>,
+    /// `-r __ns:=/NS`.
+    pub namespace: Option<String>,
+    /// Topic remaps in order.
+    pub remaps: Vec<Remap>,
+    /// Parameter sources in order.
+    pub params: Vec<ParamSource>,
+    /// `--log-level LEVEL` (lower case).
+    pub log_level: Option<String>,
+    /// `--disable-rosout-logs` given.
+    pub disable_rosout: bool,
+    /// `--disable-stdout-logs` given.
+    pub disable_stdout: bool,
+    /// `-h` / `--help` given before `--ros-args`.
+    pub help: bool,
+}
+
+/// A malformed command line.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ArgsError {
+    /// An argument outside `--ros-args` that the node does not take.
+    #[error("unexpected argument '{0}' (ROS arguments go after --ros-args; see --help)")]
+    Unexpected(String),
+    /// An option without its value.
+    #[error("'{0}' needs a value")]
+    MissingValue(String),
+    /// A `-r`/`-p` value without `:=`.
+    #[error("'{flag} {value}' is not of the form name:=value")]
+    NoAssignment {
+        /// The flag.
+        flag: String,
+        /// Its value.
+        value: String,
+    },
+    /// An unknown `--ros-args` flag.
+    #[error("unknown ROS argument '{0}'")]
+    UnknownRosFlag(String),
+    /// An invalid log level.
+    #[error("invalid log level '{0}' (debug, info, warn, error, fatal)")]
+    BadLogLevel(String),
+    /// A node name or namespace that ROS does not allow.
+    #[error("invalid {what} '{value}': {why}")]
+    BadName {
+        /// "node name" or "namespace".
+        what: &'static str,
+        /// The value.
+        value: String,
+        /// The rule it breaks.
+        why: &'static str,
+    },
+    /// A flag that is recognised but not supported by this suite.
+    #[error("'{0}' is not supported by fts_sensing nodes")]
+    Unsupported(String),
+}
+
+fn split_assignment(
+    flag: &str,
+    value: &str,
+) -> Result<(Option<String>, String, String), ArgsError> {
+    let Some((lhs, rhs)) = value.split_once(":=") else {
+        return Err(ArgsError::NoAssignment {
+            flag: flag.into(),
+            value: value.into(),
+        });
+    };
+    // `node:name:=value` restricts the rule to one node.
+    let (node, name) = match lhs.split_once(':') {
+        Some((n, rest)) if !n.is_empty() && !n.contains('/') => {
+            (Some(n.to_string()), rest.to_string())
+        }
+        _ => (None, lhs.to_string()),
+    };
+    if name.is_empty() {
+        return Err(ArgsError::NoAssignment {
+            flag: flag.into(),
+            value: value.into(),
+        });
+    }
+    Ok((node, name, rhs.to_string()))
+}
+
+/// Checks a ROS node base name.
+pub fn check_node_name(name: &str) -> Result<(), ArgsError> {
+    let bad = |why| ArgsError::BadName {
+        what: "node name",
+        value: name.into(),
+        why,
+    };
+    if name.is_empty() {
+        return Err(bad("must not be empty"));
+    }
+    if !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        return Err(bad("only letters, digits and '_' are allowed"));
+    }
+    if name.starts_with(|c: char| c.is_ascii_digit()) {
+        return Err(bad("must not start with a digit"));
+    }
+    Ok(())
+}
+
+/// Checks and normalises a namespace (leading `/`, no trailing `/`).
+pub fn normalise_namespace(ns: &str) -> Result<String, ArgsError> {
+    let bad = |why| ArgsError::BadName {
+        what: "namespace",
+        value: ns.into(),
+        why,
+    };
+    let trimmed = ns.trim_end_matches('/');
+    let body = trimmed.strip_prefix('/').unwrap_or(trimmed);
+    if body.is_empty() {
+        return Ok("/".into());
+    }
+    for tok in body.split('/') {
+        if tok.is_empty() {
+            return Err(bad("must not contain '//'"));
+        }
+        if !tok.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            return Err(bad("only letters, digits, '_' and '/' are allowed"));
+        }
+        if tok.starts_with(|c: char| c.is_ascii_digit()) {
+            return Err(bad("a token must not start with a digit"));
+        }
+    }
+    Ok(format!("/{body}"))
+}
+
+/// Parses the arguments after the program name.
+pub fn parse_ros_args<I, S>(args: I) -> Result<RosArgs, ArgsError>
+where
+    I: IntoIterator<Item = S>,
+    S: Into<String>,
+{
+    let args: Vec<String> = args.into_iter().map(Into::into).collect();
+    let mut out = RosArgs::default();
+    let mut i = 0;
+    let mut in_ros = false;
+    while i < args.len() {
+        let a = args[i].as_str();
+        i += 1;
+        if !in_ros {
+            match a {
+                "--ros-args" => in_ros = true,
+                "-h" | "--help" => out.help = true,
+                _ => return Err(ArgsError::Unexpected(a.into())),
+            }
+            continue;
+        }
+        let mut value = |flag: &str| -> Result<String, ArgsError> {
+            let v = args
+                .get(i)
+                .cloned()
+                .ok_or_else(|| ArgsError::MissingValue(flag.into()))?;
+            i += 1;
+            Ok(v)
+        };
+        match a {
+            "--" => in_ros = false,
+            "--ros-args" => {}
+            "-r" | "--remap" => {
+                let v = value(a)?;
+                let (node, from, to) = split_assignment(a, &v)?;
+                match from.as_str() {
+                    "__node" | "__name" => {
+                        check_node_name(&to)?;
+                        out.node_name = Some(to);
+                    }
+                    "__ns" => out.namespace = Some(normalise_namespace(&to)?),
+                    _ => out.remaps.push(Remap { node, from, to }),
+                }
+            }
+            "-p" | "--param" => {
+                let v = value(a)?;
+                let (node, name, value) = split_assignment(a, &v)?;
+                out.params
+                    .push(ParamSource::Assignment { node, name, value });
+            }
+            "--params-file" => out.params.push(ParamSource::File(PathBuf::from(value(a)?))),
+            "--log-level" => {
+                let v = value(a)?;
+                let level = v.rsplit(":=").next().unwrap_or(&v).to_ascii_lowercase();
+                if !matches!(
+                    level.as_str(),
+                    "debug" | "info" | "warn" | "error" | "fatal" | "unset"
+                ) {
+                    return Err(ArgsError::BadLogLevel(v));
+                }
+                out.log_level = Some(level);
+            }
+            "--disable-rosout-logs" => out.disable_rosout = true,
+            "--enable-rosout-logs" => out.disable_rosout = false,
+            "--disable-stdout-logs" => out.disable_stdout = true,
+            "--enable-stdout-logs" => out.disable_stdout = false,
+            "--disable-external-lib-logs" | "--enable-external-lib-logs" => {}
+            "--log-file-name" | "--log-config-file" => {
+                value(a)?;
+            }
+            "-e" | "--enclave" => return Err(ArgsError::Unsupported(a.into())),
+            _ => return Err(ArgsError::UnknownRosFlag(a.into())),
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn full_command_line() {
+        let a = parse_ros_args([
+            "--ros-args",
+            "-r",
+            "__node:=scan2",
+            "-r",
+            "__ns:=/robot1/",
+            "-r",
+            "scanner/range:=/r",
+            "-p",
+            "frame_rate_hz:=20.0",
+            "--params-file",
+            "p.yaml",
+            "-p",
+            "scan2:gain:=3",
+            "--log-level",
+            "DEBUG",
+        ])
+        .unwrap();
+        assert_eq!(a.node_name.as_deref(), Some("scan2"));
+        assert_eq!(a.namespace.as_deref(), Some("/robot1"));
+        assert_eq!(
+            a.remaps,
+            vec![Remap {
+                node: None,
+                from: "scanner/range".into(),
+                to: "/r".into()
+            }]
+        );
+        assert_eq!(a.params.len(), 3);
+        assert_eq!(
+            a.params[2],
+            ParamSource::Assignment {
+                node: Some("scan2".into()),
+                name: "gain".into(),
+                value: "3".into()
+            }
+        );
+        assert_eq!(a.log_level.as_deref(), Some("debug"));
+    }
+
+    #[test]
+    fn errors_are_specific() {
+        assert_eq!(
+            parse_ros_args(["foo"]).unwrap_err(),
+            ArgsError::Unexpected("foo".into())
+        );
+        assert_eq!(
+            parse_ros_args(["--ros-args", "-p"]).unwrap_err(),
+            ArgsError::MissingValue("-p".into())
+        );
+        assert!(matches!(
+            parse_ros_args(["--ros-args", "-p", "x=1"]),
+            Err(ArgsError::NoAssignment { .. })
+        ));
+        assert!(matches!(
+            parse_ros_args(["--ros-args", "--bogus"]),
+            Err(ArgsError::UnknownRosFlag(_))
+        ));
+        assert!(matches!(
+            parse_ros_args(["--ros-args", "--log-level", "loud"]),
+            Err(ArgsError::BadLogLevel(_))
+        ));
+        assert!(matches!(
+            parse_ros_args(["--ros-args", "-r", "__node:=9x"]),
+            Err(ArgsError::BadName { .. })
+        ));
+        assert!(matches!(
+            parse_ros_args(["--ros-args", "-r", "__ns:=/a//b"]),
+            Err(ArgsError::BadName { .. })
+        ));
+    }
+
+    #[test]
+    fn double_dash_ends_ros_args() {
+        assert!(matches!(
+            parse_ros_args(["--ros-args", "--", "x"]),
+            Err(ArgsError::Unexpected(_))
+        ));
+        assert!(parse_ros_args(["--ros-args", "--"]).is_ok());
+    }
+}

@@ -1,0 +1,93 @@
+//! Logging: `tracing` to stderr with an env filter, the `log` output of ros2-client and RustDDS
+//! bridged into it, and node logs forwarded to `/rosout`.
+
+use ros2_client::{NodeLoggingHandle, RosoutRaw, ros2::LogLevel};
+use std::sync::OnceLock;
+use tracing::{Event, Level, Subscriber};
+use tracing_subscriber::layer::{Context, SubscriberExt};
+use tracing_subscriber::util::SubscriberInitExt;
+use tracing_subscriber::{EnvFilter, Layer};
+
+/// Where `/rosout` records go once the node exists.
+static ROSOUT: OnceLock<(NodeLoggingHandle, String)> = OnceLock::new();
+
+struct RosoutLayer;
+
+struct MessageVisitor(String);
+
+impl tracing::field::Visit for MessageVisitor {
+    fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+        use std::fmt::Write as _;
+        if field.name() == "message" {
+            let _ = write!(self.0, "{value:?}");
+        } else {
+            let _ = write!(self.0, " {}={value:?}", field.name());
+        }
+    }
+}
+
+impl<S: Subscriber> Layer<S> for RosoutLayer {
+    fn on_event(&self, event: &Event<'_>, _ctx: Context<'_, S>) {
+        let Some((handle, name)) = ROSOUT.get() else {
+            return;
+        };
+        let meta = event.metadata();
+        // Only our own crates' records: RustDDS's internals stay on stderr.
+        if meta.target().starts_with("rustdds") || meta.target().starts_with("ros2_client") {
+            return;
+        }
+        let level = match *meta.level() {
+            Level::ERROR => LogLevel::Error,
+            Level::WARN => LogLevel::Warn,
+            Level::INFO => LogLevel::Info,
+            _ => LogLevel::Debug,
+        };
+        let mut v = MessageVisitor(String::new());
+        event.record(&mut v);
+        let Ok(now) = ros2_client::builtin_interfaces::Time::try_from(std::time::SystemTime::now())
+        else {
+            return;
+        };
+        handle.rosout_raw(
+            now,
+            level,
+            name,
+            &v.0,
+            meta.file().unwrap_or(""),
+            meta.module_path().unwrap_or(""),
+            meta.line().unwrap_or(0),
+        );
+    }
+}
+
+/// Installs the subscriber. `level` is the `--log-level` value; `RUST_LOG` refines it.
+pub fn init(level: Option<&str>, stdout: bool) {
+    let base = match level.unwrap_or("info") {
+        "debug" => "debug",
+        "warn" => "warn",
+        "error" | "fatal" => "error",
+        _ => "info",
+    };
+    // RustDDS is chatty at info; keep it at warn unless asked for with RUST_LOG.
+    let default = format!("{base},rustdds=warn,ros2_client=warn");
+    let filter = std::env::var("RUST_LOG")
+        .ok()
+        .and_then(|s| EnvFilter::try_new(s).ok())
+        .unwrap_or_else(|| EnvFilter::new(default));
+    let fmt = stdout.then(|| {
+        tracing_subscriber::fmt::layer()
+            .with_writer(std::io::stderr)
+            .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+            .with_target(false)
+    });
+    let _ = tracing_subscriber::registry()
+        .with(filter)
+        .with(fmt)
+        .with(RosoutLayer)
+        .try_init();
+}
+
+/// Starts forwarding records to `/rosout` for node `name`.
+pub fn attach_rosout(handle: NodeLoggingHandle, name: &str) {
+    let _ = ROSOUT.set((handle, name.to_string()));
+}
