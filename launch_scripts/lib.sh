@@ -1,0 +1,131 @@
+# Shared functions of the fts_sensing launch scripts (sourced, not run).
+#
+# A script sets NODES (node binaries to start, in order) and calls `fts_launch "$@"`.
+# Options (all optional):
+#   --ns NS             namespace of every node (default /fts)
+#   --domain ID         ROS_DOMAIN_ID (default: the environment's, else 0)
+#   --params FILE       extra params file for every node (YAML keyed node_name: ros__parameters:,
+#                       or /**:), applied after config/<node>.yaml
+#   --scenario FILE     scenario of scanner_driver (default: its built-in docking approach)
+#   --logs DIR          log folder (default logs/<script>-<date>)
+#   --profile P         cargo profile of the binaries: release (default) or debug
+#   --no-build          do not build; fail if a binary is missing
+#   --duration S        stop the set after S seconds (default: run until Ctrl-C)
+#   -- ARGS...          extra --ros-args for every node (e.g. -- --log-level debug)
+# One node exiting (or Ctrl-C) stops the whole set; a node that failed is named with the last
+# lines of its log.
+
+set -euo pipefail
+
+FTS_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+
+fts_usage() {
+  sed -n '3,17p' "$FTS_ROOT/launch_scripts/lib.sh" | sed 's/^# \{0,1\}//'
+}
+
+fts_die() { echo "$(basename "$0"): error: $*" >&2; exit 2; }
+
+fts_parse_args() {
+  FTS_NS="/fts"; FTS_PARAMS=""; FTS_SCENARIO=""; FTS_PROFILE="release"; FTS_BUILD=1
+  FTS_DURATION=""; FTS_EXTRA=(); FTS_LOGS=""
+  while [ $# -gt 0 ]; do
+    case "$1" in
+      --ns) FTS_NS="${2:?--ns needs a value}"; shift 2 ;;
+      --domain) export ROS_DOMAIN_ID="${2:?--domain needs a value}"; shift 2 ;;
+      --params) FTS_PARAMS="${2:?--params needs a file}"; shift 2 ;;
+      --scenario) FTS_SCENARIO="${2:?--scenario needs a file}"; shift 2 ;;
+      --logs) FTS_LOGS="${2:?--logs needs a folder}"; shift 2 ;;
+      --profile) FTS_PROFILE="${2:?--profile needs release or debug}"; shift 2 ;;
+      --no-build) FTS_BUILD=0; shift ;;
+      --duration) FTS_DURATION="${2:?--duration needs seconds}"; shift 2 ;;
+      -h|--help) fts_usage; exit 0 ;;
+      --) shift; FTS_EXTRA=("$@"); break ;;
+      *) fts_die "unknown option '$1' (see --help)" ;;
+    esac
+  done
+  case "$FTS_PROFILE" in release|debug) ;; *) fts_die "--profile must be release or debug, not '$FTS_PROFILE'" ;; esac
+  if [ -n "${ROS_DOMAIN_ID:-}" ] && ! [[ "$ROS_DOMAIN_ID" =~ ^[0-9]+$ && "$ROS_DOMAIN_ID" -le 232 ]]; then
+    fts_die "ROS_DOMAIN_ID='$ROS_DOMAIN_ID' is not a domain id (0..232)"
+  fi
+  [ -z "$FTS_PARAMS" ] || [ -f "$FTS_PARAMS" ] || fts_die "params file '$FTS_PARAMS' not found"
+  [ -z "$FTS_SCENARIO" ] || [ -f "$FTS_SCENARIO" ] || fts_die "scenario file '$FTS_SCENARIO' not found"
+  [ -z "$FTS_DURATION" ] || [[ "$FTS_DURATION" =~ ^[0-9]+([.][0-9]+)?$ ]] || fts_die "--duration must be seconds, not '$FTS_DURATION'"
+  FTS_LOGS="${FTS_LOGS:-$FTS_ROOT/logs/$(basename "$0" .sh)-$(date +%Y%m%d-%H%M%S)}"
+  export ROS_DISTRO="${ROS_DISTRO:-kilted}"
+}
+
+fts_bin_dir() { echo "${CARGO_TARGET_DIR:-$FTS_ROOT/target}/$FTS_PROFILE"; }
+
+fts_ensure_built() {
+  local missing=() b
+  for b in "$@"; do [ -x "$(fts_bin_dir)/$b" ] || missing+=("$b"); done
+  if [ "$FTS_BUILD" = 1 ]; then
+    command -v cargo >/dev/null || fts_die "cargo not found: install the Rust toolchain (https://rustup.rs)"
+    local flag=(); [ "$FTS_PROFILE" = release ] && flag=(--release)
+    local pkgs=(); for b in "$@"; do pkgs+=(--bin "$b"); done
+    echo "building ${*} ($FTS_PROFILE)..." >&2
+    (cd "$FTS_ROOT" && cargo build "${flag[@]}" "${pkgs[@]}" 2>&1 | grep -E "^(error|warning: unused)|Finished" >&2) \
+      || fts_die "cargo build failed (run: cargo build ${flag[*]} in $FTS_ROOT)"
+  elif [ ${#missing[@]} -gt 0 ]; then
+    fts_die "not built: ${missing[*]} (run: cargo build --release, or drop --no-build)"
+  fi
+}
+
+FTS_PIDS=(); FTS_NAMES=()
+
+# fts_start NODE [extra --ros-args...]
+fts_start() {
+  local node="$1"; shift
+  local args=(--ros-args -r "__ns:=$FTS_NS")
+  [ -f "$FTS_ROOT/config/$node.yaml" ] && args+=(--params-file "$FTS_ROOT/config/$node.yaml")
+  [ -n "$FTS_PARAMS" ] && args+=(--params-file "$FTS_PARAMS")
+  args+=("$@" "${FTS_EXTRA[@]}")
+  mkdir -p "$FTS_LOGS"
+  (cd "$FTS_ROOT" && exec "$(fts_bin_dir)/$node" "${args[@]}") >"$FTS_LOGS/$node.log" 2>&1 &
+  FTS_PIDS+=($!); FTS_NAMES+=("$node")
+  echo "started $node (pid $!, log $FTS_LOGS/$node.log)" >&2
+}
+
+fts_stop_all() {
+  local pid
+  for pid in "${FTS_PIDS[@]}"; do kill -INT "$pid" 2>/dev/null || true; done
+  local deadline=$((SECONDS + 5))
+  for pid in "${FTS_PIDS[@]}"; do
+    while kill -0 "$pid" 2>/dev/null && [ $SECONDS -lt $deadline ]; do sleep 0.1; done
+    kill -KILL "$pid" 2>/dev/null || true
+  done
+  wait 2>/dev/null || true
+}
+
+# Waits until a node exits (or Ctrl-C / the duration), stops the rest, reports the failure.
+fts_supervise() {
+  local stop_reason=""
+  trap 'stop_reason="interrupted"' INT TERM
+  local t0=$SECONDS
+  while [ -z "$stop_reason" ]; do
+    local i
+    for i in "${!FTS_PIDS[@]}"; do
+      if ! kill -0 "${FTS_PIDS[$i]}" 2>/dev/null; then
+        local rc=0; wait "${FTS_PIDS[$i]}" || rc=$?
+        stop_reason="${FTS_NAMES[$i]} exited with status $rc"
+        FTS_FAILED="${FTS_NAMES[$i]}"; FTS_FAILED_RC=$rc
+        break
+      fi
+    done
+    if [ -n "$FTS_DURATION" ] && awk "BEGIN{exit !($SECONDS - $t0 >= $FTS_DURATION)}"; then stop_reason="duration reached"; fi
+    [ -n "$stop_reason" ] || sleep 0.2
+  done
+  trap - INT TERM
+  echo "stopping the set: $stop_reason" >&2
+  fts_stop_all
+  if [ -n "${FTS_FAILED:-}" ]; then
+    echo "---- last lines of $FTS_LOGS/$FTS_FAILED.log ----" >&2
+    tail -n 15 "$FTS_LOGS/$FTS_FAILED.log" >&2 || true
+    [ "${FTS_FAILED_RC:-1}" = 0 ] || return 1
+  fi
+  return 0
+}
+
+fts_scenario_args() {
+  if [ -n "$FTS_SCENARIO" ]; then echo "-p scenario_file:=$FTS_SCENARIO"; fi
+}
