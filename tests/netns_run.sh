@@ -59,6 +59,6 @@ echo "netns_run: warning: no private network namespace: $why; restricting Fast D
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export FTS_DDS_LOCALHOST_ONLY=1
 export FASTDDS_DEFAULT_PROFILES_FILE="$TESTS_DIR/fastdds_localhost.xml"
-export FASTRTPS_DEFAULT_PROFILES_FILE="$TESTS_DIR/fastdds_localhost.xml"
+case "${ROS_DISTRO:-}" in humble|iron|jazzy) export FASTRTPS_DEFAULT_PROFILES_FILE="$TESTS_DIR/fastdds_localhost.xml" ;; esac
 export FTS_NET_ISOLATION=localhost
 exec "$@"
