@@ -341,9 +341,11 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
         labels
     };
     let cos_merge = p.merge_normal_angle_rad.cos();
+    // Before boundary pixels are reclaimed, cores are separated by the discontinuity band too.
+    let core_gap = p.adjacency_max_gap_px as usize + 2 * p.window_radius_px as usize + 1;
     loop {
         let labels = label_of(&regions);
-        let cts = contacts(&labels, &ctx.cloud.valid, w, h, p.adjacency_max_gap_px as usize);
+        let cts = contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
         let mut pairs: Vec<((u32, u32), usize)> = cts
             .iter()
             .filter(|(_, v)| {
@@ -402,6 +404,52 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
             let fit = new_fits.remove(&root).unwrap_or_else(|| old[root].fit.clone());
             regions.push(Region { pixels, core, fit });
         }
+        regions.sort_by_key(|r| r.pixels[0]);
+    }
+
+    // 3b. Planes split by an occluder: two regions both occluded (step contacts, the other
+    //     surface in front) by the same surface, whose union is one accepted plane.
+    loop {
+        let labels = label_of(&regions);
+        let cts = contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
+        let mut occluded_by: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
+        for (&(a, b), v) in &cts {
+            let jumps = v.iter().filter(|c| contact_is_jump(ctx.frame, p, c)).count();
+            if 2 * jumps <= v.len() || v.len() < p.min_edge_pixels as usize {
+                continue;
+            }
+            let a_front = v.iter().filter(|c| ctx.frame.range_m[c.a as usize] < ctx.frame.range_m[c.b as usize]).count();
+            let (front, back) = if 2 * a_front >= v.len() { (a, b) } else { (b, a) };
+            occluded_by.entry(front).or_default().push(back);
+        }
+        let mut merged = None;
+        'search: for backs in occluded_by.values() {
+            for (x, &a) in backs.iter().enumerate() {
+                for &b in &backs[x + 1..] {
+                    let (ra, rb) = (&regions[a as usize - 1], &regions[b as usize - 1]);
+                    let (SurfaceModel::Plane { normal: na, .. }, SurfaceModel::Plane { normal: nb, .. }) = (ra.fit.model, rb.fit.model)
+                    else {
+                        continue;
+                    };
+                    if na.dot(&nb) < cos_merge || cts.contains_key(&(a.min(b), a.max(b))) {
+                        continue;
+                    }
+                    let mut core: Vec<u32> = ra.core.iter().chain(&rb.core).copied().collect();
+                    core.sort_unstable();
+                    if let Some(fit) = ctx.fit_best(&core)
+                        && matches!(fit.model, SurfaceModel::Plane { .. })
+                    {
+                        merged = Some((a as usize - 1, b as usize - 1, core, fit));
+                        break 'search;
+                    }
+                }
+            }
+        }
+        let Some((a, b, core, fit)) = merged else { break };
+        let mut pixels: Vec<u32> = regions[a].pixels.iter().chain(&regions[b].pixels).copied().collect();
+        pixels.sort_unstable();
+        regions[a] = Region { pixels, core, fit };
+        regions.remove(b);
         regions.sort_by_key(|r| r.pixels[0]);
     }
 

@@ -1,1 +1,267 @@
-//! Conversions between the ROS messages of `fts_msgs` and the library types (lands with fts_msgs).
+//! Conversions between the ROS messages of `fts_msgs` and the library types: the four scanner
+//! topics into a [`RangeFrame`], a [`Segmentation`] into `fts_msgs/FeatureMap` and the mono8
+//! state and 16UC1 label images.
+
+use crate::{RangeFrame, Segmentation, SegmentationError, Stamp};
+use fts_msgs::builtin_interfaces::Time;
+use fts_msgs::geometry_msgs::{Point, Vector3 as MsgVector3};
+use fts_msgs::image::{image_from_pixels, pixels_from_image, ImageError, Pixel};
+use fts_msgs::msg::{Edge, FeatureMap, ScanInfo, Surface, Vertex};
+use fts_msgs::sensor_msgs::Image;
+use fts_msgs::std_msgs::Header;
+use nalgebra::Vector3;
+
+fn image_error(image: &'static str, e: ImageError) -> SegmentationError {
+    match e {
+        ImageError::WrongEncoding { expected, found } => SegmentationError::Encoding { image, found, expected },
+        ImageError::WrongSize { expected, found } => SegmentationError::Size {
+            image,
+            width: found.0,
+            height: found.1,
+            expected_width: expected.0,
+            expected_height: expected.1,
+        },
+        other => SegmentationError::Layout { image, problem: other.to_string() },
+    }
+}
+
+/// Reads a one-channel image of the given size, naming `image` in errors.
+pub fn read_image<P: Pixel>(image: &Image, name: &'static str, width: u32, height: u32) -> Result<Vec<P>, SegmentationError> {
+    if image.encoding != P::ENCODING {
+        return Err(SegmentationError::Encoding { image: name, found: image.encoding.clone(), expected: P::ENCODING });
+    }
+    if (image.width, image.height) != (width, height) {
+        return Err(SegmentationError::Size {
+            image: name,
+            width: image.width,
+            height: image.height,
+            expected_width: width,
+            expected_height: height,
+        });
+    }
+    if image.is_bigendian > 1 {
+        return Err(SegmentationError::Layout { image: name, problem: format!("is_bigendian = {}, expected 0 or 1", image.is_bigendian) });
+    }
+    pixels_from_image::<P>(image).map_err(|e| image_error(name, e))
+}
+
+fn stamp_of(t: &Time) -> Stamp {
+    Stamp { sec: t.sec, nanosec: t.nanosec }
+}
+
+fn time_of(s: Stamp) -> Time {
+    Time { sec: s.sec, nanosec: s.nanosec }
+}
+
+impl RangeFrame {
+    /// Builds a frame from the scanner topics of one frame, checking encodings (32FC1), sizes,
+    /// steps, byte order, that every stamp equals the range image's, and every ScanInfo array
+    /// length and value.
+    pub fn from_messages(
+        range: &Image,
+        range_sigma: &Image,
+        reflectance: &Image,
+        scan_info: &ScanInfo,
+    ) -> Result<RangeFrame, SegmentationError> {
+        let (w, h) = (range.width, range.height);
+        if w == 0 || h == 0 {
+            return Err(SegmentationError::Size {
+                image: "range",
+                width: w,
+                height: h,
+                expected_width: scan_info.width,
+                expected_height: scan_info.height,
+            });
+        }
+        let stamp = range.header.stamp;
+        for (name, t) in [
+            ("range_sigma", range_sigma.header.stamp),
+            ("reflectance", reflectance.header.stamp),
+            ("scan_info", scan_info.header.stamp),
+        ] {
+            if t != stamp {
+                return Err(SegmentationError::StampMismatch {
+                    image: name,
+                    found_sec: t.sec,
+                    found_nanosec: t.nanosec,
+                    expected_sec: stamp.sec,
+                    expected_nanosec: stamp.nanosec,
+                });
+            }
+        }
+        if (scan_info.width, scan_info.height) != (w, h) {
+            return Err(SegmentationError::Size {
+                image: "scan_info",
+                width: scan_info.width,
+                height: scan_info.height,
+                expected_width: w,
+                expected_height: h,
+            });
+        }
+        let range_m = read_image::<f32>(range, "range", w, h)?;
+        let range_sigma_m = read_image::<f32>(range_sigma, "range_sigma", w, h)?;
+        let refl = read_image::<f32>(reflectance, "reflectance", w, h)?;
+        let (wu, hu) = (w as usize, h as usize);
+        let len = |field: &'static str, found: usize, expected: usize| {
+            if found == expected { Ok(()) } else { Err(SegmentationError::ScanInfoLength { field, found, expected }) }
+        };
+        len("column_azimuth_rad", scan_info.column_azimuth_rad.len(), wu)?;
+        len("row_elevation_rad", scan_info.row_elevation_rad.len(), hu)?;
+        len("row_time_offset_s", scan_info.row_time_offset_s.len(), hu)?;
+        len("column_time_offset_s", scan_info.column_time_offset_s.len(), wu)?;
+        len("row_reference_from_scanner", scan_info.row_reference_from_scanner.len(), hu)?;
+        let mut rots = Vec::with_capacity(hu);
+        for (index, q) in scan_info.row_reference_from_scanner.iter().enumerate() {
+            let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
+            let unit = q.to_unit().filter(|_| (norm - 1.0).abs() <= 1e-3).ok_or_else(|| SegmentationError::ScanInfoValue {
+                field: "row_reference_from_scanner",
+                index,
+                problem: format!("quaternion ({}, {}, {}, {}) has norm {norm}, expected 1", q.x, q.y, q.z, q.w),
+            })?;
+            rots.push(unit);
+        }
+        RangeFrame::new(
+            wu,
+            hu,
+            range_m,
+            range_sigma_m,
+            refl,
+            scan_info.column_azimuth_rad.clone(),
+            scan_info.row_elevation_rad.clone(),
+            rots,
+            stamp_of(&stamp),
+            range.header.frame_id.clone(),
+        )
+    }
+}
+
+fn pt(v: &Vector3<f64>) -> Point {
+    Point { x: v.x, y: v.y, z: v.z }
+}
+
+fn vec3(v: &Vector3<f64>) -> MsgVector3 {
+    MsgVector3 { x: v.x, y: v.y, z: v.z }
+}
+
+impl Segmentation {
+    /// Header of every output message: the frame's stamp and frame id.
+    pub fn header(&self) -> Header {
+        Header { stamp: time_of(self.stamp), frame_id: self.frame_id.clone() }
+    }
+
+    /// The state image, mono8 with the codes [`crate::STATE_INVALID`] (0), [`crate::STATE_FLAT`]
+    /// (1), [`crate::STATE_ROOF`] (2), [`crate::STATE_STEP`] (3).
+    pub fn states_image(&self) -> Image {
+        image_from_pixels(self.header(), self.width as u32, self.height as u32, &self.states)
+    }
+
+    /// The label image, 16UC1 surface ids (0 = none); ids are `FeatureMap.surfaces[k].id`.
+    pub fn labels_image(&self) -> Image {
+        image_from_pixels(self.header(), self.width as u32, self.height as u32, &self.labels)
+    }
+
+    /// The composite symbolic feature map.
+    pub fn to_feature_map(&self) -> FeatureMap {
+        let surfaces = self
+            .surfaces
+            .iter()
+            .map(|s| {
+                let r#type = match s.fit.model {
+                    crate::SurfaceModel::Plane { .. } => Surface::TYPE_PLANE,
+                    crate::SurfaceModel::Cylinder { .. } => Surface::TYPE_CYLINDER,
+                    crate::SurfaceModel::Sphere { .. } => Surface::TYPE_SPHERE,
+                };
+                let cov = &s.fit.covariance;
+                let k = cov.nrows();
+                let parameter_covariance = (0..k * k).map(|i| cov[(i / k, i % k)]).collect();
+                Surface {
+                    id: s.id,
+                    r#type,
+                    parameters: s.fit.model.parameters(),
+                    parameter_covariance,
+                    normal: vec3(&s.normal),
+                    centroid: pt(&s.centroid),
+                    area_m2: s.area_m2,
+                    boundary: s.boundary.iter().map(pt).collect(),
+                    pixel_count: s.pixel_count,
+                    mean_reflectance: s.mean_reflectance,
+                    fit_rms_m: s.fit.rms_m,
+                    adjacent_surface_ids: s.adjacent_surface_ids.clone(),
+                }
+            })
+            .collect();
+        let edges = self
+            .edges
+            .iter()
+            .map(|e| Edge {
+                id: e.id,
+                r#type: e.kind.code(),
+                surface_a: e.surface_a,
+                surface_b: e.surface_b,
+                occluding_surface: e.occluding_surface,
+                start: pt(&e.start),
+                end: pt(&e.end),
+                direction: vec3(&e.direction),
+                dihedral_angle_rad: e.dihedral_angle_rad,
+                pixel_count: e.pixel_count,
+            })
+            .collect();
+        let vertices = self
+            .vertices
+            .iter()
+            .map(|v| {
+                let mut c = [0.0; 9];
+                for (i, x) in c.iter_mut().enumerate() {
+                    *x = v.covariance[(i / 3, i % 3)];
+                }
+                Vertex {
+                    id: v.id,
+                    position: pt(&v.position),
+                    position_covariance: c,
+                    surface_ids: v.surface_ids.clone(),
+                    edge_ids: v.edge_ids.clone(),
+                }
+            })
+            .collect();
+        FeatureMap {
+            header: self.header(),
+            image_width: self.width as u32,
+            image_height: self.height as u32,
+            surfaces,
+            edges,
+            vertices,
+            noise_regions: self.noise_regions,
+            noise_pixels: self.noise_pixels,
+            valid_pixels: self.valid_pixels,
+        }
+    }
+}
+
+/// Reads a ground-truth label image (16UC1 = `fts_msgs::image::encodings::TYPE_16UC1`, e.g. `/fts/sim/labels`) of the given size.
+pub fn labels_from_image(image: &Image, width: u32, height: u32) -> Result<Vec<u16>, SegmentationError> {
+    read_image::<u16>(image, "labels", width, height)
+}
+
+/// Messages of a frame (range, range_sigma, reflectance, scan_info) built from a [`RangeFrame`]:
+/// the inverse of [`RangeFrame::from_messages`], for tests and replay.
+pub fn frame_to_messages(frame: &RangeFrame) -> (Image, Image, Image, ScanInfo) {
+    let header = Header { stamp: time_of(frame.stamp), frame_id: frame.frame_id.clone() };
+    let (w, h) = (frame.width as u32, frame.height as u32);
+    let info = ScanInfo {
+        header: header.clone(),
+        width: w,
+        height: h,
+        column_azimuth_rad: frame.column_azimuth_rad.clone(),
+        row_elevation_rad: frame.row_elevation_rad.clone(),
+        row_time_offset_s: vec![0.0; frame.height],
+        column_time_offset_s: vec![0.0; frame.width],
+        row_reference_from_scanner: frame.row_reference_from_scanner.iter().map(|q| (*q).into()).collect(),
+        ..Default::default()
+    };
+    (
+        image_from_pixels(header.clone(), w, h, &frame.range_m),
+        image_from_pixels(header.clone(), w, h, &frame.range_sigma_m),
+        image_from_pixels(header, w, h, &frame.reflectance),
+        info,
+    )
+}
