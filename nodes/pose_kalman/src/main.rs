@@ -1,0 +1,566 @@
+//! `pose_kalman`: the ROS 2 node around the [`pose_kalman`] filter (paper section 2, Table 1).
+//!
+//! Subscribes (under the node namespace, default `/fts`):
+//! * `matching/pose` (geometry_msgs/PoseWithCovarianceStamped): the model matcher's pose measurement;
+//! * `matching/match` (fts_msgs/ModelMatch), when `use_equivalent_poses` is true: the same measurement with
+//!   the model's symmetry-equivalent poses. The pose and the match of one frame share a stamp: whichever
+//!   arrives first is used, the other is counted as `measurements.duplicate_stamp` and ignored (a pose that
+//!   failed the gate as a flipped symmetric pose is superseded by the match of the same stamp). Matches
+//!   with `matched = false` are counted (`matches.no_match`), not used.
+//!
+//! Both inputs use the SENSOR preset (best effort), which matches reliable and best-effort publishers alike
+//! (robot_localization's choice); `qos_overrides.<topic>.subscription.reliability` changes it.
+//!
+//! Publishes at `publish_rate_hz` (default 50 Hz) the filter's prediction to the current ROS time:
+//! `target/pose` (PoseWithCovarianceStamped), `target/odometry` (nav_msgs/Odometry: pose in
+//! `reference_frame`, twist in `target_frame` axes, the angular part relative to the reference frame), TF
+//! `reference_frame -> target_frame`, and `target/docking_state` (fts_msgs/DockingState, Table 1 with 1σ),
+//! all RELIABLE. While no estimate exists or the track is lost, only `target/docking_state` is published,
+//! with `valid = false` (quantities NaN before the first measurement). `/diagnostics` carries the status,
+//! the time since the last accepted measurement, the filter's counters (`filter.*`) and the 1σ of position
+//! and attitude; every rejected measurement raises a WARN naming the reason.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use fts_msgs::builtin_interfaces::Time;
+use fts_msgs::geometry_msgs::{
+    self as gm, PoseWithCovariance, PoseWithCovarianceStamped, Transform, TransformStamped, Twist,
+    TwistWithCovariance,
+};
+use fts_msgs::msg::{DockingState, ModelMatch};
+use fts_msgs::nav_msgs::Odometry;
+use fts_msgs::std_msgs::Header;
+use fts_msgs::tf2_msgs::TFMessage;
+use fts_node::{Diagnostics, FtsNode, NodeParams, Qos};
+use nalgebra::{Quaternion, Vector3};
+use pose_kalman::{
+    Accepted, Counters, Error, Estimate, Params, PoseFilter, PoseMeasurement, Rejection,
+};
+use serde::{Deserialize, Serialize};
+
+/// The library's parameters, as the node's ROS parameters (same names, same defaults).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+struct NodeConfig(Params);
+
+impl NodeParams for NodeConfig {
+    fn validate(&self) -> Result<(), String> {
+        self.0.validate().map_err(|e| match e {
+            Error::InvalidParameter {
+                name,
+                value,
+                allowed,
+            } => format!("{name} = {value}: must be in {allowed}"),
+        })
+    }
+}
+
+fn main() -> ExitCode {
+    fts_node::main::<NodeConfig, _, _>("pose_kalman", |node| async move { run(node).await })
+}
+
+/// Logs each key at most once a second.
+struct Throttle(std::collections::HashMap<&'static str, Instant>);
+
+impl Throttle {
+    fn ready(&mut self, key: &'static str) -> bool {
+        let now = Instant::now();
+        match self.0.get(key) {
+            Some(t) if now.duration_since(*t) < Duration::from_secs(1) => false,
+            _ => {
+                self.0.insert(key, now);
+                true
+            }
+        }
+    }
+}
+
+async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
+    let params = node.params().0;
+    let mut filter = PoseFilter::new(&params)?;
+    let pose_sub = node.subscription::<PoseWithCovarianceStamped>("matching/pose", Qos::Sensor)?;
+    let match_sub = if params.use_equivalent_poses {
+        Some(node.subscription::<ModelMatch>("matching/match", Qos::Sensor)?)
+    } else {
+        None
+    };
+    let pose_pub = node.publisher::<PoseWithCovarianceStamped>("target/pose", Qos::State)?;
+    let odom_pub = node.publisher::<Odometry>("target/odometry", Qos::State)?;
+    let dock_pub = node.publisher::<DockingState>("target/docking_state", Qos::State)?;
+    let tf_pub = if params.publish_tf {
+        Some(node.tf_publisher()?)
+    } else {
+        None
+    };
+    let diag = node.diagnostics();
+    let mut throttle = Throttle(Default::default());
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / params.publish_rate_hz));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    loop {
+        tokio::select! {
+            _ = tick.tick() => {
+                let now = node.now().as_secs_f64();
+                let est = filter.estimate(now);
+                report(&diag, &filter, est.as_ref());
+                let mut publish_errors = Vec::new();
+                if let Err(e) = dock_pub.publish(docking_message(&params, est.as_ref(), now)) {
+                    publish_errors.push(e);
+                }
+                if let Some(e) = est.as_ref().filter(|e| e.is_valid()) {
+                    if let Err(err) = pose_pub.publish(pose_message(&params, e)) {
+                        publish_errors.push(err);
+                    }
+                    if let Err(err) = odom_pub.publish(odometry_message(&params, e)) {
+                        publish_errors.push(err);
+                    }
+                    if let Some(tf) = &tf_pub {
+                        if let Err(err) = tf.publish(tf_message(&params, e)) {
+                            publish_errors.push(err);
+                        }
+                    }
+                }
+                for e in publish_errors {
+                    if throttle.ready("publish") {
+                        tracing::warn!("{e:#}");
+                    }
+                }
+                diag.tick("published");
+            }
+            m = pose_sub.recv() => {
+                diag.tick("received.pose");
+                let meas = check_frame(&params, &m.header)
+                    .map(|()| measurement(&m.header, &m.pose, &[]));
+                handle(&mut filter, &diag, &mut throttle, "pose", meas);
+            }
+            m = recv_optional(&match_sub) => {
+                diag.tick("received.match");
+                if !m.matched {
+                    diag.count("matches.no_match");
+                    continue;
+                }
+                let meas = check_frame(&params, &m.header)
+                    .map(|()| measurement(&m.header, &m.pose, &m.equivalent_poses));
+                handle(&mut filter, &diag, &mut throttle, "match", meas);
+            }
+        }
+    }
+}
+
+async fn recv_optional<M: fts_msgs::RosMessage>(s: &Option<fts_node::Subscription<M>>) -> M {
+    match s {
+        Some(s) => s.recv().await,
+        None => std::future::pending().await,
+    }
+}
+
+fn check_frame(params: &Params, header: &Header) -> Result<(), String> {
+    if header.frame_id == params.reference_frame {
+        Ok(())
+    } else {
+        Err(format!(
+            "measurement in frame '{}', expected reference_frame '{}'",
+            header.frame_id, params.reference_frame
+        ))
+    }
+}
+
+fn to_pose(p: &gm::Pose) -> pose_kalman::Pose {
+    pose_kalman::Pose {
+        position_m: Vector3::new(p.position.x, p.position.y, p.position.z),
+        orientation: Quaternion::new(
+            p.orientation.w,
+            p.orientation.x,
+            p.orientation.y,
+            p.orientation.z,
+        ),
+    }
+}
+
+fn measurement(
+    header: &Header,
+    pose: &PoseWithCovariance,
+    equivalents: &[gm::Pose],
+) -> PoseMeasurement {
+    PoseMeasurement {
+        stamp_s: header.stamp.as_secs_f64(),
+        pose: to_pose(&pose.pose),
+        covariance: pose.covariance,
+        equivalent_poses: equivalents.iter().map(to_pose).collect(),
+    }
+}
+
+fn handle(
+    filter: &mut PoseFilter,
+    diag: &Diagnostics,
+    throttle: &mut Throttle,
+    source: &'static str,
+    meas: Result<PoseMeasurement, String>,
+) {
+    let m = match meas {
+        Ok(m) => m,
+        Err(e) => {
+            diag.warn("rejected.frame", e.clone());
+            if throttle.ready("frame") {
+                tracing::warn!("{source}: {e}");
+            }
+            return;
+        }
+    };
+    let before = *filter.counters();
+    let result = filter.process(&m);
+    let after = *filter.counters();
+    for (key, n, what) in [
+        (
+            "measurements.floored_variances",
+            after.floored_variances - before.floored_variances,
+            "zero, negative or tiny variances raised to the floor",
+        ),
+        (
+            "measurements.repaired_covariances",
+            after.repaired_covariances - before.repaired_covariances,
+            "covariance not positive definite: correlations dropped",
+        ),
+        (
+            "measurements.renormalised_quaternions",
+            after.renormalised_quaternions - before.renormalised_quaternions,
+            "orientation quaternion not normalised",
+        ),
+        (
+            "measurements.dropped_equivalent_poses",
+            after.dropped_equivalent_poses - before.dropped_equivalent_poses,
+            "invalid equivalent poses dropped",
+        ),
+    ] {
+        if n > 0 {
+            diag.warn(key, format!("{source}: {n} {what}"));
+        }
+    }
+    match result {
+        Ok(Accepted::Initialised { reinitialised }) => {
+            diag.tick("measurements.accepted");
+            tracing::info!(
+                "{} from {source} at t = {:.3} s",
+                if reinitialised {
+                    "re-initialised"
+                } else {
+                    "initialised"
+                },
+                m.stamp_s
+            );
+        }
+        Ok(Accepted::Updated { .. }) => diag.tick("measurements.accepted"),
+        Err(Rejection::Duplicate { .. }) => diag.count("measurements.duplicate_stamp"),
+        Err(e) => {
+            let key = match e {
+                Rejection::Invalid(_) => "rejected.invalid",
+                Rejection::Gated { .. } => "rejected.outlier",
+                Rejection::TooOld { .. } => "rejected.late",
+                _ => "rejected.numerical",
+            };
+            diag.warn(key, e.to_string());
+            if throttle.ready(key) {
+                tracing::warn!("{source} at t = {:.3} s: {e}", m.stamp_s);
+            }
+        }
+    }
+}
+
+fn report(diag: &Diagnostics, filter: &PoseFilter, est: Option<&Estimate>) {
+    let Counters {
+        received,
+        accepted,
+        rejected_invalid,
+        rejected_outlier,
+        rejected_late,
+        duplicates,
+        rejected_numerical,
+        refiltered,
+        floored_variances,
+        repaired_covariances,
+        renormalised_quaternions,
+        dropped_equivalent_poses,
+        equivalent_pose_used,
+        initialisations,
+        reinitialisations,
+    } = *filter.counters();
+    for (k, v) in [
+        ("filter.received", received),
+        ("filter.accepted", accepted),
+        ("filter.rejected_invalid", rejected_invalid),
+        ("filter.rejected_outlier", rejected_outlier),
+        ("filter.rejected_late", rejected_late),
+        ("filter.duplicates", duplicates),
+        ("filter.rejected_numerical", rejected_numerical),
+        ("filter.refiltered_late", refiltered),
+        ("filter.floored_variances", floored_variances),
+        ("filter.repaired_covariances", repaired_covariances),
+        ("filter.renormalised_quaternions", renormalised_quaternions),
+        ("filter.dropped_equivalent_poses", dropped_equivalent_poses),
+        ("filter.equivalent_pose_used", equivalent_pose_used),
+        ("filter.initialisations", initialisations),
+        ("filter.reinitialisations", reinitialisations),
+    ] {
+        diag.set(k, v);
+    }
+    match est {
+        Some(e) => {
+            diag.set("status", e.status.as_str());
+            diag.set(
+                "time_since_measurement_s",
+                format!("{:.3}", e.time_since_measurement_s),
+            );
+            let p = &e.covariance;
+            diag.set(
+                "position_sigma_m",
+                format!("{:.4}", (p[(0, 0)] + p[(1, 1)] + p[(2, 2)]).sqrt()),
+            );
+            diag.set(
+                "attitude_sigma_rad",
+                format!("{:.5}", (p[(6, 6)] + p[(7, 7)] + p[(8, 8)]).sqrt()),
+            );
+        }
+        None => {
+            diag.set("status", "initialising (no measurement yet)");
+            diag.set("time_since_measurement_s", "inf");
+        }
+    }
+}
+
+fn header(params: &Params, stamp_s: f64) -> Header {
+    Header::new(Time::from_secs_f64(stamp_s), params.reference_frame.clone())
+}
+
+fn pose_of(e: &Estimate) -> gm::Pose {
+    let p = e.state.position_m;
+    let q = e.state.attitude;
+    gm::Pose {
+        position: gm::Point {
+            x: p.x,
+            y: p.y,
+            z: p.z,
+        },
+        orientation: gm::Quaternion {
+            x: q.i,
+            y: q.j,
+            z: q.k,
+            w: q.w,
+        },
+    }
+}
+
+fn pose_message(params: &Params, e: &Estimate) -> PoseWithCovarianceStamped {
+    PoseWithCovarianceStamped {
+        header: header(params, e.stamp_s),
+        pose: PoseWithCovariance {
+            pose: pose_of(e),
+            covariance: e.pose_covariance(),
+        },
+    }
+}
+
+fn v3(v: &Vector3<f64>) -> gm::Vector3 {
+    gm::Vector3 {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    }
+}
+
+fn odometry_message(params: &Params, e: &Estimate) -> Odometry {
+    let (lin, ang, cov) = e.body_twist();
+    Odometry {
+        header: header(params, e.stamp_s),
+        child_frame_id: params.target_frame.clone(),
+        pose: PoseWithCovariance {
+            pose: pose_of(e),
+            covariance: e.pose_covariance(),
+        },
+        twist: TwistWithCovariance {
+            twist: Twist {
+                linear: v3(&lin),
+                angular: v3(&ang),
+            },
+            covariance: cov,
+        },
+    }
+}
+
+fn tf_message(params: &Params, e: &Estimate) -> TFMessage {
+    let p = pose_of(e);
+    TFMessage {
+        transforms: vec![TransformStamped {
+            header: header(params, e.stamp_s),
+            child_frame_id: params.target_frame.clone(),
+            transform: Transform {
+                translation: gm::Vector3 {
+                    x: p.position.x,
+                    y: p.position.y,
+                    z: p.position.z,
+                },
+                rotation: p.orientation,
+            },
+        }],
+    }
+}
+
+fn docking_message(params: &Params, est: Option<&Estimate>, now_s: f64) -> DockingState {
+    let Some(e) = est else {
+        let nan = f64::NAN;
+        let nan3 = gm::Vector3 {
+            x: nan,
+            y: nan,
+            z: nan,
+        };
+        return DockingState {
+            header: header(params, now_s),
+            valid: false,
+            status: "initialising".into(),
+            time_since_measurement_s: f64::INFINITY,
+            range_m: nan,
+            range_sigma_m: nan,
+            range_rate_mps: nan,
+            range_rate_sigma_mps: nan,
+            azimuth_rad: nan,
+            azimuth_sigma_rad: nan,
+            elevation_rad: nan,
+            elevation_sigma_rad: nan,
+            azimuth_rate_radps: nan,
+            azimuth_rate_sigma_radps: nan,
+            elevation_rate_radps: nan,
+            elevation_rate_sigma_radps: nan,
+            roll_rad: nan,
+            roll_sigma_rad: nan,
+            pitch_rad: nan,
+            pitch_sigma_rad: nan,
+            yaw_rad: nan,
+            yaw_sigma_rad: nan,
+            attitude_rate_radps: nan3.clone(),
+            attitude_rate_sigma_radps: nan3,
+        };
+    };
+    let d = e.docking();
+    let [wx, wy, wz] = d.attitude_rate_radps;
+    DockingState {
+        header: header(params, e.stamp_s),
+        valid: e.is_valid(),
+        status: e.status.as_str().into(),
+        time_since_measurement_s: e.time_since_measurement_s,
+        range_m: d.range_m.value,
+        range_sigma_m: d.range_m.sigma,
+        range_rate_mps: d.range_rate_mps.value,
+        range_rate_sigma_mps: d.range_rate_mps.sigma,
+        azimuth_rad: d.azimuth_rad.value,
+        azimuth_sigma_rad: d.azimuth_rad.sigma,
+        elevation_rad: d.elevation_rad.value,
+        elevation_sigma_rad: d.elevation_rad.sigma,
+        azimuth_rate_radps: d.azimuth_rate_radps.value,
+        azimuth_rate_sigma_radps: d.azimuth_rate_radps.sigma,
+        elevation_rate_radps: d.elevation_rate_radps.value,
+        elevation_rate_sigma_radps: d.elevation_rate_radps.sigma,
+        roll_rad: d.roll_rad.value,
+        roll_sigma_rad: d.roll_rad.sigma,
+        pitch_rad: d.pitch_rad.value,
+        pitch_sigma_rad: d.pitch_rad.sigma,
+        yaw_rad: d.yaw_rad.value,
+        yaw_sigma_rad: d.yaw_rad.sigma,
+        attitude_rate_radps: gm::Vector3 {
+            x: wx.value,
+            y: wy.value,
+            z: wz.value,
+        },
+        attitude_rate_sigma_radps: gm::Vector3 {
+            x: wx.sigma,
+            y: wy.sigma,
+            z: wz.sigma,
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use nalgebra::UnitQuaternion;
+
+    fn pose_msg(stamp_s: f64, q: UnitQuaternion<f64>) -> PoseWithCovarianceStamped {
+        let mut covariance = [0.0; 36];
+        for i in 0..6 {
+            covariance[7 * i] = if i < 3 { 1e-4 } else { 1e-5 };
+        }
+        PoseWithCovarianceStamped {
+            header: Header::new(Time::from_secs_f64(stamp_s), "scanner_optical_frame"),
+            pose: PoseWithCovariance {
+                pose: gm::Pose {
+                    position: gm::Point {
+                        x: 0.5,
+                        y: -0.2,
+                        z: 12.0,
+                    },
+                    orientation: gm::Quaternion {
+                        x: q.i,
+                        y: q.j,
+                        z: q.k,
+                        w: q.w,
+                    },
+                },
+                covariance,
+            },
+        }
+    }
+
+    #[test]
+    fn node_config_is_the_library_params_flat() {
+        let json = serde_json::to_value(NodeConfig::default()).unwrap();
+        assert_eq!(json["publish_rate_hz"], 50.0);
+        assert_eq!(json["process_model"], "constant_velocity");
+        let bad = NodeConfig(Params {
+            publish_rate_hz: 0.0,
+            ..Params::default()
+        });
+        assert_eq!(
+            bad.validate().unwrap_err(),
+            "publish_rate_hz = 0: must be in (0, 1000]"
+        );
+    }
+
+    #[test]
+    fn messages_round_trip_the_measurement() {
+        let params = Params::default();
+        let mut f = PoseFilter::new(&params).unwrap();
+        let q = UnitQuaternion::from_euler_angles(0.1, -0.4, 2.9);
+        let m = pose_msg(100.0, q);
+        check_frame(&params, &m.header).unwrap();
+        f.process(&measurement(&m.header, &m.pose, &[])).unwrap();
+        let e = f.estimate(100.0).unwrap();
+        let out = pose_message(&params, &e);
+        assert_eq!(out.header.frame_id, "scanner_optical_frame");
+        assert_eq!(out.header.stamp, m.header.stamp);
+        assert!((out.pose.pose.position.z - 12.0).abs() < 1e-12);
+        let o = out.pose.pose.orientation;
+        let back = UnitQuaternion::new_normalize(Quaternion::new(o.w, o.x, o.y, o.z));
+        assert!(back.angle_to(&q) < 1e-12);
+        assert!(
+            (out.pose.covariance[0] - 1e-4).abs() < 1e-15
+                && (out.pose.covariance[35] - 1e-5).abs() < 1e-15
+        );
+        let odom = odometry_message(&params, &e);
+        assert_eq!(odom.child_frame_id, "target");
+        let tf = tf_message(&params, &e);
+        assert_eq!(tf.transforms[0].transform.rotation, o);
+        let d = docking_message(&params, Some(&e), 100.0);
+        assert!(d.valid);
+        assert_eq!(d.status, "initialising");
+        assert!((d.range_m - (0.5f64 * 0.5 + 0.04 + 144.0).sqrt()).abs() < 1e-12);
+        let none = docking_message(&params, None, 1.0);
+        assert!(!none.valid && none.range_m.is_nan());
+    }
+
+    #[test]
+    fn wrong_frame_is_refused_with_its_name() {
+        let mut m = pose_msg(1.0, UnitQuaternion::identity());
+        m.header.frame_id = "base_link".into();
+        let e = check_frame(&Params::default(), &m.header).unwrap_err();
+        assert!(e.contains("base_link") && e.contains("scanner_optical_frame"));
+    }
+}
