@@ -30,8 +30,11 @@ def ids(builders):
 def rust_encodings(tmp_path_factory):
     out = tmp_path_factory.mktemp("rust_cdr")
     env = dict(os.environ, FTS_WRITE_RUST_CDR=str(out))
+    cmd = ["cargo", "test", "--quiet", "-p", "fts_msgs", "--test", "golden_cdr"]
+    if os.environ.get("FTS_CARGO_PROFILE") == "release":
+        cmd.append("--release")
     r = subprocess.run(
-        ["cargo", "test", "--quiet", "-p", "fts_msgs", "--test", "golden_cdr"],
+        cmd,
         cwd=REPO_DIR, env=env, capture_output=True, text=True, timeout=900,
     )
     assert r.returncode == 0, f"cargo test -p fts_msgs --test golden_cdr failed:\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
