@@ -1,0 +1,59 @@
+# model_matching node parameters (nodes/model_matching/src/params.rs: MatchParams). Every value below is
+# the default; units are in the names (SI, radians).
+model_matching:
+  ros__parameters:
+    # Directory of the model library (*.yaml in fts_models format), relative to the working directory.
+    model_directory: config/models
+    # Model ids to match against; empty = every model in the directory.
+    model_ids: []
+    # Scene surfaces with fewer pixels are ignored.
+    min_surface_pixels: 12
+    # At most this many scene surfaces (largest first) enter the interpretation tree (<= 16).
+    max_scene_surfaces: 8
+    # Minimum scene surfaces matched to model faces for a hypothesis.
+    min_matched_surfaces: 2
+    # Tolerance on angles between normals/axes beyond their measured uncertainty [rad] (4 deg).
+    normal_angle_tolerance_rad: 0.07
+    # Tolerance on centroid-to-plane distance ranges and offsets [m].
+    distance_tolerance_m: 0.08
+    # A scene surface may be at most this factor larger than its model face (>= 1).
+    area_tolerance_factor: 1.3
+    # Relative tolerance on cylinder and sphere radii [0..1].
+    radius_tolerance_factor: 0.25
+    # A scene roof edge must be a model edge of the same convexity.
+    use_edge_constraints: true
+    # Complete interpretations evaluated per model.
+    max_hypotheses_per_model: 128
+    # Interpretation-tree nodes expanded per model (worst-case guard).
+    max_tree_nodes_per_model: 20000
+    # Hypotheses per model verified against the range points.
+    verified_hypotheses_per_model: 8
+    # Gauss-Newton iterations of the feature-level pose refinement.
+    refinement_iterations: 10
+    # Floors on the 1-sigma uncertainty of scene normals [rad] and offsets/points [m] used by the fit.
+    min_normal_sigma_rad: 0.002
+    min_offset_sigma_m: 0.003
+    # Refine the pose by point-to-plane least squares on the verified range points.
+    refine_with_range_points: true
+    # Approximate range pixels ray cast per verified hypothesis.
+    verification_samples: 1500
+    # Inlier tolerance: range_tolerance_m + range_tolerance_fraction * range [m].
+    range_tolerance_m: 0.05
+    range_tolerance_fraction: 0.002
+    # Weight of a predicted surface without a return relative to a see-through violation [0..1].
+    missing_return_weight: 0.5
+    # Minimum score [0..1] and inlier fraction [0..1] of the best model for a match.
+    min_score: 0.6
+    min_inlier_fraction: 0.5
+    # Tracking gates around the predicted pose: normal angle [rad] and plane distance [m].
+    tracking_angle_gate_rad: 0.15
+    tracking_distance_gate_m: 0.3
+    # Fall back to acquisition when tracking fails.
+    tracking_fallback_to_acquisition: true
+    # Predictions older than this are ignored [s].
+    tracking_max_prediction_age_s: 2.0
+    # Poses closer than this are one hypothesis / one symmetric copy [rad], [m].
+    duplicate_pose_angle_rad: 0.05
+    duplicate_pose_distance_m: 0.1
+    # Minimum angle of a feature-point triangle in the three-point construction [rad].
+    min_triangle_angle_rad: 0.05

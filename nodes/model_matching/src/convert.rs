@@ -1,0 +1,266 @@
+//! Conversions between the `fts_msgs` messages and the matcher's types, with input checks: a malformed
+//! surface (NaN, wrong parameter count, non-unit normal, negative area) is skipped and counted, never
+//! trusted; a malformed message (duplicate ids, image size or encoding mismatch) is an error.
+
+use crate::matcher::MatchOutcome;
+use crate::scene::{EdgeType, RangeFrame, Scene, SceneEdge, SceneSurface, SceneVertex, SurfaceKind};
+use fts_msgs::geometry_msgs::{Pose, PoseWithCovariance, PoseWithCovarianceStamped};
+use fts_msgs::msg::{CandidateScore, Correspondence, Edge, FeatureMap, FeaturePoint, ModelMatch, ScanInfo, Surface};
+use fts_msgs::sensor_msgs::Image;
+use fts_msgs::std_msgs::Header;
+use nalgebra::{DMatrix, Matrix3, Point3, Vector3};
+
+/// A malformed input message.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum InputError {
+    /// Two surfaces share an id.
+    #[error("feature map: surface id {0} appears twice")]
+    DuplicateSurfaceId(u32),
+    /// The range image cannot be read.
+    #[error("range image: {0}")]
+    Image(String),
+    /// The range image and scan info disagree or the scan info is inconsistent.
+    #[error("range image / scan info: {0}")]
+    Scan(String),
+}
+
+/// What the conversion of a feature map skipped, for `/diagnostics`.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct InputReport {
+    /// Surfaces skipped, with the reason.
+    pub skipped_surfaces: Vec<(u32, String)>,
+    /// Edges skipped (unknown type or surface).
+    pub skipped_edges: usize,
+    /// Vertices skipped (non-finite).
+    pub skipped_vertices: usize,
+}
+
+fn finite_point(p: &fts_msgs::geometry_msgs::Point) -> Option<Point3<f64>> {
+    let q = Point3::new(p.x, p.y, p.z);
+    q.coords.iter().all(|c| c.is_finite()).then_some(q)
+}
+
+fn finite_vec(v: &fts_msgs::geometry_msgs::Vector3) -> Option<Vector3<f64>> {
+    let q = Vector3::new(v.x, v.y, v.z);
+    q.iter().all(|c| c.is_finite()).then_some(q)
+}
+
+fn unit(v: Vector3<f64>) -> Option<Vector3<f64>> {
+    let n = v.norm();
+    ((n - 1.0).abs() < 1e-3).then(|| v / n)
+}
+
+/// One surface, or why it is unusable.
+fn surface(s: &Surface) -> Result<SceneSurface, String> {
+    let p = &s.parameters;
+    if !p.iter().all(|x| x.is_finite()) {
+        return Err("non-finite parameters".into());
+    }
+    let centroid = finite_point(&s.centroid).ok_or("non-finite centroid")?;
+    let normal = finite_vec(&s.normal).and_then(unit).ok_or("normal is not a finite unit vector")?;
+    if !(s.area_m2.is_finite() && s.area_m2 >= 0.0) {
+        return Err(format!("area_m2 = {} is not finite and >= 0", s.area_m2));
+    }
+    let need = match s.r#type {
+        Surface::TYPE_PLANE => 4,
+        Surface::TYPE_CYLINDER => 7,
+        Surface::TYPE_SPHERE => 4,
+        Surface::TYPE_QUADRIC => return Err("quadric surfaces are not matched".into()),
+        t => return Err(format!("unknown surface type {t}")),
+    };
+    if p.len() != need {
+        return Err(format!("type {} needs {need} parameters, got {}", s.r#type, p.len()));
+    }
+    let cov = (s.parameter_covariance.len() == need * need && s.parameter_covariance.iter().all(|x| x.is_finite()))
+        .then(|| DMatrix::from_row_slice(need, need, &s.parameter_covariance));
+    let (kind, normal_sigma_rad, offset_sigma_m) = match s.r#type {
+        Surface::TYPE_PLANE => {
+            let n = unit(Vector3::new(p[0], p[1], p[2])).ok_or("plane normal is not unit")?;
+            let (sn, sd) = match &cov {
+                Some(c) => {
+                    let tr = c[(0, 0)] + c[(1, 1)] + c[(2, 2)];
+                    let j = nalgebra::DVector::from_vec(vec![-centroid.x, -centroid.y, -centroid.z, 1.0]);
+                    let var_d = (j.transpose() * c * &j)[(0, 0)];
+                    ((tr.max(0.0) / 2.0).sqrt(), var_d.max(0.0).sqrt())
+                }
+                None => (0.0, s.fit_rms_m.max(0.0) / (f64::from(s.pixel_count.max(1))).sqrt()),
+            };
+            (SurfaceKind::Plane { normal: n, offset_m: p[3] }, sn, sd)
+        }
+        Surface::TYPE_CYLINDER => {
+            let a = unit(Vector3::new(p[0], p[1], p[2])).ok_or("cylinder axis is not unit")?;
+            if p[6] <= 0.0 {
+                return Err(format!("cylinder radius {} <= 0", p[6]));
+            }
+            let (sn, sd) = match &cov {
+                Some(c) => (
+                    ((c[(0, 0)] + c[(1, 1)] + c[(2, 2)]).max(0.0) / 2.0).sqrt(),
+                    ((c[(3, 3)] + c[(4, 4)] + c[(5, 5)]).max(0.0) / 2.0).sqrt(),
+                ),
+                None => (0.0, 0.0),
+            };
+            (SurfaceKind::Cylinder { axis: a, point: Point3::new(p[3], p[4], p[5]), radius_m: p[6] }, sn, sd)
+        }
+        _ => {
+            if p[3] <= 0.0 {
+                return Err(format!("sphere radius {} <= 0", p[3]));
+            }
+            let sd = cov.as_ref().map_or(0.0, |c| ((c[(0, 0)] + c[(1, 1)] + c[(2, 2)]).max(0.0) / 3.0).sqrt());
+            (SurfaceKind::Sphere { center: Point3::new(p[0], p[1], p[2]), radius_m: p[3] }, 0.0, sd)
+        }
+    };
+    Ok(SceneSurface {
+        id: s.id,
+        kind,
+        normal,
+        centroid,
+        area_m2: s.area_m2,
+        pixel_count: s.pixel_count,
+        fit_rms_m: if s.fit_rms_m.is_finite() { s.fit_rms_m.max(0.0) } else { 0.0 },
+        normal_sigma_rad,
+        offset_sigma_m,
+        adjacent: s.adjacent_surface_ids.clone(),
+    })
+}
+
+/// Convert a feature map.
+///
+/// # Errors
+/// [`InputError::DuplicateSurfaceId`].
+pub fn scene_from_feature_map(map: &FeatureMap) -> Result<(Scene, InputReport), InputError> {
+    let mut report = InputReport::default();
+    let mut scene = Scene::default();
+    let mut ids: Vec<u32> = map.surfaces.iter().map(|s| s.id).collect();
+    ids.sort_unstable();
+    if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+        return Err(InputError::DuplicateSurfaceId(w[0]));
+    }
+    for s in &map.surfaces {
+        match surface(s) {
+            Ok(x) => scene.surfaces.push(x),
+            Err(reason) => report.skipped_surfaces.push((s.id, reason)),
+        }
+    }
+    let known = |id: u32| scene.surfaces.iter().any(|s| s.id == id);
+    for e in &map.edges {
+        let t = match e.r#type {
+            Edge::TYPE_CONVEX_ROOF => EdgeType::ConvexRoof,
+            Edge::TYPE_CONCAVE_ROOF => EdgeType::ConcaveRoof,
+            Edge::TYPE_OCCLUDING_STEP => EdgeType::OccludingStep,
+            _ => {
+                report.skipped_edges += 1;
+                continue;
+            }
+        };
+        if !known(e.surface_a) || !known(e.surface_b) {
+            report.skipped_edges += 1;
+            continue;
+        }
+        scene.edges.push(SceneEdge { edge_type: t, surface_a: e.surface_a, surface_b: e.surface_b });
+    }
+    for v in &map.vertices {
+        match finite_point(&v.position) {
+            Some(p) if v.position_covariance.iter().all(|x| x.is_finite()) => scene.vertices.push(SceneVertex {
+                position: p,
+                covariance: Matrix3::from_row_slice(&v.position_covariance),
+                surface_ids: v.surface_ids.clone(),
+            }),
+            _ => report.skipped_vertices += 1,
+        }
+    }
+    Ok((scene, report))
+}
+
+/// Build a range frame from a `32FC1` range image and its scan info.
+///
+/// # Errors
+/// [`InputError::Image`] for a wrong encoding or size, [`InputError::Scan`] for inconsistent metadata.
+pub fn range_frame_from_msgs(range: &Image, info: &ScanInfo) -> Result<RangeFrame, InputError> {
+    let pixels: Vec<f32> = fts_msgs::image::pixels_of_size(range, info.width, info.height)
+        .map_err(|e| InputError::Image(format!("{e:?}")))?;
+    let mut rows = Vec::with_capacity(info.row_reference_from_scanner.len());
+    for (i, q) in info.row_reference_from_scanner.iter().enumerate() {
+        rows.push(q.to_unit().ok_or_else(|| InputError::Scan(format!("row_reference_from_scanner[{i}] is not a valid quaternion")))?);
+    }
+    let frame = RangeFrame {
+        width: info.width as usize,
+        height: info.height as usize,
+        column_azimuth_rad: info.column_azimuth_rad.clone(),
+        row_elevation_rad: info.row_elevation_rad.clone(),
+        row_reference_from_scanner: rows,
+        range_m: pixels,
+    };
+    frame.validate().map_err(|e| InputError::Scan(e.to_string()))?;
+    Ok(frame)
+}
+
+fn covariance_array(m: &nalgebra::Matrix6<f64>) -> [f64; 36] {
+    let mut out = [0.0; 36];
+    for r in 0..6 {
+        for c in 0..6 {
+            out[r * 6 + c] = m[(r, c)];
+        }
+    }
+    out
+}
+
+/// The `ModelMatch` message of an outcome.
+pub fn model_match_msg(outcome: &MatchOutcome, header: Header, processing_time_s: f64) -> ModelMatch {
+    let mut msg = ModelMatch {
+        header,
+        matched: outcome.matched,
+        reason: outcome.reason.clone(),
+        mode: outcome.mode.as_str().into(),
+        candidates: outcome
+            .candidates
+            .iter()
+            .map(|c| CandidateScore {
+                model_id: c.model_id.clone(),
+                score: c.score,
+                matched_surfaces: c.matched_surfaces as u32,
+                inlier_fraction: c.inlier_fraction,
+            })
+            .collect(),
+        processing_time_s,
+        ..Default::default()
+    };
+    if let Some((id, s)) = &outcome.runner_up {
+        msg.runner_up_model_id = id.clone();
+        msg.runner_up_score = *s;
+    }
+    if let (true, Some(b)) = (outcome.matched, &outcome.best) {
+        msg.model_id = b.model_id.clone();
+        msg.score = b.score;
+        msg.pose = PoseWithCovariance { pose: Pose::from(b.pose), covariance: covariance_array(&b.covariance) };
+        msg.equivalent_poses = b.equivalent_poses.iter().map(|p| Pose::from(*p)).collect();
+        msg.correspondences = b
+            .correspondences
+            .iter()
+            .map(|c| Correspondence {
+                scene_surface_id: c.scene_surface_id,
+                model_surface_id: c.model_face.clone(),
+                residual_m: c.residual_m,
+            })
+            .collect();
+        msg.feature_points = b
+            .feature_points
+            .iter()
+            .map(|(n, p)| FeaturePoint { name: n.clone(), position: (*p).into() })
+            .collect();
+        msg.inlier_fraction = b.verification.inlier_fraction;
+        msg.rms_residual_m = b.verification.rms_residual_m;
+    } else if let Some(b) = &outcome.best {
+        // Not matched: keep the best candidate's score for diagnostics, no pose.
+        msg.score = b.score;
+    }
+    msg
+}
+
+/// The pose measurement of a matched outcome (`None` when not matched).
+pub fn pose_msg(outcome: &MatchOutcome, header: Header) -> Option<PoseWithCovarianceStamped> {
+    let b = outcome.best.as_ref().filter(|_| outcome.matched)?;
+    Some(PoseWithCovarianceStamped {
+        header,
+        pose: PoseWithCovariance { pose: Pose::from(b.pose), covariance: covariance_array(&b.covariance) },
+    })
+}

@@ -1,0 +1,179 @@
+//! Monte-Carlo evaluation of identification and single-frame pose accuracy on simulated frames: random
+//! attitudes (uniform over SO(3), so ±180° about every axis) and ranges, every library model as the
+//! target, a confusion matrix and pose errors against truth. Used by the small test and the
+//! `match_eval` command. The frame source is a closure, so the same harness runs on the synthetic
+//! renderer of this crate or on the scanner simulator + segmentation pipeline.
+
+use crate::matcher::{Matcher, Prediction};
+use crate::scene::{RangeFrame, Scene};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rand::Rng;
+use std::collections::BTreeMap;
+
+/// One simulated frame, as the matcher sees it, plus what the evaluation needs to know.
+#[derive(Debug, Clone)]
+pub struct EvalFrame {
+    /// Feature map.
+    pub scene: Scene,
+    /// Range frame for verification.
+    pub range: Option<RangeFrame>,
+    /// Number of distinct model faces with at least `min_region_pixels` pixels (truth labels).
+    pub visible_faces: usize,
+    /// Fraction of the model's pixels hidden by occluders (0 for unoccluded views).
+    pub occluded_fraction: f64,
+}
+
+/// A random `scanner_from_target`: uniform attitude, the target centre at `range_m` along a direction
+/// within `max_bearing_rad` of the optical axis.
+pub fn random_pose<R: Rng>(rng: &mut R, range_m: f64, max_bearing_rad: f64) -> Isometry3<f64> {
+    // Uniform rotation (Shoemake).
+    let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
+    let tau = std::f64::consts::TAU;
+    let q = nalgebra::Quaternion::new(
+        (1.0 - u1).sqrt() * (tau * u2).cos(),
+        (1.0 - u1).sqrt() * (tau * u2).sin(),
+        u1.sqrt() * (tau * u3).sin(),
+        u1.sqrt() * (tau * u3).cos(),
+    );
+    let az = rng.random_range(-max_bearing_rad..=max_bearing_rad);
+    let el = rng.random_range(-max_bearing_rad..=max_bearing_rad);
+    let d = Vector3::new(el.cos() * az.sin(), -el.sin(), el.cos() * az.cos());
+    Isometry3::from_parts(Translation3::from(d * range_m), UnitQuaternion::from_quaternion(q))
+}
+
+/// Pose error of an estimate against truth, minimised over the model's symmetry.
+pub fn pose_error(
+    estimate_equivalents: &[Isometry3<f64>],
+    truth: &Isometry3<f64>,
+) -> (f64, f64) {
+    estimate_equivalents
+        .iter()
+        .map(|e| (e.rotation.angle_to(&truth.rotation), (e.translation.vector - truth.translation.vector).norm()))
+        .fold((f64::INFINITY, f64::INFINITY), |a, b| if b.0 < a.0 { b } else { a })
+}
+
+/// One trial's outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trial {
+    /// True model.
+    pub truth_model: String,
+    /// Identified model (`None` = no match).
+    pub identified: Option<String>,
+    /// Range [m].
+    pub range_m: f64,
+    /// Visible faces.
+    pub visible_faces: usize,
+    /// Attitude error [rad] (when identified correctly).
+    pub attitude_error_rad: Option<f64>,
+    /// Position error [m] (when identified correctly).
+    pub position_error_m: Option<f64>,
+    /// Reported 1-sigma attitude (sqrt of the largest rotation variance) [rad].
+    pub attitude_sigma_rad: Option<f64>,
+    /// Processing time [s] (wall clock, informative only).
+    pub processing_time_s: f64,
+    /// The no-match reason (empty when matched).
+    pub reason: String,
+    /// Candidate scores: (model, score, interpretations, tree nodes).
+    pub candidates: Vec<(String, f64, usize, usize)>,
+}
+
+/// Summary of a set of trials.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Summary {
+    /// `confusion[truth][identified or "none"]`.
+    pub confusion: BTreeMap<String, BTreeMap<String, usize>>,
+    /// Trials with at least 3 visible faces: (correct, total).
+    pub correct_3faces: (usize, usize),
+    /// All trials: (correct, total).
+    pub correct_all: (usize, usize),
+}
+
+/// Run `trials` for the target `truth_model`, rendering frames with `frame_of(pose, rng)`.
+pub fn run_trials<R: Rng>(
+    matcher: &Matcher,
+    truth_model: &str,
+    ranges_m: &[f64],
+    trials_per_range: usize,
+    max_bearing_rad: f64,
+    rng: &mut R,
+    mut frame_of: impl FnMut(&Isometry3<f64>, &mut R) -> EvalFrame,
+) -> Vec<Trial> {
+    let mut out = Vec::new();
+    let equivalents = |id: &str, p: &Isometry3<f64>| {
+        matcher.models().iter().find(|m| m.id == id).map(|m| m.equivalent_poses(p)).unwrap_or_else(|| vec![*p])
+    };
+    for &range_m in ranges_m {
+        for _ in 0..trials_per_range {
+            let truth = random_pose(rng, range_m, max_bearing_rad);
+            let frame = frame_of(&truth, rng);
+            let t0 = std::time::Instant::now();
+            let outcome = matcher.match_frame(&frame.scene, frame.range.as_ref(), None::<&Prediction>);
+            let dt = t0.elapsed().as_secs_f64();
+            let identified = outcome.matched.then(|| outcome.best.as_ref().map(|b| b.model_id.clone())).flatten();
+            let (mut att, mut pos, mut sig) = (None, None, None);
+            if let (Some(id), Some(b)) = (&identified, &outcome.best) {
+                if id == truth_model {
+                    let (a, p) = pose_error(&equivalents(id, &b.pose), &truth);
+                    att = Some(a);
+                    pos = Some(p);
+                    let rot = b.covariance.fixed_view::<3, 3>(3, 3).symmetric_eigen();
+                    sig = Some(rot.eigenvalues.max().max(0.0).sqrt());
+                }
+            }
+            out.push(Trial {
+                truth_model: truth_model.to_string(),
+                identified,
+                range_m,
+                visible_faces: frame.visible_faces,
+                attitude_error_rad: att,
+                position_error_m: pos,
+                attitude_sigma_rad: sig,
+                processing_time_s: dt,
+                reason: outcome.reason.clone(),
+                candidates: outcome
+                    .candidates
+                    .iter()
+                    .map(|c| (c.model_id.clone(), c.score, c.interpretations, c.tree_nodes))
+                    .collect(),
+            });
+        }
+    }
+    out
+}
+
+/// Confusion matrix and rates of a set of trials.
+pub fn summarise(trials: &[Trial]) -> Summary {
+    let mut s = Summary::default();
+    for t in trials {
+        let got = t.identified.clone().unwrap_or_else(|| "none".into());
+        *s.confusion.entry(t.truth_model.clone()).or_default().entry(got.clone()).or_default() += 1;
+        let ok = got == t.truth_model;
+        s.correct_all.1 += 1;
+        s.correct_all.0 += usize::from(ok);
+        if t.visible_faces >= 3 {
+            s.correct_3faces.1 += 1;
+            s.correct_3faces.0 += usize::from(ok);
+        }
+    }
+    s
+}
+
+/// The synthetic frame source of this crate (ideal segmentation of a ray-cast frame).
+pub fn synthetic_source<'a, R: Rng>(
+    scanner: &'a crate::synthetic::SyntheticScanner,
+    model: &'a crate::model::MatchModel,
+) -> impl FnMut(&Isometry3<f64>, &mut R) -> EvalFrame + 'a {
+    move |pose, rng| {
+        let frame = scanner.render(model, pose, rng);
+        let map = scanner.feature_map(model, pose, &frame, rng);
+        let mut counts: BTreeMap<u16, usize> = BTreeMap::new();
+        for l in &frame.labels {
+            if *l != 0 {
+                *counts.entry(*l).or_default() += 1;
+            }
+        }
+        let visible_faces = counts.values().filter(|c| **c >= scanner.min_region_pixels).count();
+        let scene = crate::convert::scene_from_feature_map(&map).map(|s| s.0).unwrap_or_default();
+        EvalFrame { scene, range: Some(frame.range), visible_faces, occluded_fraction: 0.0 }
+    }
+}

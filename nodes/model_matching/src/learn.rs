@@ -1,0 +1,1 @@
+//! Models learnt from range data taken under controlled conditions (placeholder, written next).

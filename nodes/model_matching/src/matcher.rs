@@ -1,0 +1,590 @@
+//! Identification and pose: hypothesise-and-test matching of the scene surfaces against every library
+//! model (VISTA phase 3, section 4 of the paper), by an interpretation tree.
+//!
+//! * Levels of the tree are the scene surfaces, largest first; a branch assigns an oriented model face
+//!   or the wildcard (surface of something else, or badly segmented).
+//! * **Unary** pruning: surface type, visible area at most `area_tolerance_factor` × the face area,
+//!   cylinder and sphere radii. In **tracking** mode the predicted pose adds gates on the normal angle
+//!   and the plane distance, so the tree collapses to a handful of branches.
+//! * **Binary** pruning against every earlier assignment: angle between normals (axes), the signed
+//!   distance of one centroid to the other plane against the model's range for that face pair, the
+//!   largest centroid distance, roof-edge convexity (a scene roof edge must be a model edge of the same
+//!   convexity), and one face seen as two coplanar pieces only if they are coplanar.
+//! * Each complete interpretation with at least `min_matched_surfaces` surfaces gets a pose
+//!   ([`crate::fit`]: the three-point construction then least squares), is ranked at feature level, and
+//!   the best few per model are verified against the range points ([`crate::verify`]) and refined on
+//!   them. Hypotheses that differ by a model symmetry are one hypothesis, reported with every
+//!   equivalent pose.
+//! * Every model gets a score; the best is the identification, the second the runner-up. No match
+//!   comes with a reason.
+
+use crate::fit::{fit_pose, FitSigmas, Pairing};
+use crate::model::{angle, folded_angle, MatchModel, ModelFaceKind};
+use crate::params::MatchParams;
+use crate::scene::{EdgeType, RangeFrame, Scene, SceneSurface, SurfaceKind};
+use crate::verify::{refine_on_points, verify, FrameSamples, Verification, VerifySettings};
+use fts_models::Convexity;
+use nalgebra::{Isometry3, Matrix6, Point3};
+
+/// Search mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Exhaustive over the library.
+    Acquisition,
+    /// Seeded by a predicted pose of a known model.
+    Tracking,
+}
+
+impl Mode {
+    /// The `ModelMatch.mode` string.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Acquisition => "acquisition",
+            Mode::Tracking => "tracking",
+        }
+    }
+}
+
+/// A pose prediction (from pose_kalman) for tracking.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    /// Model being tracked.
+    pub model_id: String,
+    /// Predicted `scanner_from_target` at the feature map's stamp.
+    pub scanner_from_target: Isometry3<f64>,
+}
+
+/// One scene-surface to model-face correspondence of a result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfaceMatch {
+    /// Scene surface id.
+    pub scene_surface_id: u32,
+    /// Model face name.
+    pub model_face: String,
+    /// Model face id.
+    pub face_id: u16,
+    /// RMS residual [m].
+    pub residual_m: f64,
+}
+
+/// The best hypothesis of one model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelHypothesis {
+    /// Model id.
+    pub model_id: String,
+    /// Score in [0, 1].
+    pub score: f64,
+    /// `scanner_from_target`.
+    pub pose: Isometry3<f64>,
+    /// 6×6 covariance over (x, y, z, rot x, rot y, rot z) in the scanner frame.
+    pub covariance: Matrix6<f64>,
+    /// Every pose equivalent under the model's symmetry (first = `pose`).
+    pub equivalent_poses: Vec<Isometry3<f64>>,
+    /// Correspondences.
+    pub correspondences: Vec<SurfaceMatch>,
+    /// Named feature points in the scanner frame.
+    pub feature_points: Vec<(String, Point3<f64>)>,
+    /// Verification (default when no range frame was given).
+    pub verification: Verification,
+    /// Whether it was verified against range points.
+    pub verified: bool,
+}
+
+/// Score summary of one candidate model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CandidateResult {
+    /// Model id.
+    pub model_id: String,
+    /// Score in [0, 1] (0 when no consistent interpretation).
+    pub score: f64,
+    /// Scene surfaces matched.
+    pub matched_surfaces: usize,
+    /// Inlier fraction of the range points.
+    pub inlier_fraction: f64,
+    /// Interpretations evaluated.
+    pub interpretations: usize,
+    /// Tree nodes expanded.
+    pub tree_nodes: usize,
+}
+
+/// Result of matching one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MatchOutcome {
+    /// Whether the frame was identified.
+    pub matched: bool,
+    /// Why not, when not matched (empty otherwise).
+    pub reason: String,
+    /// Mode actually used.
+    pub mode: Mode,
+    /// The identification (also present below the threshold, for diagnostics, when `matched` is false).
+    pub best: Option<ModelHypothesis>,
+    /// Runner-up model id and score.
+    pub runner_up: Option<(String, f64)>,
+    /// Every candidate model, best first.
+    pub candidates: Vec<CandidateResult>,
+}
+
+struct Ctx<'a> {
+    scene: &'a Scene,
+    surfaces: Vec<&'a SceneSurface>,
+    model: &'a MatchModel,
+    params: &'a MatchParams,
+    candidates: Vec<Vec<usize>>,
+    nodes: usize,
+    leaves: Vec<Vec<Option<usize>>>,
+    best_count: usize,
+}
+
+fn surface_direction(s: &SceneSurface) -> Option<(nalgebra::Vector3<f64>, bool)> {
+    match &s.kind {
+        SurfaceKind::Plane { normal, .. } => Some((*normal, false)),
+        SurfaceKind::Cylinder { axis, .. } => Some((*axis, true)),
+        SurfaceKind::Sphere { .. } => None,
+    }
+}
+
+fn unary_ok(s: &SceneSurface, f: &crate::model::ModelFace, p: &MatchParams) -> bool {
+    let area_ok = s.area_m2 <= f.area_m2 * p.area_tolerance_factor + 0.02;
+    match (&s.kind, &f.kind) {
+        (SurfaceKind::Plane { .. }, ModelFaceKind::Plane { .. }) => area_ok,
+        (SurfaceKind::Cylinder { radius_m: rs, .. }, ModelFaceKind::Cylinder { radius_m: rm, .. })
+        | (SurfaceKind::Sphere { radius_m: rs, .. }, ModelFaceKind::Sphere { radius_m: rm, .. }) => {
+            area_ok && (rs - rm).abs() <= p.radius_tolerance_factor * rm + 0.02
+        }
+        _ => false,
+    }
+}
+
+fn tracking_ok(s: &SceneSurface, f: &crate::model::ModelFace, pose: &Isometry3<f64>, p: &MatchParams) -> bool {
+    match (&s.kind, &f.kind) {
+        (SurfaceKind::Plane { normal, .. }, ModelFaceKind::Plane { normal: nm, offset_m }) => {
+            let n = pose.rotation * nm;
+            let d = offset_m + n.dot(&pose.translation.vector);
+            angle(normal, &n) <= p.tracking_angle_gate_rad
+                && (n.dot(&s.centroid.coords) - d).abs() <= p.tracking_distance_gate_m
+        }
+        (SurfaceKind::Cylinder { axis, point, .. }, ModelFaceKind::Cylinder { axis: am, center, .. }) => {
+            let a = pose.rotation * am;
+            let c = pose * center;
+            let d = point - c;
+            folded_angle(axis, &a) <= p.tracking_angle_gate_rad
+                && (d - a * a.dot(&d)).norm() <= p.tracking_distance_gate_m
+        }
+        (SurfaceKind::Sphere { center: cs, .. }, ModelFaceKind::Sphere { center, .. }) => {
+            (cs - pose * center).norm() <= p.tracking_distance_gate_m
+        }
+        _ => false,
+    }
+}
+
+impl Ctx<'_> {
+    fn binary_ok(&self, i: usize, a: usize, j: usize, b: usize) -> bool {
+        let (si, sj) = (self.surfaces[i], self.surfaces[j]);
+        let (fa, fb) = (&self.model.faces[a], &self.model.faces[b]);
+        let p = self.params;
+        let ang_tol = |extra: f64| p.normal_angle_tolerance_rad + 3.0 * extra;
+        let sig = si.normal_sigma_rad + sj.normal_sigma_rad;
+        if fa.face_id == fb.face_id {
+            if a != b {
+                return false; // both sides of one plate
+            }
+            // One face seen in two pieces: coplanar pieces, not joined by a roof edge.
+            if self.scene.roof_edge(si.id, sj.id).is_some() {
+                return false;
+            }
+            return match (&si.kind, &sj.kind) {
+                (SurfaceKind::Plane { normal: ni, .. }, SurfaceKind::Plane { normal: nj, offset_m: dj }) => {
+                    angle(ni, nj) <= ang_tol(sig) && (nj.dot(&si.centroid.coords) - dj).abs() <= p.distance_tolerance_m
+                }
+                _ => (si.centroid - sj.centroid).norm() <= self.model.pair(a, b).max_distance_m + p.distance_tolerance_m,
+            };
+        }
+        let pair = self.model.pair(a, b);
+        if let (Some((di, ci)), Some((dj, cj))) = (surface_direction(si), surface_direction(sj)) {
+            let measured = if ci || cj { folded_angle(&di, &dj) } else { angle(&di, &dj) };
+            if pair.angle_rad.is_finite() && (measured - pair.angle_rad).abs() > ang_tol(sig) {
+                return false;
+            }
+        }
+        let tol_d = p.distance_tolerance_m;
+        if let SurfaceKind::Plane { normal, offset_m } = &sj.kind {
+            let d = normal.dot(&si.centroid.coords) - offset_m;
+            let [lo, hi] = pair.distance_to_plane_m;
+            if lo.is_finite() && (d < lo - tol_d || d > hi + tol_d) {
+                return false;
+            }
+        }
+        if let SurfaceKind::Plane { normal, offset_m } = &si.kind {
+            let d = normal.dot(&sj.centroid.coords) - offset_m;
+            let [lo, hi] = self.model.pair(b, a).distance_to_plane_m;
+            if lo.is_finite() && (d < lo - tol_d || d > hi + tol_d) {
+                return false;
+            }
+        }
+        if (si.centroid - sj.centroid).norm() > pair.max_distance_m + tol_d {
+            return false;
+        }
+        if p.use_edge_constraints {
+            if let Some(t) = self.scene.roof_edge(si.id, sj.id) {
+                let want = match t {
+                    EdgeType::ConvexRoof => Convexity::Convex,
+                    _ => Convexity::Concave,
+                };
+                if pair.edge != Some(want) {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    fn search(&mut self, level: usize, assign: &mut Vec<Option<usize>>, matched: usize) {
+        if self.nodes >= self.params.max_tree_nodes_per_model || self.leaves.len() >= self.params.max_hypotheses_per_model {
+            return;
+        }
+        self.nodes += 1;
+        let remaining = self.surfaces.len() - level;
+        let need = self.params.min_matched_surfaces.max(self.best_count.saturating_sub(1));
+        if matched + remaining < need {
+            return;
+        }
+        if level == self.surfaces.len() {
+            self.best_count = self.best_count.max(matched);
+            self.leaves.push(assign.clone());
+            return;
+        }
+        for k in 0..self.candidates[level].len() {
+            let a = self.candidates[level][k];
+            let ok = (0..level).all(|j| assign[j].is_none_or(|b| self.binary_ok(level, a, j, b)));
+            if ok {
+                assign.push(Some(a));
+                self.search(level + 1, assign, matched + 1);
+                assign.pop();
+            }
+        }
+        assign.push(None);
+        self.search(level + 1, assign, matched);
+        assign.pop();
+    }
+}
+
+struct Scored {
+    pairings: Vec<Pairing>,
+    fit: crate::fit::PoseFit,
+    feature_score: f64,
+}
+
+/// The matcher: a prepared model library and parameters.
+#[derive(Debug)]
+pub struct Matcher {
+    params: MatchParams,
+    models: Vec<MatchModel>,
+}
+
+impl Matcher {
+    /// A matcher over prepared models.
+    ///
+    /// # Errors
+    /// Invalid parameters or an empty library.
+    pub fn new(params: MatchParams, models: Vec<MatchModel>) -> Result<Self, crate::MatchError> {
+        params.validate()?;
+        if models.is_empty() {
+            return Err(crate::MatchError::EmptyLibrary);
+        }
+        Ok(Self { params, models })
+    }
+
+    /// Parameters.
+    pub fn params(&self) -> &MatchParams {
+        &self.params
+    }
+
+    /// Library models.
+    pub fn models(&self) -> &[MatchModel] {
+        &self.models
+    }
+
+    /// Match one frame. With a fresh `prediction` of a library model the search is seeded (tracking);
+    /// otherwise, or when the seeded search fails and fallback is enabled, exhaustive (acquisition).
+    pub fn match_frame(&self, scene: &Scene, range: Option<&RangeFrame>, prediction: Option<&Prediction>) -> MatchOutcome {
+        if let Some(pred) = prediction {
+            if let Some(m) = self.models.iter().find(|m| m.id == pred.model_id) {
+                let out = self.run(scene, range, &[m], Some(&pred.scanner_from_target), Mode::Tracking);
+                if out.matched || !self.params.tracking_fallback_to_acquisition {
+                    return out;
+                }
+            }
+        }
+        let all: Vec<&MatchModel> = self.models.iter().collect();
+        self.run(scene, range, &all, None, Mode::Acquisition)
+    }
+
+    fn run(
+        &self,
+        scene: &Scene,
+        range: Option<&RangeFrame>,
+        models: &[&MatchModel],
+        seed: Option<&Isometry3<f64>>,
+        mode: Mode,
+    ) -> MatchOutcome {
+        let p = &self.params;
+        let no = |reason: String, candidates: Vec<CandidateResult>, best: Option<ModelHypothesis>| MatchOutcome {
+            matched: false,
+            reason,
+            mode,
+            best,
+            runner_up: None,
+            candidates,
+        };
+        if scene.surfaces.is_empty() {
+            return no("feature map has no surfaces".into(), Vec::new(), None);
+        }
+        let mut surfaces: Vec<&SceneSurface> =
+            scene.surfaces.iter().filter(|s| s.pixel_count >= p.min_surface_pixels).collect();
+        if surfaces.is_empty() {
+            return no(
+                format!("no surface has at least min_surface_pixels = {} pixels", p.min_surface_pixels),
+                Vec::new(),
+                None,
+            );
+        }
+        surfaces.sort_by(|a, b| b.area_m2.total_cmp(&a.area_m2).then(a.id.cmp(&b.id)));
+        surfaces.truncate(p.max_scene_surfaces);
+        let total_area: f64 = surfaces.iter().map(|s| s.area_m2).sum();
+        let owned: Vec<SceneSurface> = surfaces.iter().map(|s| (*s).clone()).collect();
+        let returns = range.map(|f| FrameSamples::new(f, p.verification_samples)).unwrap_or_default();
+        let vs = VerifySettings {
+            samples: p.verification_samples,
+            range_tolerance_m: p.range_tolerance_m,
+            range_tolerance_fraction: p.range_tolerance_fraction,
+            missing_return_weight: p.missing_return_weight,
+        };
+        let sigmas = FitSigmas {
+            min_normal_sigma_rad: p.min_normal_sigma_rad,
+            min_offset_sigma_m: p.min_offset_sigma_m,
+            min_triangle_angle_rad: p.min_triangle_angle_rad,
+        };
+        let mut results: Vec<(CandidateResult, Option<ModelHypothesis>)> = Vec::new();
+        for model in models {
+            let candidates: Vec<Vec<usize>> = surfaces
+                .iter()
+                .map(|s| {
+                    (0..model.faces.len())
+                        .filter(|&k| unary_ok(s, &model.faces[k], p))
+                        .filter(|&k| seed.is_none_or(|pose| tracking_ok(s, &model.faces[k], pose, p)))
+                        .collect()
+                })
+                .collect();
+            let mut ctx = Ctx {
+                scene,
+                surfaces: surfaces.clone(),
+                model,
+                params: p,
+                candidates,
+                nodes: 0,
+                leaves: Vec::new(),
+                best_count: 0,
+            };
+            ctx.search(0, &mut Vec::new(), 0);
+            let (nodes, leaves) = (ctx.nodes, ctx.leaves);
+            // Pose and feature-level ranking of each interpretation.
+            let mut scored: Vec<Scored> = Vec::new();
+            for leaf in &leaves {
+                let pairings: Vec<Pairing> = leaf
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, f)| f.map(|face| Pairing { scene: i, face }))
+                    .collect();
+                let Some(fit) = fit_pose(&owned, model, &pairings, &sigmas, p.refinement_iterations, None)
+                    .or_else(|| seed.and_then(|s| fit_pose(&owned, model, &pairings, &sigmas, p.refinement_iterations, Some(*s))))
+                else {
+                    continue;
+                };
+                // Hidden faces cannot be seen: a matched face must face the sensor at the fitted pose.
+                let facing = pairings.iter().all(|pr| match model.faces[pr.face].kind {
+                    ModelFaceKind::Plane { normal, .. } => {
+                        let n = fit.pose.rotation * normal;
+                        n.dot(&owned[pr.scene].centroid.coords) < 0.0
+                    }
+                    _ => true,
+                });
+                if !facing {
+                    continue;
+                }
+                // Area of the scene explained at this pose: matched surfaces, and wildcard surfaces that
+                // lie on some model face anyway (a pose that explains more of the scene ranks higher).
+                let area: f64 = (0..owned.len())
+                    .filter(|&i| {
+                        pairings.iter().any(|pr| pr.scene == i) || explained(&owned[i], model, &fit.pose, p)
+                    })
+                    .map(|i| owned[i].area_m2)
+                    .sum();
+                let reduced = fit.chi2 / fit.dof as f64;
+                let feature_score = (area / total_area.max(1e-12)) * (1.0 / (1.0 + 0.02 * (reduced - 1.0).max(0.0)));
+                // Deduplicate symmetric copies.
+                let dup = scored.iter_mut().find(|o| same_pose(model, &o.fit.pose, &fit.pose, p));
+                match dup {
+                    Some(o) if o.feature_score >= feature_score => {}
+                    Some(o) => *o = Scored { pairings, fit, feature_score },
+                    None => scored.push(Scored { pairings, fit, feature_score }),
+                }
+            }
+            scored.sort_by(|a, b| b.feature_score.total_cmp(&a.feature_score));
+            let mut best: Option<ModelHypothesis> = None;
+            for s in scored.iter().take(p.verified_hypotheses_per_model) {
+                let mut pose = s.fit.pose;
+                let mut cov = s.fit.covariance;
+                let (ver, verified) = match range {
+                    Some(frame) => {
+                        let mut v = verify(model, &pose, frame, &returns, &vs);
+                        if p.refine_with_range_points {
+                            for _ in 0..3 {
+                                let Some((refined, c)) = refine_on_points(model, &pose, &v, 3) else { break };
+                                let v2 = verify(model, &refined, frame, &returns, &vs);
+                                // Accept unless the refinement loses support (it minimises the residuals of
+                                // the current inliers, so a small score change is resampling noise).
+                                if v2.score + 0.02 >= v.score {
+                                    let moved = refined.rotation.angle_to(&pose.rotation)
+                                        + (refined.translation.vector - pose.translation.vector).norm();
+                                    pose = refined;
+                                    cov = c;
+                                    v = v2;
+                                    if moved < 1e-6 {
+                                        break;
+                                    }
+                                } else {
+                                    break;
+                                }
+                            }
+                        }
+                        (v, true)
+                    }
+                    None => (Verification::default(), false),
+                };
+                let score = if verified { ver.score } else { s.feature_score };
+                if best.as_ref().is_some_and(|b| b.score >= score) {
+                    continue;
+                }
+                let correspondences = s
+                    .pairings
+                    .iter()
+                    .map(|pr| {
+                        let f = &model.faces[pr.face];
+                        let residual_m = ver
+                            .face_residuals
+                            .iter()
+                            .find(|e| e.0 == f.face_id)
+                            .map(|e| e.2)
+                            .unwrap_or_else(|| plane_residual(&owned[pr.scene], f, &pose));
+                        SurfaceMatch {
+                            scene_surface_id: owned[pr.scene].id,
+                            model_face: f.name.clone(),
+                            face_id: f.face_id,
+                            residual_m,
+                        }
+                    })
+                    .collect();
+                best = Some(ModelHypothesis {
+                    model_id: model.id.clone(),
+                    score,
+                    pose,
+                    covariance: cov,
+                    equivalent_poses: model.equivalent_poses(&pose),
+                    correspondences,
+                    feature_points: model.feature_points.iter().map(|(n, q)| (n.clone(), pose * q)).collect(),
+                    verification: ver,
+                    verified,
+                });
+            }
+            let cand = CandidateResult {
+                model_id: model.id.clone(),
+                score: best.as_ref().map_or(0.0, |b| b.score),
+                matched_surfaces: best.as_ref().map_or(0, |b| b.correspondences.len()),
+                inlier_fraction: best.as_ref().map_or(0.0, |b| b.verification.inlier_fraction),
+                interpretations: leaves.len(),
+                tree_nodes: nodes,
+            };
+            results.push((cand, best));
+        }
+        results.sort_by(|a, b| b.0.score.total_cmp(&a.0.score).then(a.0.model_id.cmp(&b.0.model_id)));
+        let candidates: Vec<CandidateResult> = results.iter().map(|r| r.0.clone()).collect();
+        let runner_up = candidates.get(1).map(|c| (c.model_id.clone(), c.score));
+        let mut it = results.into_iter();
+        let Some((top, best)) = it.next() else {
+            return no("model library is empty".into(), candidates, None);
+        };
+        let Some(best) = best else {
+            return no(
+                format!(
+                    "no consistent interpretation of {} scene surfaces with at least {} matched in any model",
+                    surfaces.len(),
+                    p.min_matched_surfaces
+                ),
+                candidates,
+                None,
+            );
+        };
+        if top.score < p.min_score {
+            return MatchOutcome {
+                runner_up,
+                ..no(
+                    format!("best candidate `{}` scored {:.3}, below min_score {:.3}", top.model_id, top.score, p.min_score),
+                    candidates,
+                    Some(best),
+                )
+            };
+        }
+        if best.verified && best.verification.inlier_fraction < p.min_inlier_fraction {
+            return MatchOutcome {
+                runner_up,
+                ..no(
+                    format!(
+                        "best candidate `{}` explains {:.3} of the range points, below min_inlier_fraction {:.3}",
+                        top.model_id, best.verification.inlier_fraction, p.min_inlier_fraction
+                    ),
+                    candidates,
+                    Some(best),
+                )
+            };
+        }
+        MatchOutcome { matched: true, reason: String::new(), mode, best: Some(best), runner_up, candidates }
+    }
+}
+
+/// Whether scene surface `s` lies on some face of `model` at `pose` (normal and distance within the
+/// matching tolerances, centroid within the face's extent).
+fn explained(s: &SceneSurface, model: &MatchModel, pose: &Isometry3<f64>, p: &MatchParams) -> bool {
+    let local = pose.inverse() * s.centroid;
+    let n_local = pose.rotation.inverse() * s.normal;
+    model.faces.iter().any(|f| {
+        let near = (local - f.centroid).norm() <= f.radius_of_gyration_m * 2.0 + p.distance_tolerance_m;
+        near && match (&s.kind, &f.kind) {
+            (SurfaceKind::Plane { .. }, ModelFaceKind::Plane { normal, offset_m }) => {
+                angle(&n_local, normal) <= 2.0 * p.normal_angle_tolerance_rad
+                    && (normal.dot(&local.coords) - offset_m).abs() <= p.distance_tolerance_m
+            }
+            (SurfaceKind::Cylinder { .. }, ModelFaceKind::Cylinder { .. })
+            | (SurfaceKind::Sphere { .. }, ModelFaceKind::Sphere { .. }) => true,
+            _ => false,
+        }
+    })
+}
+
+fn plane_residual(s: &SceneSurface, f: &crate::model::ModelFace, pose: &Isometry3<f64>) -> f64 {
+    match f.kind {
+        ModelFaceKind::Plane { normal, offset_m } => {
+            let n = pose.rotation * normal;
+            (n.dot(&s.centroid.coords) - offset_m - n.dot(&pose.translation.vector)).abs()
+        }
+        _ => s.fit_rms_m,
+    }
+}
+
+/// Whether two poses of `model` are the same up to its symmetry.
+pub fn same_pose(model: &MatchModel, a: &Isometry3<f64>, b: &Isometry3<f64>, p: &MatchParams) -> bool {
+    if (a.translation.vector - b.translation.vector).norm() > p.duplicate_pose_distance_m {
+        // Symmetry is about the body origin, so equivalent poses share the translation.
+        return false;
+    }
+    model.equivalent_poses(b).iter().any(|e| a.rotation.angle_to(&e.rotation) < p.duplicate_pose_angle_rad)
+}

@@ -1,0 +1,277 @@
+//! Parameters of the matcher (`config/model_matching.yaml`, key `model_matching: ros__parameters:`).
+
+use serde::{Deserialize, Serialize};
+
+/// Every parameter of the model matcher. Angles in radians, lengths in metres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MatchParams {
+    /// Model library: files `*.yaml` in this directory are loaded (relative paths are resolved against the
+    /// working directory by the binary). Default `config/models`.
+    pub model_directory: String,
+    /// Model ids to use from the directory; empty = all. Default empty.
+    pub model_ids: Vec<String>,
+    /// Scene surfaces with fewer pixels are ignored. Default 12.
+    pub min_surface_pixels: u32,
+    /// At most this many scene surfaces (the largest by area) enter the interpretation tree. Default 8.
+    pub max_scene_surfaces: usize,
+    /// Minimum number of scene surfaces matched to model faces for a hypothesis. Default 2.
+    pub min_matched_surfaces: usize,
+    /// Tolerance on the angle between two surface normals (or axes) beyond its measured uncertainty
+    /// [rad]. Default 0.07 (4 deg).
+    pub normal_angle_tolerance_rad: f64,
+    /// Tolerance on distances between surfaces (centroid-to-plane ranges, offsets) [m]. Default 0.08.
+    pub distance_tolerance_m: f64,
+    /// A scene surface may be at most this factor larger than the model face it is matched to
+    /// (segmentation spill-over at edges) [-]. Default 1.3.
+    pub area_tolerance_factor: f64,
+    /// Relative tolerance on cylinder and sphere radii [-]. Default 0.25.
+    pub radius_tolerance_factor: f64,
+    /// Whether a roof edge of the scene must be a model edge of the same convexity. Default true.
+    pub use_edge_constraints: bool,
+    /// Cap on complete interpretations evaluated per model (the tree is depth first, best-first
+    /// ordered). Default 128.
+    pub max_hypotheses_per_model: usize,
+    /// Cap on interpretation-tree nodes expanded per model (guards the worst case). Default 20000.
+    pub max_tree_nodes_per_model: usize,
+    /// Hypotheses per model verified against the range points (after the feature-level ranking).
+    /// Default 8.
+    pub verified_hypotheses_per_model: usize,
+    /// Gauss-Newton iterations of the pose refinement. Default 10.
+    pub refinement_iterations: usize,
+    /// Floor on the 1-sigma uncertainty of a scene plane normal used by the fit [rad]. Default 0.002.
+    pub min_normal_sigma_rad: f64,
+    /// Floor on the 1-sigma uncertainty of a scene plane offset / point used by the fit [m]. Default 0.003.
+    pub min_offset_sigma_m: f64,
+    /// Refine the pose by point-to-plane least squares on the verified range points. Default true.
+    pub refine_with_range_points: bool,
+    /// Approximate number of range pixels sampled for verification per hypothesis. Default 1500.
+    pub verification_samples: usize,
+    /// Range agreement tolerance for an inlier: `range_tolerance_m + range_tolerance_fraction * range`
+    /// [m]. Default 0.05.
+    pub range_tolerance_m: f64,
+    /// Range-proportional part of the inlier tolerance [-]. Default 0.002.
+    pub range_tolerance_fraction: f64,
+    /// Weight of a predicted surface where the scanner got no return (dark surface or gating) relative to
+    /// a see-through violation [0..1]. Default 0.5.
+    pub missing_return_weight: f64,
+    /// Minimum score of the best model for a match [0..1]. Default 0.6.
+    pub min_score: f64,
+    /// Minimum inlier fraction of the range points for a match [0..1]. Default 0.5.
+    pub min_inlier_fraction: f64,
+    /// Tracking: gate on the angle between a predicted model normal and a scene normal [rad].
+    /// Default 0.15.
+    pub tracking_angle_gate_rad: f64,
+    /// Tracking: gate on the distance between a predicted model plane and a scene centroid [m].
+    /// Default 0.3.
+    pub tracking_distance_gate_m: f64,
+    /// Tracking: fall back to an exhaustive acquisition when the seeded search fails. Default true.
+    pub tracking_fallback_to_acquisition: bool,
+    /// Tracking: a prediction older than this is ignored and the matcher acquires [s]. Default 2.0.
+    pub tracking_max_prediction_age_s: f64,
+    /// Two poses closer than this (rotation) are one hypothesis / one symmetric copy [rad]. Default 0.05.
+    pub duplicate_pose_angle_rad: f64,
+    /// Two poses closer than this (translation) are one hypothesis [m]. Default 0.1.
+    pub duplicate_pose_distance_m: f64,
+    /// Minimum angle between the edges of a feature-point triangle (three-point construction) [rad].
+    /// Default 0.05.
+    pub min_triangle_angle_rad: f64,
+}
+
+impl Default for MatchParams {
+    fn default() -> Self {
+        Self {
+            model_directory: "config/models".into(),
+            model_ids: Vec::new(),
+            min_surface_pixels: 12,
+            max_scene_surfaces: 8,
+            min_matched_surfaces: 2,
+            normal_angle_tolerance_rad: 0.07,
+            distance_tolerance_m: 0.08,
+            area_tolerance_factor: 1.3,
+            radius_tolerance_factor: 0.25,
+            use_edge_constraints: true,
+            max_hypotheses_per_model: 128,
+            max_tree_nodes_per_model: 20_000,
+            verified_hypotheses_per_model: 8,
+            refinement_iterations: 10,
+            min_normal_sigma_rad: 0.002,
+            min_offset_sigma_m: 0.003,
+            refine_with_range_points: true,
+            verification_samples: 1500,
+            range_tolerance_m: 0.05,
+            range_tolerance_fraction: 0.002,
+            missing_return_weight: 0.5,
+            min_score: 0.6,
+            min_inlier_fraction: 0.5,
+            tracking_angle_gate_rad: 0.15,
+            tracking_distance_gate_m: 0.3,
+            tracking_fallback_to_acquisition: true,
+            tracking_max_prediction_age_s: 2.0,
+            duplicate_pose_angle_rad: 0.05,
+            duplicate_pose_distance_m: 0.1,
+            min_triangle_angle_rad: 0.05,
+        }
+    }
+}
+
+/// A parameter outside its allowed range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("parameter `{name}` = {value} is invalid: must be {allowed}")]
+pub struct ParamError {
+    /// Parameter name.
+    pub name: &'static str,
+    /// Offending value, formatted.
+    pub value: String,
+    /// The allowed range.
+    pub allowed: &'static str,
+}
+
+impl MatchParams {
+    /// Check every parameter against its allowed range.
+    ///
+    /// # Errors
+    /// The first [`ParamError`] found, naming the parameter, its value and the allowed range.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        fn pos(name: &'static str, v: f64) -> Result<(), ParamError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(ParamError { name, value: v.to_string(), allowed: "finite and > 0" })
+            }
+        }
+        fn nonneg(name: &'static str, v: f64) -> Result<(), ParamError> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(ParamError { name, value: v.to_string(), allowed: "finite and >= 0" })
+            }
+        }
+        fn unit(name: &'static str, v: f64) -> Result<(), ParamError> {
+            if (0.0..=1.0).contains(&v) {
+                Ok(())
+            } else {
+                Err(ParamError { name, value: v.to_string(), allowed: "in [0, 1]" })
+            }
+        }
+        fn at_least(name: &'static str, v: usize, min: usize, allowed: &'static str) -> Result<(), ParamError> {
+            if v >= min { Ok(()) } else { Err(ParamError { name, value: v.to_string(), allowed }) }
+        }
+        if self.model_directory.trim().is_empty() {
+            return Err(ParamError { name: "model_directory", value: "\"\"".into(), allowed: "a non-empty path" });
+        }
+        at_least("max_scene_surfaces", self.max_scene_surfaces, 1, ">= 1")?;
+        if self.max_scene_surfaces > 16 {
+            return Err(ParamError {
+                name: "max_scene_surfaces",
+                value: self.max_scene_surfaces.to_string(),
+                allowed: "<= 16 (the interpretation tree grows exponentially)",
+            });
+        }
+        at_least("min_matched_surfaces", self.min_matched_surfaces, 1, ">= 1")?;
+        if self.min_matched_surfaces > self.max_scene_surfaces {
+            return Err(ParamError {
+                name: "min_matched_surfaces",
+                value: self.min_matched_surfaces.to_string(),
+                allowed: "<= max_scene_surfaces",
+            });
+        }
+        pos("normal_angle_tolerance_rad", self.normal_angle_tolerance_rad)?;
+        if self.normal_angle_tolerance_rad >= std::f64::consts::FRAC_PI_2 {
+            return Err(ParamError {
+                name: "normal_angle_tolerance_rad",
+                value: self.normal_angle_tolerance_rad.to_string(),
+                allowed: "in (0, pi/2)",
+            });
+        }
+        pos("distance_tolerance_m", self.distance_tolerance_m)?;
+        if !(self.area_tolerance_factor.is_finite() && self.area_tolerance_factor >= 1.0) {
+            return Err(ParamError {
+                name: "area_tolerance_factor",
+                value: self.area_tolerance_factor.to_string(),
+                allowed: "finite and >= 1",
+            });
+        }
+        unit("radius_tolerance_factor", self.radius_tolerance_factor)?;
+        at_least("max_hypotheses_per_model", self.max_hypotheses_per_model, 1, ">= 1")?;
+        at_least("max_tree_nodes_per_model", self.max_tree_nodes_per_model, 1, ">= 1")?;
+        at_least("verified_hypotheses_per_model", self.verified_hypotheses_per_model, 1, ">= 1")?;
+        at_least("refinement_iterations", self.refinement_iterations, 1, ">= 1")?;
+        pos("min_normal_sigma_rad", self.min_normal_sigma_rad)?;
+        pos("min_offset_sigma_m", self.min_offset_sigma_m)?;
+        at_least("verification_samples", self.verification_samples, 16, ">= 16")?;
+        pos("range_tolerance_m", self.range_tolerance_m)?;
+        nonneg("range_tolerance_fraction", self.range_tolerance_fraction)?;
+        unit("missing_return_weight", self.missing_return_weight)?;
+        unit("min_score", self.min_score)?;
+        unit("min_inlier_fraction", self.min_inlier_fraction)?;
+        pos("tracking_angle_gate_rad", self.tracking_angle_gate_rad)?;
+        pos("tracking_distance_gate_m", self.tracking_distance_gate_m)?;
+        pos("tracking_max_prediction_age_s", self.tracking_max_prediction_age_s)?;
+        pos("duplicate_pose_angle_rad", self.duplicate_pose_angle_rad)?;
+        pos("duplicate_pose_distance_m", self.duplicate_pose_distance_m)?;
+        pos("min_triangle_angle_rad", self.min_triangle_angle_rad)?;
+        Ok(())
+    }
+
+    /// Parse the `model_matching: ros__parameters:` section of a YAML parameter file.
+    ///
+    /// # Errors
+    /// YAML syntax, unknown keys or an invalid value ([`crate::MatchError::Params`]).
+    pub fn from_ros_yaml(text: &str) -> Result<Self, crate::MatchError> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        #[allow(non_snake_case)]
+        struct Node {
+            ros__parameters: MatchParams,
+        }
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct File {
+            model_matching: Node,
+        }
+        let file: File =
+            serde_yaml_ng::from_str(text).map_err(|e| crate::MatchError::ParamsYaml(e.to_string()))?;
+        file.model_matching.ros__parameters.validate()?;
+        Ok(file.model_matching.ros__parameters)
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        MatchParams::default().validate().unwrap();
+    }
+
+    #[test]
+    fn shipped_config_parses_and_equals_defaults() {
+        let text = include_str!("../../../config/model_matching.yaml");
+        let p = MatchParams::from_ros_yaml(text).unwrap();
+        assert_eq!(p, MatchParams::default());
+    }
+
+    #[test]
+    fn invalid_values_are_named() {
+        let p = MatchParams { min_score: 1.5, ..Default::default() };
+        let e = p.validate().unwrap_err();
+        assert_eq!(e.name, "min_score");
+        assert!(e.to_string().contains("1.5") && e.to_string().contains("[0, 1]"), "{e}");
+        let p = MatchParams { normal_angle_tolerance_rad: f64::NAN, ..Default::default() };
+        assert_eq!(p.validate().unwrap_err().name, "normal_angle_tolerance_rad");
+        let p = MatchParams { max_scene_surfaces: 40, ..Default::default() };
+        assert_eq!(p.validate().unwrap_err().name, "max_scene_surfaces");
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_yaml_are_rejected() {
+        let e = MatchParams::from_ros_yaml("model_matching:\n  ros__parameters:\n    min_scroe: 0.5\n").unwrap_err();
+        assert!(e.to_string().contains("min_scroe"), "{e}");
+        assert!(MatchParams::from_ros_yaml("model_matching: [").is_err());
+        let e = MatchParams::from_ros_yaml("model_matching:\n  ros__parameters:\n    min_score: -1.0\n").unwrap_err();
+        assert!(e.to_string().contains("min_score"), "{e}");
+    }
+}
