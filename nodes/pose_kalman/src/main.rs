@@ -114,10 +114,10 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
                     if let Err(err) = odom_pub.publish(odometry_message(&params, e)) {
                         publish_errors.push(err);
                     }
-                    if let Some(tf) = &tf_pub {
-                        if let Err(err) = tf.publish(tf_message(&params, e)) {
-                            publish_errors.push(err);
-                        }
+                    if let Some(tf) = &tf_pub
+                        && let Err(err) = tf.publish(tf_message(&params, e))
+                    {
+                        publish_errors.push(err);
                     }
                 }
                 for e in publish_errors {
@@ -435,7 +435,7 @@ fn docking_message(params: &Params, est: Option<&Estimate>, now_s: f64) -> Docki
             pitch_sigma_rad: nan,
             yaw_rad: nan,
             yaw_sigma_rad: nan,
-            attitude_rate_radps: nan3.clone(),
+            attitude_rate_radps: nan3,
             attitude_rate_sigma_radps: nan3,
         };
     };

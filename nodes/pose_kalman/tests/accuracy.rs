@@ -67,8 +67,10 @@ fn scenario(start_range_m: f64, end_range_m: f64, seed: u64) -> Figures {
         let pm = m.pose.position_m;
         let qm = UnitQuaternion::new_normalize(m.pose.orientation);
         let truth = table1_values(&x.p, &x.v, &x.q, &x.w, &body);
-        if let Some((pp, qp)) = prev_raw {
-            if t >= 5.0 {
+        if let Some((pp, qp)) = prev_raw
+            && t >= 5.0
+        {
+            {
                 // Raw: single-frame pose, rates by differencing consecutive frames.
                 let vr = (pm - pp) / dt;
                 let wr = so3::log(&(qp.inverse() * qm)) / dt;
@@ -126,11 +128,11 @@ fn filter_improves_on_raw_measurements_for_every_table1_quantity() {
             "{:<26} {:>12} {:>12} {:>12}",
             "quantity (RMS error)", "raw", "filtered", "mean 1σ"
         );
-        for i in 0..TABLE1_LEN {
+        for (i, quantity) in NAMES.iter().enumerate() {
             let k = if i >= 2 { 1f64.to_degrees() } else { 1.0 };
             eprintln!(
                 "{:<26} {:>12.5} {:>12.5} {:>12.5}",
-                NAMES[i],
+                quantity,
                 fig.raw[i] * k,
                 fig.filtered[i] * k,
                 fig.sigma[i] * k
