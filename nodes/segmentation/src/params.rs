@@ -66,6 +66,9 @@ pub struct SegmentationParams {
     pub polygon_tolerance_px: f64,
     /// Gauss-Newton iterations of the curved-surface fits. Default 30.
     pub max_fit_iterations: u32,
+    /// Node only: frames (stamps) buffered while waiting for all four scanner topics of the same
+    /// stamp; the oldest incomplete frame is dropped (and counted) beyond it. Default 8.
+    pub max_pending_frames: u32,
 }
 
 impl Default for SegmentationParams {
@@ -93,6 +96,7 @@ impl Default for SegmentationParams {
             vertex_window_px: 3,
             polygon_tolerance_px: 1.0,
             max_fit_iterations: 30,
+            max_pending_frames: 8,
         }
     }
 }
@@ -159,6 +163,7 @@ impl SegmentationParams {
         check_u("vertex_window_px", p.vertex_window_px, 1, 16, "1..=16")?;
         check_f("polygon_tolerance_px", p.polygon_tolerance_px, p.polygon_tolerance_px >= 0.0, ">= 0 px")?;
         check_u("max_fit_iterations", p.max_fit_iterations, 1, 1000, "1..=1000")?;
+        check_u("max_pending_frames", p.max_pending_frames, 1, 64, "1..=64")?;
         Ok(())
     }
 }
