@@ -19,7 +19,6 @@
 //! do not, so every other pair is checked (a superset of MoveIt's checks: conservative).
 
 use nalgebra::{Isometry3, Point3};
-use parry3d::query;
 use parry3d::shape::Shape;
 
 use crate::distance::{ObstacleIndex, PlacedLink};
@@ -45,8 +44,10 @@ pub struct AllowedCollisionMatrix {
 }
 
 impl AllowedCollisionMatrix {
-    /// Generates the matrix from the model (see the module documentation).
-    pub fn from_model(model: &RobotModel) -> Self {
+    /// Generates the matrix from the model (see the module documentation); pairs closer than
+    /// `default_pose_margin_m` at the default configuration are allowed too (they would otherwise
+    /// raise stop at the robot's home pose, e.g. the two fingers of a closed gripper).
+    pub fn from_model(model: &RobotModel, default_pose_margin_m: f64) -> Self {
         let n = model.links().len();
         let mut m = Self {
             n,
@@ -89,8 +90,8 @@ impl AllowedCollisionMatrix {
                 if !has_geom(a) || !has_geom(b) || m.get(a, b).is_some() {
                     continue;
                 }
-                if let Some(d) = link_pair_distance(model, &poses, a, b, 0.0) {
-                    if d.0 <= 0.0 {
+                if let Some(d) = link_pair_distance(model, &poses, a, b) {
+                    if f64::from(d.0) <= default_pose_margin_m {
                         m.set(a, b, AllowReason::DefaultPose);
                     }
                 }
@@ -129,7 +130,6 @@ fn link_pair_distance(
     poses: &[Isometry3<f64>],
     a: usize,
     b: usize,
-    prediction: f32,
 ) -> Option<(f32, Point3<f32>, Point3<f32>)> {
     let la = &model.links()[a];
     let lb = &model.links()[b];
@@ -140,7 +140,7 @@ fn link_pair_distance(
         let ia = pa * sa.link_from_shape;
         for sb in &lb.shapes {
             let ib = pb * sb.link_from_shape;
-            if let Ok(d) = query::distance(&ia, sa.shape.as_ref(), &ib, sb.shape.as_ref()) {
+            if let Some(d) = crate::distance::shape_distance(&ia, sa.shape.as_ref(), &ib, sb.shape.as_ref()) {
                 if best.as_ref().is_none_or(|x| d < x.0) {
                     best = Some((d, ia, sa.shape.as_ref(), ib, sb.shape.as_ref()));
                 }
@@ -148,10 +148,8 @@ fn link_pair_distance(
         }
     }
     let (d, ia, sa, ib, sb) = best?;
-    let (p1, p2) = match query::contact(&ia, sa, &ib, sb, d.max(prediction) + 1e-3) {
-        Ok(Some(c)) => (c.point1, c.point2),
-        _ => (Point3::from(ia.translation.vector), Point3::from(ib.translation.vector)),
-    };
+    let (p1, p2) = crate::distance::closest_pair(&ia, sa, &ib, sb, d)
+        .unwrap_or((Point3::from(ia.translation.vector), Point3::from(ib.translation.vector)));
     Some((d.max(0.0), p1, p2))
 }
 
@@ -315,7 +313,7 @@ impl Checker {
             parameter: "base_frame",
             robot: model.name().to_owned(),
         })?;
-        let acm = AllowedCollisionMatrix::from_model(&model);
+        let acm = AllowedCollisionMatrix::from_model(&model, cfg.self_stop_margin_m);
         let geom_links: Vec<usize> = (0..model.links().len())
             .filter(|&l| !model.links()[l].shapes.is_empty())
             .collect();
@@ -365,6 +363,30 @@ impl Checker {
         self.model.poses_in_frame(q, self.base)
     }
 
+    /// Every link with geometry placed at `poses` (`base_from_link`), with its index.
+    pub fn placed_links(&self, poses: &[Isometry3<f64>]) -> Vec<(usize, PlacedLink<'_>)> {
+        self.geom_links
+            .iter()
+            .filter_map(|&l| {
+                let link = &self.model.links()[l];
+                let p32: Iso32 = poses[l].cast();
+                let bs = link.bounding_sphere?;
+                Some((
+                    l,
+                    PlacedLink {
+                        shapes: link
+                            .shapes
+                            .iter()
+                            .map(|s| (p32 * s.link_from_shape, s.shape.as_ref()))
+                            .collect(),
+                        center: p32 * bs.center,
+                        radius: bs.radius,
+                    },
+                ))
+            })
+            .collect()
+    }
+
     fn status(&self, d: f64, warn: f64, stop: f64) -> ClearanceStatus {
         if d <= 0.0 {
             ClearanceStatus::Collision
@@ -393,19 +415,8 @@ impl Checker {
         let nan = Point3::new(f64::NAN, f64::NAN, f64::NAN);
         let qr = self.cfg.query_radius_m as f32;
         let mut links = Vec::with_capacity(self.geom_links.len());
-        for &l in &self.geom_links {
+        for (l, placed) in self.placed_links(poses) {
             let link = &self.model.links()[l];
-            let p32: Iso32 = poses[l].cast();
-            let Some(bs) = link.bounding_sphere else { continue };
-            let placed = PlacedLink {
-                shapes: link
-                    .shapes
-                    .iter()
-                    .map(|s| (p32 * s.link_from_shape, s.shape.as_ref()))
-                    .collect(),
-                center: p32 * bs.center,
-                radius: bs.radius,
-            };
             let entry = match index.closest(&placed, qr) {
                 Some(h) => {
                     let d = f64::from(h.distance);
@@ -455,7 +466,7 @@ impl Checker {
                 if (ca - cb).norm() - ra - rb > sq {
                     continue;
                 }
-                if let Some((d, p1, p2)) = link_pair_distance(&self.model, poses, a, b, 0.0) {
+                if let Some((d, p1, p2)) = link_pair_distance(&self.model, poses, a, b) {
                     let d = f64::from(d);
                     if d > sq {
                         continue;

@@ -386,13 +386,10 @@ impl ObstacleIndex {
         let (iso, shape) = &link.shapes[s];
         let cube = Cuboid::new(he);
         let cube_iso = Iso32::translation(center.x, center.y, center.z);
-        let (pl, po) = match query::contact(iso, *shape, &cube_iso, &cube, d + 1e-3) {
-            Ok(Some(ct)) => (ct.point1, ct.point2),
-            _ => {
-                let proj = shape.project_point(iso, &center, true);
-                (proj.point, center)
-            }
-        };
+        let (pl, po) = closest_pair(iso, *shape, &cube_iso, &cube, d).unwrap_or_else(|| {
+            let proj = shape.project_point(iso, &center, true);
+            (proj.point, center)
+        });
         Some(ObstacleHit {
             distance: d.max(0.0),
             point_on_link: pl,
@@ -418,11 +415,56 @@ fn exact(link: &PlacedLink<'_>, center: &Point3<f32>, half: &Vector3<f32>) -> Op
     let iso = Iso32::translation(center.x, center.y, center.z);
     let mut best: Option<(f32, usize)> = None;
     for (i, (siso, s)) in link.shapes.iter().enumerate() {
-        if let Ok(d) = query::distance(siso, *s, &iso, &cube) {
+        if let Some(d) = shape_distance(siso, *s, &iso, &cube) {
             if best.is_none_or(|b| d < b.0) {
                 best = Some((d, i));
             }
         }
     }
     best
+}
+
+/// Closest points of two shapes at distance `d`: GJK closest points when separated, the contact
+/// points (deepest penetration) when touching or intersecting.
+pub(crate) fn closest_pair(
+    iso1: &Iso32,
+    g1: &dyn Shape,
+    iso2: &Iso32,
+    g2: &dyn Shape,
+    d: f32,
+) -> Option<(Point3<f32>, Point3<f32>)> {
+    if d > 0.0 {
+        let margin = d * 1.01 + 1e-4;
+        let cp = match (g1.as_cuboid(), g2.as_cuboid()) {
+            // parry 0.25's cuboid-cuboid closest points come from SAT (not Euclidean): use GJK.
+            (Some(c1), Some(c2)) => Ok(query::details::closest_points_support_map_support_map(
+                &iso1.inv_mul(iso2),
+                c1,
+                c2,
+                margin,
+            )
+            .transform_by(iso1, iso2)),
+            _ => query::closest_points(iso1, g1, iso2, g2, margin),
+        };
+        if let Ok(query::ClosestPoints::WithinMargin(a, b)) = cp {
+            return Some((a, b));
+        }
+    }
+    match query::contact(iso1, g1, iso2, g2, d.max(0.0) + 1e-3) {
+        Ok(Some(c)) => Some((c.point1, c.point2)),
+        _ => None,
+    }
+}
+
+/// Euclidean distance between two shapes (0 when intersecting).
+///
+/// parry 0.25's `distance` of two cuboids is computed from separating axes (SAT), which is not the
+/// Euclidean distance when the closest features are edges or vertices (it overestimated the distance
+/// by up to a centimetre in our brute-force tests); cuboid pairs therefore go through GJK like every
+/// other convex pair.
+pub(crate) fn shape_distance(iso1: &Iso32, g1: &dyn Shape, iso2: &Iso32, g2: &dyn Shape) -> Option<f32> {
+    if let (Some(c1), Some(c2)) = (g1.as_cuboid(), g2.as_cuboid()) {
+        return Some(query::details::distance_support_map_support_map(&iso1.inv_mul(iso2), c1, c2));
+    }
+    query::distance(iso1, g1, iso2, g2).ok()
 }
