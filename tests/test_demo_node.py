@@ -212,6 +212,32 @@ def test_parameters_listed_and_typed(demo, probe):
     assert probe.list_parameters(FQ, prefixes=["position"]) == ["position.x", "position.y", "position.z"]
 
 
+def test_parameter_descriptors_have_the_right_types(demo, probe):
+    from rcl_interfaces.msg import ParameterType as T
+
+    demo()
+    d = {x.name: x for x in probe.describe_parameters(FQ, ["rate_hz", "frame_id", "position.x", "tags"])}
+    assert {n: x.type for n, x in d.items()} == {
+        "rate_hz": T.PARAMETER_DOUBLE,
+        "frame_id": T.PARAMETER_STRING,
+        "position.x": T.PARAMETER_DOUBLE,
+        "tags": T.PARAMETER_STRING_ARRAY,
+    }
+
+
+def test_rosout_carries_the_node_log(demo, probe):
+    from rcl_interfaces.msg import Log
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    logs = []
+    probe.node.create_subscription(Log, "/rosout", logs.append,
+                                   QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                                              durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    demo()
+    probe.spin_until(lambda: [m for m in logs if m.name == "demo_node" and m.level == Log.INFO and m.msg],
+                     10, "an INFO line of demo_node on /rosout")
+
+
 def test_dynamic_parameter_set_changes_output(demo, probe):
     demo()
     ((ok, reason),) = probe.set_parameters(FQ, {"position.x": 42.5}).values()
