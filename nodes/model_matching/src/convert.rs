@@ -264,3 +264,84 @@ pub fn pose_msg(outcome: &MatchOutcome, header: Header) -> Option<PoseWithCovari
         pose: PoseWithCovariance { pose: Pose::from(b.pose), covariance: covariance_array(&b.covariance) },
     })
 }
+
+/// Seconds of a ROS time.
+pub fn seconds(t: &fts_msgs::builtin_interfaces::Time) -> f64 {
+    f64::from(t.sec) + f64::from(t.nanosec) * 1e-9
+}
+
+/// A tracking prediction from pose_kalman's odometry (`scanner_from_target` with the target's twist in
+/// the target frame), extrapolated at constant velocity to `stamp_s`. `None` when the odometry is not
+/// in `frame_id`, not finite, or older (or newer) than `max_age_s`.
+pub fn prediction_from_odometry(
+    odom: &fts_msgs::nav_msgs::Odometry,
+    frame_id: &str,
+    model_id: &str,
+    stamp_s: f64,
+    max_age_s: f64,
+) -> Option<crate::matcher::Prediction> {
+    if !odom.header.frame_id.is_empty() && !frame_id.is_empty() && odom.header.frame_id != frame_id {
+        return None;
+    }
+    let pose = odom.pose.pose.to_isometry()?;
+    let dt = stamp_s - seconds(&odom.header.stamp);
+    if !dt.is_finite() || dt.abs() > max_age_s {
+        return None;
+    }
+    let v = odom.twist.twist.linear;
+    let w = odom.twist.twist.angular;
+    let v = Vector3::new(v.x, v.y, v.z);
+    let w = Vector3::new(w.x, w.y, w.z);
+    if !(v.iter().all(|x| x.is_finite()) && w.iter().all(|x| x.is_finite())) {
+        return None;
+    }
+    // Twist in the child (target) frame: p' = p + R v dt, R' = R exp(w dt).
+    let translation = pose.translation.vector + pose.rotation * v * dt;
+    let rotation = pose.rotation * nalgebra::UnitQuaternion::from_scaled_axis(w * dt);
+    Some(crate::matcher::Prediction {
+        model_id: model_id.to_string(),
+        scanner_from_target: nalgebra::Isometry3::from_parts(translation.into(), rotation),
+    })
+}
+
+/// Range images and scan infos waiting for the feature map of their frame (matched by stamp).
+#[derive(Debug, Default)]
+pub struct RangeBuffer {
+    images: std::collections::VecDeque<Image>,
+    infos: std::collections::VecDeque<ScanInfo>,
+}
+
+/// Frames kept while waiting for their feature map.
+pub const RANGE_BUFFER_DEPTH: usize = 8;
+
+impl RangeBuffer {
+    /// Keep a range image (oldest dropped beyond [`RANGE_BUFFER_DEPTH`]).
+    pub fn push_image(&mut self, image: Image) {
+        self.images.push_back(image);
+        while self.images.len() > RANGE_BUFFER_DEPTH {
+            self.images.pop_front();
+        }
+    }
+
+    /// Keep a scan info.
+    pub fn push_info(&mut self, info: ScanInfo) {
+        self.infos.push_back(info);
+        while self.infos.len() > RANGE_BUFFER_DEPTH {
+            self.infos.pop_front();
+        }
+    }
+
+    /// The range frame with exactly this stamp, if both parts arrived (`None`), or the conversion
+    /// error.
+    pub fn take(&mut self, stamp: &fts_msgs::builtin_interfaces::Time) -> Option<Result<RangeFrame, InputError>> {
+        let i = self.images.iter().position(|m| m.header.stamp == *stamp)?;
+        let j = self.infos.iter().position(|m| m.header.stamp == *stamp)?;
+        let image = self.images.remove(i)?;
+        let info = self.infos.remove(j)?;
+        // Older frames will never be matched now.
+        let t = seconds(stamp);
+        self.images.retain(|m| seconds(&m.header.stamp) > t);
+        self.infos.retain(|m| seconds(&m.header.stamp) > t);
+        Some(range_frame_from_msgs(&image, &info))
+    }
+}

@@ -1,0 +1,127 @@
+//! `model_matching` ROS 2 node: identification and pose measurement (VISTA phase 3).
+//!
+//! Subscribes to `segmentation/features` (fts_msgs/FeatureMap, STATE), `scanner/range`
+//! (sensor_msgs/Image 32FC1, SENSOR) and `scanner/scan_info` (fts_msgs/ScanInfo, SENSOR) for the
+//! verification against the raw range points (matched by stamp), and `target/odometry`
+//! (nav_msgs/Odometry, STATE) for tracking. Publishes `matching/match` (fts_msgs/ModelMatch, STATE) for
+//! every feature map — an explicit no-match with its reason when nothing is identified — and
+//! `matching/pose` (geometry_msgs/PoseWithCovarianceStamped, STATE) when a model is matched.
+
+use fts_msgs::geometry_msgs::PoseWithCovarianceStamped;
+use fts_msgs::msg::{FeatureMap, ModelMatch, ScanInfo};
+use fts_msgs::nav_msgs::Odometry;
+use fts_msgs::sensor_msgs::Image;
+use fts_node::{NodeParams, Qos};
+use model_matching::convert::{
+    model_match_msg, pose_msg, prediction_from_odometry, scene_from_feature_map, seconds, RangeBuffer,
+};
+use model_matching::{prepare_library, MatchParams, Matcher, Mode};
+use serde::{Deserialize, Serialize};
+use std::process::ExitCode;
+
+/// The node's parameters: exactly [`MatchParams`] (the same struct `ros2 param` shows).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+struct Params(MatchParams);
+
+impl NodeParams for Params {
+    fn validate(&self) -> Result<(), String> {
+        self.0.validate().map_err(|e| format!("{} = {}: must be {}", e.name, e.value, e.allowed))
+    }
+}
+
+fn main() -> ExitCode {
+    fts_node::main::<Params, _, _>("model_matching", |mut node| async move {
+        let params = node.params().0;
+        let library = fts_models::ModelLibrary::load_dir(&params.model_directory)
+            .map_err(|e| anyhow::anyhow!("loading the model library: {e}"))?;
+        let models = prepare_library(&library, &params.model_ids)?;
+        tracing::info!(
+            "model library: {}",
+            models.iter().map(|m| m.id.as_str()).collect::<Vec<_>>().join(", ")
+        );
+        let matcher = Matcher::new(params.clone(), models)?;
+        let match_pub = node.publisher::<ModelMatch>("matching/match", Qos::State)?;
+        let pose_pub = node.publisher::<PoseWithCovarianceStamped>("matching/pose", Qos::State)?;
+        let features = node.subscription::<FeatureMap>("segmentation/features", Qos::State)?;
+        let range = node.subscription::<Image>("scanner/range", Qos::Sensor)?;
+        let scan_info = node.subscription::<ScanInfo>("scanner/scan_info", Qos::Sensor)?;
+        let odometry = node.subscription::<Odometry>("target/odometry", Qos::State)?;
+        let diagnostics = node.diagnostics();
+        let mut buffer = RangeBuffer::default();
+        let mut last_odometry: Option<Odometry> = None;
+        let mut tracked_model: Option<String> = None;
+        loop {
+            tokio::select! {
+                m = range.recv() => buffer.push_image(m),
+                m = scan_info.recv() => buffer.push_info(m),
+                m = odometry.recv() => last_odometry = Some(m),
+                map = features.recv() => {
+                    let t0 = std::time::Instant::now();
+                    diagnostics.tick("feature_maps");
+                    let header = map.header.clone();
+                    let (scene, report) = match scene_from_feature_map(&map) {
+                        Ok(x) => x,
+                        Err(e) => {
+                            diagnostics.warn("rejected.feature_map", e.to_string());
+                            let outcome = model_matching::MatchOutcome {
+                                matched: false,
+                                reason: format!("malformed feature map: {e}"),
+                                mode: Mode::Acquisition,
+                                best: None,
+                                runner_up: None,
+                                candidates: Vec::new(),
+                            };
+                            match_pub.publish(model_match_msg(&outcome, header, t0.elapsed().as_secs_f64()))?;
+                            continue;
+                        }
+                    };
+                    if !report.skipped_surfaces.is_empty() {
+                        diagnostics.add("rejected.surfaces", report.skipped_surfaces.len() as u64);
+                        diagnostics.warn("rejected.surfaces.last", format!("{:?}", report.skipped_surfaces));
+                    }
+                    diagnostics.add("rejected.edges", report.skipped_edges as u64);
+                    diagnostics.add("rejected.vertices", report.skipped_vertices as u64);
+                    let frame = match buffer.take(&header.stamp) {
+                        Some(Ok(f)) => Some(f),
+                        Some(Err(e)) => {
+                            diagnostics.warn("rejected.range_frame", e.to_string());
+                            None
+                        }
+                        None => {
+                            diagnostics.count("verification.range_frame_missing");
+                            None
+                        }
+                    };
+                    let stamp_s = seconds(&header.stamp);
+                    let prediction = match (&last_odometry, &tracked_model) {
+                        (Some(o), Some(id)) => prediction_from_odometry(
+                            o, &header.frame_id, id, stamp_s, params.tracking_max_prediction_age_s,
+                        ),
+                        _ => None,
+                    };
+                    let outcome = matcher.match_frame(&scene, frame.as_ref(), prediction.as_ref());
+                    let dt = t0.elapsed().as_secs_f64();
+                    diagnostics.set("processing_time_s", format!("{dt:.4}"));
+                    diagnostics.count(&format!("mode.{}", outcome.mode.as_str()));
+                    if outcome.matched {
+                        diagnostics.count("matched");
+                        tracked_model = outcome.best.as_ref().map(|b| b.model_id.clone());
+                        if let Some(b) = &outcome.best {
+                            diagnostics.set("model_id", &b.model_id);
+                            diagnostics.set("score", format!("{:.3}", b.score));
+                        }
+                    } else {
+                        diagnostics.count("no_match");
+                        diagnostics.set("no_match.last_reason", &outcome.reason);
+                        tracked_model = None;
+                    }
+                    match_pub.publish(model_match_msg(&outcome, header.clone(), dt))?;
+                    if let Some(p) = pose_msg(&outcome, header) {
+                        pose_pub.publish(p)?;
+                    }
+                }
+            }
+        }
+    })
+}
