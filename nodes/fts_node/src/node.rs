@@ -18,6 +18,9 @@ use std::process::ExitCode;
 use std::sync::{Arc, Mutex};
 use tokio::sync::watch;
 
+/// Time a body that asked for [`FtsNode::graceful_shutdown`] gets after SIGINT/SIGTERM.
+pub const GRACEFUL_SHUTDOWN: std::time::Duration = std::time::Duration::from_secs(10);
+
 /// Default namespace of every fts_sensing node.
 pub const DEFAULT_NAMESPACE: &str = "/fts";
 
@@ -121,9 +124,20 @@ pub struct FtsNode<P: NodeParams> {
     updates: watch::Receiver<P>,
     qos_overrides: BTreeMap<String, ParameterValue>,
     diagnostics: Diagnostics,
+    shutdown: watch::Receiver<bool>,
+    graceful: Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl<P: NodeParams> FtsNode<P> {
+    /// Opts in to a graceful shutdown: on SIGINT/SIGTERM the returned receiver turns `true` and
+    /// the node's body gets up to [`GRACEFUL_SHUTDOWN`] to finish (write a report, flush
+    /// files) before it is dropped. Without this call the body is dropped at once.
+    pub fn graceful_shutdown(&self) -> watch::Receiver<bool> {
+        self.graceful
+            .store(true, std::sync::atomic::Ordering::SeqCst);
+        self.shutdown.clone()
+    }
+
     /// The node's base name.
     pub fn name(&self) -> &str {
         &self.name
@@ -410,6 +424,7 @@ fn build_node<P: NodeParams>(
     context: &Context,
     default_name: &str,
     args: RosArgs,
+    shutdown: watch::Receiver<bool>,
 ) -> anyhow::Result<FtsNode<P>> {
     let name = args
         .node_name
@@ -505,6 +520,8 @@ fn build_node<P: NodeParams>(
         updates,
         qos_overrides,
         diagnostics,
+        shutdown,
+        graceful: Arc::new(std::sync::atomic::AtomicBool::new(false)),
     })
 }
 
@@ -561,7 +578,9 @@ where
         }
     };
     let result = runtime.block_on(async {
-        let mut node = build_node::<P>(&context, default_name, args)?;
+        let (shutdown_tx, shutdown_rx) = watch::channel(false);
+        let mut node = build_node::<P>(&context, default_name, args, shutdown_rx)?;
+        let graceful = Arc::clone(&node.graceful);
         crate::logging::attach_rosout(node.node.logging_handle(), &node.name);
         let spinner = node.node.spinner().context("starting the node spinner")?;
         tokio::spawn(async move {
@@ -585,11 +604,24 @@ where
             node.fully_qualified_name(),
             context.domain_id()
         );
+        let body = body(node);
+        tokio::pin!(body);
         tokio::select! {
-            r = body(node) => r,
+            r = &mut body => r,
             s = shutdown_signal() => {
                 tracing::info!("{s}: shutting down");
-                Ok(())
+                if graceful.load(std::sync::atomic::Ordering::SeqCst) {
+                    let _ = shutdown_tx.send(true);
+                    match tokio::time::timeout(GRACEFUL_SHUTDOWN, &mut body).await {
+                        Ok(r) => r,
+                        Err(_) => {
+                            tracing::warn!("did not finish within {GRACEFUL_SHUTDOWN:?} of {s}");
+                            Ok(())
+                        }
+                    }
+                } else {
+                    Ok(())
+                }
             }
         }
     });
