@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::Error;
 
 /// Which process model propagates the relative translational state.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum ProcessModel {
     /// Open space: constant relative velocity (the reference frame is taken as inertial).
@@ -17,6 +17,20 @@ pub enum ProcessModel {
     /// Orbital: Clohessy–Wiltshire (Hill) relative motion about a chaser on a circular orbit with mean motion
     /// [`Params::mean_motion_radps`]; the reference frame is a fixed rotation of the chaser's LVLH frame.
     ClohessyWiltshire,
+}
+
+impl<'de> Deserialize<'de> for ProcessModel {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        // A hand-written error that names the parameter (serde's would only name the variant).
+        let s = String::deserialize(d)?;
+        match s.as_str() {
+            "constant_velocity" => Ok(ProcessModel::ConstantVelocity),
+            "clohessy_wiltshire" => Ok(ProcessModel::ClohessyWiltshire),
+            other => Err(serde::de::Error::custom(format!(
+                "process_model = '{other}': must be constant_velocity or clohessy_wiltshire"
+            ))),
+        }
+    }
 }
 
 /// All parameters of pose_kalman. Units are in the names; defaults in each comment.
@@ -291,5 +305,9 @@ mod tests {
         assert!(bad.is_err());
         let m: Params = serde_yaml_ng::from_str("process_model: clohessy_wiltshire").unwrap();
         assert_eq!(m.process_model, ProcessModel::ClohessyWiltshire);
+        let e = serde_yaml_ng::from_str::<Params>("process_model: kepler")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("process_model = 'kepler'"), "{e}");
     }
 }

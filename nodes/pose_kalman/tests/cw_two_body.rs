@@ -48,6 +48,8 @@ struct Run {
     pos_rms_m: f64,
     vel_rms_mps: f64,
     att_rms_rad: f64,
+    /// Mean of the position NEES (3 expected for a consistent filter).
+    pos_nees: f64,
 }
 
 fn run(model: ProcessModel, noise_asd: f64) -> Run {
@@ -86,7 +88,7 @@ fn run(model: ProcessModel, noise_asd: f64) -> Run {
     let mut f = PoseFilter::new(&params).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(1988);
     let noise = Noise::matcher();
-    let (mut se_p, mut se_v, mut se_a, mut count) = (0.0, 0.0, 0.0, 0usize);
+    let (mut se_p, mut se_v, mut se_a, mut nees, mut count) = (0.0, 0.0, 0.0, 0.0, 0usize);
     let h = 1.0;
     let steps = period.ceil() as usize;
     for k in 0..=steps {
@@ -114,6 +116,9 @@ fn run(model: ProcessModel, noise_asd: f64) -> Run {
             se_p += (e.state.position_m - p).norm_squared();
             se_v += (e.state.velocity_mps - v).norm_squared();
             se_a += so3::log(&(q * e.state.attitude.inverse())).norm_squared();
+            let ep = p - e.state.position_m;
+            let ppos = e.covariance.fixed_view::<3, 3>(0, 0).into_owned();
+            nees += ep.dot(&ppos.cholesky().unwrap().solve(&ep));
             count += 1;
         }
     }
@@ -122,6 +127,7 @@ fn run(model: ProcessModel, noise_asd: f64) -> Run {
         pos_rms_m: (se_p / c).sqrt(),
         vel_rms_mps: (se_v / c).sqrt(),
         att_rms_rad: (se_a / c).sqrt(),
+        pos_nees: nees / c,
     }
 }
 
@@ -132,10 +138,11 @@ fn clohessy_wiltshire_tracks_two_body_truth_better_than_constant_velocity() {
     let cw = run(ProcessModel::ClohessyWiltshire, 1e-5);
     let report = |name: &str, r: &Run| {
         eprintln!(
-            "one orbit vs RK4 two-body truth, {name}: position RMS {:.4} m, velocity RMS {:.2e} m/s, attitude RMS {:.4} deg",
+            "one orbit vs RK4 two-body truth, {name}: position RMS {:.4} m, velocity RMS {:.2e} m/s, attitude RMS {:.4} deg, mean position NEES {:.2}",
             r.pos_rms_m,
             r.vel_rms_mps,
-            r.att_rms_rad.to_degrees()
+            r.att_rms_rad.to_degrees(),
+            r.pos_nees
         )
     };
     report("CW, q = 1e-5", &cw);
@@ -149,4 +156,10 @@ fn clohessy_wiltshire_tracks_two_body_truth_better_than_constant_velocity() {
     // The CW filter stays at the measurement-averaged level (noise ~1.4 cm per axis, averaged over many
     // frames) even through the 120 s gaps.
     assert!(cw.pos_rms_m < 0.02, "CW position RMS {}", cw.pos_rms_m);
+    // And its covariance is honest against the two-body truth (3 expected; one run, correlated in time).
+    assert!(
+        (1.0..6.0).contains(&cw.pos_nees),
+        "CW position NEES {}",
+        cw.pos_nees
+    );
 }
