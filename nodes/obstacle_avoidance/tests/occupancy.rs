@@ -1,0 +1,273 @@
+//! Occupancy: ray clearing against a brute-force segment walk, update rules, decay, memory bound,
+//! range-image geometry with per-row attitude correction, sigma handling and the self filter.
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use std::collections::HashSet;
+
+use nalgebra::{Point3, Vector3};
+use obstacle_avoidance::{CellState, OccupancyConfig, OccupancyMap, Params, SelfFilter};
+use proptest::prelude::*;
+
+fn cfg() -> OccupancyConfig {
+    OccupancyConfig::default()
+}
+
+#[test]
+fn single_ray_free_then_occupied_then_unknown() {
+    let mut m = OccupancyMap::new(cfg());
+    let o = Point3::new(0.025, 0.025, 0.025);
+    let st = m.insert_points(&o, &[Point3::new(2.025, 0.025, 0.025)], 10.0);
+    assert_eq!(st.hits, 1);
+    for x in 0..40 {
+        assert_eq!(m.state([x, 0, 0]), CellState::Free, "cell {x}");
+    }
+    assert_eq!(m.state([40, 0, 0]), CellState::Occupied);
+    assert_eq!(m.state([41, 0, 0]), CellState::Unknown);
+    assert_eq!(m.state([20, 1, 0]), CellState::Unknown);
+    assert_eq!(st.free_updates, 40);
+    assert_eq!(m.occupied_voxels(), vec![[40, 0, 0]]);
+}
+
+proptest! {
+    /// The DDA visits exactly the voxels a dense walk along the segment passes through.
+    #[test]
+    fn dda_matches_dense_walk(ox in -1.0f32..1.0, oy in -1.0f32..1.0, oz in -1.0f32..1.0,
+                              px in -3.0f32..3.0, py in -3.0f32..3.0, pz in -3.0f32..3.0) {
+        // Irrational offsets keep the segment off voxel boundary planes (exact ties are a measure-zero
+        // case in which either neighbour is a correct answer).
+        let o = Point3::new(ox + 0.001_234_5, oy + 0.002_345_6, oz + 0.003_456_7);
+        let p = Point3::new(px + 0.004_321_1, py + 0.003_210_9, pz + 0.002_109_8);
+        let r = (p - o).norm();
+        prop_assume!(r > 0.2);
+        let mut m = OccupancyMap::new(cfg());
+        m.insert_points(&o, &[p], 10.0);
+        let res = 0.05f32;
+        let clear = r - res / 2.0;
+        let d = (p - o) / r;
+        let mut walked = HashSet::new();
+        let n = (clear / 0.0005) as usize;
+        for k in 0..n {
+            let q = o + d * (k as f32 * 0.0005);
+            let f = q.coords / res;
+            // skip samples within 1e-3 voxel of a boundary (ties)
+            if f.iter().any(|c| (c - c.round()).abs() < 1e-3) { continue; }
+            walked.insert([f.x.floor() as i32, f.y.floor() as i32, f.z.floor() as i32]);
+        }
+        let hit = m.voxel_of(&p);
+        walked.remove(&hit);
+        let mut free = HashSet::new();
+        for v in &walked {
+            prop_assert!(m.state(*v) != CellState::Unknown, "walked cell {:?} not updated", v);
+        }
+        // Count free cells in a box around the segment: no cell off the segment was touched.
+        let lo = o.coords.inf(&p.coords) / res;
+        let hi = o.coords.sup(&p.coords) / res;
+        for x in (lo.x.floor() as i32 - 1)..=(hi.x.floor() as i32 + 1) {
+            for y in (lo.y.floor() as i32 - 1)..=(hi.y.floor() as i32 + 1) {
+                for z in (lo.z.floor() as i32 - 1)..=(hi.z.floor() as i32 + 1) {
+                    if m.state([x, y, z]) == CellState::Free { free.insert([x, y, z]); }
+                }
+            }
+        }
+        // Cells the 0.5 mm walk missed must still touch the segment (clipped corners): f64 slab
+        // test against the cube inflated by 20 µm (the f32 precision of the traversal over 4 m).
+        let (o64, d64) = (o.cast::<f64>(), d.cast::<f64>());
+        for v in free.difference(&walked) {
+            let (mut t0, mut t1) = (0.0f64, f64::from(clear));
+            for a in 0..3 {
+                let lo = f64::from(v[a]) * 0.05 - 2e-5;
+                let hi = f64::from(v[a] + 1) * 0.05 + 2e-5;
+                if d64[a].abs() < 1e-12 {
+                    if o64[a] < lo || o64[a] > hi { t0 = 1.0; t1 = 0.0; }
+                } else {
+                    let (ta, tb) = ((lo - o64[a]) / d64[a], (hi - o64[a]) / d64[a]);
+                    t0 = t0.max(ta.min(tb));
+                    t1 = t1.min(ta.max(tb));
+                }
+            }
+            prop_assert!(t0 <= t1, "free cell {:?} does not touch the segment", v);
+        }
+    }
+}
+
+#[test]
+fn occupied_wins_within_a_scan_and_updates_once() {
+    let mut m = OccupancyMap::new(cfg());
+    let o = Point3::new(0.025, 0.025, 0.025);
+    // Ray A ends in cell 20; ray B passes through cell 20 to cell 40; many duplicates of A.
+    let mut pts = vec![Point3::new(1.025, 0.025, 0.025); 10];
+    pts.push(Point3::new(2.025, 0.025, 0.025));
+    let st = m.insert_points(&o, &pts, 10.0);
+    assert_eq!(m.state([20, 0, 0]), CellState::Occupied);
+    assert_eq!(m.state([30, 0, 0]), CellState::Free);
+    assert_eq!(st.occupied_updates, 2, "one update per cell per scan");
+    // A second scan seeing through cell 20 lowers it: hit 0.85 + miss -0.405 > 0: still occupied.
+    m.insert_points(&o, &[Point3::new(2.025, 0.025, 0.025)], 10.1);
+    assert_eq!(m.state([20, 0, 0]), CellState::Occupied);
+    // Three more misses: free.
+    for k in 0..3 {
+        m.insert_points(&o, &[Point3::new(2.025, 0.025, 0.025)], 10.2 + 0.1 * k as f64);
+    }
+    assert_eq!(m.state([20, 0, 0]), CellState::Free);
+}
+
+#[test]
+fn decay_to_unknown_and_forgetting() {
+    let mut c = cfg();
+    c.decay_time_constant_s = 2.0;
+    let mut m = OccupancyMap::new(c);
+    let o = Point3::new(0.025, 0.025, 0.025);
+    m.insert_points(&o, &[Point3::new(1.025, 0.025, 0.025)], 0.0);
+    assert_eq!(m.state([20, 0, 0]), CellState::Occupied);
+    assert!(m.brick_count() >= 3);
+    // Observe an unrelated far-away cell much later: the first ray's cells are unknown again and
+    // their bricks are forgotten (log-odds 0.85 * exp(-t/2) < 0.05 after t = 5.7 s).
+    let st = m.insert_points(&Point3::new(100.0, 100.0, 100.0), &[Point3::new(100.5, 100.0, 100.0)], 30.0);
+    assert_eq!(m.state([20, 0, 0]), CellState::Unknown);
+    assert_eq!(m.state([5, 0, 0]), CellState::Unknown);
+    assert!(st.bricks_forgotten >= 3, "{st:?}");
+    assert!(m.occupied_voxels().len() == 1);
+}
+
+#[test]
+fn memory_is_bounded() {
+    let mut c = cfg();
+    c.max_bricks = 64;
+    let mut m = OccupancyMap::new(c);
+    let o = Point3::new(0.0, 0.0, 0.0);
+    let pts: Vec<Point3<f32>> = (0..2000)
+        .map(|k| {
+            let a = k as f32 * 0.7;
+            let b = k as f32 * 0.3;
+            Point3::new(5.0 * a.cos() * b.cos(), 5.0 * a.sin() * b.cos(), 5.0 * b.sin())
+        })
+        .collect();
+    let mut dropped = 0;
+    let mut evicted = 0;
+    for s in 0..5 {
+        let st = m.insert_points(&o, &pts, 1.0 + s as f64);
+        dropped += st.capacity_dropped;
+        evicted += st.bricks_evicted;
+        assert!(m.brick_count() <= 64);
+    }
+    assert!(dropped > 0 && evicted > 0, "capacity losses are counted: {dropped} {evicted}");
+}
+
+#[test]
+fn sigma_weighting_and_rejection() {
+    let model = common::telerobot();
+    let poses = model.forward_kinematics(&model.default_positions());
+    let opt = poses[model.link_index("scanner_optical_frame").unwrap()];
+    let scene = common::Scene { spheres: vec![(Point3::new(3.0, 0.0, 0.45), 0.5)], robot: vec![] };
+    let mut s = common::scan(&scene, &opt, 8, 8, 0.05, 0.05, &|_| 0.0, 0.05, 1.0);
+    s.sigma[0] = 0.5; // above max_range_sigma_m = 0.1
+    s.sigma[1] = f32::NAN;
+    let mut m = OccupancyMap::new(cfg());
+    let st = m.insert_scan(&s.view(), &opt, &SelfFilter::none()).unwrap();
+    assert_eq!(st.too_noisy, 2);
+    assert_eq!(st.hits, 62);
+    // sigma 5 cm > voxel / sqrt(2 pi): one hit adds 0.85 * 0.02 / 0.05 = 0.34 > 0: occupied.
+    assert!(!m.occupied_voxels().is_empty());
+    // Clearing stops 2 sigma + half a voxel before the surface: cells 10 cm in front stay unknown
+    // (never cleared) while 30 cm in front they are free.
+    let front = |d: f32| m.state_at(&Point3::new(2.5 - d, 0.0, 0.45));
+    assert_eq!(front(0.3), CellState::Free);
+    assert_eq!(front(0.06), CellState::Unknown);
+}
+
+#[test]
+fn scan_geometry_with_row_attitude_correction() {
+    let model = common::telerobot();
+    let poses = model.forward_kinematics(&model.default_positions());
+    let opt = poses[model.link_index("scanner_optical_frame").unwrap()];
+    let c = Point3::new(2.5, 0.6, 0.2);
+    let r = 0.4;
+    let scene = common::Scene { spheres: vec![(c, r)], robot: vec![] };
+    // Platform yaws 0.2 rad over the 64 rows (attitude rate during the scan).
+    let yaw = |i: usize| (i as f64 - 32.0) / 64.0 * 0.2;
+    let s = common::scan(&scene, &opt, 96, 64, 0.6, 0.4, &yaw, 0.0, 5.0);
+    let mut m = OccupancyMap::new(cfg());
+    let st = m.insert_scan(&s.view(), &opt, &SelfFilter::none()).unwrap();
+    assert!(st.hits > 200, "{st:?}");
+    let hd = 0.05 * 3f32.sqrt() / 2.0;
+    let occ = m.occupied_voxels();
+    assert!(occ.len() > 100);
+    for v in &occ {
+        let p = m.voxel_center(*v).cast::<f64>();
+        let dist = ((p - c).norm() - r).abs();
+        assert!(dist <= f64::from(hd) + 1e-6, "voxel {v:?} is {dist} m off the sphere surface");
+    }
+    // The sphere's centre was never observed free.
+    assert_ne!(m.state_at(&c.cast()), CellState::Free);
+    // Control: dropping the row correction misplaces the surface.
+    let mut bad = s.view();
+    let ident = vec![nalgebra::UnitQuaternion::identity(); 64];
+    bad.row_reference_from_scanner = &ident;
+    let mut m2 = OccupancyMap::new(cfg());
+    m2.insert_scan(&bad, &opt, &SelfFilter::none()).unwrap();
+    let off = m2
+        .occupied_voxels()
+        .iter()
+        .filter(|v| ((m2.voxel_center(**v).cast::<f64>() - c).norm() - r).abs() > f64::from(hd) + 1e-6)
+        .count();
+    assert!(off > 50, "without correction {off} voxels off the surface");
+}
+
+#[test]
+fn self_filter_removes_the_robot() {
+    let model = common::telerobot();
+    let mut q = model.default_positions();
+    // Raise the left arm into the scanner's view (shoulder pitch), bend the elbow.
+    let pitch = model.joint_index("left_shoulder_pitch_joint").unwrap();
+    q.0[pitch] = -0.5;
+    q.0[model.joint_index("left_elbow_pitch_joint").unwrap()] = 0.3;
+    let poses = model.forward_kinematics(&q);
+    let opt = poses[model.link_index("scanner_optical_frame").unwrap()];
+    let robot = common::robot_shapes(&model, &poses);
+    let scene = common::Scene { spheres: vec![(Point3::new(3.0, -0.8, 0.3), 0.4)], robot: robot.clone() };
+    let s = common::scan(&scene, &opt, 120, 90, 0.9, 0.7, &|_| 0.0, 0.005, 1.0);
+    let filter = SelfFilter::new(&model, &poses, Params::default().self_filter_padding_m);
+    let mut m = OccupancyMap::new(cfg());
+    let st = m.insert_scan(&s.view(), &opt, &filter).unwrap();
+    assert!(st.self_filtered > 100, "{st:?}");
+    assert!(st.hits > 100, "{st:?}");
+    for v in m.occupied_voxels() {
+        let p = m.voxel_center(v);
+        for (iso, sh) in &robot {
+            let d = parry3d::query::PointQuery::distance_to_point(sh.as_ref(), iso, &p, true);
+            assert!(d > 0.03, "occupied voxel {v:?} {d} m from the robot");
+        }
+    }
+    // Without the filter the arm shows up as obstacle.
+    let mut m2 = OccupancyMap::new(cfg());
+    m2.insert_scan(&s.view(), &opt, &SelfFilter::none()).unwrap();
+    assert!(m2.occupied_voxels().len() > m.occupied_voxels().len() + 50);
+    let _ = Vector3::<f32>::zeros();
+}
+
+#[test]
+fn invalid_scans_are_rejected() {
+    let model = common::telerobot();
+    let poses = model.forward_kinematics(&model.default_positions());
+    let opt = poses[model.link_index("scanner_optical_frame").unwrap()];
+    let scene = common::Scene { spheres: vec![], robot: vec![] };
+    let s = common::scan(&scene, &opt, 8, 8, 0.1, 0.1, &|_| 0.0, 0.0, 1.0);
+    let mut m = OccupancyMap::new(cfg());
+    let mut v = s.view();
+    v.width = 9;
+    assert!(m.insert_scan(&v, &opt, &SelfFilter::none()).is_err());
+    let mut v = s.view();
+    v.row_elevation_rad = &s.el[..7];
+    assert!(m.insert_scan(&v, &opt, &SelfFilter::none()).is_err());
+    let mut v = s.view();
+    let nan = [f64::NAN; 8];
+    v.column_azimuth_rad = &nan;
+    let e = m.insert_scan(&v, &opt, &SelfFilter::none()).unwrap_err();
+    assert!(e.to_string().contains("non-finite"), "{e}");
+    // An empty scene: all pixels are "no return" and nothing is cleared.
+    let st = m.insert_scan(&s.view(), &opt, &SelfFilter::none()).unwrap();
+    assert_eq!(st.no_return, 64);
+    assert_eq!(m.brick_count(), 0);
+}
