@@ -344,3 +344,39 @@ fn reinitialises_after_timeout_and_clock_jump() {
     assert_eq!(f.counters().reinitialisations, 2);
     assert_eq!(f.state_time_s(), Some(0.3));
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(32))]
+    /// Law: any arrival order in which no measurement is later than history_s gives exactly the in-order
+    /// estimate.
+    #[test]
+    fn any_arrival_order_within_the_window_equals_in_order(seed in proptest::prelude::any::<u64>()) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let noise = Noise::matcher();
+        let mut x = truth0();
+        let mut ms = vec![];
+        for k in 0..40 {
+            if k > 0 {
+                propagate_truth(&mut rng, &mut x, 0.1, 0.002, 0.001, 5);
+            }
+            ms.push(noise.measure(&mut rng, k as f64 * 0.1, &x.p, &x.q));
+        }
+        let mut in_order = PoseFilter::new(&Params::default()).unwrap();
+        for m in &ms {
+            let _ = in_order.process(m);
+        }
+        let mut arrival: Vec<(f64, usize)> =
+            ms.iter().enumerate().map(|(i, m)| (m.stamp_s + rng.random_range(0.0..0.9), i)).collect();
+        arrival.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut shuffled = PoseFilter::new(&Params::default()).unwrap();
+        for (_, i) in &arrival {
+            let _ = shuffled.process(&ms[*i]);
+        }
+        let a = in_order.estimate(4.0).unwrap();
+        let b = shuffled.estimate(4.0).unwrap();
+        proptest::prop_assert!((a.state.position_m - b.state.position_m).norm() < 1e-9);
+        proptest::prop_assert!(a.state.attitude.angle_to(&b.state.attitude) < 1e-9);
+        proptest::prop_assert!((a.covariance - b.covariance).abs().max() < 1e-12);
+        proptest::prop_assert_eq!(shuffled.counters().rejected_late, 0);
+    }
+}
