@@ -247,7 +247,7 @@ pub(crate) fn build(
             }
             let centroid = model.project(&(cw / area.max(1e-300)));
             let normal = model.normal_at(&centroid);
-            let ring = trace_boundary(labels, w, h, r.pixels[0] as usize, id);
+            let ring = trace_boundary(labels, w, h, r.first as usize, id);
             let simple = simplify_closed(&ring, params.polygon_tolerance_px);
             let boundary = simple.iter().map(|&(i, j)| model.project(&cloud.points[i as usize * w + j as usize])).collect();
             SurfaceFeature {

@@ -458,3 +458,141 @@ pub fn fit_sphere(data: &FitData, max_radius_m: f64, iterations: u32) -> Option<
         points: n_pts,
     })
 }
+
+/// Additive moments of a point set (relative to a fixed `origin`), enough to fit and judge a
+/// plane in O(1) and to merge two sets by addition.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Moments {
+    /// Number of points.
+    pub n: f64,
+    /// Sum of (x - origin).
+    pub s: Vector3<f64>,
+    /// Sum of (x - origin)(x - origin)^T.
+    pub ss: Matrix3<f64>,
+    /// Sum of sigma_r^2 ray ray^T (the predicted residual variance is n^T (rr / n) n).
+    pub rr: Matrix3<f64>,
+}
+
+impl Default for Moments {
+    fn default() -> Self {
+        Self { n: 0.0, s: Vector3::zeros(), ss: Matrix3::zeros(), rr: Matrix3::zeros() }
+    }
+}
+
+impl Moments {
+    /// Adds one point `x` (already relative to the origin) with unit ray and range sigma.
+    #[inline]
+    pub fn add(&mut self, x: &Vector3<f64>, ray: &Vector3<f64>, sigma: f64) {
+        self.n += 1.0;
+        self.s += x;
+        self.ss += x * x.transpose();
+        self.rr += ray * ray.transpose() * (sigma * sigma);
+    }
+
+    /// Sum of two sets.
+    pub fn merged(&self, o: &Moments) -> Moments {
+        Moments { n: self.n + o.n, s: self.s + o.s, ss: self.ss + o.ss, rr: self.rr + o.rr }
+    }
+
+    /// Unweighted plane (normal towards the sensor at `-origin`), its RMS residual and the RMS
+    /// sigma the noise model predicts (floor included), or `None` if degenerate.
+    pub fn plane(&self, origin: &Vector3<f64>, floor_m: f64) -> Option<(Vector3<f64>, f64, f64, f64)> {
+        if self.n < 3.0 {
+            return None;
+        }
+        let c = self.s / self.n;
+        let cov = self.ss / self.n - c * c.transpose();
+        let eig = cov.symmetric_eigen();
+        let i = eig.eigenvalues.imin();
+        let mut nrm = eig.eigenvectors.column(i).into_owned();
+        let abs_c = c + origin;
+        if nrm.dot(&abs_c) > 0.0 {
+            nrm = -nrm;
+        }
+        let ms = eig.eigenvalues[i].max(0.0);
+        let expected = (nrm.dot(&(self.rr * nrm)) / self.n + floor_m * floor_m).max(1e-18);
+        Some((nrm, nrm.dot(&abs_c), ms.sqrt(), expected.sqrt()))
+    }
+}
+
+/// Weighted least-squares plane of the pixels `idx` of `points` in one pass: weights from the
+/// noise model along the initial normal `n0` (`1 / ((sigma_r n0.ray)^2 + floor^2)`), the
+/// covariance of `[nx, ny, nz, d]` from the information matrix (inflated by the reduced
+/// chi-square when above 1), residual statistics from the unweighted moments `m` of the same
+/// pixels. Equivalent to [`fit_plane`] with one reweighting, at a fraction of the cost.
+#[allow(clippy::too_many_arguments)]
+pub fn fit_plane_pixels(
+    idx: &[u32],
+    points: &[Vector3<f64>],
+    rays: &[Vector3<f64>],
+    sigmas: &[f64],
+    origin: &Vector3<f64>,
+    m: &Moments,
+    n0: &Vector3<f64>,
+    floor_m: f64,
+) -> Option<SurfaceFit> {
+    if idx.len() < 3 {
+        return None;
+    }
+    let floor2 = floor_m * floor_m;
+    let (mut w_sum, mut sw, mut sww) = (0.0, Vector3::zeros(), Matrix3::zeros());
+    for &p in idx {
+        let p = p as usize;
+        let x = points[p] - origin;
+        let s = sigmas[p] * n0.dot(&rays[p]);
+        let w = 1.0 / (s * s + floor2).max(1e-18);
+        w_sum += w;
+        sw += x * w;
+        sww += x * x.transpose() * w;
+    }
+    let cw = sw / w_sum;
+    let scatter = sww - cw * cw.transpose() * w_sum;
+    let eig = scatter.symmetric_eigen();
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    if eig.eigenvalues[order[1]] <= 1e-12 * eig.eigenvalues[order[0]].max(1e-300) {
+        return None;
+    }
+    let c_abs = cw + origin;
+    let mut n = eig.eigenvectors.column(order[2]).into_owned();
+    if n.dot(&c_abs) > 0.0 {
+        n = -n;
+    }
+    let e1 = eig.eigenvectors.column(order[0]).into_owned();
+    let e2 = n.cross(&e1);
+    let chi2 = n.dot(&(scatter * n)).max(0.0);
+    let info = Matrix3::new(
+        e1.dot(&(scatter * e1)),
+        e1.dot(&(scatter * e2)),
+        0.0,
+        e2.dot(&(scatter * e1)),
+        e2.dot(&(scatter * e2)),
+        0.0,
+        0.0,
+        0.0,
+        w_sum,
+    );
+    let cov3 = info.try_inverse()?;
+    let npts = idx.len() as f64;
+    let scale = (chi2 / (npts - 3.0).max(1.0)).max(1.0);
+    let mut t = SMatrix::<f64, 4, 3>::zeros();
+    for k in 0..3 {
+        t[(k, 0)] = e1[k];
+        t[(k, 1)] = e2[k];
+    }
+    t[(3, 0)] = e1.dot(&c_abs);
+    t[(3, 1)] = e2.dot(&c_abs);
+    t[(3, 2)] = 1.0;
+    let cov4: Matrix4<f64> = t * cov3 * t.transpose() * scale;
+    let d_rel = n.dot(&cw);
+    let sum_r2 = n.dot(&(m.ss * n)) - 2.0 * d_rel * n.dot(&m.s) + m.n * d_rel * d_rel;
+    let rms = (sum_r2.max(0.0) / m.n.max(1.0)).sqrt();
+    let expected = (n.dot(&(m.rr * n)) / m.n.max(1.0) + floor2).sqrt();
+    Some(SurfaceFit {
+        model: SurfaceModel::Plane { normal: n, offset_m: n.dot(&c_abs) },
+        covariance: DMatrix::from_iterator(4, 4, cov4.iter().copied()),
+        rms_m: rms,
+        expected_rms_m: expected,
+        points: idx.len(),
+    })
+}

@@ -173,6 +173,10 @@ pub struct Cloud {
     pub points: Vec<Vector3<f64>>,
     /// Validity of each pixel.
     pub valid: Vec<bool>,
+    /// Range sigma of each pixel [m] (0 where unusable or invalid).
+    pub sigma: Vec<f64>,
+    /// Mean of the valid points [m]: the origin of all moment sums (numerical conditioning).
+    pub origin: Vector3<f64>,
 }
 
 /// Back-projects every pixel: `p = row_reference_from_scanner[i] * (range * d_ij)`.
@@ -182,6 +186,9 @@ pub fn back_project(frame: &RangeFrame) -> Cloud {
     let mut rays = Vec::with_capacity(n);
     let mut points = Vec::with_capacity(n);
     let mut valid = Vec::with_capacity(n);
+    let mut sigma = Vec::with_capacity(n);
+    let mut origin = Vector3::zeros();
+    let mut count = 0usize;
     let cols: Vec<(f64, f64)> = frame.column_azimuth_rad.iter().map(|a| a.sin_cos()).collect();
     for i in 0..h {
         let (se, ce) = frame.row_elevation_rad[i].sin_cos();
@@ -192,9 +199,21 @@ pub fn back_project(frame: &RangeFrame) -> Cloud {
             let idx = i * w + j;
             let ok = frame.is_valid(idx);
             rays.push(d);
-            points.push(if ok { d * frame.range_m[idx] as f64 } else { Vector3::zeros() });
+            if ok {
+                let x = d * frame.range_m[idx] as f64;
+                origin += x;
+                count += 1;
+                points.push(x);
+                sigma.push(frame.sigma(idx));
+            } else {
+                points.push(Vector3::zeros());
+                sigma.push(0.0);
+            }
             valid.push(ok);
         }
     }
-    Cloud { rays, points, valid }
+    if count > 0 {
+        origin /= count as f64;
+    }
+    Cloud { rays, points, valid, sigma, origin }
 }

@@ -5,19 +5,21 @@
 //! by noise are merged when their union is still explained by one model; regions below the
 //! size threshold are noise; finally surfaces reclaim the boundary pixels that fit them.
 
-use crate::fit::{fit_cylinder, fit_plane, fit_sphere, FitData, SurfaceFit, SurfaceModel};
+use crate::fit::{fit_cylinder, fit_plane_pixels, fit_sphere, FitData, Moments, SurfaceFit, SurfaceModel};
 use crate::frame::{Cloud, RangeFrame};
 use crate::local::{jump_threshold, LocalFits, STATE_FLAT};
 use crate::SegmentationParams;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use std::collections::BTreeMap;
 
 /// A surface region: its pixels and its fit.
 #[derive(Clone, Debug)]
 pub struct Region {
-    /// Pixel indices (row-major), ascending.
+    /// Pixel indices (row-major), in no particular order.
     pub pixels: Vec<u32>,
-    /// Pixels the fit was computed from (the flat core), ascending.
+    /// First pixel in raster order (the smallest index).
+    pub first: u32,
+    /// Pixels the fit was computed from (the flat core).
     pub core: Vec<u32>,
     /// Model fit of the core.
     pub fit: SurfaceFit,
@@ -107,73 +109,113 @@ pub(crate) struct Ctx<'a> {
     pub params: &'a SegmentationParams,
 }
 
+/// Most points handed to a curved-surface fit while deciding the model; the accepted model is
+/// then refitted on all points.
+const CURVED_SAMPLE: usize = 1500;
+
+/// A region while grouping: pixels, core moments, current model.
+#[derive(Clone, Debug)]
+struct Work {
+    pixels: Vec<u32>,
+    core: Vec<u32>,
+    first: u32,
+    moments: Moments,
+    model: SurfaceModel,
+    /// Full fit of a curved model (planes are fitted at the end from their moments' pixels).
+    curved: Option<SurfaceFit>,
+    /// Came from splitting a component no single model fitted: may be a facet of a curved
+    /// surface, so merges with neighbours try curved models too.
+    facet: bool,
+}
+
 impl Ctx<'_> {
-    fn fit_data(&self, pixels: &[u32]) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<f64>) {
-        let pts = pixels.iter().map(|&p| self.cloud.points[p as usize]).collect();
-        let rays = pixels.iter().map(|&p| self.cloud.rays[p as usize]).collect();
-        let sig = pixels.iter().map(|&p| self.frame.sigma(p as usize)).collect();
-        (pts, rays, sig)
+    fn moments(&self, pixels: &[u32]) -> Moments {
+        let mut m = Moments::default();
+        for &p in pixels {
+            let p = p as usize;
+            m.add(&(self.cloud.points[p] - self.cloud.origin), &self.cloud.rays[p], self.cloud.sigma[p]);
+        }
+        m
     }
 
-    /// Lowest-order accepted model of the pixels, or `None`.
-    pub fn fit_best(&self, pixels: &[u32]) -> Option<SurfaceFit> {
-        let (pts, rays, sig) = self.fit_data(pixels);
-        let data = FitData { points: &pts, rays: &rays, sigmas: &sig, floor_m: self.params.residual_floor_m };
+    fn curved_fit(&self, pixels: &[u32]) -> Option<SurfaceFit> {
         let f = self.params.model_accept_factor;
-        let plane = fit_plane(&data)?;
-        if plane.accepted(f) {
-            return Some(plane);
+        let run = |pix: &[u32]| -> Option<SurfaceFit> {
+            let pts: Vec<Vector3<f64>> = pix.iter().map(|&p| self.cloud.points[p as usize]).collect();
+            let rays: Vec<Vector3<f64>> = pix.iter().map(|&p| self.cloud.rays[p as usize]).collect();
+            let sig: Vec<f64> = pix.iter().map(|&p| self.cloud.sigma[p as usize]).collect();
+            let normals: Vec<Vector3<f64>> = pix.iter().map(|&p| self.local.normals[p as usize]).collect();
+            let data = FitData { points: &pts, rays: &rays, sigmas: &sig, floor_m: self.params.residual_floor_m };
+            let mut best: Option<SurfaceFit> = None;
+            if self.params.fit_cylinders
+                && let Some(c) = fit_cylinder(&data, &normals, self.params.max_curved_radius_m, self.params.max_fit_iterations)
+                && c.accepted(f)
+            {
+                best = Some(c);
+            }
+            if self.params.fit_spheres
+                && best.is_none()
+                && let Some(s) = fit_sphere(&data, self.params.max_curved_radius_m, self.params.max_fit_iterations)
+                && s.accepted(f)
+            {
+                best = Some(s);
+            }
+            best
+        };
+        if !(self.params.fit_cylinders || self.params.fit_spheres) {
+            return None;
         }
-        let normals: Vec<Vector3<f64>> = pixels.iter().map(|&p| self.local.normals[p as usize]).collect();
-        let mut best: Option<SurfaceFit> = None;
-        if self.params.fit_cylinders
-            && let Some(c) = fit_cylinder(&data, &normals, self.params.max_curved_radius_m, self.params.max_fit_iterations)
-            && c.accepted(f)
-        {
-            best = Some(c);
+        if pixels.len() <= CURVED_SAMPLE {
+            return run(pixels);
         }
-        if self.params.fit_spheres
-            && let Some(s) = fit_sphere(&data, self.params.max_curved_radius_m, self.params.max_fit_iterations)
-            && s.accepted(f)
-            && best.as_ref().is_none_or(|b| s.rms_m < b.rms_m)
-        {
-            best = Some(s);
-        }
-        best
+        let stride = pixels.len().div_ceil(CURVED_SAMPLE);
+        let sample: Vec<u32> = pixels.iter().step_by(stride).copied().collect();
+        run(&sample)?;
+        run(pixels)
     }
 
-    /// Plane fit regardless of acceptance.
-    pub fn fit_plane_any(&self, pixels: &[u32]) -> Option<SurfaceFit> {
-        let (pts, rays, sig) = self.fit_data(pixels);
-        fit_plane(&FitData { points: &pts, rays: &rays, sigmas: &sig, floor_m: self.params.residual_floor_m })
+    /// Lowest-order accepted model: (model, full curved fit if curved).
+    fn classify(&self, pixels: &[u32], m: &Moments, try_curved: bool) -> Option<(SurfaceModel, Option<SurfaceFit>)> {
+        let (n, d, rms, exp) = m.plane(&self.cloud.origin, self.params.residual_floor_m)?;
+        if rms <= self.params.model_accept_factor * exp {
+            return Some((SurfaceModel::Plane { normal: n, offset_m: d }, None));
+        }
+        if !try_curved {
+            return None;
+        }
+        let fit = self.curved_fit(pixels)?;
+        Some((fit.model, Some(fit)))
     }
 
     #[inline]
     fn var_perp(&self, p: usize, n: &Vector3<f64>) -> f64 {
-        let s = self.frame.sigma(p) * n.dot(&self.cloud.rays[p]);
+        let s = self.cloud.sigma[p] * n.dot(&self.cloud.rays[p]);
         s * s + self.params.residual_floor_m * self.params.residual_floor_m
     }
 
+    #[inline]
     fn jump_between(&self, p: usize, q: usize) -> bool {
         let w = self.frame.width;
         let (a, b) = if p < q { (p, q) } else { (q, p) };
         if b == a + 1 && a / w == b / w { self.local.jump_right[a] } else if b == a + w { self.local.jump_down[a] } else { true }
     }
 
+    #[inline]
     fn neighbours(&self, p: usize) -> impl Iterator<Item = usize> + use<> {
         let (w, h) = (self.frame.width, self.frame.height);
         let (i, j) = (p / w, p % w);
         [
-            (j > 0).then(|| p - 1),
-            (j + 1 < w).then(|| p + 1),
-            (i > 0).then(|| p - w),
-            (i + 1 < h).then(|| p + w),
+            (j > 0).then(|| p.wrapping_sub(1)),
+            (j + 1 < w).then_some(p + 1),
+            (i > 0).then(|| p.wrapping_sub(w)),
+            (i + 1 < h).then_some(p + w),
         ]
         .into_iter()
         .flatten()
     }
 
     /// Smooth pairwise connection between two adjacent flat pixels.
+    #[inline]
     fn smooth(&self, p: usize, q: usize, cos_tau: f64) -> bool {
         let (np, nq) = (self.local.normals[p], self.local.normals[q]);
         if np.dot(&nq) < cos_tau || self.jump_between(p, q) {
@@ -209,15 +251,10 @@ fn split_planes(ctx: &Ctx, pixels: &[u32], member: &mut [u32], tag: u32) -> Vec<
         let mut d = n.dot(&ctx.cloud.points[s]);
         let mut piece = vec![seed];
         member[s] = 0;
-        let (mut sw, mut sx, mut sxx) = (0.0, Vector3::zeros(), Matrix3::zeros());
+        let mut m = Moments::default();
+        let add = |p: usize, m: &mut Moments| m.add(&(ctx.cloud.points[p] - ctx.cloud.origin), &ctx.cloud.rays[p], 0.0);
+        add(s, &mut m);
         let mut next_refit = 16usize;
-        let add = |p: usize, sw: &mut f64, sx: &mut Vector3<f64>, sxx: &mut Matrix3<f64>| {
-            let x = ctx.cloud.points[p] - ctx.cloud.points[s];
-            *sw += 1.0;
-            *sx += x;
-            *sxx += x * x.transpose();
-        };
-        add(s, &mut sw, &mut sx, &mut sxx);
         stack.clear();
         stack.push(s);
         while let Some(p) = stack.pop() {
@@ -231,24 +268,17 @@ fn split_planes(ctx: &Ctx, pixels: &[u32], member: &mut [u32], tag: u32) -> Vec<
                 }
                 member[q] = 0;
                 piece.push(q as u32);
-                add(q, &mut sw, &mut sx, &mut sxx);
+                add(q, &mut m);
                 stack.push(q);
                 if piece.len() >= next_refit {
                     next_refit *= 2;
-                    let m = sx / sw;
-                    let cov = sxx / sw - m * m.transpose();
-                    let eig = cov.symmetric_eigen();
-                    let mut nn = eig.eigenvectors.column(eig.eigenvalues.imin()).into_owned();
-                    let c = ctx.cloud.points[s] + m;
-                    if nn.dot(&c) > 0.0 {
-                        nn = -nn;
+                    if let Some((nn, dd, _, _)) = m.plane(&ctx.cloud.origin, 0.0) {
+                        n = nn;
+                        d = dd;
                     }
-                    n = nn;
-                    d = n.dot(&c);
                 }
             }
         }
-        piece.sort_unstable();
         pieces.push(piece);
     }
     pieces
@@ -263,6 +293,22 @@ impl UnionFind {
         }
         x
     }
+}
+
+fn label_of(regions: &[Work], n: usize) -> Vec<u32> {
+    let mut labels = vec![0u32; n];
+    for (k, r) in regions.iter().enumerate() {
+        for &q in &r.pixels {
+            labels[q as usize] = k as u32 + 1;
+        }
+    }
+    labels
+}
+
+fn make_work(ctx: &Ctx, pixels: Vec<u32>, m: Moments, model: SurfaceModel, curved: Option<SurfaceFit>, facet: bool) -> Work {
+    let first = pixels.iter().copied().min().unwrap_or(0);
+    let _ = ctx;
+    Work { core: pixels.clone(), pixels, first, moments: m, model, curved, facet }
 }
 
 /// Grouping of phase-1 states into surfaces.
@@ -295,56 +341,49 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
                 }
             }
         }
-        pix.sort_unstable();
         comps.push(pix);
     }
 
     // 2. Model per component; split the ones no model explains.
     let mut noise_regions = 0u32;
     let mut noise_pix: Vec<u32> = Vec::new();
-    let mut regions: Vec<Region> = Vec::new();
-    for (ci, pix) in comps.iter().enumerate() {
+    let mut regions: Vec<Work> = Vec::new();
+    for (ci, pix) in comps.into_iter().enumerate() {
         if pix.len() < min_px {
             noise_regions += 1;
-            noise_pix.extend_from_slice(pix);
+            noise_pix.extend_from_slice(&pix);
             continue;
         }
-        if let Some(fit) = ctx.fit_best(pix) {
-            regions.push(Region { pixels: pix.clone(), core: pix.clone(), fit });
+        let m = ctx.moments(&pix);
+        if let Some((model, curved)) = ctx.classify(&pix, &m, true) {
+            regions.push(make_work(ctx, pix, m, model, curved, false));
             continue;
         }
-        for piece in split_planes(ctx, pix, &mut comp, ci as u32 + 1) {
+        for piece in split_planes(ctx, &pix, &mut comp, ci as u32 + 1) {
             if piece.len() < min_px {
                 noise_regions += 1;
                 noise_pix.extend_from_slice(&piece);
                 continue;
             }
-            let fit = ctx.fit_best(&piece).or_else(|| ctx.fit_plane_any(&piece));
-            if let Some(fit) = fit {
-                regions.push(Region { pixels: piece.clone(), core: piece, fit });
-            } else {
+            let m = ctx.moments(&piece);
+            let Some((nrm, d, _, _)) = m.plane(&ctx.cloud.origin, p.residual_floor_m) else {
                 noise_regions += 1;
                 noise_pix.extend_from_slice(&piece);
-            }
+                continue;
+            };
+            regions.push(make_work(ctx, piece, m, SurfaceModel::Plane { normal: nrm, offset_m: d }, None, true));
         }
     }
+    regions.sort_by_key(|r| r.first);
 
     // 3. Merge adjacent regions whose union one model explains (surfaces split by noise, facets
     //    of one curved surface).
-    let label_of = |regions: &[Region]| {
-        let mut labels = vec![0u32; n];
-        for (k, r) in regions.iter().enumerate() {
-            for &q in &r.pixels {
-                labels[q as usize] = k as u32 + 1;
-            }
-        }
-        labels
-    };
     let cos_merge = p.merge_normal_angle_rad.cos();
     // Before boundary pixels are reclaimed, cores are separated by the discontinuity band too.
     let core_gap = p.adjacency_max_gap_px as usize + 2 * p.window_radius_px as usize + 1;
+    let mut failed: std::collections::BTreeSet<(u32, usize, u32, usize)> = Default::default();
     loop {
-        let labels = label_of(&regions);
+        let labels = label_of(&regions, n);
         let cts = contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
         let mut pairs: Vec<((u32, u32), usize)> = cts
             .iter()
@@ -353,11 +392,10 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
                 2 * jumps < v.len()
             })
             .filter(|((a, b), v)| {
-                // Normals of the two fits where they meet.
                 let c = &v[v.len() / 2];
                 let (ra, rb) = (&regions[*a as usize - 1], &regions[*b as usize - 1]);
-                let na = ra.fit.model.normal_at(&ctx.cloud.points[c.a as usize]);
-                let nb = rb.fit.model.normal_at(&ctx.cloud.points[c.b as usize]);
+                let na = ra.model.normal_at(&ctx.cloud.points[c.a as usize]);
+                let nb = rb.model.normal_at(&ctx.cloud.points[c.b as usize]);
                 na.dot(&nb) >= cos_merge
             })
             .map(|(k, v)| (*k, v.len()))
@@ -366,21 +404,29 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
         let mut uf = UnionFind((0..regions.len()).collect());
         let mut merged_any = false;
         let mut touched = vec![false; regions.len()];
-        let mut new_fits: BTreeMap<usize, SurfaceFit> = BTreeMap::new();
+        let mut new_models: BTreeMap<usize, (Moments, SurfaceModel, Option<SurfaceFit>, bool)> = BTreeMap::new();
         for ((a, b), _) in pairs {
             let (a, b) = (a as usize - 1, b as usize - 1);
             if touched[a] || touched[b] {
                 continue;
             }
-            let mut core: Vec<u32> = regions[a].core.iter().chain(&regions[b].core).copied().collect();
-            core.sort_unstable();
-            if let Some(fit) = ctx.fit_best(&core) {
-                let (ra, rb) = (uf.find(a), uf.find(b));
-                uf.0[rb] = ra;
+            let (ra, rb) = (&regions[a], &regions[b]);
+            let key = (ra.first, ra.core.len(), rb.first, rb.core.len());
+            if failed.contains(&key) {
+                continue;
+            }
+            let m = ra.moments.merged(&rb.moments);
+            let curved_candidate = ra.curved.is_some() || rb.curved.is_some() || (ra.facet && rb.facet);
+            let core: Vec<u32> = if curved_candidate { ra.core.iter().chain(&rb.core).copied().collect() } else { Vec::new() };
+            if let Some((model, curved)) = ctx.classify(&core, &m, curved_candidate) {
+                let (ra_root, rb_root) = (uf.find(a), uf.find(b));
+                uf.0[rb_root] = ra_root;
                 touched[a] = true;
                 touched[b] = true;
-                new_fits.insert(ra, fit);
+                new_models.insert(ra_root, (m, model, curved, ra.facet && rb.facet));
                 merged_any = true;
+            } else {
+                failed.insert(key);
             }
         }
         if !merged_any {
@@ -397,20 +443,22 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
                 regions.push(old[root].clone());
                 continue;
             }
-            let mut pixels: Vec<u32> = members.iter().flat_map(|&m| old[m].pixels.iter().copied()).collect();
-            let mut core: Vec<u32> = members.iter().flat_map(|&m| old[m].core.iter().copied()).collect();
-            pixels.sort_unstable();
-            core.sort_unstable();
-            let fit = new_fits.remove(&root).unwrap_or_else(|| old[root].fit.clone());
-            regions.push(Region { pixels, core, fit });
+            let pixels: Vec<u32> = members.iter().flat_map(|&m| old[m].pixels.iter().copied()).collect();
+            let core: Vec<u32> = members.iter().flat_map(|&m| old[m].core.iter().copied()).collect();
+            let first = members.iter().map(|&m| old[m].first).min().unwrap_or(0);
+            let Some((moments, model, curved, facet)) = new_models.remove(&root) else {
+                regions.push(old[root].clone());
+                continue;
+            };
+            regions.push(Work { pixels, core, first, moments, model, curved, facet });
         }
-        regions.sort_by_key(|r| r.pixels[0]);
+        regions.sort_by_key(|r| r.first);
     }
 
     // 3b. Planes split by an occluder: two regions both occluded (step contacts, the other
     //     surface in front) by the same surface, whose union is one accepted plane.
     loop {
-        let labels = label_of(&regions);
+        let labels = label_of(&regions, n);
         let cts = contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
         let mut occluded_by: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
         for (&(a, b), v) in &cts {
@@ -427,41 +475,45 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
             for (x, &a) in backs.iter().enumerate() {
                 for &b in &backs[x + 1..] {
                     let (ra, rb) = (&regions[a as usize - 1], &regions[b as usize - 1]);
-                    let (SurfaceModel::Plane { normal: na, .. }, SurfaceModel::Plane { normal: nb, .. }) = (ra.fit.model, rb.fit.model)
-                    else {
+                    let (SurfaceModel::Plane { normal: na, .. }, SurfaceModel::Plane { normal: nb, .. }) = (ra.model, rb.model) else {
                         continue;
                     };
                     if na.dot(&nb) < cos_merge || cts.contains_key(&(a.min(b), a.max(b))) {
                         continue;
                     }
-                    let mut core: Vec<u32> = ra.core.iter().chain(&rb.core).copied().collect();
-                    core.sort_unstable();
-                    if let Some(fit) = ctx.fit_best(&core)
-                        && matches!(fit.model, SurfaceModel::Plane { .. })
-                    {
-                        merged = Some((a as usize - 1, b as usize - 1, core, fit));
+                    let m = ra.moments.merged(&rb.moments);
+                    if let Some((model, _)) = ctx.classify(&[], &m, false) {
+                        merged = Some((a as usize - 1, b as usize - 1, m, model));
                         break 'search;
                     }
                 }
             }
         }
-        let Some((a, b, core, fit)) = merged else { break };
-        let mut pixels: Vec<u32> = regions[a].pixels.iter().chain(&regions[b].pixels).copied().collect();
-        pixels.sort_unstable();
-        regions[a] = Region { pixels, core, fit };
-        regions.remove(b);
-        regions.sort_by_key(|r| r.pixels[0]);
+        let Some((a, b, m, model)) = merged else { break };
+        let rb = regions.remove(b);
+        let ra = &mut regions[a];
+        ra.pixels.extend_from_slice(&rb.pixels);
+        ra.core.extend_from_slice(&rb.core);
+        ra.first = ra.first.min(rb.first);
+        ra.moments = m;
+        ra.model = model;
+        regions.sort_by_key(|r| r.first);
     }
 
-    // 4. Reclaim boundary pixels (non-flat, or noise) that fit a neighbouring surface.
-    let mut labels = label_of(&regions);
+    // 4. Reclaim boundary pixels (non-flat, or noise) that fit a neighbouring surface, growing
+    //    from the surfaces' frontiers.
+    let mut labels = label_of(&regions, n);
     let kb = p.boundary_sigma_factor;
+    let mut frontier: Vec<usize> = Vec::new();
+    for q in 0..n {
+        if labels[q] == 0 && ctx.cloud.valid[q] && ctx.neighbours(q).any(|nb| labels[nb] != 0) {
+            frontier.push(q);
+        }
+    }
+    let mut in_frontier = vec![false; n];
     for _ in 0..p.boundary_growth_px {
         let mut claims: Vec<(usize, u32)> = Vec::new();
-        for q in 0..n {
-            if labels[q] != 0 || !ctx.cloud.valid[q] {
-                continue;
-            }
+        for &q in &frontier {
             let x = ctx.cloud.points[q];
             let mut best: Option<(f64, u32)> = None;
             for nb in ctx.neighbours(q) {
@@ -469,7 +521,7 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
                 if l == 0 || ctx.jump_between(q, nb) {
                     continue;
                 }
-                let model: &SurfaceModel = &regions[l as usize - 1].fit.model;
+                let model = &regions[l as usize - 1].model;
                 let dist = model.distance(&x);
                 let score = dist * dist / ctx.var_perp(q, &model.normal_at(&x));
                 if score <= kb * kb && best.is_none_or(|(s, _)| score < s) {
@@ -483,14 +535,54 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
         if claims.is_empty() {
             break;
         }
-        for (q, l) in claims {
+        for &(q, l) in &claims {
             labels[q] = l;
             regions[l as usize - 1].pixels.push(q as u32);
         }
+        frontier.clear();
+        for &(q, _) in &claims {
+            for nb in ctx.neighbours(q) {
+                if labels[nb] == 0 && ctx.cloud.valid[nb] && !in_frontier[nb] {
+                    in_frontier[nb] = true;
+                    frontier.push(nb);
+                }
+            }
+        }
+        for &q in &frontier {
+            in_frontier[q] = false;
+        }
     }
     for r in &mut regions {
-        r.pixels.sort_unstable();
+        r.first = r.pixels.iter().copied().min().unwrap_or(r.first);
+    }
+
+    // 5. Final fits with covariances (planes: weighted least squares on the core).
+    let mut out: Vec<Region> = Vec::with_capacity(regions.len());
+    let mut keep = vec![0u32; regions.len()];
+    for (k, r) in regions.into_iter().enumerate() {
+        let fit = match r.curved {
+            Some(f) => Some(f),
+            None => {
+                let n0 = r.model.normal_at(&Vector3::zeros());
+                fit_plane_pixels(&r.core, &ctx.cloud.points, &ctx.cloud.rays, &ctx.cloud.sigma, &ctx.cloud.origin, &r.moments, &n0, p.residual_floor_m)
+            }
+        };
+        match fit {
+            Some(fit) => {
+                out.push(Region { pixels: r.pixels, first: r.first, core: r.core, fit });
+                keep[k] = out.len() as u32;
+            }
+            None => {
+                noise_regions += 1;
+                noise_pix.extend_from_slice(&r.pixels);
+            }
+        }
+    }
+    for l in labels.iter_mut() {
+        if *l != 0 {
+            *l = keep[*l as usize - 1];
+        }
     }
     let noise_pixels = noise_pix.iter().filter(|&&q| labels[q as usize] == 0).count() as u32;
-    Grouping { labels, regions, noise_regions, noise_pixels }
+    Grouping { labels, regions: out, noise_regions, noise_pixels }
 }

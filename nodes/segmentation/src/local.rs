@@ -41,12 +41,71 @@ pub struct LocalFits {
     pub jump_down: Vec<bool>,
 }
 
-/// Range-jump threshold between two neighbouring valid pixels [m].
+/// Range-jump threshold between two neighbouring valid pixels [m]: the largest of the jump a
+/// surface at `max_incidence_angle_rad` makes over `pixels` pixels of `pitch_rad`, the noise
+/// bound `step_jump_sigma_factor * sqrt(s1^2 + s2^2)` and `step_min_jump_m`.
 #[inline]
 pub fn jump_threshold(p: &SegmentationParams, r: f64, s1: f64, s2: f64, pitch_rad: f64, pixels: f64) -> f64 {
-    let geometric = r * pitch_rad * pixels * p.max_incidence_angle_rad.tan();
-    let noise = p.step_jump_sigma_factor * (s1 * s1 + s2 * s2).sqrt();
-    geometric.max(noise).max(p.step_min_jump_m)
+    jump_threshold_tan(p, p.max_incidence_angle_rad.tan(), r, s1, s2, pitch_rad, pixels)
+}
+
+#[inline]
+fn jump_threshold_tan(p: &SegmentationParams, tan_max: f64, r: f64, s1: f64, s2: f64, pitch_rad: f64, pixels: f64) -> f64 {
+    let geometric = r * pitch_rad * pixels * tan_max;
+    let noise2 = p.step_jump_sigma_factor * p.step_jump_sigma_factor * (s1 * s1 + s2 * s2);
+    let t = geometric.max(p.step_min_jump_m);
+    if t * t >= noise2 { t } else { noise2.sqrt() }
+}
+
+/// Smallest eigenvalue and its unit eigenvector, plus the middle eigenvalue, of a symmetric
+/// positive semi-definite 3x3 matrix, by two steps of inverse iteration with the adjugate
+/// started from `guess` (for a local plane fit: the pixel's ray, close to the normal). The
+/// eigenvalue is the Rayleigh quotient, an upper bound that is exact when the smallest
+/// eigenvalue is well separated (a flat window). `None` if the matrix has rank below 2.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn smallest_eigen_fast(
+    a00: f64,
+    a01: f64,
+    a02: f64,
+    a11: f64,
+    a12: f64,
+    a22: f64,
+    guess: &Vector3<f64>,
+) -> Option<(f64, f64, Vector3<f64>)> {
+    let j00 = a11 * a22 - a12 * a12;
+    let j01 = a02 * a12 - a01 * a22;
+    let j02 = a01 * a12 - a02 * a11;
+    let j11 = a00 * a22 - a02 * a02;
+    let j12 = a01 * a02 - a00 * a12;
+    let j22 = a00 * a11 - a01 * a01;
+    let mul = |v: &Vector3<f64>| {
+        Vector3::new(
+            j00 * v.x + j01 * v.y + j02 * v.z,
+            j01 * v.x + j11 * v.y + j12 * v.z,
+            j02 * v.x + j12 * v.y + j22 * v.z,
+        )
+    };
+    let mut v = mul(guess);
+    let n1 = v.norm_squared();
+    if !(n1 > 0.0) {
+        return None;
+    }
+    v /= n1.sqrt();
+    v = mul(&v);
+    let n2 = v.norm_squared();
+    if !(n2 > 0.0) {
+        return None;
+    }
+    v /= n2.sqrt();
+    let l3 = (a00 * v.x * v.x + a11 * v.y * v.y + a22 * v.z * v.z + 2.0 * (a01 * v.x * v.y + a02 * v.x * v.z + a12 * v.y * v.z)).max(0.0);
+    let tr = a00 + a11 + a22;
+    let m2 = j00 + j11 + j22;
+    let s = (tr - l3).max(0.0);
+    let prod = (m2 - l3 * s).max(0.0);
+    let disc = (s * s - 4.0 * prod).max(0.0);
+    let l2 = 0.5 * (s - disc.sqrt());
+    Some((l3, l2, v))
 }
 
 /// Smallest eigenvalue and its unit eigenvector, plus the middle eigenvalue, of the symmetric
@@ -88,6 +147,10 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
     let hr = params.window_radius_px as usize;
     let floor2 = params.residual_floor_m * params.residual_floor_m;
 
+    let tan_max = params.max_incidence_angle_rad.tan();
+    let az_pitch: Vec<f64> = (0..w).map(|j| frame.pixel_pitch_rad(0, j).0).collect();
+    let el_pitch: Vec<f64> = (0..h).map(|i| frame.pixel_pitch_rad(i, 0).1).collect();
+    let sig = &cloud.sigma;
     // Jumps between 4-neighbours.
     let mut jump_right = vec![false; n];
     let mut jump_down = vec![false; n];
@@ -98,14 +161,14 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
             if !cloud.valid[p] {
                 continue;
             }
-            let (paz, pel) = frame.pixel_pitch_rad(i, j);
+            let (paz, pel) = (az_pitch[j], el_pitch[i]);
             let r = frame.range_m[p] as f64;
-            let sp = frame.sigma(p);
+            let sp = sig[p];
             if j + 1 < w {
                 let q = p + 1;
                 let jump = !cloud.valid[q] || {
                     let rq = frame.range_m[q] as f64;
-                    (r - rq).abs() > jump_threshold(params, r.min(rq), sp, frame.sigma(q), paz, 1.0)
+                    (r - rq).abs() > jump_threshold_tan(params, tan_max, r.min(rq), sp, sig[q], paz, 1.0)
                 };
                 if jump {
                     jump_right[p] = true;
@@ -119,7 +182,7 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
                 let q = p + w;
                 let jump = !cloud.valid[q] || {
                     let rq = frame.range_m[q] as f64;
-                    (r - rq).abs() > jump_threshold(params, r.min(rq), sp, frame.sigma(q), pel, 1.0)
+                    (r - rq).abs() > jump_threshold_tan(params, tan_max, r.min(rq), sp, sig[q], pel, 1.0)
                 };
                 if jump {
                     jump_down[p] = true;
@@ -137,17 +200,7 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
     }
 
     // Reference point for numerical conditioning of the moments.
-    let mut origin = Vector3::zeros();
-    let mut count = 0usize;
-    for p in 0..n {
-        if cloud.valid[p] {
-            origin += cloud.points[p];
-            count += 1;
-        }
-    }
-    if count > 0 {
-        origin /= count as f64;
-    }
+    let origin = cloud.origin;
 
     // Horizontal window sums of each row, kept in a ring of 2h+1 rows.
     let ring_len = 2 * hr + 1;
@@ -162,7 +215,7 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
             let cur = &mut dst[..CH];
             if cloud.valid[p] {
                 let x = cloud.points[p] - origin;
-                let s = frame.sigma(p);
+                let s = sig[p];
                 let v = [1.0, x.x, x.y, x.z, x.x * x.x, x.x * x.y, x.x * x.z, x.y * x.y, x.y * x.z, x.z * x.z, s * s, jump_any[p]];
                 for c in 0..CH {
                     cur[c] = prev[c] + v[c];
@@ -225,8 +278,11 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
             let cyy = s[7] * inv - m.y * m.y;
             let cyz = s[8] * inv - m.y * m.z;
             let czz = s[9] * inv - m.z * m.z;
-            let (l3, l2, mut nrm) = smallest_eigen(cxx, cxy, cxz, cyy, cyz, czz);
             let ray = cloud.rays[p];
+            let Some((l3, l2, mut nrm)) = smallest_eigen_fast(cxx, cxy, cxz, cyy, cyz, czz, &ray) else {
+                states[p] = if s[11] > 0.5 { STATE_STEP } else { STATE_ROOF };
+                continue;
+            };
             if nrm.dot(&ray) > 0.0 {
                 nrm = -nrm;
             }

@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use segmentation::eval::hoover_metrics;
 use segmentation::fit::{fit_cylinder, fit_plane, fit_sphere, FitData, SurfaceModel};
-use segmentation::local::smallest_eigen;
+use segmentation::local::{smallest_eigen, smallest_eigen_fast};
 use segmentation::synthetic::{render, Camera, Scene};
 use segmentation::{segment, SegmentationParams};
 use std::collections::BTreeMap;
@@ -109,6 +109,17 @@ fn closed_form_eigen_matches_nalgebra() {
         let lmin = eig.eigenvalues.min();
         assert!((l3 - lmin).abs() < 1e-9 * eig.eigenvalues.max());
         assert!((a * v - v * l3).norm() < 1e-7 * eig.eigenvalues.max());
+    }
+    // The fast inverse iteration on plane-like scatter (one small, well separated eigenvalue).
+    for _ in 0..200 {
+        let r = nalgebra::Rotation3::from_scaled_axis(Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng)));
+        let d = nalgebra::Matrix3::from_diagonal(&Vector3::new(2e-3, 1e-3, 1e-6));
+        let a = r * d * r.transpose();
+        let guess = (r * Vector3::new(0.3, -0.2, 1.0)).normalize();
+        let (l3, l2, v) = smallest_eigen_fast(a[(0, 0)], a[(0, 1)], a[(0, 2)], a[(1, 1)], a[(1, 2)], a[(2, 2)], &guess).unwrap();
+        assert!((l3 - 1e-6).abs() < 1e-9, "{l3}");
+        assert!((l2 - 1e-3).abs() < 1e-9, "{l2}");
+        assert!(v.dot(&(r * Vector3::z())).abs() > 1.0 - 1e-9);
     }
 }
 
