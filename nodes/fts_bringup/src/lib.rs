@@ -5,5 +5,6 @@
 
 #![warn(missing_docs)]
 
+pub mod monitor;
 pub mod report;
 pub mod table1;

@@ -145,31 +145,34 @@ pub struct RelativeState {
     pub body_rate_radps: Vector3<f64>,
 }
 
+/// `[range, range rate, azimuth, elevation, azimuth rate, elevation rate]` of a state, with the
+/// bearing convention of `DockingState.msg` (azimuth = atan2(x, z), elevation = atan2(-y, √(x²+z²))).
+pub fn bearing_values(s: &RelativeState) -> [f64; 6] {
+    let p = s.position_m;
+    let v = s.velocity_mps;
+    let r = p.norm();
+    let rr = if r > 0.0 { p.dot(&v) / r } else { 0.0 };
+    let h2 = p.x * p.x + p.z * p.z;
+    let h = h2.sqrt();
+    let az = p.x.atan2(p.z);
+    let el = (-p.y).atan2(h);
+    let az_rate = if h2 > 0.0 {
+        (p.z * v.x - p.x * v.z) / h2
+    } else {
+        0.0
+    };
+    let el_rate = if h > 0.0 && r > 0.0 {
+        let hdot = (p.x * v.x + p.z * v.z) / h;
+        (-h * v.y + p.y * hdot) / (r * r)
+    } else {
+        0.0
+    };
+    [r, rr, az, el, az_rate, el_rate]
+}
+
 /// The Table 1 errors of `estimate` against `truth`, and the true range they are judged at.
 pub fn errors(estimate: &RelativeState, truth: &RelativeState) -> (f64, [f64; 10]) {
-    let b = |s: &RelativeState| {
-        let p = s.position_m;
-        let v = s.velocity_mps;
-        let r = p.norm();
-        let rr = if r > 0.0 { p.dot(&v) / r } else { 0.0 };
-        let h2 = p.x * p.x + p.z * p.z;
-        let h = h2.sqrt();
-        let az = p.x.atan2(p.z);
-        let el = (-p.y).atan2(h);
-        let az_rate = if h2 > 0.0 {
-            (p.z * v.x - p.x * v.z) / h2
-        } else {
-            0.0
-        };
-        let el_rate = if h > 0.0 && r > 0.0 {
-            let hdot = (p.x * v.x + p.z * v.z) / h;
-            (-h * v.y + p.y * hdot) / (r * r)
-        } else {
-            0.0
-        };
-        [r, rr, az, el, az_rate, el_rate]
-    };
-    let (e, t) = (b(estimate), b(truth));
+    let (e, t) = (bearing_values(estimate), bearing_values(truth));
     let wrap = |a: f64| {
         (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
     };

@@ -1,0 +1,144 @@
+//! `fts_monitor`: the docking demo's progress line and report, as a ROS node.
+//!
+//! Subscribes to the pipeline's outputs and the simulation truth (which only this evaluation
+//! node reads): `/fts/target/odometry`, `/fts/target/docking_state`, `/fts/sim/target_truth`,
+//! `/fts/obstacles/report`, and one frame of `/fts/scanner/range`, `/fts/scanner/reflectance`
+//! and `/fts/segmentation/labels`. Prints a progress line every `progress_period_s`; after
+//! `duration_s` (or on SIGINT/SIGTERM) prints the Table 1 table and writes the report folder.
+
+use fts_bringup::monitor::Monitor;
+use fts_bringup::report::FrameImages;
+use fts_msgs::image::pixels_from_image;
+use fts_msgs::msg::{DockingState, ObstacleReport};
+use fts_msgs::nav_msgs::Odometry;
+use fts_msgs::sensor_msgs::Image;
+use fts_node::{NodeParams, Qos};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// Parameters of the monitor.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct MonitorParams {
+    /// Run length [s]; 0 runs until SIGINT. Default 0.
+    duration_s: f64,
+    /// Report folder; empty: `reports/<scenario>-<unix time>`. Default empty.
+    report_dir: String,
+    /// Scenario name written in the report. Default `docking_approach`.
+    scenario: String,
+    /// Period of the progress line [s], in [0.1, 60]. Default 1.
+    progress_period_s: f64,
+    /// Time into the run at which a frame's images are captured for the report [s]. Default 5.
+    capture_frame_at_s: f64,
+}
+
+impl Default for MonitorParams {
+    fn default() -> Self {
+        MonitorParams {
+            duration_s: 0.0,
+            report_dir: String::new(),
+            scenario: "docking_approach".into(),
+            progress_period_s: 1.0,
+            capture_frame_at_s: 5.0,
+        }
+    }
+}
+
+impl NodeParams for MonitorParams {
+    fn validate(&self) -> Result<(), String> {
+        if !(self.duration_s >= 0.0 && self.duration_s.is_finite()) {
+            return Err(format!("duration_s = {}: must be >= 0", self.duration_s));
+        }
+        if !(0.1..=60.0).contains(&self.progress_period_s) {
+            return Err(format!(
+                "progress_period_s = {}: must be in [0.1, 60]",
+                self.progress_period_s
+            ));
+        }
+        if !(self.capture_frame_at_s >= 0.0 && self.capture_frame_at_s.is_finite()) {
+            return Err(format!(
+                "capture_frame_at_s = {}: must be >= 0",
+                self.capture_frame_at_s
+            ));
+        }
+        Ok(())
+    }
+}
+
+fn main() -> ExitCode {
+    fts_node::main::<MonitorParams, _, _>("fts_monitor", |mut node| async move {
+        let p = node.params();
+        let mut shutdown = node.graceful_shutdown();
+        let odom = node.subscription::<Odometry>("target/odometry", Qos::State)?;
+        let docking = node.subscription::<DockingState>("target/docking_state", Qos::State)?;
+        let truth = node.subscription::<Odometry>("sim/target_truth", Qos::State)?;
+        let obstacles = node.subscription::<ObstacleReport>("obstacles/report", Qos::State)?;
+        let range = node.subscription::<Image>("scanner/range", Qos::Sensor)?;
+        let refl = node.subscription::<Image>("scanner/reflectance", Qos::Sensor)?;
+        let labels = node.subscription::<Image>("segmentation/labels", Qos::Sensor)?;
+        let diagnostics = node.diagnostics();
+        let mut monitor = Monitor::new(&p.scenario);
+        let started = Instant::now();
+        let mut progress = tokio::time::interval(Duration::from_secs_f64(p.progress_period_s));
+        let (mut last_range, mut last_refl): (Option<Image>, Option<Image>) = (None, None);
+        let mut frame: Option<FrameImages> = None;
+        let end = async {
+            if p.duration_s > 0.0 {
+                tokio::time::sleep(Duration::from_secs_f64(p.duration_s)).await;
+            } else {
+                std::future::pending::<()>().await;
+            }
+        };
+        tokio::pin!(end);
+        loop {
+            tokio::select! {
+                _ = &mut end => break,
+                _ = shutdown.changed() => break,
+                m = odom.recv() => monitor.on_estimate(&m),
+                m = docking.recv() => monitor.on_docking_state(&m),
+                m = truth.recv() => { monitor.on_truth(&m); }
+                m = obstacles.recv() => monitor.on_obstacles(&m),
+                m = range.recv() => last_range = Some(m),
+                m = refl.recv() => last_refl = Some(m),
+                m = labels.recv() => {
+                    if frame.is_none() && started.elapsed().as_secs_f64() >= p.capture_frame_at_s {
+                        let same = |i: &Option<Image>| i.as_ref().filter(|i| i.header.stamp == m.header.stamp).cloned();
+                        if let (Some(r), Some(f)) = (same(&last_range), same(&last_refl)) {
+                            match (pixels_from_image::<f32>(&r), pixels_from_image::<f32>(&f), pixels_from_image::<u16>(&m)) {
+                                (Ok(rp), Ok(fp), Ok(lp)) if rp.len() == lp.len() && fp.len() == lp.len() => {
+                                    frame = Some(FrameImages { width: m.width as usize, height: m.height as usize, range_m: rp, reflectance: fp, labels: lp });
+                                }
+                                _ => diagnostics.warn("rejected.frame_images", "range/reflectance/labels images do not match"),
+                            }
+                        }
+                    }
+                }
+                _ = progress.tick() => println!("{}", monitor.progress_line()),
+            }
+        }
+        monitor.report.frame = frame;
+        monitor.report.notes.push(format!(
+            "run length: {:.1} s wall clock",
+            started.elapsed().as_secs_f64()
+        ));
+        let dir = if p.report_dir.is_empty() {
+            let secs = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_secs())
+                .unwrap_or(0);
+            PathBuf::from(format!("reports/{}-{secs}", p.scenario))
+        } else {
+            PathBuf::from(&p.report_dir)
+        };
+        println!(
+            "\nTable 1 ({} estimates compared with truth):\n{}",
+            monitor.report.estimates.len(),
+            monitor.report.table1().render()
+        );
+        monitor.report.write(&dir)?;
+        println!("report written to {}", dir.display());
+        Ok(())
+    })
+}
