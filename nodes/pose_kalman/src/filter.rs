@@ -39,11 +39,11 @@ use crate::{Error, so3};
 /// Named blocks of the 12-dimensional error state (offset of each 3-vector).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StateBlock {
-    /// Position error, reference frame [m].
+    /// Position error, reference frame \[m\].
     Position = 0,
     /// Velocity error, reference frame [m/s].
     Velocity = 3,
-    /// Attitude error, rotation vector in reference axes (left) [rad].
+    /// Attitude error, rotation vector in reference axes (left) \[rad\].
     Attitude = 6,
     /// Body angular-rate error, target axes [rad/s].
     AngularRate = 9,
@@ -60,7 +60,7 @@ impl StateBlock {
 /// be unnormalised or invalid; the filter checks it).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pose {
-    /// Position of the target origin in the reference frame [m].
+    /// Position of the target origin in the reference frame \[m\].
     pub position_m: Vector3<f64>,
     /// Orientation `reference_from_target` (x, y, z, w as in geometry_msgs/Quaternion).
     pub orientation: Quaternion<f64>,
@@ -80,7 +80,7 @@ impl Pose {
 /// fts_msgs/ModelMatch when available).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PoseMeasurement {
-    /// Measurement time [s] (the header stamp).
+    /// Measurement time \[s\] (the header stamp).
     pub stamp_s: f64,
     /// The measured pose.
     pub pose: Pose,
@@ -112,15 +112,15 @@ pub enum Rejection {
         "late measurement: {age_s:.3} s older than the newest, beyond history_s = {history_s} s"
     )]
     TooOld {
-        /// How much older than the newest measurement [s].
+        /// How much older than the newest measurement \[s\].
         age_s: f64,
-        /// The window [s].
+        /// The window \[s\].
         history_s: f64,
     },
     /// Same stamp as a measurement already accepted.
     #[error("duplicate: a measurement with stamp {stamp_s} s was already accepted")]
     Duplicate {
-        /// The stamp [s].
+        /// The stamp \[s\].
         stamp_s: f64,
     },
     /// The innovation covariance or the updated covariance was not positive definite.
@@ -243,7 +243,7 @@ pub struct PoseFilter {
 
 /// Maximum number of measurements kept for re-filtering, whatever `history_s`.
 const MAX_HISTORY: usize = 4096;
-/// Stamps closer than this are the same stamp [s].
+/// Stamps closer than this are the same stamp \[s\].
 const SAME_STAMP_S: f64 = 1e-9;
 
 fn symmetrise<const N: usize>(m: &mut SMatrix<f64, N, N>) {
@@ -284,12 +284,12 @@ impl PoseFilter {
         self.state.is_some()
     }
 
-    /// Time of the filter state (the newest accepted measurement) [s].
+    /// Time of the filter state (the newest accepted measurement) \[s\].
     pub fn state_time_s(&self) -> Option<f64> {
         self.state.as_ref().map(|s| s.t_s)
     }
 
-    /// Time of the newest accepted measurement [s].
+    /// Time of the newest accepted measurement \[s\].
     pub fn last_accepted_s(&self) -> Option<f64> {
         self.state.as_ref().map(|s| s.last_accepted_s)
     }

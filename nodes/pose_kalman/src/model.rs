@@ -34,7 +34,7 @@ pub type Cov12 = SMatrix<f64, 12, 12>;
 /// Nominal (mean) state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Nominal {
-    /// Target position in the reference frame [m].
+    /// Target position in the reference frame \[m\].
     pub position_m: Vector3<f64>,
     /// Target velocity in (and relative to) the reference frame [m/s].
     pub velocity_mps: Vector3<f64>,

@@ -56,23 +56,23 @@ pub struct Quantity {
 /// The paper's Table 1 quantities (units in the names).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct DockingQuantities {
-    /// Range [m].
+    /// Range \[m\].
     pub range_m: Quantity,
     /// Range rate [m/s].
     pub range_rate_mps: Quantity,
-    /// Azimuth [rad].
+    /// Azimuth \[rad\].
     pub azimuth_rad: Quantity,
-    /// Elevation [rad].
+    /// Elevation \[rad\].
     pub elevation_rad: Quantity,
     /// Azimuth rate [rad/s].
     pub azimuth_rate_radps: Quantity,
     /// Elevation rate [rad/s].
     pub elevation_rate_radps: Quantity,
-    /// Roll [rad].
+    /// Roll \[rad\].
     pub roll_rad: Quantity,
-    /// Pitch [rad].
+    /// Pitch \[rad\].
     pub pitch_rad: Quantity,
-    /// Yaw [rad].
+    /// Yaw \[rad\].
     pub yaw_rad: Quantity,
     /// Attitude rate, target body axes, relative to the reference frame [rad/s].
     pub attitude_rate_radps: [Quantity; 3],
@@ -130,11 +130,11 @@ pub fn table1_values(
 /// A filter estimate at one time: the state, its covariance and what is needed to express outputs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Estimate {
-    /// Time of the estimate [s].
+    /// Time of the estimate \[s\].
     pub stamp_s: f64,
     /// Track status.
     pub status: Status,
-    /// Time since the last accepted measurement [s].
+    /// Time since the last accepted measurement \[s\].
     pub time_since_measurement_s: f64,
     /// Nominal state.
     pub state: Nominal,

@@ -42,7 +42,7 @@ pub struct Params {
     pub reference_frame: String,
     /// Target body frame (`child_frame_id` of odometry and TF). Default `target`.
     pub target_frame: String,
-    /// Rate at which the node publishes the predicted state [Hz]. Default 50. Range (0, 1000].
+    /// Rate at which the node publishes the predicted state \[Hz\]. Default 50. Range (0, 1000].
     pub publish_rate_hz: f64,
     /// Also subscribe to `matching/match` (fts_msgs/ModelMatch) to receive the model's symmetry-equivalent
     /// poses. Default true.
@@ -55,12 +55,12 @@ pub struct Params {
     /// Mean motion n of the chaser's circular orbit [rad/s] (Clohessy–Wiltshire only). Default 0.0011313
     /// (400 km altitude, period 92.6 min). Range [0, 0.01].
     pub mean_motion_radps: f64,
-    /// Rotation LVLH-from-reference as roll, pitch, yaw [rad] (R = Rz(yaw) Ry(pitch) Rx(roll)); LVLH is the
+    /// Rotation LVLH-from-reference as roll, pitch, yaw \[rad\] (R = Rz(yaw) Ry(pitch) Rx(roll)); LVLH is the
     /// Hill frame x radial (away from Earth), y along-track, z orbit normal. Clohessy–Wiltshire only; the
     /// chaser is assumed to hold this attitude in its LVLH frame. Default [0, 0, 0] (identity). Each in [-pi, pi].
     pub lvlh_from_reference_rpy_rad: [f64; 3],
     /// Rotation from the reference frame to the body axes in which roll/pitch/yaw are reported (x forward,
-    /// y left, z up: `scanner_link` for `scanner_optical_frame`), as roll, pitch, yaw [rad], URDF convention.
+    /// y left, z up: `scanner_link` for `scanner_optical_frame`), as roll, pitch, yaw \[rad\], URDF convention.
     /// Default [-pi/2, 0, -pi/2] (REP-103 optical frame). Each in [-pi, pi].
     pub body_from_reference_rpy_rad: [f64; 3],
 
@@ -86,14 +86,14 @@ pub struct Params {
     /// (1e-5 rad). Range (0, 1].
     pub min_rotation_variance_rad2: f64,
     /// Out-of-order policy: measurements up to this much older than the newest one are inserted in stamp
-    /// order and the filter is re-run from the stored state before them [s]; older ones are rejected and
+    /// order and the filter is re-run from the stored state before them \[s\]; older ones are rejected and
     /// counted. 0 disables re-filtering (every late measurement is rejected). Default 1.0. Range [0, 60].
     pub history_s: f64,
-    /// Status becomes `coasting` when no measurement was accepted for longer than this [s]. Default 0.5.
+    /// Status becomes `coasting` when no measurement was accepted for longer than this \[s\]. Default 0.5.
     /// Range (0, reinit_timeout_s].
     pub coasting_after_s: f64,
     /// After this long without an accepted measurement the estimate is `lost` (not published) and the next
-    /// valid measurement re-initialises the filter [s]. Default 5.0. Range (0, 3600].
+    /// valid measurement re-initialises the filter \[s\]. Default 5.0. Range (0, 3600].
     pub reinit_timeout_s: f64,
     /// Status stays `initialising` until this many measurements were accepted since (re)initialisation
     /// (velocity and rate need at least two). Default 3. Range [1, 1000].
