@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# The docking demo (the README's main command): builds the suite, runs scanner_driver (built-in
+# docking scenario), segmentation, model_matching, pose_kalman and obstacle_avoidance with the
+# fts_monitor evaluation node, shows a progress line, then prints the paper's Table 1 (requirement,
+# achieved RMS and max error, pass/fail) and writes a report folder (CSV/JSON of every estimate and
+# truth, PNG plots).
+#
+# Options: those of launch_scripts/lib.sh, plus
+#   --duration S   run length (default 120 s: the approach from 100 m to docking distance)
+#   --report DIR   report folder (default reports/demo-<date>)
+#
+# DDS stays on this machine (127.0.0.1) unless FTS_DDS_LOCALHOST_ONLY=0 is exported. To watch the
+# run from another shell: export ROS_DOMAIN_ID (same as here) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST,
+# then `ros2 topic echo /fts/target/pose`.
+source "$(dirname "$0")/lib.sh"
+REPORT=""
+ARGS=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --report) REPORT="${2:?--report needs a folder}"; shift 2 ;;
+    *) ARGS+=("$1"); shift ;;
+  esac
+done
+fts_parse_args "${ARGS[@]+"${ARGS[@]}"}"
+FTS_DURATION="${FTS_DURATION:-120}"
+SCENARIO="${FTS_SCENARIO:-$FTS_ROOT/config/scenarios/docking_approach.yaml}"
+[ -f "$SCENARIO" ] || fts_die "scenario '$SCENARIO' not found"
+FTS_SCENARIO="$SCENARIO"
+export FTS_DDS_LOCALHOST_ONLY="${FTS_DDS_LOCALHOST_ONLY:-1}"
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( 100 + RANDOM % 100 ))}"
+REPORT="${REPORT:-$FTS_ROOT/reports/demo-$(date +%Y%m%d-%H%M%S)}"
+NODES=(scanner_driver segmentation model_matching pose_kalman obstacle_avoidance)
+fts_ensure_built "${NODES[@]}" fts_monitor
+echo "docking demo: scenario $(basename "$SCENARIO"), ${FTS_DURATION} s, ROS_DOMAIN_ID=$ROS_DOMAIN_ID, logs in $FTS_LOGS" >&2
+trap fts_stop_all EXIT
+# shellcheck disable=SC2046
+fts_start scanner_driver $(fts_scenario_args)
+for n in "${NODES[@]:1}"; do fts_start "$n"; done
+# The monitor runs in the foreground of the set: its progress line goes to the terminal.
+mkdir -p "$FTS_LOGS"
+(cd "$FTS_ROOT" && exec "$(fts_bin_dir)/fts_monitor" --ros-args -r "__ns:=$FTS_NS" \
+   -p "duration_s:=$FTS_DURATION" -p "report_dir:=$REPORT" -p "scenario:=$(basename "$SCENARIO" .yaml)" \
+   "${FTS_EXTRA[@]}") 2> "$FTS_LOGS/fts_monitor.log" | tee "$FTS_LOGS/fts_monitor.out" &
+MONITOR=$!
+# Supervise: the run ends when the monitor finishes (or a node fails, or Ctrl-C).
+FTS_DURATION=""
+status=0
+trap 'kill -INT $MONITOR 2>/dev/null || true' INT TERM
+while kill -0 "$MONITOR" 2>/dev/null; do
+  for i in "${!FTS_PIDS[@]}"; do
+    if ! kill -0 "${FTS_PIDS[$i]}" 2>/dev/null; then
+      echo "demo: ${FTS_NAMES[$i]} stopped; last lines of its log:" >&2
+      tail -n 15 "$FTS_LOGS/${FTS_NAMES[$i]}.log" >&2 || true
+      pkill -INT -f "fts_monitor --ros-args -r __ns:=$FTS_NS" 2>/dev/null || true
+      status=1
+      break 2
+    fi
+  done
+  sleep 0.5
+done
+wait "$MONITOR" 2>/dev/null || status=1
+trap - INT TERM
+fts_stop_all
+if [ -f "$REPORT/table1.txt" ]; then
+  echo "report: $REPORT (table1.txt, estimates.csv, report.json, *.png)" >&2
+else
+  echo "demo: no report was written (see $FTS_LOGS)" >&2; status=1
+fi
+exit $status
