@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+from pathlib import Path
 
 import pytest
 
@@ -28,6 +29,10 @@ def ids(builders):
 
 @pytest.fixture(scope="module")
 def rust_encodings(tmp_path_factory):
+    # tests/run_all.sh has cargo test write them already (FTS_RUST_CDR_DIR); else run the test.
+    ready = os.environ.get("FTS_RUST_CDR_DIR")
+    if ready and all((Path(ready) / gv.file_name(b)).is_file() for b in ALL):
+        return Path(ready)
     out = tmp_path_factory.mktemp("rust_cdr")
     env = dict(os.environ, FTS_WRITE_RUST_CDR=str(out))
     cmd = ["cargo", "test", "--quiet", "-p", "fts_msgs", "--test", "golden_cdr"]

@@ -80,7 +80,7 @@ LOCALHOST_PROBE = """
                              QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
     end = time.monotonic() + 30
     names = []
-    while time.monotonic() < end and not got:
+    while time.monotonic() < end and not (got and "/fts/demo_node" in names):
         rclpy.spin_once(node, timeout_sec=0.1)
         names = [ns.rstrip("/") + "/" + n for n, ns in node.get_node_names_and_namespaces()]
     print(json.dumps({"nodes": names, "x": got[0].pose.position.x if got else None}))
