@@ -11,6 +11,9 @@ pose_kalman:
     publish_rate_hz: 50.0
     # Also subscribe to matching/match for the model's symmetry-equivalent poses. Default true.
     use_equivalent_poses: true
+    # With use_equivalent_poses: how long a matching/pose message waits for the matching/match of the
+    # same stamp before it is used alone [s]. Default 0.1. Range [0, 1].
+    match_wait_s: 0.1
     # Publish TF reference_frame -> target_frame. Default true.
     publish_tf: true
     # constant_velocity (open space) or clohessy_wiltshire (orbital). Default constant_velocity.

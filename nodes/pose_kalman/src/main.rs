@@ -3,10 +3,11 @@
 //! Subscribes (under the node namespace, default `/fts`):
 //! * `matching/pose` (geometry_msgs/PoseWithCovarianceStamped): the model matcher's pose measurement;
 //! * `matching/match` (fts_msgs/ModelMatch), when `use_equivalent_poses` is true: the same measurement with
-//!   the model's symmetry-equivalent poses. The pose and the match of one frame share a stamp: whichever
-//!   arrives first is used, the other is counted as `measurements.duplicate_stamp` and ignored (a pose that
-//!   failed the gate as a flipped symmetric pose is superseded by the match of the same stamp). Matches
-//!   with `matched = false` are counted (`matches.no_match`), not used.
+//!   the model's symmetry-equivalent poses. The pose and the match of one frame share a stamp: a pose
+//!   waits up to `match_wait_s` for its match and is then dropped in its favour (`measurements.superseded_by_match`);
+//!   a pose whose match does not come in time is used alone (the filter re-filters the late arrival, so the
+//!   wait costs no accuracy), and a match arriving after its pose was used is counted as
+//!   `measurements.duplicate_stamp`. Matches with `matched = false` are counted (`matches.no_match`).
 //!
 //! Both inputs use the SENSOR preset (best effort), which matches reliable and best-effort publishers alike
 //! (robot_localization's choice); `qos_overrides.<topic>.subscription.reliability` changes it.
@@ -20,6 +21,7 @@
 //! the time since the last accepted measurement, the filter's counters (`filter.*`) and the 1σ of position
 //! and attitude; every rejected measurement raises a WARN naming the reason.
 
+use std::collections::VecDeque;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -94,12 +96,20 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
         None
     };
     let diag = node.diagnostics();
+    // Poses waiting for the match of the same stamp (only with use_equivalent_poses).
+    let mut pending: VecDeque<(Instant, PoseMeasurement)> = VecDeque::new();
+    let wait = Duration::from_secs_f64(params.match_wait_s);
     let mut throttle = Throttle(Default::default());
     let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / params.publish_rate_hz));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     loop {
         tokio::select! {
             _ = tick.tick() => {
+                while pending.front().is_some_and(|(t, _)| t.elapsed() >= wait) {
+                    if let Some((_, m)) = pending.pop_front() {
+                        handle(&mut filter, &diag, &mut throttle, "pose", Ok(m));
+                    }
+                }
                 let now = node.now().as_secs_f64();
                 let est = filter.estimate(now);
                 report(&diag, &filter, est.as_ref());
@@ -131,7 +141,18 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
                 diag.tick("received.pose");
                 let meas = check_frame(&params, &m.header)
                     .map(|()| measurement(&m.header, &m.pose, &[]));
-                handle(&mut filter, &diag, &mut throttle, "pose", meas);
+                match meas {
+                    Ok(meas) if match_sub.is_some() && !wait.is_zero() => {
+                        pending.push_back((Instant::now(), meas));
+                        // Bound the queue whatever the rates (a pose waits at most match_wait_s anyway).
+                        while pending.len() > 1000 {
+                            if let Some((_, m)) = pending.pop_front() {
+                                handle(&mut filter, &diag, &mut throttle, "pose", Ok(m));
+                            }
+                        }
+                    }
+                    meas => handle(&mut filter, &diag, &mut throttle, "pose", meas),
+                }
             }
             m = recv_optional(&match_sub) => {
                 diag.tick("received.match");
@@ -141,6 +162,11 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
                 }
                 let meas = check_frame(&params, &m.header)
                     .map(|()| measurement(&m.header, &m.pose, &m.equivalent_poses));
+                if let Ok(meas) = &meas {
+                    let before = pending.len();
+                    pending.retain(|(_, p)| p.stamp_s != meas.stamp_s);
+                    diag.add("measurements.superseded_by_match", (before - pending.len()) as u64);
+                }
                 handle(&mut filter, &diag, &mut throttle, "match", meas);
             }
         }

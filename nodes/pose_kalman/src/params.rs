@@ -47,6 +47,10 @@ pub struct Params {
     /// Also subscribe to `matching/match` (fts_msgs/ModelMatch) to receive the model's symmetry-equivalent
     /// poses. Default true.
     pub use_equivalent_poses: bool,
+    /// With `use_equivalent_poses`: how long a `matching/pose` message waits for the `matching/match` of
+    /// the same stamp (which carries the equivalent poses) before it is used alone \[s\]. Default 0.1.
+    /// Range [0, 1].
+    pub match_wait_s: f64,
     /// Publish TF `reference_frame -> target_frame`. Default true.
     pub publish_tf: bool,
 
@@ -107,6 +111,7 @@ impl Default for Params {
             target_frame: "target".into(),
             publish_rate_hz: 50.0,
             use_equivalent_poses: true,
+            match_wait_s: 0.1,
             publish_tf: true,
             process_model: ProcessModel::ConstantVelocity,
             mean_motion_radps: 0.001_131_3,
@@ -171,6 +176,8 @@ impl Params {
         }
         let p = self.publish_rate_hz;
         check("publish_rate_hz", p, p > 0.0 && p <= 1000.0, "(0, 1000]")?;
+        let w = self.match_wait_s;
+        check("match_wait_s", w, (0.0..=1.0).contains(&w), "[0, 1]")?;
         let n = self.mean_motion_radps;
         check(
             "mean_motion_radps",
