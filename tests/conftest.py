@@ -260,6 +260,8 @@ def ros_node(ros_domain, tmp_path, request) -> Callable[..., NodeProcess]:
             continue
         if was_running and rc != 0:
             problems.append(f"{n.name} exited with status {rc} after SIGINT (expected 0):\n{n.output()[-3000:]}")
+        if "panicked at" in n.output():
+            problems.append(f"{n.name} panicked (a node must never panic):\n{n.output()[-3000:]}")
     if problems and not (hasattr(request.node, "rep_call") and request.node.rep_call.failed):
         pytest.fail("\n".join(problems), pytrace=False)
 
@@ -300,6 +302,28 @@ def run_node(ros_domain) -> Callable[..., Completed]:
         return Completed(r.returncode, r.stdout, r.stderr)
 
     return run
+
+
+# ------------------------------------------------------------------ QoS presets
+
+
+def qos_preset(name: str):
+    """The suite's presets (docs/architecture.md) as rclpy QoS profiles, for subscribers that
+    must match our publishers: "sensor" (best effort, keep last 5, volatile), "state" (reliable,
+    keep last 10, volatile), "latched" (reliable, transient local, depth 1)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return {
+        "sensor": lambda: QoSProfile(depth=5, history=HistoryPolicy.KEEP_LAST,
+                                     reliability=ReliabilityPolicy.BEST_EFFORT,
+                                     durability=DurabilityPolicy.VOLATILE),
+        "state": lambda: QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                                    reliability=ReliabilityPolicy.RELIABLE,
+                                    durability=DurabilityPolicy.VOLATILE),
+        "latched": lambda: QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                                      reliability=ReliabilityPolicy.RELIABLE,
+                                      durability=DurabilityPolicy.TRANSIENT_LOCAL),
+    }[name]()
 
 
 # ------------------------------------------------------------------ rclpy probe

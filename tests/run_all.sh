@@ -34,8 +34,8 @@ fi
 RUST_CDR_DIR=$(mktemp -d "${TMPDIR:-/tmp}/fts_rust_cdr.XXXXXX")
 trap 'rm -rf "$RUST_CDR_DIR"' EXIT
 if [ "${FTS_SKIP_CARGO_TEST:-0}" != 1 ]; then
-    step "cargo test --workspace"
-    FTS_WRITE_RUST_CDR="$RUST_CDR_DIR" cargo test --workspace "${PROFILE_ARGS[@]}" || fail "cargo test --workspace"
+    step "cargo test --workspace --no-fail-fast"
+    FTS_WRITE_RUST_CDR="$RUST_CDR_DIR" cargo test --workspace --no-fail-fast "${PROFILE_ARGS[@]}" || fail "cargo test --workspace"
     export FTS_RUST_CDR_DIR="$RUST_CDR_DIR"
 fi
 T1=$(now)

@@ -15,6 +15,8 @@ import statistics
 import pytest
 from geometry_msgs.msg import PoseStamped
 
+from conftest import qos_preset
+
 DEMO = "demo_node"
 FQ = "/fts/demo_node"
 
@@ -93,12 +95,11 @@ def test_pose_values_and_stamps(demo, probe):
     assert 0.05 < statistics.median(b - a for a, b in zip(stamps, stamps[1:])) < 0.2
 
 
-def test_reliable_subscriber_receives(demo, probe):
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-
+@pytest.mark.parametrize("preset", ["state", "sensor"])
+def test_state_and_sensor_subscribers_receive(demo, probe, preset):
+    """A STATE (reliable) publisher serves reliable and best-effort subscribers alike."""
     demo()
-    got = probe.collect("/fts/demo/pose", PoseStamped, n=3,
-                        qos=QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    got = probe.collect("/fts/demo/pose", PoseStamped, n=3, qos=qos_preset(preset))
     assert len(got) == 3
 
 
@@ -185,6 +186,18 @@ def test_parameter_overrides_reach_the_messages(demo, probe, tmp_path):
     assert (m.pose.position.x, m.pose.position.y, m.pose.position.z) == (0.25, 20.5, -1.5)
     values = probe.get_parameters(FQ, ["rate_hz", "tags", "frame_id"])
     assert values == {"rate_hz": 20.0, "tags": ["a", "b"], "frame_id": "from_wildcard"}
+
+
+@pytest.mark.parametrize("order,expected", [("file-then-p", 9.0), ("p-then-file", -1.5)])
+def test_later_override_wins_like_rcl(demo, probe, tmp_path, order, expected):
+    """rcl applies --params-file and -p in command-line order: the later one wins."""
+    f = tmp_path / "z.yaml"
+    f.write_text("demo_node:\n  ros__parameters:\n    position:\n      z: -1.5\n")
+    file_args, p_args = ["--params-file", str(f)], ["-p", "position.z:=9.0"]
+    args = file_args + p_args if order == "file-then-p" else p_args + file_args
+    demo("--ros-args", *args)
+    (m,) = probe.collect("/fts/demo/pose", PoseStamped, n=1)
+    assert m.pose.position.z == expected
 
 
 def test_params_file_keyed_by_fully_qualified_name(demo, probe, tmp_path):
