@@ -145,6 +145,12 @@ pub struct Frame {
     pub base_link_from_optical: Isometry3<f64>,
     /// Target truth at the stamp.
     pub truth: TargetTruth,
+    /// Nearest range the receiver sees [m] (parameter).
+    pub min_range_m: f64,
+    /// Farthest range simulated [m] (parameter).
+    pub max_range_m: f64,
+    /// Gating threshold [dB] (parameter).
+    pub snr_threshold_db: f64,
 }
 
 impl Frame {
@@ -579,6 +585,9 @@ impl Simulator {
             odom_from_base_link: self.odom_from_base(stamp).0,
             base_link_from_optical: self.base_from_optical,
             truth,
+            min_range_m: self.params.min_range_m,
+            max_range_m: self.params.max_range_m,
+            snr_threshold_db: self.params.snr_threshold_db,
         };
         self.frame_index += 1;
         frame
