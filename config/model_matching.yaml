@@ -43,7 +43,7 @@ model_matching:
     # Weight of a predicted surface without a return relative to a see-through violation [0..1].
     missing_return_weight: 0.5
     # Minimum score [0..1] and inlier fraction [0..1] of the best model for a match.
-    min_score: 0.6
+    min_score: 0.5
     min_inlier_fraction: 0.5
     # Tracking gates around the predicted pose: normal angle [rad] and plane distance [m].
     tracking_angle_gate_rad: 0.15

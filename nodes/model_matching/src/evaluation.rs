@@ -89,6 +89,7 @@ pub struct Summary {
 }
 
 /// Run `trials` for the target `truth_model`, rendering frames with `frame_of(pose, rng)`.
+#[allow(clippy::too_many_arguments)]
 pub fn run_trials<R: Rng>(
     matcher: &Matcher,
     truth_model: &str,
@@ -175,5 +176,71 @@ pub fn synthetic_source<'a, R: Rng>(
         let visible_faces = counts.values().filter(|c| **c >= scanner.min_region_pixels).count();
         let scene = crate::convert::scene_from_feature_map(&map).map(|s| s.0).unwrap_or_default();
         EvalFrame { scene, range: Some(frame.range), visible_faces, occluded_fraction: 0.0 }
+    }
+}
+
+/// Segment a synthetic frame with the segmentation library (range sigma from the scanner's noise
+/// model, uniform reflectance, no platform motion).
+///
+/// # Errors
+/// The segmentation library's error, as text.
+pub fn segment_synthetic(
+    scanner: &crate::synthetic::SyntheticScanner,
+    frame: &crate::synthetic::SyntheticFrame,
+    params: &segmentation::SegmentationParams,
+) -> Result<fts_msgs::msg::FeatureMap, String> {
+    let r = &frame.range;
+    let sigma: Vec<f32> = r
+        .range_m
+        .iter()
+        .map(|x| if x.is_finite() { (scanner.range_sigma_m + scanner.range_sigma_per_m * f64::from(*x)) as f32 } else { f32::NAN })
+        .collect();
+    let refl: Vec<f32> = r.range_m.iter().map(|x| if x.is_finite() { 0.5 } else { 0.0 }).collect();
+    let seg_frame = segmentation::RangeFrame::new(
+        r.width,
+        r.height,
+        r.range_m.clone(),
+        sigma,
+        refl,
+        r.column_azimuth_rad.clone(),
+        r.row_elevation_rad.clone(),
+        vec![UnitQuaternion::identity(); r.height],
+        segmentation::Stamp::default(),
+        "scanner_optical_frame".into(),
+    )
+    .map_err(|e| e.to_string())?;
+    segmentation::segment(&seg_frame, params).map(|s| s.to_feature_map()).map_err(|e| e.to_string())
+}
+
+/// Distinct model faces with at least `min_pixels` pixels in a truth label image.
+pub fn visible_faces(labels: &[u16], min_pixels: usize) -> usize {
+    let mut counts: BTreeMap<u16, usize> = BTreeMap::new();
+    for l in labels {
+        if *l != 0 {
+            *counts.entry(*l).or_default() += 1;
+        }
+    }
+    counts.values().filter(|c| **c >= min_pixels).count()
+}
+
+/// Frame source: synthetic render of `truth_model` -> segmentation library -> FeatureMap -> Scene.
+pub fn segmented_source<'a, R: Rng>(
+    scanner: &'a crate::synthetic::SyntheticScanner,
+    truth_model: &'a crate::model::MatchModel,
+    params: &'a segmentation::SegmentationParams,
+) -> impl FnMut(&Isometry3<f64>, &mut R) -> EvalFrame + 'a {
+    move |pose, rng| {
+        let frame = scanner.render(truth_model, pose, rng);
+        let scene = segment_synthetic(scanner, &frame, params)
+            .ok()
+            .and_then(|map| crate::convert::scene_from_feature_map(&map).ok())
+            .map(|s| s.0)
+            .unwrap_or_default();
+        EvalFrame {
+            scene,
+            range: Some(frame.range.clone()),
+            visible_faces: visible_faces(&frame.labels, params.min_surface_pixels as usize),
+            occluded_fraction: 0.0,
+        }
     }
 }

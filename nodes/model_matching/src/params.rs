@@ -55,7 +55,7 @@ pub struct MatchParams {
     /// Weight of a predicted surface where the scanner got no return (dark surface or gating) relative to
     /// a see-through violation [0..1]. Default 0.5.
     pub missing_return_weight: f64,
-    /// Minimum score of the best model for a match [0..1]. Default 0.6.
+    /// Minimum score of the best model for a match [0..1]. Default 0.5.
     pub min_score: f64,
     /// Minimum inlier fraction of the range points for a match [0..1]. Default 0.5.
     pub min_inlier_fraction: f64,
@@ -102,7 +102,7 @@ impl Default for MatchParams {
             range_tolerance_m: 0.05,
             range_tolerance_fraction: 0.002,
             missing_return_weight: 0.5,
-            min_score: 0.6,
+            min_score: 0.5,
             min_inlier_fraction: 0.5,
             tracking_angle_gate_rad: 0.15,
             tracking_distance_gate_m: 0.3,

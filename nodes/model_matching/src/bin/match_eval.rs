@@ -1,0 +1,143 @@
+//! `match_eval`: Monte-Carlo identification and single-frame pose accuracy on simulated frames
+//! (random attitudes over all of SO(3), i.e. ±180° about every axis; target centre within ±2.5° of the
+//! boresight; every library model as the target), with the confusion matrix.
+//!
+//! ```text
+//! match_eval [--trials 25] [--ranges 10,30,100] [--source segmented|ideal] [--seed 1]
+//!            [--models config/models] [--learnt PATH.yaml --replaces box_satellite]
+//! ```
+//! `--source segmented` (default) runs the segmentation library on each rendered frame; `ideal` uses
+//! this crate's ideal segmentation. With `--learnt`, the learnt model replaces `--replaces` in the
+//! matcher's library while frames are still rendered from the hand-built model.
+
+use anyhow::{bail, Context};
+use model_matching::evaluation::{run_trials, segmented_source, summarise, synthetic_source, Trial};
+use model_matching::synthetic::SyntheticScanner;
+use model_matching::{MatchModel, MatchParams, Matcher};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn percentile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+fn main() -> anyhow::Result<()> {
+    let mut trials = 25usize;
+    let mut ranges = vec![10.0, 30.0, 100.0];
+    let mut source = "segmented".to_string();
+    let mut seed = 1u64;
+    let mut models_dir = "config/models".to_string();
+    let mut learnt: Option<String> = None;
+    let mut replaces = "box_satellite".to_string();
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        let mut val = || args.next().with_context(|| format!("{a} needs a value"));
+        match a.as_str() {
+            "--trials" => trials = val()?.parse()?,
+            "--ranges" => ranges = val()?.split(',').map(|s| s.trim().parse()).collect::<Result<_, _>>()?,
+            "--source" => source = val()?,
+            "--seed" => seed = val()?.parse()?,
+            "--models" => models_dir = val()?,
+            "--learnt" => learnt = Some(val()?),
+            "--replaces" => replaces = val()?,
+            "-h" | "--help" => {
+                println!("match_eval [--trials N] [--ranges a,b,c] [--source segmented|ideal] [--seed S] [--models DIR] [--learnt FILE --replaces ID]");
+                return Ok(());
+            }
+            other => bail!("unknown argument `{other}`"),
+        }
+    }
+    if source != "segmented" && source != "ideal" {
+        bail!("--source must be `segmented` or `ideal`");
+    }
+    let library = fts_models::ModelLibrary::load_dir(&models_dir)?;
+    let truth_models: Vec<MatchModel> = library.models.iter().map(MatchModel::new).collect::<Result<_, _>>()?;
+    let mut matcher_models: Vec<MatchModel> = truth_models
+        .iter()
+        .filter(|m| learnt.is_none() || m.id != replaces)
+        .map(|m| library.get(&m.id).map(MatchModel::new).context("model"))
+        .collect::<anyhow::Result<Result<_, _>>>()??;
+    if let Some(path) = &learnt {
+        let mut m = fts_models::ObjectModel::from_yaml_file(path)?;
+        println!("learnt model `{}` ({} faces) stands in for `{replaces}`", m.id, m.faces.len());
+        // The learnt model stands for the hand-built one: same id, so identification and pose errors
+        // are scored against the hand-built truth.
+        m.id = replaces.clone();
+        matcher_models.push(MatchModel::new(&m)?);
+    }
+    let matcher = Matcher::new(MatchParams::default(), matcher_models)?;
+    let scanner = SyntheticScanner::default();
+    let seg = segmentation::SegmentationParams::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut all: Vec<Trial> = Vec::new();
+    for truth in &truth_models {
+        if learnt.is_some() && truth.id != replaces {
+            continue;
+        }
+        let t = if source == "segmented" {
+            run_trials(&matcher, &truth.id, &ranges, trials, 2.5f64.to_radians(), &mut rng, segmented_source(&scanner, truth, &seg))
+        } else {
+            run_trials(&matcher, &truth.id, &ranges, trials, 2.5f64.to_radians(), &mut rng, synthetic_source(&scanner, truth))
+        };
+        all.extend(t);
+    }
+    println!("# match_eval: source {source}, {trials} trials per model and range, seed {seed}");
+    println!("scanner: {}x{} px, {:.0}x{:.0} deg, range sigma {} m + {} x range", scanner.width, scanner.height, scanner.fov_az_rad.to_degrees(), scanner.fov_el_rad.to_degrees(), scanner.range_sigma_m, scanner.range_sigma_per_m);
+    let s = summarise(&all);
+    println!("\n## Confusion matrix (rows: truth, columns: identified)");
+    let mut cols: Vec<String> = s.confusion.values().flat_map(|r| r.keys().cloned()).collect();
+    cols.sort();
+    cols.dedup();
+    println!("| truth | {} |", cols.join(" | "));
+    println!("|---|{}", "---|".repeat(cols.len()));
+    for (truth, row) in &s.confusion {
+        let cells: Vec<String> = cols.iter().map(|c| row.get(c).copied().unwrap_or(0).to_string()).collect();
+        println!("| {truth} | {} |", cells.join(" | "));
+    }
+    let three: Vec<&Trial> = all.iter().filter(|t| t.visible_faces >= 3).collect();
+    for (label, set) in [("all views", all.iter().collect::<Vec<_>>()), (">= 3 visible faces", three)] {
+        let ok = set.iter().filter(|t| t.identified.as_deref() == Some(t.truth_model.as_str())).count();
+        let wrong = set.iter().filter(|t| t.identified.is_some() && t.identified.as_deref() != Some(t.truth_model.as_str())).count();
+        println!(
+            "\nidentification, {label}: {ok}/{} correct ({:.1}%), {wrong} wrong, {} no match",
+            set.len(),
+            100.0 * ok as f64 / set.len().max(1) as f64,
+            set.len() - ok - wrong
+        );
+    }
+    println!("\n## Single-frame pose error of correct identifications (>= 3 visible faces)");
+    println!("| model | range m | n | attitude median deg | attitude p95 deg | attitude max deg | position median % | position p95 % | reported 1-sigma median deg | time median ms |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for truth in &truth_models {
+        for &r in &ranges {
+            let rows: Vec<&Trial> = all
+                .iter()
+                .filter(|t| t.truth_model == truth.id && t.range_m == r && t.visible_faces >= 3 && t.attitude_error_rad.is_some())
+                .collect();
+            if rows.is_empty() {
+                continue;
+            }
+            let mut att: Vec<f64> = rows.iter().filter_map(|t| t.attitude_error_rad).map(f64::to_degrees).collect();
+            let mut pos: Vec<f64> = rows.iter().filter_map(|t| t.position_error_m).map(|p| 100.0 * p / r).collect();
+            let mut sig: Vec<f64> = rows.iter().filter_map(|t| t.attitude_sigma_rad).map(f64::to_degrees).collect();
+            let mut time: Vec<f64> = rows.iter().map(|t| t.processing_time_s * 1e3).collect();
+            println!(
+                "| {} | {r} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} |",
+                truth.id,
+                rows.len(),
+                percentile(&mut att, 0.5),
+                percentile(&mut att, 0.95),
+                percentile(&mut att, 1.0),
+                percentile(&mut pos, 0.5),
+                percentile(&mut pos, 0.95),
+                percentile(&mut sig, 0.5),
+                percentile(&mut time, 0.5)
+            );
+        }
+    }
+    Ok(())
+}
