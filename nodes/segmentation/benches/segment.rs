@@ -2,12 +2,12 @@
 //! synthetic frames of a box in front of a wall plus a strut, at 256x256 and 640x480; and
 //! phase 1 alone at both sizes.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use segmentation::synthetic::{render, Camera, Primitive, Scene};
-use segmentation::{frame, local, segment, SegmentationParams};
+use segmentation::synthetic::{Camera, Primitive, Scene, render};
+use segmentation::{SegmentationParams, frame, local, segment};
 use std::hint::black_box;
 
 fn scene() -> Scene {
@@ -25,7 +25,13 @@ fn scene() -> Scene {
 fn bench(c: &mut Criterion) {
     let params = SegmentationParams::default();
     for (w, h) in [(256usize, 256usize), (640, 480)] {
-        let cam = Camera { width: w, height: h, fov_az_rad: 0.7 * w as f64 / h as f64, fov_el_rad: 0.7, ..Camera::default() };
+        let cam = Camera {
+            width: w,
+            height: h,
+            fov_az_rad: 0.7 * w as f64 / h as f64,
+            fov_el_rad: 0.7,
+            ..Camera::default()
+        };
         let frame_data = render(&scene(), &cam, &mut ChaCha8Rng::seed_from_u64(1)).frame;
         c.bench_function(&format!("segment_{w}x{h}"), |b| {
             b.iter(|| segment(black_box(&frame_data), black_box(&params)).map(|s| s.surfaces.len()))

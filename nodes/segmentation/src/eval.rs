@@ -107,8 +107,11 @@ fn classify(
         if seg_done[&s] {
             continue;
         }
-        let parts: Vec<u16> =
-            gts.iter().copied().filter(|m| !gt_done[m] && o(*m, s) >= t * gt_size[m] as f64 && o(*m, s) > 0.0).collect();
+        let parts: Vec<u16> = gts
+            .iter()
+            .copied()
+            .filter(|m| !gt_done[m] && o(*m, s) >= t * gt_size[m] as f64 && o(*m, s) > 0.0)
+            .collect();
         let sum: f64 = parts.iter().map(|&m| o(m, s)).sum();
         if parts.len() >= 2 && sum >= t * ss as f64 {
             counts.under_segmented += 1;
@@ -158,7 +161,9 @@ pub fn hoover_metrics(
     }
     let (all, pairs) = classify(&overlap, &gt_size, &seg_size, tolerance, &|_| true);
     let min_px = (min_region_fraction * n as f64).ceil() as u32;
-    let (large, _) = classify(&overlap, &gt_size, &seg_size, tolerance, &|m| gt_size[&m] > min_px);
+    let (large, _) = classify(&overlap, &gt_size, &seg_size, tolerance, &|m| {
+        gt_size[&m] > min_px
+    });
     let (mut sum, mut max, mut cnt) = (0.0, f64::NAN, 0u32);
     for &(m, s) in &pairs {
         if let (Some(a), Some(b)) = (gt_normals.get(&m), seg_normals.get(&s)) {

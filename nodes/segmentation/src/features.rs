@@ -4,10 +4,10 @@
 //! line clipped to the visible extent and dihedral angle; vertices where three surfaces meet
 //! along roof edges; the adjacency graph.
 
+use crate::SegmentationParams;
 use crate::fit::{SurfaceFit, SurfaceModel};
 use crate::frame::{Cloud, RangeFrame};
-use crate::grow::{contact_is_jump, contacts, Contact, Grouping};
-use crate::SegmentationParams;
+use crate::grow::{Contact, Grouping, contact_is_jump, contacts};
 use nalgebra::{Matrix3, Vector3};
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -110,9 +110,30 @@ pub fn pixel_area_m2(frame: &RangeFrame, cloud: &Cloud, p: usize, n: &Vector3<f6
 
 /// Outer boundary of the 8-connected pixel set containing `start` (its first pixel in raster
 /// order), traced clockwise by Moore-neighbour tracing, as (row, col).
-pub fn trace_boundary(labels: &[u32], w: usize, h: usize, start: usize, label: u32) -> Vec<(i64, i64)> {
-    const DIRS: [(i64, i64); 8] = [(0, -1), (-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1)];
-    let inside = |r: i64, c: i64| r >= 0 && c >= 0 && (r as usize) < h && (c as usize) < w && labels[r as usize * w + c as usize] == label;
+pub fn trace_boundary(
+    labels: &[u32],
+    w: usize,
+    h: usize,
+    start: usize,
+    label: u32,
+) -> Vec<(i64, i64)> {
+    const DIRS: [(i64, i64); 8] = [
+        (0, -1),
+        (-1, -1),
+        (-1, 0),
+        (-1, 1),
+        (0, 1),
+        (1, 1),
+        (1, 0),
+        (1, -1),
+    ];
+    let inside = |r: i64, c: i64| {
+        r >= 0
+            && c >= 0
+            && (r as usize) < h
+            && (c as usize) < w
+            && labels[r as usize * w + c as usize] == label
+    };
     let s = ((start / w) as i64, (start % w) as i64);
     let mut out = vec![s];
     let mut cur = s;
@@ -154,7 +175,11 @@ pub fn trace_boundary(labels: &[u32], w: usize, h: usize, start: usize, label: u
 fn point_segment_distance(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
     let l2 = dx * dx + dy * dy;
-    let t = if l2 > 0.0 { (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    let t = if l2 > 0.0 {
+        (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let (qx, qy) = (a.0 + t * dx - p.0, a.1 + t * dy - p.1);
     (qx * qx + qy * qy).sqrt()
 }
@@ -200,7 +225,11 @@ pub fn simplify_closed(pts: &[(i64, i64)], tol: f64) -> Vec<(i64, i64)> {
     douglas_peucker(&closed, 0, far, tol, &mut keep);
     douglas_peucker(&closed, far, closed.len() - 1, tol, &mut keep);
     closed.pop();
-    pts.iter().zip(&keep).filter(|(_, k)| **k).map(|(p, _)| *p).collect()
+    pts.iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(p, _)| *p)
+        .collect()
 }
 
 /// Line through points (centroid and principal direction).
@@ -212,7 +241,10 @@ fn pca_line(points: &[Vector3<f64>]) -> (Vector3<f64>, Vector3<f64>) {
         s += d * d.transpose();
     }
     let eig = s.symmetric_eigen();
-    (c, eig.eigenvectors.column(eig.eigenvalues.imax()).into_owned())
+    (
+        c,
+        eig.eigenvectors.column(eig.eigenvalues.imax()).into_owned(),
+    )
 }
 
 /// Builds the feature map of a grouping.
@@ -249,7 +281,10 @@ pub(crate) fn build(
             let normal = model.normal_at(&centroid);
             let ring = trace_boundary(labels, w, h, r.first as usize, id);
             let simple = simplify_closed(&ring, params.polygon_tolerance_px);
-            let boundary = simple.iter().map(|&(i, j)| model.project(&cloud.points[i as usize * w + j as usize])).collect();
+            let boundary = simple
+                .iter()
+                .map(|&(i, j)| model.project(&cloud.points[i as usize * w + j as usize]))
+                .collect();
             SurfaceFeature {
                 id,
                 fit: r.fit.clone(),
@@ -259,14 +294,24 @@ pub(crate) fn build(
                 boundary,
                 boundary_px: simple.iter().map(|&(i, j)| (i as u32, j as u32)).collect(),
                 pixel_count: r.pixels.len() as u32,
-                mean_reflectance: if nrefl > 0 { (refl / nrefl as f64) as f32 } else { f32::NAN },
+                mean_reflectance: if nrefl > 0 {
+                    (refl / nrefl as f64) as f32
+                } else {
+                    f32::NAN
+                },
                 adjacent_surface_ids: Vec::new(),
             }
         })
         .collect();
 
     // Edges.
-    let cts = contacts(labels, &cloud.valid, w, h, params.adjacency_max_gap_px as usize);
+    let cts = contacts(
+        labels,
+        &cloud.valid,
+        w,
+        h,
+        params.adjacency_max_gap_px as usize,
+    );
     let mut edges: Vec<EdgeFeature> = Vec::new();
     let mut edge_of: BTreeMap<(u32, u32), usize> = BTreeMap::new();
     for (&(la, lb), list) in &cts {
@@ -275,7 +320,10 @@ pub(crate) fn build(
         }
         let (sa, sb) = (&surfaces[la as usize - 1], &surfaces[lb as usize - 1]);
         let (ma, mb): (SurfaceModel, SurfaceModel) = (sa.fit.model, sb.fit.model);
-        let jumps = list.iter().filter(|c| contact_is_jump(frame, params, c)).count();
+        let jumps = list
+            .iter()
+            .filter(|c| contact_is_jump(frame, params, c))
+            .count();
         let is_step = 2 * jumps > list.len();
         let mid = |c: &Contact| {
             let pa = ma.project(&cloud.points[c.a as usize]);
@@ -293,14 +341,24 @@ pub(crate) fn build(
         };
         let dihedral = na.dot(&nb).clamp(-1.0, 1.0).acos();
         let (kind, occluding, support): (EdgeKind, u32, Vec<Vector3<f64>>) = if is_step {
-            let a_front = list.iter().filter(|c| frame.range_m[c.a as usize] < frame.range_m[c.b as usize]).count();
+            let a_front = list
+                .iter()
+                .filter(|c| frame.range_m[c.a as usize] < frame.range_m[c.b as usize])
+                .count();
             let a_is_front = 2 * a_front >= list.len();
             let front = if a_is_front { la } else { lb };
-            let pts = list.iter().map(|c| if a_is_front { mid(c).0 } else { mid(c).1 }).collect();
+            let pts = list
+                .iter()
+                .map(|c| if a_is_front { mid(c).0 } else { mid(c).1 })
+                .collect();
             (EdgeKind::OccludingStep, front, pts)
         } else {
             let s = ma.distance(&sb.centroid) + mb.distance(&sa.centroid);
-            let kind = if s < 0.0 { EdgeKind::ConvexRoof } else { EdgeKind::ConcaveRoof };
+            let kind = if s < 0.0 {
+                EdgeKind::ConvexRoof
+            } else {
+                EdgeKind::ConcaveRoof
+            };
             let pts = list.iter().map(|c| {
                 let (pa, pb) = mid(c);
                 (pa + pb) * 0.5
@@ -309,8 +367,14 @@ pub(crate) fn build(
         };
         let (origin, dir) = match (ma, mb, is_step) {
             (
-                SurfaceModel::Plane { normal: n1, offset_m: d1 },
-                SurfaceModel::Plane { normal: n2, offset_m: d2 },
+                SurfaceModel::Plane {
+                    normal: n1,
+                    offset_m: d1,
+                },
+                SurfaceModel::Plane {
+                    normal: n2,
+                    offset_m: d2,
+                },
                 false,
             ) if n1.cross(&n2).norm() > 0.05 => {
                 let u = n1.cross(&n2);
@@ -341,8 +405,12 @@ pub(crate) fn build(
         });
     }
     for e in &edges {
-        surfaces[e.surface_a as usize - 1].adjacent_surface_ids.push(e.surface_b);
-        surfaces[e.surface_b as usize - 1].adjacent_surface_ids.push(e.surface_a);
+        surfaces[e.surface_a as usize - 1]
+            .adjacent_surface_ids
+            .push(e.surface_b);
+        surfaces[e.surface_b as usize - 1]
+            .adjacent_surface_ids
+            .push(e.surface_a);
     }
     for s in &mut surfaces {
         s.adjacent_surface_ids.sort_unstable();
@@ -359,10 +427,16 @@ pub(crate) fn build(
             if l == 0 {
                 continue;
             }
-            let boundary = [(0i64, 1i64), (1, 0), (0, -1), (-1, 0)].iter().any(|&(di, dj)| {
-                let (r, c) = (i as i64 + di, j as i64 + dj);
-                r >= 0 && c >= 0 && (r as usize) < h && (c as usize) < w && labels[r as usize * w + c as usize] != l
-            });
+            let boundary = [(0i64, 1i64), (1, 0), (0, -1), (-1, 0)]
+                .iter()
+                .any(|&(di, dj)| {
+                    let (r, c) = (i as i64 + di, j as i64 + dj);
+                    r >= 0
+                        && c >= 0
+                        && (r as usize) < h
+                        && (c as usize) < w
+                        && labels[r as usize * w + c as usize] != l
+                });
             if !boundary {
                 continue;
             }
@@ -396,7 +470,10 @@ pub(crate) fn build(
         let pairs = [(tri[0], tri[1]), (tri[0], tri[2]), (tri[1], tri[2])];
         let eids: Option<Vec<usize>> = pairs.iter().map(|k| edge_of.get(k).copied()).collect();
         let Some(eids) = eids else { continue };
-        if eids.iter().any(|&e| edges[e].kind == EdgeKind::OccludingStep) {
+        if eids
+            .iter()
+            .any(|&e| edges[e].kind == EdgeKind::OccludingStep)
+        {
             continue;
         }
         let pts: Vec<Vector3<f64>> = pix.iter().map(|&p| cloud.points[p]).collect();
@@ -418,7 +495,11 @@ pub(crate) fn build(
         let mut position = mean;
         let mut covariance = scatter;
         if let Some(pl) = planes {
-            let nmat = Matrix3::from_rows(&[pl[0].0.transpose(), pl[1].0.transpose(), pl[2].0.transpose()]);
+            let nmat = Matrix3::from_rows(&[
+                pl[0].0.transpose(),
+                pl[1].0.transpose(),
+                pl[2].0.transpose(),
+            ]);
             if nmat.determinant().abs() > 0.05
                 && let Some(inv) = nmat.try_inverse()
             {
@@ -426,7 +507,8 @@ pub(crate) fn build(
                 // Accept the intersection if it lies near the junction seen in the image.
                 let r = x.norm();
                 let (paz, pel) = frame.pixel_pitch_rad(h / 2, w / 2);
-                let tol = 3.0 * (rad as f64 + 1.0) * r * paz.max(pel) + 3.0 * scatter.trace().sqrt();
+                let tol =
+                    3.0 * (rad as f64 + 1.0) * r * paz.max(pel) + 3.0 * scatter.trace().sqrt();
                 if (x - mean).norm() <= tol {
                     position = x;
                     // delta(n_k . x - d_k) = x . dn_k - dd_k, propagated through N^-1.

@@ -44,7 +44,11 @@ impl SurfaceModel {
     pub fn distance(&self, x: &Vector3<f64>) -> f64 {
         match *self {
             SurfaceModel::Plane { normal, offset_m } => normal.dot(x) - offset_m,
-            SurfaceModel::Cylinder { axis, point, radius_m } => {
+            SurfaceModel::Cylinder {
+                axis,
+                point,
+                radius_m,
+            } => {
                 let w = x - point;
                 (w - axis * w.dot(&axis)).norm() - radius_m
             }
@@ -58,9 +62,13 @@ impl SurfaceModel {
             SurfaceModel::Plane { normal, .. } => normal,
             SurfaceModel::Cylinder { axis, point, .. } => {
                 let w = x - point;
-                (w - axis * w.dot(&axis)).try_normalize(1e-12).unwrap_or_else(|| any_perpendicular(&axis))
+                (w - axis * w.dot(&axis))
+                    .try_normalize(1e-12)
+                    .unwrap_or_else(|| any_perpendicular(&axis))
             }
-            SurfaceModel::Sphere { center, .. } => (x - center).try_normalize(1e-12).unwrap_or_else(Vector3::z),
+            SurfaceModel::Sphere { center, .. } => {
+                (x - center).try_normalize(1e-12).unwrap_or_else(Vector3::z)
+            }
         }
     }
 
@@ -72,9 +80,19 @@ impl SurfaceModel {
     /// Parameter vector in the layout of `Surface.msg`.
     pub fn parameters(&self) -> Vec<f64> {
         match *self {
-            SurfaceModel::Plane { normal: n, offset_m } => vec![n.x, n.y, n.z, offset_m],
-            SurfaceModel::Cylinder { axis: a, point: p, radius_m } => vec![a.x, a.y, a.z, p.x, p.y, p.z, radius_m],
-            SurfaceModel::Sphere { center: c, radius_m } => vec![c.x, c.y, c.z, radius_m],
+            SurfaceModel::Plane {
+                normal: n,
+                offset_m,
+            } => vec![n.x, n.y, n.z, offset_m],
+            SurfaceModel::Cylinder {
+                axis: a,
+                point: p,
+                radius_m,
+            } => vec![a.x, a.y, a.z, p.x, p.y, p.z, radius_m],
+            SurfaceModel::Sphere {
+                center: c,
+                radius_m,
+            } => vec![c.x, c.y, c.z, radius_m],
         }
     }
 
@@ -147,7 +165,11 @@ impl FitData<'_> {
 
 /// A unit vector perpendicular to `a`.
 pub fn any_perpendicular(a: &Vector3<f64>) -> Vector3<f64> {
-    let t = if a.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let t = if a.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
     a.cross(&t).normalize()
 }
 
@@ -176,7 +198,9 @@ pub fn fit_plane(data: &FitData) -> Option<SurfaceFit> {
         for (i, x) in data.points.iter().enumerate() {
             let w = match normal {
                 Some(n) => 1.0 / data.var_perp(i, &n),
-                None => 1.0 / (data.sigmas[i] * data.sigmas[i] + data.floor_m * data.floor_m).max(1e-18),
+                None => {
+                    1.0 / (data.sigmas[i] * data.sigmas[i] + data.floor_m * data.floor_m).max(1e-18)
+                }
             };
             sw += w;
             sc += x * w;
@@ -186,7 +210,9 @@ pub fn fit_plane(data: &FitData) -> Option<SurfaceFit> {
         for (i, x) in data.points.iter().enumerate() {
             let w = match normal {
                 Some(n) => 1.0 / data.var_perp(i, &n),
-                None => 1.0 / (data.sigmas[i] * data.sigmas[i] + data.floor_m * data.floor_m).max(1e-18),
+                None => {
+                    1.0 / (data.sigmas[i] * data.sigmas[i] + data.floor_m * data.floor_m).max(1e-18)
+                }
             };
             let d = x - c;
             s += d * d.transpose() * w;
@@ -208,7 +234,10 @@ pub fn fit_plane(data: &FitData) -> Option<SurfaceFit> {
     }
     let n = normal?;
     let d = n.dot(&c);
-    let model = SurfaceModel::Plane { normal: n, offset_m: d };
+    let model = SurfaceModel::Plane {
+        normal: n,
+        offset_m: d,
+    };
     let (e1, e2) = (evecs.column(0).into_owned(), evecs.column(1).into_owned());
     // Information of (alpha, beta, d') with residual n.(x - c) + alpha e1.(x-c) + beta e2.(x-c) - d'.
     let mut info = Matrix3::zeros();
@@ -310,7 +339,12 @@ struct Cyl {
 /// its axis), radius and axis point from a circle fit in the perpendicular plane, then weighted
 /// Levenberg-Marquardt on the geometric distance. `None` when ill-posed or the radius exceeds
 /// `max_radius_m`.
-pub fn fit_cylinder(data: &FitData, local_normals: &[Vector3<f64>], max_radius_m: f64, iterations: u32) -> Option<SurfaceFit> {
+pub fn fit_cylinder(
+    data: &FitData,
+    local_normals: &[Vector3<f64>],
+    max_radius_m: f64,
+    iterations: u32,
+) -> Option<SurfaceFit> {
     let n_pts = data.points.len();
     if n_pts < 8 {
         return None;
@@ -321,7 +355,11 @@ pub fn fit_cylinder(data: &FitData, local_normals: &[Vector3<f64>], max_radius_m
     }
     let eig = m.symmetric_eigen();
     let imin = eig.eigenvalues.imin();
-    let a0 = eig.eigenvectors.column(imin).into_owned().try_normalize(1e-12)?;
+    let a0 = eig
+        .eigenvectors
+        .column(imin)
+        .into_owned()
+        .try_normalize(1e-12)?;
     let c = centroid(data.points);
     let (b1, b2) = basis(&a0);
     // Kasa circle fit on centred 2D coordinates.
@@ -341,8 +379,15 @@ pub fn fit_cylinder(data: &FitData, local_normals: &[Vector3<f64>], max_radius_m
         return None;
     }
     let p0 = c + b1 * cu + b2 * cv;
-    let init = Cyl { a: a0, p: p0, r: r2.sqrt() };
-    let recentre = |cy: Cyl| Cyl { p: cy.p + cy.a * (c - cy.p).dot(&cy.a), ..cy };
+    let init = Cyl {
+        a: a0,
+        p: p0,
+        r: r2.sqrt(),
+    };
+    let recentre = |cy: Cyl| Cyl {
+        p: cy.p + cy.a * (c - cy.p).dot(&cy.a),
+        ..cy
+    };
     let (cyl, _) = levenberg_marquardt::<5, Cyl>(
         data,
         recentre(init),
@@ -354,14 +399,26 @@ pub fn fit_cylinder(data: &FitData, local_normals: &[Vector3<f64>], max_radius_m
             let q = w - cy.a * t;
             let rho = q.norm().max(1e-12);
             let nq = q / rho;
-            let j = SVector::<f64, 5>::from([-t * nq.dot(&b1), -t * nq.dot(&b2), -nq.dot(&b1), -nq.dot(&b2), -1.0]);
+            let j = SVector::<f64, 5>::from([
+                -t * nq.dot(&b1),
+                -t * nq.dot(&b2),
+                -nq.dot(&b1),
+                -nq.dot(&b2),
+                -1.0,
+            ]);
             (rho - cy.r, j, 1.0 / data.var_perp(i, &nq))
         },
         |cy, s| {
             let (b1, b2) = basis(&cy.a);
             let a = (cy.a + b1 * s[0] + b2 * s[1]).try_normalize(1e-12)?;
             let r = cy.r + s[4];
-            (r > 0.0).then(|| recentre(Cyl { a, p: cy.p + b1 * s[2] + b2 * s[3], r }))
+            (r > 0.0).then(|| {
+                recentre(Cyl {
+                    a,
+                    p: cy.p + b1 * s[2] + b2 * s[3],
+                    r,
+                })
+            })
         },
     )?;
     if !(cyl.r.is_finite() && cyl.r <= max_radius_m) {
@@ -376,11 +433,21 @@ pub fn fit_cylinder(data: &FitData, local_normals: &[Vector3<f64>], max_radius_m
         let q = w - cyl.a * t;
         let rho = q.norm().max(1e-12);
         let nq = q / rho;
-        let j = SVector::<f64, 5>::from([-t * nq.dot(&b1), -t * nq.dot(&b2), -nq.dot(&b1), -nq.dot(&b2), -1.0]);
+        let j = SVector::<f64, 5>::from([
+            -t * nq.dot(&b1),
+            -t * nq.dot(&b2),
+            -nq.dot(&b1),
+            -nq.dot(&b2),
+            -1.0,
+        ]);
         info += j * j.transpose() / data.var_perp(i, &nq);
     }
     let cov5 = info.try_inverse()?;
-    let model = SurfaceModel::Cylinder { axis: cyl.a, point: cyl.p, radius_m: cyl.r };
+    let model = SurfaceModel::Cylinder {
+        axis: cyl.a,
+        point: cyl.p,
+        radius_m: cyl.r,
+    };
     let (rms, exp, chi2) = data.stats(&model);
     let scale = (chi2 / (n_pts as f64 - 5.0).max(1.0)).max(1.0);
     let mut t = SMatrix::<f64, 7, 5>::zeros();
@@ -431,16 +498,24 @@ pub fn fit_sphere(data: &FitData, max_radius_m: f64, iterations: u32) -> Option<
         let d = x - m.0;
         let dist = d.norm().max(1e-12);
         let u = d / dist;
-        (dist - m.1, SVector::<f64, 4>::from([-u.x, -u.y, -u.z, -1.0]), 1.0 / data.var_perp(i, &u))
+        (
+            dist - m.1,
+            SVector::<f64, 4>::from([-u.x, -u.y, -u.z, -1.0]),
+            1.0 / data.var_perp(i, &u),
+        )
     };
-    let (sph, info) = levenberg_marquardt::<4, (Vector3<f64>, f64)>(data, init, iterations, lin, |m, s| {
-        let r = m.1 + s[3];
-        (r > 0.0).then(|| (m.0 + Vector3::new(s[0], s[1], s[2]), r))
-    })?;
+    let (sph, info) =
+        levenberg_marquardt::<4, (Vector3<f64>, f64)>(data, init, iterations, lin, |m, s| {
+            let r = m.1 + s[3];
+            (r > 0.0).then(|| (m.0 + Vector3::new(s[0], s[1], s[2]), r))
+        })?;
     if !(sph.1.is_finite() && sph.1 <= max_radius_m) {
         return None;
     }
-    let model = SurfaceModel::Sphere { center: sph.0, radius_m: sph.1 };
+    let model = SurfaceModel::Sphere {
+        center: sph.0,
+        radius_m: sph.1,
+    };
     let (rms, exp, chi2) = data.stats(&model);
     let scale = (chi2 / (n_pts as f64 - 4.0).max(1.0)).max(1.0);
     let mut info_final = SMatrix::<f64, 4, 4>::zeros();
@@ -475,7 +550,12 @@ pub struct Moments {
 
 impl Default for Moments {
     fn default() -> Self {
-        Self { n: 0.0, s: Vector3::zeros(), ss: Matrix3::zeros(), rr: Matrix3::zeros() }
+        Self {
+            n: 0.0,
+            s: Vector3::zeros(),
+            ss: Matrix3::zeros(),
+            rr: Matrix3::zeros(),
+        }
     }
 }
 
@@ -491,12 +571,21 @@ impl Moments {
 
     /// Sum of two sets.
     pub fn merged(&self, o: &Moments) -> Moments {
-        Moments { n: self.n + o.n, s: self.s + o.s, ss: self.ss + o.ss, rr: self.rr + o.rr }
+        Moments {
+            n: self.n + o.n,
+            s: self.s + o.s,
+            ss: self.ss + o.ss,
+            rr: self.rr + o.rr,
+        }
     }
 
     /// Unweighted plane (normal towards the sensor at `-origin`), its RMS residual and the RMS
     /// sigma the noise model predicts (floor included), or `None` if degenerate.
-    pub fn plane(&self, origin: &Vector3<f64>, floor_m: f64) -> Option<(Vector3<f64>, f64, f64, f64)> {
+    pub fn plane(
+        &self,
+        origin: &Vector3<f64>,
+        floor_m: f64,
+    ) -> Option<(Vector3<f64>, f64, f64, f64)> {
         if self.n < 3.0 {
             return None;
         }
@@ -589,7 +678,10 @@ pub fn fit_plane_pixels(
     let rms = (sum_r2.max(0.0) / m.n.max(1.0)).sqrt();
     let expected = (n.dot(&(m.rr * n)) / m.n.max(1.0) + floor2).sqrt();
     Some(SurfaceFit {
-        model: SurfaceModel::Plane { normal: n, offset_m: n.dot(&c_abs) },
+        model: SurfaceModel::Plane {
+            normal: n,
+            offset_m: n.dot(&c_abs),
+        },
         covariance: DMatrix::from_iterator(4, 4, cov4.iter().copied()),
         rms_m: rms,
         expected_rms_m: expected,

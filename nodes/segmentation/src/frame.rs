@@ -67,7 +67,11 @@ impl RangeFrame {
             });
         }
         let n = width * height;
-        for (image, len) in [("range", range_m.len()), ("range_sigma", range_sigma_m.len()), ("reflectance", reflectance.len())] {
+        for (image, len) in [
+            ("range", range_m.len()),
+            ("range_sigma", range_sigma_m.len()),
+            ("reflectance", reflectance.len()),
+        ] {
             if len != n {
                 return Err(SegmentationError::Layout {
                     image,
@@ -76,12 +80,27 @@ impl RangeFrame {
             }
         }
         let len_check = |field: &'static str, found: usize, expected: usize| {
-            if found == expected { Ok(()) } else { Err(SegmentationError::ScanInfoLength { field, found, expected }) }
+            if found == expected {
+                Ok(())
+            } else {
+                Err(SegmentationError::ScanInfoLength {
+                    field,
+                    found,
+                    expected,
+                })
+            }
         };
         len_check("column_azimuth_rad", column_azimuth_rad.len(), width)?;
         len_check("row_elevation_rad", row_elevation_rad.len(), height)?;
-        len_check("row_reference_from_scanner", row_reference_from_scanner.len(), height)?;
-        for (field, values) in [("column_azimuth_rad", &column_azimuth_rad), ("row_elevation_rad", &row_elevation_rad)] {
+        len_check(
+            "row_reference_from_scanner",
+            row_reference_from_scanner.len(),
+            height,
+        )?;
+        for (field, values) in [
+            ("column_azimuth_rad", &column_azimuth_rad),
+            ("row_elevation_rad", &row_elevation_rad),
+        ] {
             for (index, v) in values.iter().enumerate() {
                 if !v.is_finite() || v.abs() > std::f64::consts::PI {
                     return Err(SegmentationError::ScanInfoValue {
@@ -125,13 +144,18 @@ impl RangeFrame {
 
     /// Number of pixels with a return.
     pub fn valid_pixels(&self) -> usize {
-        (0..self.range_m.len()).filter(|&i| self.is_valid(i)).count()
+        (0..self.range_m.len())
+            .filter(|&i| self.is_valid(i))
+            .count()
     }
 
     /// Valid pixels whose range sigma was not usable (non-finite or negative).
     pub fn sanitized_sigma_pixels(&self) -> usize {
         (0..self.range_m.len())
-            .filter(|&i| self.is_valid(i) && !(self.range_sigma_m[i].is_finite() && self.range_sigma_m[i] >= 0.0))
+            .filter(|&i| {
+                self.is_valid(i)
+                    && !(self.range_sigma_m[i].is_finite() && self.range_sigma_m[i] >= 0.0)
+            })
             .count()
     }
 
@@ -139,7 +163,11 @@ impl RangeFrame {
     #[inline]
     pub fn sigma(&self, idx: usize) -> f64 {
         let s = self.range_sigma_m[idx];
-        if s.is_finite() && s >= 0.0 { s as f64 } else { 0.0 }
+        if s.is_finite() && s >= 0.0 {
+            s as f64
+        } else {
+            0.0
+        }
     }
 
     /// Unit ray of pixel (row, col) in the scanner optical frame at the row's time.
@@ -157,10 +185,19 @@ impl RangeFrame {
             if n < 2 {
                 return 1e-3;
             }
-            let (a, b) = if i == 0 { (0, 1) } else if i == n - 1 { (n - 2, n - 1) } else { (i - 1, i + 1) };
+            let (a, b) = if i == 0 {
+                (0, 1)
+            } else if i == n - 1 {
+                (n - 2, n - 1)
+            } else {
+                (i - 1, i + 1)
+            };
             ((v[b] - v[a]) / (b - a) as f64).abs().max(1e-9)
         }
-        (pitch(&self.column_azimuth_rad, col), pitch(&self.row_elevation_rad, row))
+        (
+            pitch(&self.column_azimuth_rad, col),
+            pitch(&self.row_elevation_rad, row),
+        )
     }
 }
 
@@ -189,7 +226,11 @@ pub fn back_project(frame: &RangeFrame) -> Cloud {
     let mut sigma = Vec::with_capacity(n);
     let mut origin = Vector3::zeros();
     let mut count = 0usize;
-    let cols: Vec<(f64, f64)> = frame.column_azimuth_rad.iter().map(|a| a.sin_cos()).collect();
+    let cols: Vec<(f64, f64)> = frame
+        .column_azimuth_rad
+        .iter()
+        .map(|a| a.sin_cos())
+        .collect();
     for i in 0..h {
         let (se, ce) = frame.row_elevation_rad[i].sin_cos();
         let q = frame.row_reference_from_scanner[i];
@@ -215,5 +256,11 @@ pub fn back_project(frame: &RangeFrame) -> Cloud {
     if count > 0 {
         origin /= count as f64;
     }
-    Cloud { rays, points, valid, sigma, origin }
+    Cloud {
+        rays,
+        points,
+        valid,
+        sigma,
+        origin,
+    }
 }

@@ -5,10 +5,12 @@
 //! by noise are merged when their union is still explained by one model; regions below the
 //! size threshold are noise; finally surfaces reclaim the boundary pixels that fit them.
 
-use crate::fit::{fit_cylinder, fit_plane_pixels, fit_sphere, FitData, Moments, SurfaceFit, SurfaceModel};
-use crate::frame::{Cloud, RangeFrame};
-use crate::local::{jump_threshold, LocalFits, STATE_FLAT};
 use crate::SegmentationParams;
+use crate::fit::{
+    FitData, Moments, SurfaceFit, SurfaceModel, fit_cylinder, fit_plane_pixels, fit_sphere,
+};
+use crate::frame::{Cloud, RangeFrame};
+use crate::local::{LocalFits, STATE_FLAT, jump_threshold};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 
@@ -54,7 +56,13 @@ pub struct Contact {
 
 /// Contacts between differently labelled pixels, keyed by (smaller label, larger label); the
 /// contact's `a` pixel belongs to the smaller label.
-pub fn contacts(labels: &[u32], valid: &[bool], w: usize, h: usize, max_gap: usize) -> BTreeMap<(u32, u32), Vec<Contact>> {
+pub fn contacts(
+    labels: &[u32],
+    valid: &[bool],
+    w: usize,
+    h: usize,
+    max_gap: usize,
+) -> BTreeMap<(u32, u32), Vec<Contact>> {
     let mut out: BTreeMap<(u32, u32), Vec<Contact>> = BTreeMap::new();
     let mut scan = |idx: &mut dyn Iterator<Item = usize>, horizontal: bool| {
         let mut last: Option<usize> = None;
@@ -75,8 +83,17 @@ pub fn contacts(labels: &[u32], valid: &[bool], w: usize, h: usize, max_gap: usi
             if let Some(q) = last {
                 let lq = labels[q];
                 if lq != l {
-                    let (key, a, b) = if lq < l { ((lq, l), q, p) } else { ((l, lq), p, q) };
-                    out.entry(key).or_default().push(Contact { a: a as u32, b: b as u32, gap: gap as u32, horizontal });
+                    let (key, a, b) = if lq < l {
+                        ((lq, l), q, p)
+                    } else {
+                        ((l, lq), p, q)
+                    };
+                    out.entry(key).or_default().push(Contact {
+                        a: a as u32,
+                        b: b as u32,
+                        gap: gap as u32,
+                        horizontal,
+                    });
                 }
             }
             last = Some(p);
@@ -99,7 +116,15 @@ pub fn contact_is_jump(frame: &RangeFrame, params: &SegmentationParams, c: &Cont
     let (row, col) = (a / frame.width, a % frame.width);
     let (paz, pel) = frame.pixel_pitch_rad(row, col);
     let pitch = if c.horizontal { paz } else { pel };
-    (ra - rb).abs() > jump_threshold(params, ra.min(rb), frame.sigma(a), frame.sigma(b), pitch, c.gap as f64 + 1.0)
+    (ra - rb).abs()
+        > jump_threshold(
+            params,
+            ra.min(rb),
+            frame.sigma(a),
+            frame.sigma(b),
+            pitch,
+            c.gap as f64 + 1.0,
+        )
 }
 
 pub(crate) struct Ctx<'a> {
@@ -133,7 +158,11 @@ impl Ctx<'_> {
         let mut m = Moments::default();
         for &p in pixels {
             let p = p as usize;
-            m.add(&(self.cloud.points[p] - self.cloud.origin), &self.cloud.rays[p], self.cloud.sigma[p]);
+            m.add(
+                &(self.cloud.points[p] - self.cloud.origin),
+                &self.cloud.rays[p],
+                self.cloud.sigma[p],
+            );
         }
         m
     }
@@ -141,21 +170,40 @@ impl Ctx<'_> {
     fn curved_fit(&self, pixels: &[u32]) -> Option<SurfaceFit> {
         let f = self.params.model_accept_factor;
         let run = |pix: &[u32]| -> Option<SurfaceFit> {
-            let pts: Vec<Vector3<f64>> = pix.iter().map(|&p| self.cloud.points[p as usize]).collect();
-            let rays: Vec<Vector3<f64>> = pix.iter().map(|&p| self.cloud.rays[p as usize]).collect();
+            let pts: Vec<Vector3<f64>> =
+                pix.iter().map(|&p| self.cloud.points[p as usize]).collect();
+            let rays: Vec<Vector3<f64>> =
+                pix.iter().map(|&p| self.cloud.rays[p as usize]).collect();
             let sig: Vec<f64> = pix.iter().map(|&p| self.cloud.sigma[p as usize]).collect();
-            let normals: Vec<Vector3<f64>> = pix.iter().map(|&p| self.local.normals[p as usize]).collect();
-            let data = FitData { points: &pts, rays: &rays, sigmas: &sig, floor_m: self.params.residual_floor_m };
+            let normals: Vec<Vector3<f64>> = pix
+                .iter()
+                .map(|&p| self.local.normals[p as usize])
+                .collect();
+            let data = FitData {
+                points: &pts,
+                rays: &rays,
+                sigmas: &sig,
+                floor_m: self.params.residual_floor_m,
+            };
             let mut best: Option<SurfaceFit> = None;
             if self.params.fit_cylinders
-                && let Some(c) = fit_cylinder(&data, &normals, self.params.max_curved_radius_m, self.params.max_fit_iterations)
+                && let Some(c) = fit_cylinder(
+                    &data,
+                    &normals,
+                    self.params.max_curved_radius_m,
+                    self.params.max_fit_iterations,
+                )
                 && c.accepted(f)
             {
                 best = Some(c);
             }
             if self.params.fit_spheres
                 && best.is_none()
-                && let Some(s) = fit_sphere(&data, self.params.max_curved_radius_m, self.params.max_fit_iterations)
+                && let Some(s) = fit_sphere(
+                    &data,
+                    self.params.max_curved_radius_m,
+                    self.params.max_fit_iterations,
+                )
                 && s.accepted(f)
             {
                 best = Some(s);
@@ -175,10 +223,21 @@ impl Ctx<'_> {
     }
 
     /// Lowest-order accepted model: (model, full curved fit if curved).
-    fn classify(&self, pixels: &[u32], m: &Moments, try_curved: bool) -> Option<(SurfaceModel, Option<SurfaceFit>)> {
+    fn classify(
+        &self,
+        pixels: &[u32],
+        m: &Moments,
+        try_curved: bool,
+    ) -> Option<(SurfaceModel, Option<SurfaceFit>)> {
         let (n, d, rms, exp) = m.plane(&self.cloud.origin, self.params.residual_floor_m)?;
         if rms <= self.params.model_accept_factor * exp {
-            return Some((SurfaceModel::Plane { normal: n, offset_m: d }, None));
+            return Some((
+                SurfaceModel::Plane {
+                    normal: n,
+                    offset_m: d,
+                },
+                None,
+            ));
         }
         if !try_curved {
             return None;
@@ -197,7 +256,13 @@ impl Ctx<'_> {
     fn jump_between(&self, p: usize, q: usize) -> bool {
         let w = self.frame.width;
         let (a, b) = if p < q { (p, q) } else { (q, p) };
-        if b == a + 1 && a / w == b / w { self.local.jump_right[a] } else if b == a + w { self.local.jump_down[a] } else { true }
+        if b == a + 1 && a / w == b / w {
+            self.local.jump_right[a]
+        } else if b == a + w {
+            self.local.jump_down[a]
+        } else {
+            true
+        }
     }
 
     #[inline]
@@ -252,7 +317,13 @@ fn split_planes(ctx: &Ctx, pixels: &[u32], member: &mut [u32], tag: u32) -> Vec<
         let mut piece = vec![seed];
         member[s] = 0;
         let mut m = Moments::default();
-        let add = |p: usize, m: &mut Moments| m.add(&(ctx.cloud.points[p] - ctx.cloud.origin), &ctx.cloud.rays[p], 0.0);
+        let add = |p: usize, m: &mut Moments| {
+            m.add(
+                &(ctx.cloud.points[p] - ctx.cloud.origin),
+                &ctx.cloud.rays[p],
+                0.0,
+            )
+        };
         add(s, &mut m);
         let mut next_refit = 16usize;
         stack.clear();
@@ -263,7 +334,9 @@ fn split_planes(ctx: &Ctx, pixels: &[u32], member: &mut [u32], tag: u32) -> Vec<
                     continue;
                 }
                 let dist = n.dot(&ctx.cloud.points[q]) - d;
-                if dist * dist > k * k * ctx.var_perp(q, &n) || ctx.local.normals[q].dot(&n) < cos_tau {
+                if dist * dist > k * k * ctx.var_perp(q, &n)
+                    || ctx.local.normals[q].dot(&n) < cos_tau
+                {
                     continue;
                 }
                 member[q] = 0;
@@ -305,10 +378,25 @@ fn label_of(regions: &[Work], n: usize) -> Vec<u32> {
     labels
 }
 
-fn make_work(ctx: &Ctx, pixels: Vec<u32>, m: Moments, model: SurfaceModel, curved: Option<SurfaceFit>, facet: bool) -> Work {
+fn make_work(
+    ctx: &Ctx,
+    pixels: Vec<u32>,
+    m: Moments,
+    model: SurfaceModel,
+    curved: Option<SurfaceFit>,
+    facet: bool,
+) -> Work {
     let first = pixels.iter().copied().min().unwrap_or(0);
     let _ = ctx;
-    Work { core: pixels.clone(), pixels, first, moments: m, model, curved, facet }
+    Work {
+        core: pixels.clone(),
+        pixels,
+        first,
+        moments: m,
+        model,
+        curved,
+        facet,
+    }
 }
 
 /// Grouping of phase-1 states into surfaces.
@@ -371,7 +459,17 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
                 noise_pix.extend_from_slice(&piece);
                 continue;
             };
-            regions.push(make_work(ctx, piece, m, SurfaceModel::Plane { normal: nrm, offset_m: d }, None, true));
+            regions.push(make_work(
+                ctx,
+                piece,
+                m,
+                SurfaceModel::Plane {
+                    normal: nrm,
+                    offset_m: d,
+                },
+                None,
+                true,
+            ));
         }
     }
     regions.sort_by_key(|r| r.first);
@@ -388,7 +486,10 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
         let mut pairs: Vec<((u32, u32), usize)> = cts
             .iter()
             .filter(|(_, v)| {
-                let jumps = v.iter().filter(|c| contact_is_jump(ctx.frame, p, c)).count();
+                let jumps = v
+                    .iter()
+                    .filter(|c| contact_is_jump(ctx.frame, p, c))
+                    .count();
                 2 * jumps < v.len()
             })
             .filter(|((a, b), v)| {
@@ -404,7 +505,8 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
         let mut uf = UnionFind((0..regions.len()).collect());
         let mut merged_any = false;
         let mut touched = vec![false; regions.len()];
-        let mut new_models: BTreeMap<usize, (Moments, SurfaceModel, Option<SurfaceFit>, bool)> = BTreeMap::new();
+        let mut new_models: BTreeMap<usize, (Moments, SurfaceModel, Option<SurfaceFit>, bool)> =
+            BTreeMap::new();
         for ((a, b), _) in pairs {
             let (a, b) = (a as usize - 1, b as usize - 1);
             if touched[a] || touched[b] {
@@ -416,8 +518,13 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
                 continue;
             }
             let m = ra.moments.merged(&rb.moments);
-            let curved_candidate = ra.curved.is_some() || rb.curved.is_some() || (ra.facet && rb.facet);
-            let core: Vec<u32> = if curved_candidate { ra.core.iter().chain(&rb.core).copied().collect() } else { Vec::new() };
+            let curved_candidate =
+                ra.curved.is_some() || rb.curved.is_some() || (ra.facet && rb.facet);
+            let core: Vec<u32> = if curved_candidate {
+                ra.core.iter().chain(&rb.core).copied().collect()
+            } else {
+                Vec::new()
+            };
             if let Some((model, curved)) = ctx.classify(&core, &m, curved_candidate) {
                 let (ra_root, rb_root) = (uf.find(a), uf.find(b));
                 uf.0[rb_root] = ra_root;
@@ -443,14 +550,28 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
                 regions.push(old[root].clone());
                 continue;
             }
-            let pixels: Vec<u32> = members.iter().flat_map(|&m| old[m].pixels.iter().copied()).collect();
-            let core: Vec<u32> = members.iter().flat_map(|&m| old[m].core.iter().copied()).collect();
+            let pixels: Vec<u32> = members
+                .iter()
+                .flat_map(|&m| old[m].pixels.iter().copied())
+                .collect();
+            let core: Vec<u32> = members
+                .iter()
+                .flat_map(|&m| old[m].core.iter().copied())
+                .collect();
             let first = members.iter().map(|&m| old[m].first).min().unwrap_or(0);
             let Some((moments, model, curved, facet)) = new_models.remove(&root) else {
                 regions.push(old[root].clone());
                 continue;
             };
-            regions.push(Work { pixels, core, first, moments, model, curved, facet });
+            regions.push(Work {
+                pixels,
+                core,
+                first,
+                moments,
+                model,
+                curved,
+                facet,
+            });
         }
         regions.sort_by_key(|r| r.first);
     }
@@ -462,12 +583,22 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
         let cts = contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
         let mut occluded_by: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
         for (&(a, b), v) in &cts {
-            let jumps = v.iter().filter(|c| contact_is_jump(ctx.frame, p, c)).count();
+            let jumps = v
+                .iter()
+                .filter(|c| contact_is_jump(ctx.frame, p, c))
+                .count();
             if 2 * jumps <= v.len() || v.len() < p.min_edge_pixels as usize {
                 continue;
             }
-            let a_front = v.iter().filter(|c| ctx.frame.range_m[c.a as usize] < ctx.frame.range_m[c.b as usize]).count();
-            let (front, back) = if 2 * a_front >= v.len() { (a, b) } else { (b, a) };
+            let a_front = v
+                .iter()
+                .filter(|c| ctx.frame.range_m[c.a as usize] < ctx.frame.range_m[c.b as usize])
+                .count();
+            let (front, back) = if 2 * a_front >= v.len() {
+                (a, b)
+            } else {
+                (b, a)
+            };
             occluded_by.entry(front).or_default().push(back);
         }
         let mut merged = None;
@@ -475,7 +606,11 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
             for (x, &a) in backs.iter().enumerate() {
                 for &b in &backs[x + 1..] {
                     let (ra, rb) = (&regions[a as usize - 1], &regions[b as usize - 1]);
-                    let (SurfaceModel::Plane { normal: na, .. }, SurfaceModel::Plane { normal: nb, .. }) = (ra.model, rb.model) else {
+                    let (
+                        SurfaceModel::Plane { normal: na, .. },
+                        SurfaceModel::Plane { normal: nb, .. },
+                    ) = (ra.model, rb.model)
+                    else {
                         continue;
                     };
                     if na.dot(&nb) < cos_merge || cts.contains_key(&(a.min(b), a.max(b))) {
@@ -489,7 +624,9 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
                 }
             }
         }
-        let Some((a, b, m, model)) = merged else { break };
+        let Some((a, b, m, model)) = merged else {
+            break;
+        };
         let rb = regions.remove(b);
         let ra = &mut regions[a];
         ra.pixels.extend_from_slice(&rb.pixels);
@@ -564,12 +701,26 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
             Some(f) => Some(f),
             None => {
                 let n0 = r.model.normal_at(&Vector3::zeros());
-                fit_plane_pixels(&r.core, &ctx.cloud.points, &ctx.cloud.rays, &ctx.cloud.sigma, &ctx.cloud.origin, &r.moments, &n0, p.residual_floor_m)
+                fit_plane_pixels(
+                    &r.core,
+                    &ctx.cloud.points,
+                    &ctx.cloud.rays,
+                    &ctx.cloud.sigma,
+                    &ctx.cloud.origin,
+                    &r.moments,
+                    &n0,
+                    p.residual_floor_m,
+                )
             }
         };
         match fit {
             Some(fit) => {
-                out.push(Region { pixels: r.pixels, first: r.first, core: r.core, fit });
+                out.push(Region {
+                    pixels: r.pixels,
+                    first: r.first,
+                    core: r.core,
+                    fit,
+                });
                 keep[k] = out.len() as u32;
             }
             None => {
@@ -583,6 +734,14 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
             *l = keep[*l as usize - 1];
         }
     }
-    let noise_pixels = noise_pix.iter().filter(|&&q| labels[q as usize] == 0).count() as u32;
-    Grouping { labels, regions: out, noise_regions, noise_pixels }
+    let noise_pixels = noise_pix
+        .iter()
+        .filter(|&&q| labels[q as usize] == 0)
+        .count() as u32;
+    Grouping {
+        labels,
+        regions: out,
+        noise_regions,
+        noise_pixels,
+    }
 }

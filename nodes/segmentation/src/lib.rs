@@ -29,6 +29,7 @@
 
 #![warn(missing_docs)]
 
+pub mod assembler;
 mod error;
 pub mod eval;
 pub mod features;
@@ -83,23 +84,38 @@ pub struct Segmentation {
 /// # Errors
 /// [`SegmentationError::Parameter`] for parameters out of range, [`SegmentationError::AllInvalid`]
 /// when the frame has no valid pixel.
-pub fn segment(frame: &RangeFrame, params: &SegmentationParams) -> Result<Segmentation, SegmentationError> {
+pub fn segment(
+    frame: &RangeFrame,
+    params: &SegmentationParams,
+) -> Result<Segmentation, SegmentationError> {
     params.validate()?;
     segment_validated(frame, params)
 }
 
 /// [`segment`] with parameters already validated (saves the check per frame in the node).
-pub fn segment_validated(frame: &RangeFrame, params: &SegmentationParams) -> Result<Segmentation, SegmentationError> {
+pub fn segment_validated(
+    frame: &RangeFrame,
+    params: &SegmentationParams,
+) -> Result<Segmentation, SegmentationError> {
     let cloud = frame::back_project(frame);
     let valid_pixels = cloud.valid.iter().filter(|v| **v).count();
     if valid_pixels == 0 {
         return Err(SegmentationError::AllInvalid);
     }
     let local = local::local_fits(frame, &cloud, params);
-    let ctx = grow::Ctx { frame, cloud: &cloud, local: &local, params };
+    let ctx = grow::Ctx {
+        frame,
+        cloud: &cloud,
+        local: &local,
+        params,
+    };
     let grouping = grow::group(&ctx);
     let (surfaces, edges, vertices) = features::build(frame, &cloud, params, &grouping);
-    let labels = grouping.labels.iter().map(|&l| l.min(u16::MAX as u32) as u16).collect();
+    let labels = grouping
+        .labels
+        .iter()
+        .map(|&l| l.min(u16::MAX as u32) as u16)
+        .collect();
     Ok(Segmentation {
         width: frame.width,
         height: frame.height,

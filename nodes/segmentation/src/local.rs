@@ -8,8 +8,8 @@
 //! local plane within the range-noise model, otherwise a discontinuity — **step** where the range
 //! jumps inside the window, **roof** where it does not; **invalid** where there is no return.
 
-use crate::frame::{Cloud, RangeFrame};
 use crate::SegmentationParams;
+use crate::frame::{Cloud, RangeFrame};
 use nalgebra::Vector3;
 
 /// State code of a pixel without a return (mono8 value 0).
@@ -45,12 +45,35 @@ pub struct LocalFits {
 /// surface at `max_incidence_angle_rad` makes over `pixels` pixels of `pitch_rad`, the noise
 /// bound `step_jump_sigma_factor * sqrt(s1^2 + s2^2)` and `step_min_jump_m`.
 #[inline]
-pub fn jump_threshold(p: &SegmentationParams, r: f64, s1: f64, s2: f64, pitch_rad: f64, pixels: f64) -> f64 {
-    jump_threshold_tan(p, p.max_incidence_angle_rad.tan(), r, s1, s2, pitch_rad, pixels)
+pub fn jump_threshold(
+    p: &SegmentationParams,
+    r: f64,
+    s1: f64,
+    s2: f64,
+    pitch_rad: f64,
+    pixels: f64,
+) -> f64 {
+    jump_threshold_tan(
+        p,
+        p.max_incidence_angle_rad.tan(),
+        r,
+        s1,
+        s2,
+        pitch_rad,
+        pixels,
+    )
 }
 
 #[inline]
-fn jump_threshold_tan(p: &SegmentationParams, tan_max: f64, r: f64, s1: f64, s2: f64, pitch_rad: f64, pixels: f64) -> f64 {
+fn jump_threshold_tan(
+    p: &SegmentationParams,
+    tan_max: f64,
+    r: f64,
+    s1: f64,
+    s2: f64,
+    pitch_rad: f64,
+    pixels: f64,
+) -> f64 {
     let geometric = r * pitch_rad * pixels * tan_max;
     let noise2 = p.step_jump_sigma_factor * p.step_jump_sigma_factor * (s1 * s1 + s2 * s2);
     let t = geometric.max(p.step_min_jump_m);
@@ -98,7 +121,11 @@ pub fn smallest_eigen_fast(
         return None;
     }
     v /= n2.sqrt();
-    let l3 = (a00 * v.x * v.x + a11 * v.y * v.y + a22 * v.z * v.z + 2.0 * (a01 * v.x * v.y + a02 * v.x * v.z + a12 * v.y * v.z)).max(0.0);
+    let l3 = (a00 * v.x * v.x
+        + a11 * v.y * v.y
+        + a22 * v.z * v.z
+        + 2.0 * (a01 * v.x * v.y + a02 * v.x * v.z + a12 * v.y * v.z))
+        .max(0.0);
     let tr = a00 + a11 + a22;
     let m2 = j00 + j11 + j22;
     let s = (tr - l3).max(0.0);
@@ -111,7 +138,14 @@ pub fn smallest_eigen_fast(
 /// Smallest eigenvalue and its unit eigenvector, plus the middle eigenvalue, of the symmetric
 /// matrix `[a00 a01 a02; . a11 a12; . . a22]` (closed form, Smith 1961).
 #[inline]
-pub fn smallest_eigen(a00: f64, a01: f64, a02: f64, a11: f64, a12: f64, a22: f64) -> (f64, f64, Vector3<f64>) {
+pub fn smallest_eigen(
+    a00: f64,
+    a01: f64,
+    a02: f64,
+    a11: f64,
+    a12: f64,
+    a22: f64,
+) -> (f64, f64, Vector3<f64>) {
     let p1 = a01 * a01 + a02 * a02 + a12 * a12;
     let q = (a00 + a11 + a22) / 3.0;
     let b00 = a00 - q;
@@ -122,7 +156,8 @@ pub fn smallest_eigen(a00: f64, a01: f64, a02: f64, a11: f64, a12: f64, a22: f64
         return (q, q, Vector3::z());
     }
     let p = (p2 / 6.0).sqrt();
-    let det = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02);
+    let det = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
+        + a02 * (a01 * a12 - b11 * a02);
     let r = (det / (2.0 * p * p * p)).clamp(-1.0, 1.0);
     let phi = r.acos() / 3.0;
     let l1 = q + 2.0 * p * phi.cos();
@@ -135,8 +170,18 @@ pub fn smallest_eigen(a00: f64, a01: f64, a02: f64, a11: f64, a12: f64, a22: f64
     let c1 = r0.cross(&r2);
     let c2 = r1.cross(&r2);
     let (n0, n1, n2) = (c0.norm_squared(), c1.norm_squared(), c2.norm_squared());
-    let (c, nn) = if n0 >= n1 && n0 >= n2 { (c0, n0) } else if n1 >= n2 { (c1, n1) } else { (c2, n2) };
-    let v = if nn > 0.0 { c / nn.sqrt() } else { Vector3::z() };
+    let (c, nn) = if n0 >= n1 && n0 >= n2 {
+        (c0, n0)
+    } else if n1 >= n2 {
+        (c1, n1)
+    } else {
+        (c2, n2)
+    };
+    let v = if nn > 0.0 {
+        c / nn.sqrt()
+    } else {
+        Vector3::z()
+    };
     (l3.max(0.0), l2.max(0.0), v)
 }
 
@@ -168,7 +213,8 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
                 let q = p + 1;
                 let jump = !cloud.valid[q] || {
                     let rq = frame.range_m[q] as f64;
-                    (r - rq).abs() > jump_threshold_tan(params, tan_max, r.min(rq), sp, sig[q], paz, 1.0)
+                    (r - rq).abs()
+                        > jump_threshold_tan(params, tan_max, r.min(rq), sp, sig[q], paz, 1.0)
                 };
                 if jump {
                     jump_right[p] = true;
@@ -182,7 +228,8 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
                 let q = p + w;
                 let jump = !cloud.valid[q] || {
                     let rq = frame.range_m[q] as f64;
-                    (r - rq).abs() > jump_threshold_tan(params, tan_max, r.min(rq), sp, sig[q], pel, 1.0)
+                    (r - rq).abs()
+                        > jump_threshold_tan(params, tan_max, r.min(rq), sp, sig[q], pel, 1.0)
                 };
                 if jump {
                     jump_down[p] = true;
@@ -216,7 +263,20 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
             if cloud.valid[p] {
                 let x = cloud.points[p] - origin;
                 let s = sig[p];
-                let v = [1.0, x.x, x.y, x.z, x.x * x.x, x.x * x.y, x.x * x.z, x.y * x.y, x.y * x.z, x.z * x.z, s * s, jump_any[p]];
+                let v = [
+                    1.0,
+                    x.x,
+                    x.y,
+                    x.z,
+                    x.x * x.x,
+                    x.x * x.y,
+                    x.x * x.z,
+                    x.y * x.y,
+                    x.y * x.z,
+                    x.z * x.z,
+                    s * s,
+                    jump_any[p],
+                ];
                 for c in 0..CH {
                     cur[c] = prev[c] + v[c];
                 }
@@ -279,7 +339,8 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
             let cyz = s[8] * inv - m.y * m.z;
             let czz = s[9] * inv - m.z * m.z;
             let ray = cloud.rays[p];
-            let Some((l3, l2, mut nrm)) = smallest_eigen_fast(cxx, cxy, cxz, cyy, cyz, czz, &ray) else {
+            let Some((l3, l2, mut nrm)) = smallest_eigen_fast(cxx, cxy, cxz, cyy, cyz, czz, &ray)
+            else {
                 states[p] = if s[11] > 0.5 { STATE_STEP } else { STATE_ROOF };
                 continue;
             };
@@ -302,5 +363,12 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
             }
         }
     }
-    LocalFits { states, normals, residual_m2, expected_m2, jump_right, jump_down }
+    LocalFits {
+        states,
+        normals,
+        residual_m2,
+        expected_m2,
+        jump_right,
+        jump_down,
+    }
 }

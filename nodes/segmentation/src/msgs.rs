@@ -5,7 +5,7 @@
 use crate::{RangeFrame, Segmentation, SegmentationError, Stamp};
 use fts_msgs::builtin_interfaces::Time;
 use fts_msgs::geometry_msgs::{Point, Vector3 as MsgVector3};
-use fts_msgs::image::{image_from_pixels, pixels_from_image, ImageError, Pixel};
+use fts_msgs::image::{ImageError, Pixel, image_from_pixels, pixels_from_image};
 use fts_msgs::msg::{Edge, FeatureMap, ScanInfo, Surface, Vertex};
 use fts_msgs::sensor_msgs::Image;
 use fts_msgs::std_msgs::Header;
@@ -13,7 +13,11 @@ use nalgebra::Vector3;
 
 fn image_error(image: &'static str, e: ImageError) -> SegmentationError {
     match e {
-        ImageError::WrongEncoding { expected, found } => SegmentationError::Encoding { image, found, expected },
+        ImageError::WrongEncoding { expected, found } => SegmentationError::Encoding {
+            image,
+            found,
+            expected,
+        },
         ImageError::WrongSize { expected, found } => SegmentationError::Size {
             image,
             width: found.0,
@@ -21,14 +25,26 @@ fn image_error(image: &'static str, e: ImageError) -> SegmentationError {
             expected_width: expected.0,
             expected_height: expected.1,
         },
-        other => SegmentationError::Layout { image, problem: other.to_string() },
+        other => SegmentationError::Layout {
+            image,
+            problem: other.to_string(),
+        },
     }
 }
 
 /// Reads a one-channel image of the given size, naming `image` in errors.
-pub fn read_image<P: Pixel>(image: &Image, name: &'static str, width: u32, height: u32) -> Result<Vec<P>, SegmentationError> {
+pub fn read_image<P: Pixel>(
+    image: &Image,
+    name: &'static str,
+    width: u32,
+    height: u32,
+) -> Result<Vec<P>, SegmentationError> {
     if image.encoding != P::ENCODING {
-        return Err(SegmentationError::Encoding { image: name, found: image.encoding.clone(), expected: P::ENCODING });
+        return Err(SegmentationError::Encoding {
+            image: name,
+            found: image.encoding.clone(),
+            expected: P::ENCODING,
+        });
     }
     if (image.width, image.height) != (width, height) {
         return Err(SegmentationError::Size {
@@ -40,17 +56,26 @@ pub fn read_image<P: Pixel>(image: &Image, name: &'static str, width: u32, heigh
         });
     }
     if image.is_bigendian > 1 {
-        return Err(SegmentationError::Layout { image: name, problem: format!("is_bigendian = {}, expected 0 or 1", image.is_bigendian) });
+        return Err(SegmentationError::Layout {
+            image: name,
+            problem: format!("is_bigendian = {}, expected 0 or 1", image.is_bigendian),
+        });
     }
     pixels_from_image::<P>(image).map_err(|e| image_error(name, e))
 }
 
 fn stamp_of(t: &Time) -> Stamp {
-    Stamp { sec: t.sec, nanosec: t.nanosec }
+    Stamp {
+        sec: t.sec,
+        nanosec: t.nanosec,
+    }
 }
 
 fn time_of(s: Stamp) -> Time {
-    Time { sec: s.sec, nanosec: s.nanosec }
+    Time {
+        sec: s.sec,
+        nanosec: s.nanosec,
+    }
 }
 
 impl RangeFrame {
@@ -103,21 +128,43 @@ impl RangeFrame {
         let refl = read_image::<f32>(reflectance, "reflectance", w, h)?;
         let (wu, hu) = (w as usize, h as usize);
         let len = |field: &'static str, found: usize, expected: usize| {
-            if found == expected { Ok(()) } else { Err(SegmentationError::ScanInfoLength { field, found, expected }) }
+            if found == expected {
+                Ok(())
+            } else {
+                Err(SegmentationError::ScanInfoLength {
+                    field,
+                    found,
+                    expected,
+                })
+            }
         };
         len("column_azimuth_rad", scan_info.column_azimuth_rad.len(), wu)?;
         len("row_elevation_rad", scan_info.row_elevation_rad.len(), hu)?;
         len("row_time_offset_s", scan_info.row_time_offset_s.len(), hu)?;
-        len("column_time_offset_s", scan_info.column_time_offset_s.len(), wu)?;
-        len("row_reference_from_scanner", scan_info.row_reference_from_scanner.len(), hu)?;
+        len(
+            "column_time_offset_s",
+            scan_info.column_time_offset_s.len(),
+            wu,
+        )?;
+        len(
+            "row_reference_from_scanner",
+            scan_info.row_reference_from_scanner.len(),
+            hu,
+        )?;
         let mut rots = Vec::with_capacity(hu);
         for (index, q) in scan_info.row_reference_from_scanner.iter().enumerate() {
             let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
-            let unit = q.to_unit().filter(|_| (norm - 1.0).abs() <= 1e-3).ok_or_else(|| SegmentationError::ScanInfoValue {
-                field: "row_reference_from_scanner",
-                index,
-                problem: format!("quaternion ({}, {}, {}, {}) has norm {norm}, expected 1", q.x, q.y, q.z, q.w),
-            })?;
+            let unit = q
+                .to_unit()
+                .filter(|_| (norm - 1.0).abs() <= 1e-3)
+                .ok_or_else(|| SegmentationError::ScanInfoValue {
+                    field: "row_reference_from_scanner",
+                    index,
+                    problem: format!(
+                        "quaternion ({}, {}, {}, {}) has norm {norm}, expected 1",
+                        q.x, q.y, q.z, q.w
+                    ),
+                })?;
             rots.push(unit);
         }
         RangeFrame::new(
@@ -136,28 +183,49 @@ impl RangeFrame {
 }
 
 fn pt(v: &Vector3<f64>) -> Point {
-    Point { x: v.x, y: v.y, z: v.z }
+    Point {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    }
 }
 
 fn vec3(v: &Vector3<f64>) -> MsgVector3 {
-    MsgVector3 { x: v.x, y: v.y, z: v.z }
+    MsgVector3 {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    }
 }
 
 impl Segmentation {
     /// Header of every output message: the frame's stamp and frame id.
     pub fn header(&self) -> Header {
-        Header { stamp: time_of(self.stamp), frame_id: self.frame_id.clone() }
+        Header {
+            stamp: time_of(self.stamp),
+            frame_id: self.frame_id.clone(),
+        }
     }
 
     /// The state image, mono8 with the codes [`crate::STATE_INVALID`] (0), [`crate::STATE_FLAT`]
     /// (1), [`crate::STATE_ROOF`] (2), [`crate::STATE_STEP`] (3).
     pub fn states_image(&self) -> Image {
-        image_from_pixels(self.header(), self.width as u32, self.height as u32, &self.states)
+        image_from_pixels(
+            self.header(),
+            self.width as u32,
+            self.height as u32,
+            &self.states,
+        )
     }
 
     /// The label image, 16UC1 surface ids (0 = none); ids are `FeatureMap.surfaces[k].id`.
     pub fn labels_image(&self) -> Image {
-        image_from_pixels(self.header(), self.width as u32, self.height as u32, &self.labels)
+        image_from_pixels(
+            self.header(),
+            self.width as u32,
+            self.height as u32,
+            &self.labels,
+        )
     }
 
     /// The composite symbolic feature map.
@@ -238,14 +306,21 @@ impl Segmentation {
 }
 
 /// Reads a ground-truth label image (16UC1 = `fts_msgs::image::encodings::TYPE_16UC1`, e.g. `/fts/sim/labels`) of the given size.
-pub fn labels_from_image(image: &Image, width: u32, height: u32) -> Result<Vec<u16>, SegmentationError> {
+pub fn labels_from_image(
+    image: &Image,
+    width: u32,
+    height: u32,
+) -> Result<Vec<u16>, SegmentationError> {
     read_image::<u16>(image, "labels", width, height)
 }
 
 /// Messages of a frame (range, range_sigma, reflectance, scan_info) built from a [`RangeFrame`]:
 /// the inverse of [`RangeFrame::from_messages`], for tests and replay.
 pub fn frame_to_messages(frame: &RangeFrame) -> (Image, Image, Image, ScanInfo) {
-    let header = Header { stamp: time_of(frame.stamp), frame_id: frame.frame_id.clone() };
+    let header = Header {
+        stamp: time_of(frame.stamp),
+        frame_id: frame.frame_id.clone(),
+    };
     let (w, h) = (frame.width as u32, frame.height as u32);
     let info = ScanInfo {
         header: header.clone(),
@@ -255,7 +330,11 @@ pub fn frame_to_messages(frame: &RangeFrame) -> (Image, Image, Image, ScanInfo) 
         row_elevation_rad: frame.row_elevation_rad.clone(),
         row_time_offset_s: vec![0.0; frame.height],
         column_time_offset_s: vec![0.0; frame.width],
-        row_reference_from_scanner: frame.row_reference_from_scanner.iter().map(|q| (*q).into()).collect(),
+        row_reference_from_scanner: frame
+            .row_reference_from_scanner
+            .iter()
+            .map(|q| (*q).into())
+            .collect(),
         ..Default::default()
     };
     (

@@ -101,19 +101,38 @@ impl Default for SegmentationParams {
     }
 }
 
-fn check_f(name: &'static str, v: f64, ok: bool, allowed: &'static str) -> Result<(), SegmentationError> {
+fn check_f(
+    name: &'static str,
+    v: f64,
+    ok: bool,
+    allowed: &'static str,
+) -> Result<(), SegmentationError> {
     if ok && v.is_finite() {
         Ok(())
     } else {
-        Err(SegmentationError::Parameter { name, value: v.to_string(), allowed })
+        Err(SegmentationError::Parameter {
+            name,
+            value: v.to_string(),
+            allowed,
+        })
     }
 }
 
-fn check_u(name: &'static str, v: u32, lo: u32, hi: u32, allowed: &'static str) -> Result<(), SegmentationError> {
+fn check_u(
+    name: &'static str,
+    v: u32,
+    lo: u32,
+    hi: u32,
+    allowed: &'static str,
+) -> Result<(), SegmentationError> {
     if (lo..=hi).contains(&v) {
         Ok(())
     } else {
-        Err(SegmentationError::Parameter { name, value: v.to_string(), allowed })
+        Err(SegmentationError::Parameter {
+            name,
+            value: v.to_string(),
+            allowed,
+        })
     }
 }
 
@@ -130,39 +149,108 @@ impl SegmentationParams {
             });
         }
         let p = self;
-        check_f("flat_residual_factor", p.flat_residual_factor, p.flat_residual_factor >= 1.0, ">= 1")?;
-        check_f("residual_floor_m", p.residual_floor_m, p.residual_floor_m >= 0.0 && p.residual_floor_m <= 1.0, "0..=1 m")?;
+        check_f(
+            "flat_residual_factor",
+            p.flat_residual_factor,
+            p.flat_residual_factor >= 1.0,
+            ">= 1",
+        )?;
+        check_f(
+            "residual_floor_m",
+            p.residual_floor_m,
+            p.residual_floor_m >= 0.0 && p.residual_floor_m <= 1.0,
+            "0..=1 m",
+        )?;
         check_f(
             "max_incidence_angle_rad",
             p.max_incidence_angle_rad,
             p.max_incidence_angle_rad > 0.0 && p.max_incidence_angle_rad < 1.5625,
             "(0, 1.5625) rad (below 89.5 deg)",
         )?;
-        check_f("step_jump_sigma_factor", p.step_jump_sigma_factor, p.step_jump_sigma_factor >= 1.0, ">= 1")?;
-        check_f("step_min_jump_m", p.step_min_jump_m, p.step_min_jump_m >= 0.0, ">= 0 m")?;
+        check_f(
+            "step_jump_sigma_factor",
+            p.step_jump_sigma_factor,
+            p.step_jump_sigma_factor >= 1.0,
+            ">= 1",
+        )?;
+        check_f(
+            "step_min_jump_m",
+            p.step_min_jump_m,
+            p.step_min_jump_m >= 0.0,
+            ">= 0 m",
+        )?;
         check_f(
             "grow_normal_angle_rad",
             p.grow_normal_angle_rad,
             p.grow_normal_angle_rad > 0.0 && p.grow_normal_angle_rad < 1.5,
             "(0, 1.5) rad",
         )?;
-        check_f("grow_distance_sigma_factor", p.grow_distance_sigma_factor, p.grow_distance_sigma_factor >= 1.0, ">= 1")?;
-        check_f("model_accept_factor", p.model_accept_factor, p.model_accept_factor >= 1.0, ">= 1")?;
+        check_f(
+            "grow_distance_sigma_factor",
+            p.grow_distance_sigma_factor,
+            p.grow_distance_sigma_factor >= 1.0,
+            ">= 1",
+        )?;
+        check_f(
+            "model_accept_factor",
+            p.model_accept_factor,
+            p.model_accept_factor >= 1.0,
+            ">= 1",
+        )?;
         check_f(
             "merge_normal_angle_rad",
             p.merge_normal_angle_rad,
             p.merge_normal_angle_rad >= 0.0 && p.merge_normal_angle_rad < 1.5,
             "[0, 1.5) rad",
         )?;
-        check_f("max_curved_radius_m", p.max_curved_radius_m, p.max_curved_radius_m > 0.0, "> 0 m")?;
-        check_u("min_surface_pixels", p.min_surface_pixels, 3, 1_000_000, "3..=1000000")?;
+        check_f(
+            "max_curved_radius_m",
+            p.max_curved_radius_m,
+            p.max_curved_radius_m > 0.0,
+            "> 0 m",
+        )?;
+        check_u(
+            "min_surface_pixels",
+            p.min_surface_pixels,
+            3,
+            1_000_000,
+            "3..=1000000",
+        )?;
         check_u("boundary_growth_px", p.boundary_growth_px, 0, 16, "0..=16")?;
-        check_f("boundary_sigma_factor", p.boundary_sigma_factor, p.boundary_sigma_factor >= 1.0, ">= 1")?;
-        check_u("adjacency_max_gap_px", p.adjacency_max_gap_px, 0, 16, "0..=16")?;
-        check_u("min_edge_pixels", p.min_edge_pixels, 1, 100_000, "1..=100000")?;
+        check_f(
+            "boundary_sigma_factor",
+            p.boundary_sigma_factor,
+            p.boundary_sigma_factor >= 1.0,
+            ">= 1",
+        )?;
+        check_u(
+            "adjacency_max_gap_px",
+            p.adjacency_max_gap_px,
+            0,
+            16,
+            "0..=16",
+        )?;
+        check_u(
+            "min_edge_pixels",
+            p.min_edge_pixels,
+            1,
+            100_000,
+            "1..=100000",
+        )?;
         check_u("vertex_window_px", p.vertex_window_px, 1, 16, "1..=16")?;
-        check_f("polygon_tolerance_px", p.polygon_tolerance_px, p.polygon_tolerance_px >= 0.0, ">= 0 px")?;
-        check_u("max_fit_iterations", p.max_fit_iterations, 1, 1000, "1..=1000")?;
+        check_f(
+            "polygon_tolerance_px",
+            p.polygon_tolerance_px,
+            p.polygon_tolerance_px >= 0.0,
+            ">= 0 px",
+        )?;
+        check_u(
+            "max_fit_iterations",
+            p.max_fit_iterations,
+            1,
+            1000,
+            "1..=1000",
+        )?;
         check_u("max_pending_frames", p.max_pending_frames, 1, 64, "1..=64")?;
         Ok(())
     }

@@ -121,21 +121,35 @@ fn hit(p: &Primitive, d: &Vector3<f64>) -> Option<f64> {
             let (a, b) = (q.dot(u) / u.norm_squared(), q.dot(v) / v.norm_squared());
             ((0.0..=1.0).contains(&a) && (0.0..=1.0).contains(&b)).then_some(t)
         }
-        Primitive::Cylinder { base, axis, radius_m, length_m, .. } => {
+        Primitive::Cylinder {
+            base,
+            axis,
+            radius_m,
+            length_m,
+            ..
+        } => {
             let dp = d - axis * d.dot(axis);
             let op = -base - axis * (-base).dot(axis);
-            let (a, b, c) = (dp.norm_squared(), 2.0 * dp.dot(&op), op.norm_squared() - radius_m * radius_m);
+            let (a, b, c) = (
+                dp.norm_squared(),
+                2.0 * dp.dot(&op),
+                op.norm_squared() - radius_m * radius_m,
+            );
             let disc = b * b - 4.0 * a * c;
             if a < 1e-15 || disc < 0.0 {
                 return None;
             }
             let s = disc.sqrt();
-            [(-b - s) / (2.0 * a), (-b + s) / (2.0 * a)].into_iter().find(|&t| {
-                let h = (d * t - base).dot(axis);
-                t > 0.0 && (0.0..=*length_m).contains(&h)
-            })
+            [(-b - s) / (2.0 * a), (-b + s) / (2.0 * a)]
+                .into_iter()
+                .find(|&t| {
+                    let h = (d * t - base).dot(axis);
+                    t > 0.0 && (0.0..=*length_m).contains(&h)
+                })
         }
-        Primitive::Sphere { center, radius_m, .. } => {
+        Primitive::Sphere {
+            center, radius_m, ..
+        } => {
             let b = -2.0 * d.dot(center);
             let c = center.norm_squared() - radius_m * radius_m;
             let disc = b * b - 4.0 * c;
@@ -143,14 +157,18 @@ fn hit(p: &Primitive, d: &Vector3<f64>) -> Option<f64> {
                 return None;
             }
             let s = disc.sqrt();
-            [(-b - s) / 2.0, (-b + s) / 2.0].into_iter().find(|&t| t > 0.0)
+            [(-b - s) / 2.0, (-b + s) / 2.0]
+                .into_iter()
+                .find(|&t| t > 0.0)
         }
     }
 }
 
 fn id_of(p: &Primitive) -> u16 {
     match p {
-        Primitive::Quad { id, .. } | Primitive::Cylinder { id, .. } | Primitive::Sphere { id, .. } => *id,
+        Primitive::Quad { id, .. }
+        | Primitive::Cylinder { id, .. }
+        | Primitive::Sphere { id, .. } => *id,
     }
 }
 
@@ -164,14 +182,29 @@ impl Scene {
     }
 
     /// Adds the six faces of a box (ids `first_id..first_id+6`).
-    pub fn add_box(&mut self, center: Vector3<f64>, half: Vector3<f64>, rotation: Rotation3<f64>, first_id: u16) {
-        let ax = [rotation * Vector3::x(), rotation * Vector3::y(), rotation * Vector3::z()];
+    pub fn add_box(
+        &mut self,
+        center: Vector3<f64>,
+        half: Vector3<f64>,
+        rotation: Rotation3<f64>,
+        first_id: u16,
+    ) {
+        let ax = [
+            rotation * Vector3::x(),
+            rotation * Vector3::y(),
+            rotation * Vector3::z(),
+        ];
         let mut id = first_id;
         for k in 0..3 {
             let (a, b) = ((k + 1) % 3, (k + 2) % 3);
             for s in [-1.0, 1.0] {
                 let c = center + ax[k] * (s * half[k]) - ax[a] * half[a] - ax[b] * half[b];
-                self.primitives.push(Primitive::Quad { corner: c, u: ax[a] * (2.0 * half[a]), v: ax[b] * (2.0 * half[b]), id });
+                self.primitives.push(Primitive::Quad {
+                    corner: c,
+                    u: ax[a] * (2.0 * half[a]),
+                    v: ax[b] * (2.0 * half[b]),
+                    id,
+                });
                 id += 1;
             }
         }
@@ -187,7 +220,12 @@ impl Scene {
             id: 1,
         });
         let rot = Rotation3::from_euler_angles(0.5, 0.6, 0.2);
-        s.add_box(Vector3::new(0.0, 0.0, 4.5), Vector3::new(0.6, 0.6, 0.6), rot, 10);
+        s.add_box(
+            Vector3::new(0.0, 0.0, 4.5),
+            Vector3::new(0.6, 0.6, 0.6),
+            rot,
+            10,
+        );
         s
     }
 }
@@ -195,11 +233,19 @@ impl Scene {
 /// Renders `scene` with `camera`; noise from `rng`.
 pub fn render(scene: &Scene, camera: &Camera, rng: &mut impl Rng) -> Rendered {
     let (w, h) = (camera.width, camera.height);
-    let az: Vec<f64> = (0..w).map(|j| ((j as f64 + 0.5) / w as f64 - 0.5) * camera.fov_az_rad).collect();
-    let el: Vec<f64> = (0..h).map(|i| (0.5 - (i as f64 + 0.5) / h as f64) * camera.fov_el_rad).collect();
-    let row_t: Vec<f64> = (0..h).map(|i| ((i as f64 + 0.5) / h as f64 - 0.5) * camera.scan_duration_s).collect();
-    let rots: Vec<UnitQuaternion<f64>> =
-        row_t.iter().map(|&t| UnitQuaternion::from_scaled_axis(camera.platform_rate_rad_s * t)).collect();
+    let az: Vec<f64> = (0..w)
+        .map(|j| ((j as f64 + 0.5) / w as f64 - 0.5) * camera.fov_az_rad)
+        .collect();
+    let el: Vec<f64> = (0..h)
+        .map(|i| (0.5 - (i as f64 + 0.5) / h as f64) * camera.fov_el_rad)
+        .collect();
+    let row_t: Vec<f64> = (0..h)
+        .map(|i| ((i as f64 + 0.5) / h as f64 - 0.5) * camera.scan_duration_s)
+        .collect();
+    let rots: Vec<UnitQuaternion<f64>> = row_t
+        .iter()
+        .map(|&t| UnitQuaternion::from_scaled_axis(camera.platform_rate_rad_s * t))
+        .collect();
     let n = w * h;
     let mut range = vec![f32::NAN; n];
     let mut sigma = vec![f32::NAN; n];
@@ -242,8 +288,15 @@ pub fn render(scene: &Scene, camera: &Camera, rng: &mut impl Rng) -> Rendered {
         column_azimuth_rad: az,
         row_elevation_rad: el,
         row_reference_from_scanner: rots,
-        stamp: Stamp { sec: 100, nanosec: 0 },
+        stamp: Stamp {
+            sec: 100,
+            nanosec: 0,
+        },
         frame_id: "scanner_optical_frame".into(),
     };
-    Rendered { frame, labels, plane_normals }
+    Rendered {
+        frame,
+        labels,
+        plane_normals,
+    }
 }

@@ -9,10 +9,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use segmentation::eval::hoover_metrics;
-use segmentation::fit::{fit_cylinder, fit_plane, fit_sphere, FitData, SurfaceModel};
+use segmentation::fit::{FitData, SurfaceModel, fit_cylinder, fit_plane, fit_sphere};
 use segmentation::local::{smallest_eigen, smallest_eigen_fast};
-use segmentation::synthetic::{render, Camera, Scene};
-use segmentation::{segment, SegmentationParams};
+use segmentation::synthetic::{Camera, Scene, render};
+use segmentation::{SegmentationParams, segment};
 use std::collections::BTreeMap;
 
 /// Points of a patch of the plane z = 3 + 0.3 x seen from the origin, noise along the rays.
@@ -41,9 +41,21 @@ fn plane_covariance_matches_monte_carlo() {
     for _ in 0..trials {
         let (pts, rays) = plane_patch(&mut rng, sigma);
         let sig = vec![sigma; pts.len()];
-        let f = fit_plane(&FitData { points: &pts, rays: &rays, sigmas: &sig, floor_m: 0.0 }).unwrap();
-        let SurfaceModel::Plane { normal, offset_m } = f.model else { unreachable!() };
-        let n_true = if truth.dot(&normal) > 0.0 { truth } else { -truth };
+        let f = fit_plane(&FitData {
+            points: &pts,
+            rays: &rays,
+            sigmas: &sig,
+            floor_m: 0.0,
+        })
+        .unwrap();
+        let SurfaceModel::Plane { normal, offset_m } = f.model else {
+            unreachable!()
+        };
+        let n_true = if truth.dot(&normal) > 0.0 {
+            truth
+        } else {
+            -truth
+        };
         sum_err2 += (normal - n_true).norm_squared();
         sum_pred += (0..3).map(|k| f.covariance[(k, k)]).sum::<f64>();
         let d_true = n_true.dot(&Vector3::new(0.0, 0.0, 3.0));
@@ -52,9 +64,15 @@ fn plane_covariance_matches_monte_carlo() {
     }
     // Sample mean of a chi-square over 300 trials: within ~15% of its expectation.
     let ratio = sum_err2 / sum_pred;
-    assert!((ratio - 1.0).abs() < 0.2, "normal error / predicted = {ratio}");
+    assert!(
+        (ratio - 1.0).abs() < 0.2,
+        "normal error / predicted = {ratio}"
+    );
     let ratio_d = sum_d2 / sum_pred_d;
-    assert!((ratio_d - 1.0).abs() < 0.25, "offset error / predicted = {ratio_d}");
+    assert!(
+        (ratio_d - 1.0).abs() < 0.25,
+        "offset error / predicted = {ratio_d}"
+    );
 }
 
 #[test]
@@ -76,10 +94,26 @@ fn noiseless_cylinder_and_sphere_are_recovered_exactly() {
     }
     let rays: Vec<_> = pts.iter().map(|p| p.normalize()).collect();
     let sig = vec![0.001; pts.len()];
-    let data = FitData { points: &pts, rays: &rays, sigmas: &sig, floor_m: 0.0 };
+    let data = FitData {
+        points: &pts,
+        rays: &rays,
+        sigmas: &sig,
+        floor_m: 0.0,
+    };
     let c = fit_cylinder(&data, &normals, 10.0, 50).unwrap();
-    let SurfaceModel::Cylinder { axis: a, point, radius_m } = c.model else { unreachable!() };
-    assert!((radius_m - 0.15).abs() < 1e-7 && a.dot(&axis).abs() > 1.0 - 1e-10, "{:?}", c.model);
+    let SurfaceModel::Cylinder {
+        axis: a,
+        point,
+        radius_m,
+    } = c.model
+    else {
+        unreachable!()
+    };
+    assert!(
+        (radius_m - 0.15).abs() < 1e-7 && a.dot(&axis).abs() > 1.0 - 1e-10,
+        "{:?}",
+        c.model
+    );
     let w = point - centre;
     assert!((w - axis * w.dot(&axis)).norm() < 1e-7);
     assert!(c.rms_m < 1e-8);
@@ -87,14 +121,29 @@ fn noiseless_cylinder_and_sphere_are_recovered_exactly() {
     let sc = Vector3::new(-0.2, 0.1, 3.0);
     let sp: Vec<_> = (0..400)
         .map(|k| {
-            let (th, ph) = (0.6 * ((k % 20) as f64 / 19.0 - 0.5), 0.6 * ((k / 20) as f64 / 19.0 - 0.5));
+            let (th, ph) = (
+                0.6 * ((k % 20) as f64 / 19.0 - 0.5),
+                0.6 * ((k / 20) as f64 / 19.0 - 0.5),
+            );
             sc + Rotation3::from_euler_angles(th, ph, 0.0) * Vector3::new(0.0, 0.0, -0.4)
         })
         .collect();
     let rays: Vec<_> = sp.iter().map(|p| p.normalize()).collect();
     let sig = vec![0.001; sp.len()];
-    let s = fit_sphere(&FitData { points: &sp, rays: &rays, sigmas: &sig, floor_m: 0.0 }, 10.0, 50).unwrap();
-    let SurfaceModel::Sphere { center, radius_m } = s.model else { unreachable!() };
+    let s = fit_sphere(
+        &FitData {
+            points: &sp,
+            rays: &rays,
+            sigmas: &sig,
+            floor_m: 0.0,
+        },
+        10.0,
+        50,
+    )
+    .unwrap();
+    let SurfaceModel::Sphere { center, radius_m } = s.model else {
+        unreachable!()
+    };
     assert!((center - sc).norm() < 1e-7 && (radius_m - 0.4).abs() < 1e-7);
 }
 
@@ -104,7 +153,14 @@ fn closed_form_eigen_matches_nalgebra() {
     for _ in 0..200 {
         let m = nalgebra::Matrix3::<f64>::from_fn(|_, _| StandardNormal.sample(&mut rng));
         let a = m * m.transpose();
-        let (l3, _, v) = smallest_eigen(a[(0, 0)], a[(0, 1)], a[(0, 2)], a[(1, 1)], a[(1, 2)], a[(2, 2)]);
+        let (l3, _, v) = smallest_eigen(
+            a[(0, 0)],
+            a[(0, 1)],
+            a[(0, 2)],
+            a[(1, 1)],
+            a[(1, 2)],
+            a[(2, 2)],
+        );
         let eig = a.symmetric_eigen();
         let lmin = eig.eigenvalues.min();
         assert!((l3 - lmin).abs() < 1e-9 * eig.eigenvalues.max());
@@ -112,11 +168,22 @@ fn closed_form_eigen_matches_nalgebra() {
     }
     // The fast inverse iteration on plane-like scatter (one small, well separated eigenvalue).
     for _ in 0..200 {
-        let r = nalgebra::Rotation3::from_scaled_axis(Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng)));
+        let r = nalgebra::Rotation3::from_scaled_axis(Vector3::from_fn(|_, _| {
+            StandardNormal.sample(&mut rng)
+        }));
         let d = nalgebra::Matrix3::from_diagonal(&Vector3::new(2e-3, 1e-3, 1e-6));
         let a = r * d * r.transpose();
         let guess = (r * Vector3::new(0.3, -0.2, 1.0)).normalize();
-        let (l3, l2, v) = smallest_eigen_fast(a[(0, 0)], a[(0, 1)], a[(0, 2)], a[(1, 1)], a[(1, 2)], a[(2, 2)], &guess).unwrap();
+        let (l3, l2, v) = smallest_eigen_fast(
+            a[(0, 0)],
+            a[(0, 1)],
+            a[(0, 2)],
+            a[(1, 1)],
+            a[(1, 2)],
+            a[(2, 2)],
+            &guess,
+        )
+        .unwrap();
         assert!((l3 - 1e-6).abs() < 1e-9, "{l3}");
         assert!((l2 - 1e-3).abs() < 1e-9, "{l2}");
         assert!(v.dot(&(r * Vector3::z())).abs() > 1.0 - 1e-9);
@@ -124,14 +191,31 @@ fn closed_form_eigen_matches_nalgebra() {
 }
 
 fn img(rows: &[&str]) -> Vec<u16> {
-    rows.iter().flat_map(|r| r.bytes().map(|b| if b == b'.' { 0 } else { (b - b'0') as u16 })).collect()
+    rows.iter()
+        .flat_map(|r| {
+            r.bytes()
+                .map(|b| if b == b'.' { 0 } else { (b - b'0') as u16 })
+        })
+        .collect()
 }
 
 #[test]
 fn hoover_classifies_constructed_cases() {
-    let gt = img(&["1111122222", "1111122222", "1111133333", "1111133333", "4444444444"]);
+    let gt = img(&[
+        "1111122222",
+        "1111122222",
+        "1111133333",
+        "1111133333",
+        "4444444444",
+    ]);
     // 1 correct, 2 over-segmented into 2 and 5, 3 and 4 merged into 6 (under), 4... see below.
-    let seg = img(&["1111122555", "1111122555", "1111166666", "1111166666", "6666666666"]);
+    let seg = img(&[
+        "1111122555",
+        "1111122555",
+        "1111166666",
+        "1111166666",
+        "6666666666",
+    ]);
     let h = hoover_metrics(&seg, &gt, 0.8, 0.0, &BTreeMap::new(), &BTreeMap::new());
     assert_eq!(h.all.correct, 1);
     assert_eq!(h.all.over_segmented, 1);
@@ -139,7 +223,13 @@ fn hoover_classifies_constructed_cases() {
     assert_eq!(h.all.missed, 0);
     assert_eq!(h.all.noise, 0);
     // Missed and noise.
-    let seg = img(&["1111100000", "1111100000", "1111100000", "1111100000", "0000000007"]);
+    let seg = img(&[
+        "1111100000",
+        "1111100000",
+        "1111100000",
+        "1111100000",
+        "0000000007",
+    ]);
     let h = hoover_metrics(&seg, &gt, 0.8, 0.0, &BTreeMap::new(), &BTreeMap::new());
     assert_eq!(h.all.correct, 1);
     assert_eq!(h.all.missed, 3);
@@ -150,7 +240,8 @@ fn hoover_classifies_constructed_cases() {
     assert_eq!(h.large_correct_fraction, 1.0);
     // Normal error.
     let gn: BTreeMap<u16, Vector3<f64>> = [(1, Vector3::z())].into();
-    let sn: BTreeMap<u16, Vector3<f64>> = [(1, Vector3::new(0.0, 0.01f64.sin(), 0.01f64.cos()))].into();
+    let sn: BTreeMap<u16, Vector3<f64>> =
+        [(1, Vector3::new(0.0, 0.01f64.sin(), 0.01f64.cos()))].into();
     let h = hoover_metrics(&gt, &gt, 0.8, 0.0, &gn, &sn);
     assert!((h.mean_normal_error_rad - 0.01).abs() < 1e-12);
 }

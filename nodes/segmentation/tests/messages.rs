@@ -5,11 +5,20 @@ use fts_msgs::image::pixels_from_image;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use segmentation::msgs::frame_to_messages;
-use segmentation::synthetic::{render, Camera, Scene};
-use segmentation::{segment, RangeFrame, SegmentationError, SegmentationParams};
+use segmentation::synthetic::{Camera, Scene, render};
+use segmentation::{RangeFrame, SegmentationError, SegmentationParams, segment};
 
 fn frame() -> RangeFrame {
-    render(&Scene::box_on_wall(), &Camera { width: 64, height: 48, ..Camera::default() }, &mut ChaCha8Rng::seed_from_u64(1)).frame
+    render(
+        &Scene::box_on_wall(),
+        &Camera {
+            width: 64,
+            height: 48,
+            ..Camera::default()
+        },
+        &mut ChaCha8Rng::seed_from_u64(1),
+    )
+    .frame
 }
 
 #[test]
@@ -23,7 +32,11 @@ fn round_trip_through_messages() {
     for (a, b) in back.range_m.iter().zip(&f.range_m) {
         assert_eq!(a.to_bits(), b.to_bits());
     }
-    for (a, b) in back.row_reference_from_scanner.iter().zip(&f.row_reference_from_scanner) {
+    for (a, b) in back
+        .row_reference_from_scanner
+        .iter()
+        .zip(&f.row_reference_from_scanner)
+    {
         assert!(a.angle_to(b) < 1e-12);
     }
 }
@@ -39,7 +52,10 @@ fn malformed_inputs_are_named() {
     };
     let mut bad = r.clone();
     bad.encoding = "16UC1".into();
-    assert!(matches!(check(&bad, &s, &refl, &info, "range"), SegmentationError::Encoding { .. }));
+    assert!(matches!(
+        check(&bad, &s, &refl, &info, "range"),
+        SegmentationError::Encoding { .. }
+    ));
     let mut bad = s.clone();
     bad.width = 32;
     check(&r, &bad, &refl, &info, "range_sigma");
@@ -51,7 +67,10 @@ fn malformed_inputs_are_named() {
     check(&r, &s, &bad, &info, "is_bigendian");
     let mut bad = s.clone();
     bad.header.stamp.nanosec += 1;
-    assert!(matches!(check(&r, &bad, &refl, &info, "range_sigma"), SegmentationError::StampMismatch { .. }));
+    assert!(matches!(
+        check(&r, &bad, &refl, &info, "range_sigma"),
+        SegmentationError::StampMismatch { .. }
+    ));
     let mut bad = info.clone();
     bad.header.stamp.sec += 1;
     check(&r, &s, &refl, &bad, "scan_info");
@@ -76,7 +95,10 @@ fn malformed_inputs_are_named() {
 fn all_invalid_frame_is_an_error_not_a_panic() {
     let mut f = frame();
     f.range_m.iter_mut().for_each(|r| *r = f32::NAN);
-    assert_eq!(segment(&f, &SegmentationParams::default()).unwrap_err(), SegmentationError::AllInvalid);
+    assert_eq!(
+        segment(&f, &SegmentationParams::default()).unwrap_err(),
+        SegmentationError::AllInvalid
+    );
 }
 
 #[test]
@@ -102,12 +124,16 @@ fn outputs_are_consistent() {
     assert_eq!(fm.header.frame_id, "scanner_optical_frame");
     assert_eq!((fm.image_width, fm.image_height), (64, 48));
     for s in &fm.surfaces {
-        assert_eq!(s.pixel_count as usize, labels.iter().filter(|&&l| l as u32 == s.id).count());
+        assert_eq!(
+            s.pixel_count as usize,
+            labels.iter().filter(|&&l| l as u32 == s.id).count()
+        );
         assert_eq!(s.parameter_covariance.len(), s.parameters.len().pow(2));
         assert!(s.boundary.len() >= 3);
         assert!(s.area_m2 > 0.0 && s.mean_reflectance > 0.0);
         if s.r#type == fts_msgs::msg::Surface::TYPE_PLANE {
-            let n = (s.parameters[0].powi(2) + s.parameters[1].powi(2) + s.parameters[2].powi(2)).sqrt();
+            let n = (s.parameters[0].powi(2) + s.parameters[1].powi(2) + s.parameters[2].powi(2))
+                .sqrt();
             assert!((n - 1.0).abs() < 1e-9);
             // Towards the sensor: the centroid is on the far side of the plane's normal.
             let c = &s.centroid;

@@ -5,7 +5,11 @@
 use segmentation::{SegmentationError, SegmentationParams};
 
 fn shipped() -> SegmentationParams {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/segmentation.yaml")).unwrap();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/segmentation.yaml"
+    ))
+    .unwrap();
     let doc: serde_yaml_ng::Value = serde_yaml_ng::from_str(&text).unwrap();
     serde_yaml_ng::from_value(doc["segmentation"]["ros__parameters"].clone()).unwrap()
 }
@@ -19,11 +23,18 @@ fn shipped_config_is_the_defaults_and_valid() {
 
 #[test]
 fn every_parameter_is_in_the_shipped_config() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/segmentation.yaml")).unwrap();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/segmentation.yaml"
+    ))
+    .unwrap();
     let v = serde_yaml_ng::to_value(SegmentationParams::default()).unwrap();
     for (k, _) in v.as_mapping().unwrap() {
         let key = k.as_str().unwrap();
-        assert!(text.contains(&format!("    {key}: ")), "{key} missing from config/segmentation.yaml");
+        assert!(
+            text.contains(&format!("    {key}: ")),
+            "{key} missing from config/segmentation.yaml"
+        );
     }
 }
 
@@ -38,8 +49,14 @@ fn out_of_range_values_name_the_parameter() {
     let cases: Vec<(&str, Box<dyn Fn(&mut SegmentationParams)>)> = vec![
         ("window_radius_px", Box::new(|p| p.window_radius_px = 0)),
         ("min_window_points", Box::new(|p| p.min_window_points = 26)),
-        ("flat_residual_factor", Box::new(|p| p.flat_residual_factor = f64::NAN)),
-        ("max_incidence_angle_rad", Box::new(|p| p.max_incidence_angle_rad = 1.6)),
+        (
+            "flat_residual_factor",
+            Box::new(|p| p.flat_residual_factor = f64::NAN),
+        ),
+        (
+            "max_incidence_angle_rad",
+            Box::new(|p| p.max_incidence_angle_rad = 1.6),
+        ),
         ("step_min_jump_m", Box::new(|p| p.step_min_jump_m = -1.0)),
         ("min_surface_pixels", Box::new(|p| p.min_surface_pixels = 1)),
         ("max_pending_frames", Box::new(|p| p.max_pending_frames = 0)),

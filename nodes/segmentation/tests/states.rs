@@ -5,15 +5,28 @@
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use segmentation::synthetic::{render, Camera, Primitive, Scene};
-use segmentation::{segment, SegmentationParams, STATE_FLAT, STATE_INVALID, STATE_ROOF, STATE_STEP};
+use segmentation::synthetic::{Camera, Primitive, Scene, render};
+use segmentation::{
+    STATE_FLAT, STATE_INVALID, STATE_ROOF, STATE_STEP, SegmentationParams, segment,
+};
 
 fn cam() -> Camera {
-    Camera { width: 96, height: 64, fov_az_rad: 0.6, fov_el_rad: 0.4, ..Camera::default() }
+    Camera {
+        width: 96,
+        height: 64,
+        fov_az_rad: 0.6,
+        fov_el_rad: 0.4,
+        ..Camera::default()
+    }
 }
 
 fn quad(corner: [f64; 3], u: [f64; 3], v: [f64; 3], id: u16) -> Primitive {
-    Primitive::Quad { corner: Vector3::from(corner), u: Vector3::from(u), v: Vector3::from(v), id }
+    Primitive::Quad {
+        corner: Vector3::from(corner),
+        u: Vector3::from(u),
+        v: Vector3::from(v),
+        id,
+    }
 }
 
 /// Column distance of column j from the boundary between columns w/2-1 and w/2.
@@ -25,11 +38,21 @@ fn col_dist(j: usize, w: usize) -> usize {
 fn tilted_plane_is_flat_everywhere() {
     // A plane tilted 40 deg about the vertical axis, 5 m away, covering the whole view.
     let (s, c) = 40f64.to_radians().sin_cos();
-    let scene = Scene { primitives: vec![quad([-20.0 * c, -10.0, 5.0 - 20.0 * s], [40.0 * c, 0.0, 40.0 * s], [0.0, 20.0, 0.0], 1)] };
+    let scene = Scene {
+        primitives: vec![quad(
+            [-20.0 * c, -10.0, 5.0 - 20.0 * s],
+            [40.0 * c, 0.0, 40.0 * s],
+            [0.0, 20.0, 0.0],
+            1,
+        )],
+    };
     for seed in 0..3 {
         let r = render(&scene, &cam(), &mut ChaCha8Rng::seed_from_u64(seed));
         let seg = segment(&r.frame, &SegmentationParams::default()).unwrap();
-        assert!(seg.states.iter().all(|&s| s == STATE_FLAT), "seed {seed}: non-flat pixels on a plane");
+        assert!(
+            seg.states.iter().all(|&s| s == STATE_FLAT),
+            "seed {seed}: non-flat pixels on a plane"
+        );
         assert_eq!(seg.surfaces.len(), 1);
         assert_eq!(seg.surfaces[0].pixel_count as usize, 96 * 64);
     }
@@ -63,16 +86,26 @@ fn convex_crease_is_roof_on_the_crease_and_flat_away_from_it() {
     assert_eq!(seg.edges.len(), 1);
     let e = &seg.edges[0];
     assert_eq!(e.kind, segmentation::EdgeKind::ConvexRoof);
-    assert!((e.dihedral_angle_rad - std::f64::consts::FRAC_PI_2).abs() < 0.01, "dihedral {}", e.dihedral_angle_rad);
+    assert!(
+        (e.dihedral_angle_rad - std::f64::consts::FRAC_PI_2).abs() < 0.01,
+        "dihedral {}",
+        e.dihedral_angle_rad
+    );
     // The edge line is the crease x = 0, z = 4, vertical.
     assert!(e.direction.x.abs() < 0.01 && e.direction.z.abs() < 0.01);
     for q in [e.start, e.end] {
-        assert!(q.x.abs() < 0.01 && (q.z - 4.0).abs() < 0.01, "edge point {q:?}");
+        assert!(
+            q.x.abs() < 0.01 && (q.z - 4.0).abs() < 0.01,
+            "edge point {q:?}"
+        );
     }
     // Visible extent: the view spans y = +-4 tan(0.2) at the crease.
     let len = (e.end - e.start).norm();
     let expected = 2.0 * 4.0 * 0.2f64.tan();
-    assert!((len - expected).abs() < 0.1 * expected, "edge length {len}, expected ~{expected}");
+    assert!(
+        (len - expected).abs() < 0.1 * expected,
+        "edge length {len}, expected ~{expected}"
+    );
 }
 
 #[test]
@@ -127,14 +160,19 @@ fn step_is_step_on_the_jump_and_flat_away_from_it() {
     assert_eq!(e.occluding_surface, front as u32);
     // The occluding edge is the front plane's border x = 0 at z = 3.
     for q in [e.start, e.end] {
-        assert!(q.x.abs() < 0.03 && (q.z - 3.0).abs() < 0.01, "edge point {q:?}");
+        assert!(
+            q.x.abs() < 0.03 && (q.z - 3.0).abs() < 0.01,
+            "edge point {q:?}"
+        );
     }
 }
 
 #[test]
 fn no_return_is_invalid_and_a_plate_is_one_surface() {
     // A plate in the middle of empty space.
-    let scene = Scene { primitives: vec![quad([-0.5, -0.5, 4.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], 1)] };
+    let scene = Scene {
+        primitives: vec![quad([-0.5, -0.5, 4.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], 1)],
+    };
     let r = render(&scene, &cam(), &mut ChaCha8Rng::seed_from_u64(6));
     let seg = segment(&r.frame, &SegmentationParams::default()).unwrap();
     for (k, &s) in seg.states.iter().enumerate() {
@@ -149,5 +187,9 @@ fn no_return_is_invalid_and_a_plate_is_one_surface() {
     // Every plate pixel is reclaimed by the plate surface.
     let plate = r.labels.iter().filter(|&&l| l == 1).count();
     assert_eq!(seg.surfaces[0].pixel_count as usize, plate);
-    assert!((seg.surfaces[0].area_m2 - 1.0).abs() < 0.08, "area {}", seg.surfaces[0].area_m2);
+    assert!(
+        (seg.surfaces[0].area_m2 - 1.0).abs() < 0.08,
+        "area {}",
+        seg.surfaces[0].area_m2
+    );
 }

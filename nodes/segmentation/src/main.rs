@@ -1,0 +1,130 @@
+//! The `segmentation` ROS 2 node: subscribes to the scanner's range, range_sigma, reflectance
+//! and scan_info topics (SENSOR QoS), matches them by stamp, segments each frame with the
+//! library and publishes `segmentation/states` (mono8), `segmentation/labels` (16UC1) and
+//! `segmentation/features` (fts_msgs/FeatureMap, reliable). Malformed or all-invalid frames are
+//! rejected with a counted diagnostic; nothing panics on input.
+
+use anyhow::Context as _;
+use fts_msgs::msg::{FeatureMap, ScanInfo};
+use fts_msgs::sensor_msgs::Image;
+use fts_node::{NodeParams, Qos};
+use segmentation::assembler::{FrameAssembler, TopicMessage};
+use segmentation::{RangeFrame, SegmentationError, SegmentationParams, segment_validated};
+use serde::{Deserialize, Serialize};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// The library's parameters, as the node declares them (`ros2 param list /fts/segmentation`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+struct Params(SegmentationParams);
+
+impl NodeParams for Params {
+    fn validate(&self) -> Result<(), String> {
+        self.0.validate().map_err(|e| e.to_string())
+    }
+}
+
+fn rejection_key(e: &SegmentationError) -> &'static str {
+    match e {
+        SegmentationError::Encoding { .. } => "rejected.encoding",
+        SegmentationError::Size { .. } => "rejected.size",
+        SegmentationError::Layout { .. } => "rejected.layout",
+        SegmentationError::StampMismatch { .. } => "rejected.stamp_mismatch",
+        SegmentationError::ScanInfoLength { .. } | SegmentationError::ScanInfoValue { .. } => {
+            "rejected.scan_info"
+        }
+        SegmentationError::AllInvalid => "rejected.all_invalid",
+        SegmentationError::Parameter { .. } => "rejected.parameters",
+    }
+}
+
+fn main() -> ExitCode {
+    fts_node::main::<Params, _, _>("segmentation", |mut node| async move {
+        let range_sub = node.subscription::<Image>("scanner/range", Qos::Sensor)?;
+        let sigma_sub = node.subscription::<Image>("scanner/range_sigma", Qos::Sensor)?;
+        let refl_sub = node.subscription::<Image>("scanner/reflectance", Qos::Sensor)?;
+        let info_sub = node.subscription::<ScanInfo>("scanner/scan_info", Qos::Sensor)?;
+        let states_pub = node.publisher::<Image>("segmentation/states", Qos::Sensor)?;
+        let labels_pub = node.publisher::<Image>("segmentation/labels", Qos::Sensor)?;
+        let features_pub = node.publisher::<FeatureMap>("segmentation/features", Qos::State)?;
+        let diagnostics = node.diagnostics();
+        let mut assembler = FrameAssembler::new(node.params().0.max_pending_frames as usize);
+        let mut reported = assembler.counters;
+        loop {
+            let msg = tokio::select! {
+                m = range_sub.recv() => TopicMessage::Range(m),
+                m = sigma_sub.recv() => TopicMessage::RangeSigma(m),
+                m = refl_sub.recv() => TopicMessage::Reflectance(m),
+                m = info_sub.recv() => TopicMessage::ScanInfo(m),
+            };
+            let complete = assembler.push(msg);
+            let c = assembler.counters;
+            diagnostics.add(
+                "dropped.incomplete_frames",
+                c.dropped_incomplete - reported.dropped_incomplete,
+            );
+            diagnostics.add(
+                "dropped.late_messages",
+                c.dropped_late - reported.dropped_late,
+            );
+            diagnostics.add(
+                "dropped.duplicate_messages",
+                c.duplicates - reported.duplicates,
+            );
+            reported = c;
+            let Some(frame) = complete else { continue };
+            let (Some(range), Some(sigma), Some(refl), Some(info)) = (
+                frame.range,
+                frame.range_sigma,
+                frame.reflectance,
+                frame.scan_info,
+            ) else {
+                continue;
+            };
+            let params = node.params().0;
+            let started = Instant::now();
+            let result = RangeFrame::from_messages(&range, &sigma, &refl, &info)
+                .and_then(|f| segment_validated(&f, &params));
+            let seg = match result {
+                Ok(seg) => seg,
+                Err(e) => {
+                    diagnostics.warn(rejection_key(&e), e.to_string());
+                    tracing::warn!(
+                        "frame {}.{:09} rejected: {e}",
+                        range.header.stamp.sec,
+                        range.header.stamp.nanosec
+                    );
+                    continue;
+                }
+            };
+            diagnostics.set(
+                "last_segment_ms",
+                format!("{:.2}", started.elapsed().as_secs_f64() * 1e3),
+            );
+            diagnostics.set("surfaces", seg.surfaces.len());
+            diagnostics.set("edges", seg.edges.len());
+            diagnostics.set("vertices", seg.vertices.len());
+            diagnostics.set("noise_regions", seg.noise_regions);
+            if seg.sanitized_sigma_pixels > 0 {
+                diagnostics.warn(
+                    "sanitized_sigma_pixels",
+                    format!(
+                        "{} pixels had a non-finite or negative range sigma",
+                        seg.sanitized_sigma_pixels
+                    ),
+                );
+            }
+            states_pub
+                .publish(seg.states_image())
+                .context("publishing states")?;
+            labels_pub
+                .publish(seg.labels_image())
+                .context("publishing labels")?;
+            features_pub
+                .publish(seg.to_feature_map())
+                .context("publishing features")?;
+            diagnostics.tick("frames");
+        }
+    })
+}
