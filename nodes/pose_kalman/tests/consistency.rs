@@ -15,25 +15,105 @@ const RUNS: usize = 40;
 const STEPS: usize = 150;
 const DT: f64 = 0.1;
 
+/// Truth propagation for the Clohessy–Wiltshire case: Euler–Maruyama on the Hill equations (LVLH) plus
+/// white acceleration, attitude `q ← Exp(-Ω h) q Exp(w h)` with the reference frame turning at `Ω`.
+fn propagate_cw_truth<R: Rng>(
+    rng: &mut R,
+    x: &mut Truth,
+    dt: f64,
+    n: f64,
+    lvlh_from_ref: &nalgebra::Matrix3<f64>,
+    params: &Params,
+    substeps: usize,
+) {
+    let h = dt / substeps as f64;
+    let omega_ref = lvlh_from_ref.transpose() * Vector3::new(0.0, 0.0, n);
+    for _ in 0..substeps {
+        // RK2 (midpoint) on the deterministic part, noise added per substep.
+        let acc = |p: &Vector3<f64>, v: &Vector3<f64>| {
+            let pl = lvlh_from_ref * p;
+            let vl = lvlh_from_ref * v;
+            lvlh_from_ref.transpose()
+                * Vector3::new(
+                    3.0 * n * n * pl.x + 2.0 * n * vl.y,
+                    -2.0 * n * vl.x,
+                    -n * n * pl.z,
+                )
+        };
+        let a1 = acc(&x.p, &x.v);
+        let pm = x.p + x.v * (h / 2.0);
+        let vm = x.v + a1 * (h / 2.0);
+        let a2 = acc(&pm, &vm);
+        let dv = gauss3(rng) * (params.linear_accel_noise_mps2_per_sqrt_hz * h.sqrt());
+        x.p += vm * h + 0.5 * dv * h;
+        x.v += a2 * h + dv;
+        let dw = gauss3(rng) * (params.angular_accel_noise_radps2_per_sqrt_hz * h.sqrt());
+        x.q = so3::exp(&(-omega_ref * h)) * x.q * so3::exp(&((x.w + 0.5 * dw) * h));
+        x.w += dw;
+    }
+}
+
 /// Truth drawn from the filter's own prior and process model; average NEES over the runs at every step
 /// must lie in the two-sided 95% chi-square interval for 12·RUNS degrees of freedom at ≥ 90% of the steps
-/// (95% expected; the steps are correlated), and the grand mean within its own (much tighter) 95% interval
-/// widened by the step correlation.
+/// (95% expected; the steps are correlated), and the grand mean within ±0.6 of 12 (≈ 4 standard errors
+/// of the correlated mean). Run for constant velocity and for Clohessy–Wiltshire (at a fast mean motion,
+/// 0.01 rad/s, so that 15 s spans 0.15 rad of orbit, with a non-trivial LVLH-from-reference rotation).
 #[test]
 fn monte_carlo_nees_within_chi_square_bounds() {
+    for model in [
+        ProcessModel::ConstantVelocity,
+        ProcessModel::ClohessyWiltshire,
+    ] {
+        let (mean, inside, lo, hi, gated) = nees_case(model, model);
+        assert!(
+            gated <= RUNS * STEPS / 200,
+            "{gated} genuine measurements gated"
+        );
+        assert!(
+            inside as f64 >= 0.9 * STEPS as f64,
+            "only {inside}/{STEPS} steps inside [{lo}, {hi}]"
+        );
+        assert!((mean - 12.0).abs() < 0.6, "mean NEES {mean}");
+    }
+    // The test can fail: a constant-velocity filter on Clohessy–Wiltshire truth is inconsistent.
+    let (mean, _, _, hi, _) = nees_case(
+        ProcessModel::ClohessyWiltshire,
+        ProcessModel::ConstantVelocity,
+    );
+    assert!(mean > hi, "model mismatch not detected: mean NEES {mean}");
+}
+
+/// Mean NEES, steps inside the band, the band, and the gated count.
+fn nees_case(model: ProcessModel, filter_model: ProcessModel) -> (f64, usize, f64, f64, usize) {
     let params = Params {
+        process_model: model,
+        mean_motion_radps: 0.01,
+        lvlh_from_reference_rpy_rad: [0.4, -0.3, 1.2],
         linear_accel_noise_mps2_per_sqrt_hz: 0.01,
         angular_accel_noise_radps2_per_sqrt_hz: 0.005,
         initial_velocity_sigma_mps: 0.1,
         initial_angular_rate_sigma_radps: 0.05,
         ..Params::default()
     };
+    let [r, p, y] = params.lvlh_from_reference_rpy_rad;
+    let lvlh_from_ref = *UnitQuaternion::from_euler_angles(r, p, y)
+        .to_rotation_matrix()
+        .matrix();
+    let omega_ref = match model {
+        ProcessModel::ConstantVelocity => Vector3::zeros(),
+        ProcessModel::ClohessyWiltshire => lvlh_from_ref.transpose() * Vector3::new(0.0, 0.0, 0.01),
+    };
     let noise = Noise::matcher();
     let mut nees = vec![0.0; STEPS];
     let mut rng = ChaCha8Rng::seed_from_u64(6);
     let mut gated = 0usize;
     for _ in 0..RUNS {
-        let mut f = PoseFilter::new(&params).unwrap();
+        let mut f = PoseFilter::new(&Params {
+            process_model: filter_model,
+            ..params.clone()
+        })
+        .unwrap();
+        let q = so3::exp(&(gauss3(&mut rng) * 2.0));
         let mut x = Truth {
             p: Vector3::new(
                 rng.random_range(-3.0..3.0),
@@ -41,19 +121,25 @@ fn monte_carlo_nees_within_chi_square_bounds() {
                 rng.random_range(10.0..30.0),
             ),
             v: gauss3(&mut rng) * params.initial_velocity_sigma_mps,
-            q: so3::exp(&(gauss3(&mut rng) * 2.0)),
-            w: gauss3(&mut rng) * params.initial_angular_rate_sigma_radps,
+            q,
+            // The filter's prior: relative rate zero ± sigma, i.e. inertial rate R^T Ω + noise.
+            w: q.inverse() * omega_ref + gauss3(&mut rng) * params.initial_angular_rate_sigma_radps,
         };
         for (k, slot) in nees.iter_mut().enumerate() {
             if k > 0 {
-                propagate_truth(
-                    &mut rng,
-                    &mut x,
-                    DT,
-                    params.linear_accel_noise_mps2_per_sqrt_hz,
-                    params.angular_accel_noise_radps2_per_sqrt_hz,
-                    20,
-                );
+                match model {
+                    ProcessModel::ConstantVelocity => propagate_truth(
+                        &mut rng,
+                        &mut x,
+                        DT,
+                        params.linear_accel_noise_mps2_per_sqrt_hz,
+                        params.angular_accel_noise_radps2_per_sqrt_hz,
+                        20,
+                    ),
+                    ProcessModel::ClohessyWiltshire => {
+                        propagate_cw_truth(&mut rng, &mut x, DT, 0.01, &lvlh_from_ref, &params, 20)
+                    }
+                }
             }
             let t = k as f64 * DT;
             // The 0.999 gate rejects ~0.1% of genuine measurements.
@@ -72,17 +158,9 @@ fn monte_carlo_nees_within_chi_square_bounds() {
     let inside = nees.iter().filter(|n| (lo..=hi).contains(*n)).count();
     let mean = nees.iter().sum::<f64>() / STEPS as f64;
     eprintln!(
-        "NEES: mean {mean:.3} (12 expected), 95% band per step [{lo:.2}, {hi:.2}], inside {inside}/{STEPS}, gated {gated}"
+        "truth {model:?}, filter {filter_model:?}: NEES mean {mean:.3} (12 expected), 95% band per step [{lo:.2}, {hi:.2}], inside {inside}/{STEPS}, gated {gated}"
     );
-    assert!(
-        gated <= RUNS * STEPS / 200,
-        "{gated} genuine measurements gated"
-    );
-    assert!(
-        inside as f64 >= 0.9 * STEPS as f64,
-        "only {inside}/{STEPS} steps inside [{lo}, {hi}]"
-    );
-    assert!((mean - 12.0).abs() < 0.6, "mean NEES {mean}");
+    (mean, inside, lo, hi, gated)
 }
 
 /// The linearised 1σ of every Table 1 quantity equals the spread of that quantity over states sampled
