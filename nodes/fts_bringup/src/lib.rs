@@ -6,5 +6,6 @@
 #![warn(missing_docs)]
 
 pub mod monitor;
+pub mod pipeline;
 pub mod report;
 pub mod table1;

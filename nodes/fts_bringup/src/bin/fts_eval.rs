@@ -1,0 +1,150 @@
+//! `fts_eval`: runs scenarios headless through the in-process pipeline (no DDS, deterministic)
+//! and prints the paper's Table 1 with achieved errors, stage latencies and per-stage CPU.
+//!
+//! ```text
+//! fts_eval [SCENARIO.yaml ...] [--all] [--duration S] [--seed N] [--report DIR]
+//! ```
+//! Without a scenario it runs `config/scenarios/docking_approach.yaml`; `--all` runs every file
+//! in `config/scenarios/`. `--report DIR` writes one report folder per scenario under DIR.
+
+use anyhow::{Context as _, bail};
+use fts_bringup::pipeline::{PipelineConfig, median_p99, run};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+struct Args {
+    scenarios: Vec<PathBuf>,
+    duration_s: f64,
+    seed: Option<u64>,
+    report: Option<PathBuf>,
+}
+
+fn parse() -> anyhow::Result<Args> {
+    let mut a = Args {
+        scenarios: Vec::new(),
+        duration_s: 60.0,
+        seed: None,
+        report: None,
+    };
+    let mut it = std::env::args().skip(1);
+    let mut all = false;
+    while let Some(x) = it.next() {
+        match x.as_str() {
+            "--all" => all = true,
+            "--duration" => {
+                let v = it.next().context("--duration needs seconds")?;
+                a.duration_s = v
+                    .parse()
+                    .ok()
+                    .filter(|d: &f64| *d > 0.0 && d.is_finite())
+                    .with_context(|| format!("--duration {v}: must be > 0 s"))?;
+            }
+            "--seed" => {
+                let v = it.next().context("--seed needs a number")?;
+                a.seed = Some(
+                    v.parse()
+                        .with_context(|| format!("--seed {v}: not an integer"))?,
+                );
+            }
+            "--report" => {
+                a.report = Some(PathBuf::from(it.next().context("--report needs a folder")?))
+            }
+            "-h" | "--help" => {
+                println!(
+                    "usage: fts_eval [SCENARIO.yaml ...] [--all] [--duration S] [--seed N] [--report DIR]"
+                );
+                std::process::exit(0);
+            }
+            s if s.starts_with('-') => bail!("unknown option '{s}' (see --help)"),
+            s => a.scenarios.push(PathBuf::from(s)),
+        }
+    }
+    if all {
+        let mut v: Vec<PathBuf> = std::fs::read_dir("config/scenarios")
+            .context("reading config/scenarios (run from the repository root)")?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "yaml"))
+            .collect();
+        v.sort();
+        a.scenarios.extend(v);
+    }
+    if a.scenarios.is_empty() {
+        a.scenarios
+            .push(PathBuf::from("config/scenarios/docking_approach.yaml"));
+    }
+    Ok(a)
+}
+
+fn main() -> ExitCode {
+    let args = match parse() {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("fts_eval: error: {e:#}");
+            return ExitCode::from(2);
+        }
+    };
+    let mut failed = false;
+    for path in &args.scenarios {
+        let mut cfg = PipelineConfig::new(path, 0);
+        if let Some(s) = args.seed {
+            cfg.scanner.seed = s;
+        }
+        cfg.frames = (args.duration_s * cfg.scanner.frame_rate_hz).round() as usize;
+        cfg.capture_frame = cfg.frames / 2;
+        let t0 = std::time::Instant::now();
+        match run(&cfg) {
+            Ok(r) => {
+                let wall = t0.elapsed().as_secs_f64();
+                println!(
+                    "=== {} ({} frames, {:.1} s simulated, {:.1} s wall) ===",
+                    path.display(),
+                    r.frames,
+                    args.duration_s,
+                    wall
+                );
+                println!("{}", r.report.table1().render());
+                for l in r.latency_lines() {
+                    println!("{l}");
+                }
+                let l = &r.latency;
+                let sim_s = args.duration_s;
+                for (name, v) in [
+                    ("scanner_driver", &l.scan),
+                    ("segmentation", &l.segmentation),
+                    ("model_matching", &l.matching),
+                    ("pose_kalman", &l.filter),
+                ] {
+                    let cpu: f64 = v.iter().sum();
+                    println!(
+                        "cpu {name:<16} {:6.1} % of one core at the scenario's frame rate (median {:.3} ms/frame)",
+                        100.0 * cpu / sim_s,
+                        median_p99(v).0 * 1e3
+                    );
+                }
+                if let Some(dir) = &args.report {
+                    let name = path
+                        .file_stem()
+                        .and_then(|s| s.to_str())
+                        .unwrap_or("scenario");
+                    let d = dir.join(name);
+                    if let Err(e) = r.report.write(&d) {
+                        eprintln!("fts_eval: error: writing {}: {e:#}", d.display());
+                        failed = true;
+                    } else {
+                        println!("report: {}", d.display());
+                    }
+                }
+                println!();
+            }
+            Err(e) => {
+                eprintln!("fts_eval: error: {}: {e:#}", path.display());
+                failed = true;
+            }
+        }
+    }
+    if failed {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    }
+}

@@ -1,0 +1,336 @@
+//! The in-process evaluation pipeline: the same library calls, and the same message conversions,
+//! as the five nodes, run frame by frame without DDS, deterministically (seeded simulator).
+//!
+//! Per frame: `scanner_driver` simulates the frame and converts it to its messages; segmentation
+//! reads those messages and builds the feature map; model matching identifies and measures the
+//! pose (tracking mode seeded by the filter's prediction once the filter is tracking); the pose
+//! filter takes the measurement; the filtered state at the frame stamp is compared with the
+//! simulator's truth. Stage latencies are wall-clock times of each call.
+
+use crate::report::{EstimateRecord, FrameImages, RunReport};
+use crate::table1::{RelativeState, errors};
+use anyhow::Context as _;
+use fts_msgs::builtin_interfaces::Time;
+use model_matching::convert::{
+    model_match_msg, pose_msg, range_frame_from_msgs, scene_from_feature_map,
+};
+use model_matching::{Matcher, Prediction};
+use nalgebra::{Quaternion, Vector3};
+use pose_kalman::{PoseFilter, PoseMeasurement};
+use scanner_driver::messages::frame_messages;
+use scanner_driver::params::FrameParams;
+use scanner_driver::scenario::Scenario;
+use scanner_driver::{ScannerParams, Simulator};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct PipelineConfig {
+    /// Scenario file.
+    pub scenario: PathBuf,
+    /// Frames to run.
+    pub frames: usize,
+    /// Scanner parameters (`scenario_file` is replaced by `scenario`).
+    pub scanner: ScannerParams,
+    /// Segmentation parameters.
+    pub segmentation: segmentation::SegmentationParams,
+    /// Model-matching parameters (`model_directory` is resolved against the working directory).
+    pub matching: model_matching::MatchParams,
+    /// Filter parameters.
+    pub filter: pose_kalman::Params,
+    /// Frame whose images go into the report.
+    pub capture_frame: usize,
+}
+
+impl PipelineConfig {
+    /// Defaults of every node for `scenario`, `frames` frames.
+    pub fn new(scenario: impl Into<PathBuf>, frames: usize) -> Self {
+        PipelineConfig {
+            scenario: scenario.into(),
+            frames,
+            scanner: ScannerParams::default(),
+            segmentation: segmentation::SegmentationParams::default(),
+            matching: model_matching::MatchParams::default(),
+            filter: pose_kalman::Params::default(),
+            capture_frame: frames / 2,
+        }
+    }
+}
+
+/// Wall-clock latency of each stage, per frame [s].
+#[derive(Clone, Debug, Default)]
+pub struct StageLatency {
+    /// Frame simulation and message conversion.
+    pub scan: Vec<f64>,
+    /// Segmentation (messages → feature map).
+    pub segmentation: Vec<f64>,
+    /// Model matching.
+    pub matching: Vec<f64>,
+    /// Filter update and output.
+    pub filter: Vec<f64>,
+    /// From the end of the scan to the filtered pose (segmentation + matching + filter).
+    pub end_to_end: Vec<f64>,
+}
+
+/// Median and 99th percentile of a sample [s].
+pub fn median_p99(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let q = |p: f64| s[((s.len() - 1) as f64 * p).round() as usize];
+    (q(0.5), q(0.99))
+}
+
+/// Result of a run.
+#[derive(Clone, Debug, Default)]
+pub struct PipelineResult {
+    /// Estimates against truth and the captured frame.
+    pub report: RunReport,
+    /// Stage latencies.
+    pub latency: StageLatency,
+    /// Frames run.
+    pub frames: usize,
+    /// Frames with a match.
+    pub matched_frames: usize,
+    /// Frames whose match named the true model.
+    pub correct_identifications: usize,
+    /// Measurements the filter rejected.
+    pub rejected_measurements: usize,
+    /// Frames the segmentation rejected (e.g. nothing valid in view).
+    pub segmentation_failures: usize,
+}
+
+impl PipelineResult {
+    /// Latency lines for the report.
+    pub fn latency_lines(&self) -> Vec<String> {
+        let l = &self.latency;
+        let mut out = vec![format!(
+            "frames {}, matched {}, correct identity {}, filter rejections {}, segmentation failures {}",
+            self.frames,
+            self.matched_frames,
+            self.correct_identifications,
+            self.rejected_measurements,
+            self.segmentation_failures
+        )];
+        for (name, v) in [
+            ("scan (simulation + messages)", &l.scan),
+            ("segmentation", &l.segmentation),
+            ("model matching", &l.matching),
+            ("pose filter", &l.filter),
+            ("end of scan -> filtered pose", &l.end_to_end),
+        ] {
+            let (m, p) = median_p99(v);
+            out.push(format!(
+                "latency {name:<30} median {:8.3} ms   p99 {:8.3} ms",
+                m * 1e3,
+                p * 1e3
+            ));
+        }
+        out
+    }
+}
+
+fn measurement(
+    m: &fts_msgs::geometry_msgs::PoseWithCovarianceStamped,
+    equivalents: &[fts_msgs::geometry_msgs::Pose],
+) -> PoseMeasurement {
+    let to_pose = |p: &fts_msgs::geometry_msgs::Pose| pose_kalman::Pose {
+        position_m: Vector3::new(p.position.x, p.position.y, p.position.z),
+        orientation: Quaternion::new(
+            p.orientation.w,
+            p.orientation.x,
+            p.orientation.y,
+            p.orientation.z,
+        ),
+    };
+    PoseMeasurement {
+        stamp_s: m.header.stamp.as_secs_f64(),
+        pose: to_pose(&m.pose.pose),
+        covariance: m.pose.covariance,
+        equivalent_poses: equivalents.iter().map(to_pose).collect(),
+    }
+}
+
+fn truth_state(t: &scanner_driver::sim::TargetTruth) -> RelativeState {
+    let q = t.optical_from_target.rotation;
+    RelativeState {
+        position_m: t.optical_from_target.translation.vector,
+        velocity_mps: q * t.linear_velocity_m_s,
+        attitude: q,
+        body_rate_radps: t.angular_velocity_rad_s,
+    }
+}
+
+fn estimate_state(e: &pose_kalman::Estimate) -> RelativeState {
+    let (v_body, w, _) = e.body_twist();
+    RelativeState {
+        position_m: e.state.position_m,
+        velocity_mps: e.state.attitude * v_body,
+        attitude: e.state.attitude,
+        body_rate_radps: w,
+    }
+}
+
+/// Runs the pipeline.
+pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
+    let scenario = Scenario::load(&cfg.scenario)
+        .with_context(|| format!("loading {}", cfg.scenario.display()))?;
+    let scenario_name = cfg
+        .scenario
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("scenario")
+        .to_string();
+    let true_model = scenario
+        .objects
+        .first()
+        .map(|o| o.model.id.clone())
+        .unwrap_or_default();
+    let mut scanner_params = cfg.scanner.clone();
+    scanner_params.scenario_file = cfg.scenario.display().to_string();
+    let mut sim = Simulator::new(scanner_params.clone(), scenario)?;
+    let model_dir = Path::new(&cfg.matching.model_directory);
+    let library = fts_models::ModelLibrary::load_dir(model_dir)
+        .map_err(|e| anyhow::anyhow!("loading the model library {}: {e}", model_dir.display()))?;
+    let models = model_matching::prepare_library(&library, &cfg.matching.model_ids)?;
+    let matcher = Matcher::new(cfg.matching.clone(), models)?;
+    let mut filter = PoseFilter::new(&cfg.filter)?;
+    let frame_params = FrameParams::default();
+    let period = 1.0 / scanner_params.frame_rate_hz;
+    let mut out = PipelineResult {
+        report: RunReport {
+            scenario: scenario_name,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut tracked: Option<String> = None;
+    for k in 0..cfg.frames {
+        let t0 = Instant::now();
+        let frame = sim.generate(k as f64 * period);
+        let stamp = Time::from_secs_f64(frame.stamp_s);
+        let msgs = frame_messages(&frame, stamp, &frame_params, false);
+        let t_scan = Instant::now();
+        out.latency.scan.push((t_scan - t0).as_secs_f64());
+
+        let seg = segmentation::RangeFrame::from_messages(
+            &msgs.range,
+            &msgs.range_sigma,
+            &msgs.reflectance,
+            &msgs.scan_info,
+        )
+        .and_then(|rf| segmentation::segment(&rf, &cfg.segmentation));
+        let t_seg = Instant::now();
+        out.latency
+            .segmentation
+            .push((t_seg - t_scan).as_secs_f64());
+        let seg = match seg {
+            Ok(s) => s,
+            Err(_) => {
+                out.segmentation_failures += 1;
+                continue;
+            }
+        };
+        if k == cfg.capture_frame {
+            out.report.frame = Some(FrameImages {
+                width: frame.raster.width,
+                height: frame.raster.height,
+                range_m: frame.range_m.clone(),
+                reflectance: frame.reflectance.clone(),
+                labels: seg.labels.clone(),
+            });
+        }
+        let map = seg.to_feature_map();
+        let t_map = Instant::now();
+        let prediction = tracked.as_ref().and_then(|id| {
+            let e = filter.estimate(frame.stamp_s)?;
+            (e.status == pose_kalman::Status::Tracking).then(|| Prediction {
+                model_id: id.clone(),
+                scanner_from_target: nalgebra::Isometry3::from_parts(
+                    e.state.position_m.into(),
+                    e.state.attitude,
+                ),
+            })
+        });
+        let outcome = match (
+            scene_from_feature_map(&map),
+            range_frame_from_msgs(&msgs.range, &msgs.scan_info),
+        ) {
+            (Ok((scene, _)), Ok(rf)) => {
+                Some(matcher.match_frame(&scene, Some(&rf), prediction.as_ref()))
+            }
+            _ => None,
+        };
+        let t_match = Instant::now();
+        out.latency.matching.push((t_match - t_map).as_secs_f64());
+        if let Some(outcome) = &outcome {
+            let header = msgs.range.header.clone();
+            let mm = model_match_msg(outcome, header.clone(), (t_match - t_map).as_secs_f64());
+            if mm.matched {
+                out.matched_frames += 1;
+                if mm.model_id == true_model {
+                    out.correct_identifications += 1;
+                }
+                tracked = Some(mm.model_id.clone());
+            } else {
+                tracked = None;
+            }
+            if let Some(pm) = pose_msg(outcome, header) {
+                if filter
+                    .process(&measurement(&pm, &mm.equivalent_poses))
+                    .is_err()
+                {
+                    out.rejected_measurements += 1;
+                }
+            }
+        }
+        let est = filter.estimate(frame.stamp_s);
+        let t_filter = Instant::now();
+        out.latency.filter.push((t_filter - t_match).as_secs_f64());
+        out.latency
+            .end_to_end
+            .push((t_filter - t_scan).as_secs_f64());
+        let Some(e) = est else { continue };
+        if !e.is_valid() {
+            continue;
+        }
+        let ts = truth_state(&frame.truth);
+        let es = estimate_state(&e);
+        let (range, err) = errors(&es, &ts);
+        let d = e.docking();
+        let att_cov = e.pose_covariance();
+        let rate_sigma = d
+            .attitude_rate_radps
+            .iter()
+            .map(|q| q.sigma * q.sigma)
+            .sum::<f64>()
+            .sqrt();
+        out.report.estimates.push(EstimateRecord {
+            t_s: frame.stamp_s,
+            true_range_m: range,
+            status: e.status.as_str().to_string(),
+            errors: err,
+            sigmas: [
+                d.range_m.sigma,
+                d.range_rate_mps.sigma,
+                d.azimuth_rad.sigma,
+                d.elevation_rad.sigma,
+                d.azimuth_rate_radps.sigma,
+                d.elevation_rate_radps.sigma,
+                att_cov[21].max(0.0).sqrt(),
+                att_cov[28].max(0.0).sqrt(),
+                att_cov[35].max(0.0).sqrt(),
+                rate_sigma,
+            ],
+            estimate: crate::monitor::table_values(&es),
+            truth: crate::monitor::table_values(&ts),
+        });
+    }
+    out.frames = cfg.frames;
+    let lines = out.latency_lines();
+    out.report.notes.extend(lines);
+    Ok(out)
+}
