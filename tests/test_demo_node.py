@@ -209,6 +209,38 @@ def test_params_file_keyed_by_fully_qualified_name(demo, probe, tmp_path):
     assert m.header.frame_id == "fq_frame"
 
 
+def test_log_level_filters_rosout(demo, probe):
+    """--log-level warn: the node's INFO lines (seen on /rosout by default, test above) are gone."""
+    from rcl_interfaces.msg import Log
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    logs = []
+    probe.node.create_subscription(Log, "/rosout", logs.append,
+                                   QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                                              durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    demo("--ros-args", "--log-level", "warn")
+    probe.collect("/fts/demo/pose", PoseStamped, n=3)
+    probe.spin_for(1.0)
+    infos = [m.msg for m in logs if m.name == "demo_node" and m.level < Log.WARN]
+    assert infos == []
+
+
+def test_use_sim_time_stamps_follow_clock(demo, probe):
+    from rosgraph_msgs.msg import Clock
+
+    demo("--ros-args", "-p", "use_sim_time:=true")
+    clock = probe.publisher("/clock", Clock)
+    sim = Clock()
+    sim.clock.sec, sim.clock.nanosec = 1234, 500000000
+
+    def stamped_from_clock():
+        clock.publish(sim)
+        return [m for m in probe.collect("/fts/demo/pose", PoseStamped, n=1)
+                if (m.header.stamp.sec, m.header.stamp.nanosec) == (1234, 500000000)]
+
+    probe.spin_until(stamped_from_clock, 15, "a pose stamped with the /clock time 1234.5 s")
+
+
 # ------------------------------------------------------------------ parameter services
 
 
