@@ -137,14 +137,18 @@ def binary(name: str, example: bool = False, package: str | None = None) -> Path
         key = f"{'example:' if example else ''}{name}"
         if key not in _built:
             cmd = ["cargo", "build", "--quiet"]
-            cmd += ["--example", name, "-p", package or "fts_node"] if example else ["--workspace", "--bins"]
+            # Each node crate's binary has the crate's name (issue 2).
+            cmd += ["--example", name, "-p", package or "fts_node"] if example else ["-p", package or name, "--bin", name]
             if os.environ.get("FTS_CARGO_PROFILE") == "release":
                 cmd.append("--release")
+            if os.environ.get("FTS_NET_ISOLATION") == "netns":
+                cmd.append("--offline")  # no network in the namespace: fail fast, not after retries
             print(f"conftest: {name} not built, running {shlex.join(cmd)}", file=sys.stderr)
             r = subprocess.run(cmd, cwd=REPO_DIR, capture_output=True, text=True)
             _built.add(key)
             if r.returncode != 0:
-                pytest.fail(f"{shlex.join(cmd)} failed:\n{r.stderr[-4000:]}", pytrace=False)
+                pytest.fail(f"{shlex.join(cmd)} failed (build the binaries before the tests, e.g. "
+                            f"cargo build --workspace --bins --examples):\n{r.stderr[-4000:]}", pytrace=False)
         p = _find(name, example)
         if p is None:
             pytest.fail(f"binary '{name}' not found in {[str(d) for d in _target_dirs()]} after building", pytrace=False)
