@@ -1,0 +1,182 @@
+//! The `scanner_driver` ROS 2 node: runs a [`ScannerBackend`] (the simulator of `scanner_driver`'s
+//! library, or a hardware backend) at `frame_rate_hz` and publishes, per frame and with one stamp
+//! (the mid-scan time):
+//! `scanner/range`, `scanner/reflectance`, `scanner/range_sigma` (sensor_msgs/Image 32FC1),
+//! `scanner/scan_info` (fts_msgs/ScanInfo), `scanner/points` (sensor_msgs/PointCloud2), the truth
+//! topics `sim/target_truth` (nav_msgs/Odometry) and `sim/labels` (16UC1), and TF
+//! (`odom → base_link`, `scanner_optical_frame → target_truth`; `base_link → scanner_link →
+//! scanner_optical_frame` on /tf_static). With `attitude_source: imu` the platform attitude comes
+//! from sensor_msgs/Imu on `imu_topic`.
+//!
+//! Large images over Fast DDS need bigger socket buffers on the receiving side (see
+//! `/work/shared/reference/ros2-interop.md`): `FASTDDS_BUILTIN_TRANSPORTS="DEFAULT?sockets_size=4MB"`.
+
+use anyhow::Context as _;
+use fts_msgs::builtin_interfaces::Time;
+use fts_msgs::msg::ScanInfo;
+use fts_msgs::nav_msgs::Odometry;
+use fts_msgs::sensor_msgs::{Image, Imu, PointCloud2};
+use fts_node::{NodeParams, Qos};
+use scanner_driver::ScannerParams;
+use scanner_driver::backend::{ScannerBackend, SimulatedScanner};
+use scanner_driver::messages::{frame_messages, static_transforms};
+use scanner_driver::scenario::Scenario;
+use scanner_driver::sim::Simulator;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// The library's parameters as the node declares them (`ros2 param list /fts/scanner_driver`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+struct Params(ScannerParams);
+
+impl NodeParams for Params {
+    fn validate(&self) -> Result<(), String> {
+        self.0.validate().map_err(|e| e.to_string())
+    }
+}
+
+/// A relative scenario path is taken from the working directory, then from the workspace root.
+fn resolve_scenario(path: &str) -> PathBuf {
+    let p = PathBuf::from(path);
+    if p.is_absolute() || p.exists() {
+        return p;
+    }
+    let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../..")).join(&p);
+    if root.exists() { root } else { p }
+}
+
+fn add(t: Time, secs: f64) -> Time {
+    Time::from_nanos(t.as_nanos() + (secs * 1e9).round() as i64)
+}
+
+/// Imu → (orientation xyzw, body rate); REP-145: covariance[0] = -1 means no orientation.
+fn imu_attitude(m: &Imu) -> Result<([f64; 4], [f64; 3]), &'static str> {
+    if m.orientation_covariance[0] == -1.0 {
+        return Err("rejected.imu.no_orientation");
+    }
+    let q = [m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w];
+    let w = [m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z];
+    // An unknown angular velocity (covariance[0] = -1) is taken as zero rate.
+    let w = if m.angular_velocity_covariance[0] == -1.0 { [0.0; 3] } else { w };
+    Ok((q, w))
+}
+
+fn main() -> ExitCode {
+    fts_node::main::<Params, _, _>("scanner_driver", |mut node| async move {
+        let p = node.params().0;
+        let scenario_path = resolve_scenario(&p.scenario_file);
+        let scenario = Scenario::load(&scenario_path).with_context(|| format!("scenario_file = {}", p.scenario_file))?;
+        let sim = Simulator::new(p.clone(), scenario)?;
+        let scan_duration = sim.raster().scan_duration_s;
+        let mut backend: Box<dyn ScannerBackend> = Box::new(SimulatedScanner::new(sim));
+        tracing::info!("scanner_driver: backend {}, {}x{} at {} Hz", backend.name(), p.width, p.height, p.frame_rate_hz);
+
+        let range_pub = node.publisher::<Image>("scanner/range", Qos::Sensor)?;
+        let refl_pub = node.publisher::<Image>("scanner/reflectance", Qos::Sensor)?;
+        let sigma_pub = node.publisher::<Image>("scanner/range_sigma", Qos::Sensor)?;
+        // Reliable: matches both best-effort and reliable subscribers.
+        let info_pub = node.publisher::<ScanInfo>("scanner/scan_info", Qos::State)?;
+        let points_pub = if p.publish_points { Some(node.publisher::<PointCloud2>("scanner/points", Qos::Sensor)?) } else { None };
+        let truth_pub = node.publisher::<Odometry>("sim/target_truth", Qos::State)?;
+        let labels_pub = node.publisher::<Image>("sim/labels", Qos::Sensor)?;
+        let tf_pub = if p.publish_tf { Some(node.tf_publisher()?) } else { None };
+        let imu_sub = if p.attitude_source == "imu" { Some(node.subscription::<Imu>(&p.imu_topic, Qos::Sensor)?) } else { None };
+        let diagnostics = node.diagnostics();
+        diagnostics.set("backend", backend.name());
+        diagnostics.set("attitude_source", &p.attitude_source);
+
+        // The simulator clock starts now; ROS stamps are start + simulator time.
+        let start_ros = node.now();
+        let start = Instant::now();
+        // Latched static TF; the publisher lives as long as the loop below.
+        let tf_static = if p.publish_tf { Some(node.tf_static_publisher()?) } else { None };
+        if let Some(ts) = &tf_static {
+            let m = &p.scanner_mount_xyz_m;
+            let r = &p.scanner_mount_rpy_rad;
+            ts.publish(static_transforms(start_ros, &p.frames, [m[0], m[1], m[2]], [r[0], r[1], r[2]]))?;
+        }
+        let period = Duration::from_secs_f64(1.0 / p.frame_rate_hz);
+        // A frame is published when its scan has finished: the first at start + scan duration.
+        let mut tick = tokio::time::interval_at(tokio::time::Instant::now() + Duration::from_secs_f64(scan_duration), period);
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let mut last_start: Option<f64> = None;
+        loop {
+            tokio::select! {
+                _ = tick.tick() => {
+                    let t_start = start.elapsed().as_secs_f64() - scan_duration;
+                    if let Some(prev) = last_start {
+                        let skipped = ((t_start - prev) * p.frame_rate_hz).round() as i64 - 1;
+                        if skipped > 0 {
+                            diagnostics.add("frames.skipped_overrun", skipped as u64);
+                        }
+                    }
+                    last_start = Some(t_start);
+                    let t0 = Instant::now();
+                    let frame = match tokio::task::block_in_place(|| backend.acquire(t_start)) {
+                        Ok(f) => f,
+                        Err(e) => {
+                            diagnostics.error("backend", e.to_string());
+                            continue;
+                        }
+                    };
+                    diagnostics.set("frame_generation_ms", format!("{:.1}", t0.elapsed().as_secs_f64() * 1e3));
+                    let stamp = add(start_ros, frame.stamp_s);
+                    let msgs = frame_messages(&frame, stamp, &p.frames, points_pub.is_some());
+                    let mut results = vec![
+                        range_pub.publish(msgs.range),
+                        refl_pub.publish(msgs.reflectance),
+                        sigma_pub.publish(msgs.range_sigma),
+                        info_pub.publish(msgs.scan_info),
+                    ];
+                    if let (Some(pp), Some(pc)) = (&points_pub, msgs.points) {
+                        results.push(pp.publish(pc));
+                    }
+                    if backend.has_truth() {
+                        results.push(truth_pub.publish(msgs.truth));
+                        results.push(labels_pub.publish(msgs.labels));
+                    }
+                    if let Some(tp) = &tf_pub {
+                        results.push(tp.publish(msgs.tf));
+                    }
+                    for r in results {
+                        if let Err(e) = r {
+                            tracing::warn!("{e:#}");
+                        }
+                    }
+                    let s = &frame.stats;
+                    diagnostics.tick("frames");
+                    diagnostics.set("modulation_mode", &frame.mode.name);
+                    diagnostics.set("valid_pixels", s.valid_pixels);
+                    diagnostics.set("gated_pixels", s.gated_pixels);
+                    diagnostics.set("near_pixels", s.near_pixels);
+                    diagnostics.set("no_return_pixels", s.no_return_pixels);
+                    diagnostics.set("snr_median_db", format!("{:.1}", s.snr_median_db));
+                    if !s.attitude_available {
+                        diagnostics.warn("attitude.waiting_for_imu", format!("no Imu on {} yet: frames use identity platform attitude", p.imu_topic));
+                        diagnostics.count("frames.without_attitude");
+                    }
+                }
+                m = async {
+                    match &imu_sub {
+                        Some(s) => s.recv().await,
+                        None => std::future::pending().await,
+                    }
+                } => {
+                    match imu_attitude(&m) {
+                        Ok((q, w)) => {
+                            let t = (m.header.stamp.as_nanos() - start_ros.as_nanos()) as f64 * 1e-9;
+                            match backend.platform_attitude(t, q, w) {
+                                Ok(()) => diagnostics.count("received.imu"),
+                                Err(e) => diagnostics.warn("rejected.imu.invalid", e.to_string()),
+                            }
+                        }
+                        Err(key) => diagnostics.warn(key, "Imu without orientation (orientation_covariance[0] = -1)"),
+                    }
+                }
+            }
+        }
+    })
+}
