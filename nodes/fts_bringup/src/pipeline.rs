@@ -101,12 +101,34 @@ pub struct PipelineResult {
     pub rejected_measurements: usize,
     /// Frames the segmentation rejected (e.g. nothing valid in view).
     pub segmentation_failures: usize,
+    /// Normalised estimation error squared of each single-frame pose measurement against truth
+    /// (6 degrees of freedom: about 6 on average when the matcher's covariance is honest).
+    pub measurement_nees: Vec<f64>,
+    /// Single-frame measurement errors against truth: (position [m], attitude [rad]).
+    pub measurement_errors: Vec<(f64, f64)>,
 }
 
 impl PipelineResult {
     /// Latency lines for the report.
     pub fn latency_lines(&self) -> Vec<String> {
         let l = &self.latency;
+        let (nees_med, _) = median_p99(&self.measurement_nees);
+        let mean_nees =
+            self.measurement_nees.iter().sum::<f64>() / self.measurement_nees.len().max(1) as f64;
+        let (pos_med, pos_p99) = median_p99(
+            &self
+                .measurement_errors
+                .iter()
+                .map(|e| e.0)
+                .collect::<Vec<_>>(),
+        );
+        let (att_med, att_p99) = median_p99(
+            &self
+                .measurement_errors
+                .iter()
+                .map(|e| e.1)
+                .collect::<Vec<_>>(),
+        );
         let mut out = vec![format!(
             "frames {}, matched {}, correct identity {}, filter rejections {}, segmentation failures {}",
             self.frames,
@@ -115,6 +137,15 @@ impl PipelineResult {
             self.rejected_measurements,
             self.segmentation_failures
         )];
+        out.push(format!(
+            "single-frame measurements: position error median {:.4} m (p99 {:.4}), attitude error median {:.3} deg (p99 {:.3}); NEES mean {:.1}, median {:.1} (honest covariance: 6, 5.3)",
+            pos_med,
+            pos_p99,
+            att_med.to_degrees(),
+            att_p99.to_degrees(),
+            mean_nees,
+            nees_med
+        ));
         for (name, v) in [
             ("scan (simulation + messages)", &l.scan),
             ("segmentation", &l.segmentation),
@@ -279,6 +310,17 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
                 tracked = None;
             }
             if let Some(pm) = pose_msg(outcome, header) {
+                if let Some(iso) = pm.pose.pose.to_isometry() {
+                    let truth = &frame.truth.optical_from_target;
+                    let dp = iso.translation.vector - truth.translation.vector;
+                    let dth = (iso.rotation * truth.rotation.inverse()).scaled_axis();
+                    let e = nalgebra::Vector6::new(dp.x, dp.y, dp.z, dth.x, dth.y, dth.z);
+                    let cov = nalgebra::Matrix6::from_row_slice(&pm.pose.covariance);
+                    if let Some(inv) = cov.try_inverse() {
+                        out.measurement_nees.push((e.transpose() * inv * e)[(0, 0)]);
+                    }
+                    out.measurement_errors.push((dp.norm(), dth.norm()));
+                }
                 if filter
                     .process(&measurement(&pm, &mm.equivalent_poses))
                     .is_err()
