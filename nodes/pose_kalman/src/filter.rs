@@ -269,6 +269,21 @@ impl PoseFilter {
         })
     }
 
+    /// Replaces the parameters while keeping the state, history and counters (for run-time tuning of
+    /// noise, gate, floors and timeouts). A changed process model, mean motion or LVLH rotation takes
+    /// effect from the next prediction on; the rate state keeps its meaning (rate w.r.t. inertial space).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] from [`Params::validate`]; the filter is then unchanged.
+    pub fn set_params(&mut self, params: &Params) -> Result<(), Error> {
+        let next = Self::new(params)?;
+        self.params = next.params;
+        self.model = next.model;
+        self.body_from_reference = next.body_from_reference;
+        self.prune();
+        Ok(())
+    }
+
     /// The parameters in use.
     pub fn params(&self) -> &Params {
         &self.params

@@ -56,6 +56,25 @@ impl NodeParams for NodeConfig {
             } => format!("{name} = {value}: must be in {allowed}"),
         })
     }
+
+    /// Filter tuning can change at run time (`ros2 param set`); frames, topics, rates and the process
+    /// model are fixed at start-up.
+    fn dynamic_parameters() -> &'static [&'static str] {
+        &[
+            "linear_accel_noise_mps2_per_sqrt_hz",
+            "angular_accel_noise_radps2_per_sqrt_hz",
+            "initial_velocity_sigma_mps",
+            "initial_angular_rate_sigma_radps",
+            "mahalanobis_gate_chi2",
+            "min_position_variance_m2",
+            "min_rotation_variance_rad2",
+            "history_s",
+            "coasting_after_s",
+            "reinit_timeout_s",
+            "tracking_after_measurements",
+            "match_wait_s",
+        ]
+    }
 }
 
 fn main() -> ExitCode {
@@ -79,8 +98,9 @@ impl Throttle {
 }
 
 async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
-    let params = node.params().0;
+    let mut params = node.params().0;
     let mut filter = PoseFilter::new(&params)?;
+    let mut updates = Some(node.param_updates());
     let pose_sub = node.subscription::<PoseWithCovarianceStamped>("matching/pose", Qos::Sensor)?;
     let match_sub = if params.use_equivalent_poses {
         Some(node.subscription::<ModelMatch>("matching/match", Qos::Sensor)?)
@@ -98,7 +118,7 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
     let diag = node.diagnostics();
     // Poses waiting for the match of the same stamp (only with use_equivalent_poses).
     let mut pending: VecDeque<(Instant, PoseMeasurement)> = VecDeque::new();
-    let wait = Duration::from_secs_f64(params.match_wait_s);
+    let mut wait = Duration::from_secs_f64(params.match_wait_s);
     let mut throttle = Throttle(Default::default());
     let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / params.publish_rate_hz));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -137,6 +157,21 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
                 }
                 diag.tick("published");
             }
+            changed = param_changed(&mut updates) => {
+                let Some(next) = changed else {
+                    // The parameter service is gone (shutting down): no more updates.
+                    updates = None;
+                    continue;
+                };
+                match filter.set_params(&next) {
+                    Ok(()) => {
+                        wait = Duration::from_secs_f64(next.match_wait_s);
+                        params = next;
+                        tracing::info!("filter parameters updated");
+                    }
+                    Err(e) => diag.warn("parameters.refused", e.to_string()),
+                }
+            }
             m = pose_sub.recv() => {
                 diag.tick("received.pose");
                 let meas = check_frame(&params, &m.header)
@@ -170,6 +205,19 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
                 handle(&mut filter, &diag, &mut throttle, "match", meas);
             }
         }
+    }
+}
+
+/// The next parameter set, or `None` once the sender is gone (pending forever without a receiver).
+async fn param_changed(
+    updates: &mut Option<tokio::sync::watch::Receiver<NodeConfig>>,
+) -> Option<Params> {
+    match updates {
+        Some(u) => match u.changed().await {
+            Ok(()) => Some(u.borrow_and_update().0.clone()),
+            Err(_) => None,
+        },
+        None => std::future::pending().await,
     }
 }
 

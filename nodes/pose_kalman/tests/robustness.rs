@@ -380,3 +380,30 @@ proptest::proptest! {
         proptest::prop_assert_eq!(shuffled.counters().rejected_late, 0);
     }
 }
+
+/// Run-time tuning: widening the gate lets through what it rejected before; an invalid value is refused
+/// and leaves the filter as it was.
+#[test]
+fn set_params_retunes_without_losing_the_track() {
+    let mut f = PoseFilter::new(&Params::default()).unwrap();
+    for k in 0..10 {
+        f.process(&good(k as f64 * 0.1)).unwrap();
+    }
+    let mut jump = good(1.0);
+    jump.pose.position_m.x += 0.2;
+    assert!(matches!(f.process(&jump), Err(Rejection::Gated { .. })));
+    let wide = Params {
+        mahalanobis_gate_chi2: 1e6,
+        ..Params::default()
+    };
+    f.set_params(&wide).unwrap();
+    jump.stamp_s = 1.1;
+    assert!(matches!(f.process(&jump), Ok(Accepted::Updated { .. })));
+    let bad = Params {
+        reinit_timeout_s: -1.0,
+        ..Params::default()
+    };
+    assert!(f.set_params(&bad).is_err());
+    assert_eq!(f.params().mahalanobis_gate_chi2, 1e6);
+    assert_eq!(f.counters().initialisations, 1);
+}
