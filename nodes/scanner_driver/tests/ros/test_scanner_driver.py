@@ -1,0 +1,86 @@
+"""rclpy harness for the scanner_driver node (issue 3): images arrive with the right encoding, size,
+stamps and frame ids at the configured rate; parameters are visible; bad parameters fail cleanly.
+
+Uses the fixtures of tests/conftest.py. From the repository root:
+
+    . tests/ros_env.sh
+    PYTHONPATH="tests:$PYTHONPATH" tests/netns_run.sh "$FTS_PYTHON" -m pytest -p conftest nodes/scanner_driver/tests/ros
+"""
+
+import time
+
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Image, PointCloud2
+
+W, H, RATE = 64, 48, 5.0
+ARGS = ("--ros-args", "-p", f"width:={W}", "-p", f"height:={H}", "-p", f"frame_rate_hz:={RATE}")
+
+
+def stamp(m):
+    return m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+
+
+def test_images_encoding_size_frame_and_rate(ros_node, probe):
+    ros_node("scanner_driver", *ARGS, wait_for=("scanner_driver", "/fts"), probe=probe)
+    t0 = time.monotonic()
+    imgs = probe.collect("/fts/scanner/range", Image, n=8, timeout=30)
+    wall = time.monotonic() - t0
+    for m in imgs:
+        assert m.encoding == "32FC1" and (m.width, m.height) == (W, H) and m.step == 4 * W
+        assert m.header.frame_id == "scanner_optical_frame"
+        assert len(m.data) == 4 * W * H
+    s = [stamp(m) for m in imgs]
+    d = [b - a for a, b in zip(s, s[1:])]
+    assert all(x > 0 for x in d), d
+    mean = sum(d) / len(d)
+    assert abs(mean - 1.0 / RATE) < 0.1 / RATE, f"stamp interval {mean} s"
+    assert wall < 8 / RATE + 10.0
+    for topic, enc in [("/fts/scanner/reflectance", "32FC1"), ("/fts/scanner/range_sigma", "32FC1"), ("/fts/sim/labels", "16UC1")]:
+        (m,) = probe.collect(topic, Image, n=1, timeout=20)
+        assert m.encoding == enc and (m.width, m.height) == (W, H) and m.header.frame_id == "scanner_optical_frame"
+
+
+def test_one_stamp_per_frame_across_topics(ros_node, probe):
+    from fts_msgs.msg import ScanInfo
+
+    ros_node("scanner_driver", *ARGS, wait_for=("scanner_driver", "/fts"), probe=probe)
+    got = {}
+    subs = []
+    for topic, ty in [("/fts/scanner/range", Image), ("/fts/scanner/reflectance", Image), ("/fts/scanner/range_sigma", Image),
+                      ("/fts/scanner/scan_info", ScanInfo), ("/fts/scanner/points", PointCloud2), ("/fts/sim/target_truth", Odometry)]:
+        got[topic] = []
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        qos = QoSProfile(depth=20, reliability=ReliabilityPolicy.BEST_EFFORT)
+        subs.append(probe.node.create_subscription(ty, topic, (lambda t: lambda m: got[t].append(m))(topic), qos))
+
+    def common():
+        sets = [set(stamp(m) for m in v) for v in got.values()]
+        return set.intersection(*sets) if all(sets) else set()
+
+    probe.spin_until(lambda: len(common()) >= 2, 40, "two frames on every topic")
+    for s in subs:
+        probe.node.destroy_subscription(s)
+    info = got["/fts/scanner/scan_info"][-1]
+    assert (info.width, info.height) == (W, H)
+    assert len(info.column_azimuth_rad) == W and len(info.row_elevation_rad) == H
+    assert len(info.row_reference_from_scanner) == H
+    assert info.modulation_mode in ("acquisition", "approach", "docking")
+    truth = got["/fts/sim/target_truth"][-1]
+    assert truth.header.frame_id == "scanner_optical_frame" and truth.child_frame_id == "target_truth"
+    assert 1.0 < truth.pose.pose.position.z < 101.0
+    pc = got["/fts/scanner/points"][-1]
+    assert [f.name for f in pc.fields] == ["x", "y", "z", "reflectance", "range_sigma", "t"]
+
+
+def test_parameters_are_declared(ros_node, probe):
+    ros_node("scanner_driver", *ARGS, wait_for=("scanner_driver", "/fts"), probe=probe)
+    p = probe.get_parameters("/fts/scanner_driver", ["width", "frame_rate_hz", "radiometry.laser_power_w", "modulation.names"])
+    assert p["width"] == W and p["frame_rate_hz"] == RATE and p["radiometry.laser_power_w"] == 1.0
+    assert list(p["modulation.names"]) == ["acquisition", "approach", "docking"]
+
+
+def test_bad_parameter_is_one_clear_error(run_node):
+    r = run_node("scanner_driver", "--ros-args", "-p", "frame_rate_hz:=-1.0")
+    assert r.returncode != 0
+    lines = r.error_lines()
+    assert len(lines) == 1 and "frame_rate_hz" in lines[0] and "-1" in lines[0], lines
