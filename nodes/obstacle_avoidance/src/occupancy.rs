@@ -143,7 +143,6 @@ struct Cell {
 #[derive(Debug, Clone)]
 struct Brick {
     coords: [i32; 3],
-    cells: Box<[Cell; BRICK_CELLS]>,
     last_seen: f32,
     last_hit: f32,
 }
@@ -342,10 +341,25 @@ pub struct OccupancyMap {
     inv_res: f32,
     index: HashMap<u64, u32, BuildHasherDefault<KeyHasher>>,
     bricks: Vec<Brick>,
+    /// Cells of brick slot `b` are `cells[b * 512 .. (b + 1) * 512]`, x fastest.
+    cells: Vec<Cell>,
     free_slots: Vec<u32>,
     epoch_s: Option<f64>,
     now: f32,
     rays: Vec<[f32; 4]>,
+    /// Direct-mapped cache of brick lookups in front of the hash map (cleared whenever bricks are
+    /// removed): neighbouring rays cross the same bricks, so most lookups hit it.
+    cache_keys: Vec<u64>,
+    cache_vals: Vec<u32>,
+}
+
+const CACHE_SIZE: usize = 4096;
+const EMPTY_KEY: u64 = u64::MAX;
+
+#[inline]
+fn cache_slot(key: u64) -> usize {
+    let h = key.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    (h >> 52) as usize & (CACHE_SIZE - 1)
 }
 
 impl OccupancyMap {
@@ -356,10 +370,13 @@ impl OccupancyMap {
             cfg,
             index: HashMap::default(),
             bricks: Vec::new(),
+            cells: Vec::new(),
             free_slots: Vec::new(),
             epoch_s: None,
             now: 1.0,
             rays: Vec::new(),
+            cache_keys: vec![EMPTY_KEY; CACHE_SIZE],
+            cache_vals: vec![0; CACHE_SIZE],
         }
     }
 
@@ -377,7 +394,7 @@ impl OccupancyMap {
     }
     /// Approximate memory held by cells [bytes].
     pub fn memory_bytes(&self) -> usize {
-        self.bricks.len() * (BRICK_CELLS * std::mem::size_of::<Cell>() + std::mem::size_of::<Brick>())
+        self.cells.len() * std::mem::size_of::<Cell>() + self.bricks.len() * std::mem::size_of::<Brick>()
     }
 
     /// Map time [s since epoch] of an absolute stamp (the epoch is set by the first scan).
@@ -433,7 +450,7 @@ impl OccupancyMap {
         match self.index.get(&pack(bk)) {
             None => CellState::Unknown,
             Some(&b) => {
-                let c = &self.bricks[b as usize].cells[local(v)];
+                let c = &self.cells[b as usize * BRICK_CELLS + local(v)];
                 self.classify(self.decayed(c, self.now))
             }
         }
@@ -449,8 +466,20 @@ impl OccupancyMap {
         self.now
     }
 
+    #[inline]
     fn brick_mut(&mut self, bk: [i32; 3]) -> Option<u32> {
         let key = pack(bk);
+        let slot = cache_slot(key);
+        if self.cache_keys[slot] == key {
+            return Some(self.cache_vals[slot]);
+        }
+        let b = self.brick_lookup_or_create(bk, key)?;
+        self.cache_keys[slot] = key;
+        self.cache_vals[slot] = b;
+        Some(b)
+    }
+
+    fn brick_lookup_or_create(&mut self, bk: [i32; 3], key: u64) -> Option<u32> {
         if let Some(&b) = self.index.get(&key) {
             return Some(b);
         }
@@ -459,17 +488,19 @@ impl OccupancyMap {
         }
         let brick = Brick {
             coords: bk,
-            cells: Box::new([Cell::default(); BRICK_CELLS]),
             last_seen: 0.0,
             last_hit: 0.0,
         };
         let slot = match self.free_slots.pop() {
             Some(s) => {
                 self.bricks[s as usize] = brick;
+                let base = s as usize * BRICK_CELLS;
+                self.cells[base..base + BRICK_CELLS].fill(Cell::default());
                 s
             }
             None => {
                 self.bricks.push(brick);
+                self.cells.resize(self.bricks.len() * BRICK_CELLS, Cell::default());
                 (self.bricks.len() - 1) as u32
             }
         };
@@ -550,15 +581,15 @@ impl OccupancyMap {
                     Some(b) => {
                         let l_new;
                         {
-                            let c = self.bricks[b as usize].cells[local(v)];
+                            let c = self.cells[b as usize * BRICK_CELLS + local(v)];
                             if c.t == now {
                                 rays.push([d.x, d.y, d.z, clear]);
                                 continue;
                             }
                             l_new = (self.decayed(&c, now) + w * cfg.l_hit).clamp(cfg.l_min, cfg.l_max);
                         }
+                        self.cells[b as usize * BRICK_CELLS + local(v)] = Cell { l: l_new, t: now };
                         let br = &mut self.bricks[b as usize];
-                        br.cells[local(v)] = Cell { l: l_new, t: now };
                         br.last_seen = now;
                         br.last_hit = now;
                         st.occupied_updates += 1;
@@ -569,8 +600,9 @@ impl OccupancyMap {
             }
         }
         let o = [origin.x * self.inv_res, origin.y * self.inv_res, origin.z * self.inv_res];
+        let mut decay = (f32::NAN, 1.0);
         for ray in &rays {
-            self.clear_ray(o, [ray[0], ray[1], ray[2]], ray[3] * self.inv_res, now, &mut st);
+            self.clear_ray(o, [ray[0], ray[1], ray[2]], ray[3] * self.inv_res, now, &mut decay, &mut st);
         }
         self.rays = rays;
         self.maintain(&mut st);
@@ -605,11 +637,11 @@ impl OccupancyMap {
             let v = self.voxel_of(p);
             let bk = [v[0] >> BRICK_SHIFT, v[1] >> BRICK_SHIFT, v[2] >> BRICK_SHIFT];
             if let Some(b) = self.brick_mut(bk) {
-                let c = self.bricks[b as usize].cells[local(v)];
+                let c = self.cells[b as usize * BRICK_CELLS + local(v)];
                 if c.t != now {
                     let l = (self.decayed(&c, now) + cfg.l_hit).clamp(cfg.l_min, cfg.l_max);
+                    self.cells[b as usize * BRICK_CELLS + local(v)] = Cell { l, t: now };
                     let br = &mut self.bricks[b as usize];
-                    br.cells[local(v)] = Cell { l, t: now };
                     br.last_seen = now;
                     br.last_hit = now;
                     st.occupied_updates += 1;
@@ -620,16 +652,27 @@ impl OccupancyMap {
             rays.push([d.x, d.y, d.z, (r - 0.5 * cfg.voxel_size_m).max(0.0)]);
         }
         let o = [origin.x * self.inv_res, origin.y * self.inv_res, origin.z * self.inv_res];
+        let mut decay = (f32::NAN, 1.0);
         for ray in &rays {
-            self.clear_ray(o, [ray[0], ray[1], ray[2]], ray[3] * self.inv_res, now, &mut st);
+            self.clear_ray(o, [ray[0], ray[1], ray[2]], ray[3] * self.inv_res, now, &mut decay, &mut st);
         }
         self.maintain(&mut st);
         st
     }
 
-    /// Amanatides–Woo traversal in voxel units from `o` along unit `d` for `len` voxels.
+    /// Amanatides–Woo traversal in voxel units from `o` along unit `d` for `len` voxels. The cell
+    /// index inside the current brick is stepped incrementally; the brick is looked up only when the
+    /// ray leaves it.
     #[inline]
-    fn clear_ray(&mut self, o: [f32; 3], d: [f32; 3], len: f32, now: f32, st: &mut InsertStats) {
+    fn clear_ray(
+        &mut self,
+        o: [f32; 3],
+        d: [f32; 3],
+        len: f32,
+        now: f32,
+        decay: &mut (f32, f32),
+        st: &mut InsertStats,
+    ) {
         if len <= 0.0 {
             return;
         }
@@ -648,29 +691,26 @@ impl OccupancyMap {
                 tmax[a] = (ix[a] as f32 - o[a]) / d[a];
             }
         }
+        const STRIDE: [i32; 3] = [1, 8, 64];
         let cfg = self.cfg;
         let tau = cfg.decay_time_constant_s;
-        let mut cur_key = [i32::MIN; 3];
-        let mut cur: Option<u32> = None;
+        let mut lc = [ix[0] & 7, ix[1] & 7, ix[2] & 7];
+        let mut li = (lc[0] | (lc[1] << 3) | (lc[2] << 6)) as usize;
+        let mut base: Option<usize> = self.enter_brick(ix, now);
         loop {
-            let bk = [ix[0] >> BRICK_SHIFT, ix[1] >> BRICK_SHIFT, ix[2] >> BRICK_SHIFT];
-            if bk != cur_key {
-                cur_key = bk;
-                cur = self.brick_mut(bk);
-                if let Some(b) = cur {
-                    self.bricks[b as usize].last_seen = now;
-                }
-            }
-            match cur {
-                Some(b) => {
-                    let c = &mut self.bricks[b as usize].cells[local(ix)];
+            match base {
+                Some(b0) => {
+                    let c = &mut self.cells[b0 + li];
                     if c.t != now {
                         let l0 = if c.t == 0.0 {
                             0.0
-                        } else if tau.is_finite() {
-                            c.l * (-(now - c.t) / tau).exp()
                         } else {
-                            c.l
+                            if c.t != decay.0 {
+                                let dt = now - c.t;
+                                let f = if dt <= 0.0 || !tau.is_finite() { 1.0 } else { (-dt / tau).exp() };
+                                *decay = (c.t, f);
+                            }
+                            c.l * decay.1
                         };
                         c.l = (l0 + cfg.l_miss).clamp(cfg.l_min, cfg.l_max);
                         c.t = now;
@@ -691,7 +731,23 @@ impl OccupancyMap {
             }
             ix[a] += step[a];
             tmax[a] += tdelta[a];
+            let nl = lc[a] + step[a];
+            if (0..BRICK).contains(&nl) {
+                lc[a] = nl;
+                li = (li as i32 + step[a] * STRIDE[a]) as usize;
+            } else {
+                lc[a] = nl & 7;
+                li = (lc[0] | (lc[1] << 3) | (lc[2] << 6)) as usize;
+                base = self.enter_brick(ix, now);
+            }
         }
+    }
+
+    #[inline]
+    fn enter_brick(&mut self, ix: [i32; 3], now: f32) -> Option<usize> {
+        let b = self.brick_mut([ix[0] >> BRICK_SHIFT, ix[1] >> BRICK_SHIFT, ix[2] >> BRICK_SHIFT])?;
+        self.bricks[b as usize].last_seen = now;
+        Some(b as usize * BRICK_CELLS)
     }
 
     /// Forgets fully decayed bricks and evicts the least recently observed ones above 90 % of
@@ -712,6 +768,9 @@ impl OccupancyMap {
             }
         }
         st.bricks_forgotten += drop.len() as u64;
+        if !drop.is_empty() || self.index.len() > cfg.max_bricks * 9 / 10 {
+            self.cache_keys.fill(EMPTY_KEY);
+        }
         for k in drop {
             if let Some(b) = self.index.remove(&k) {
                 self.free_slots.push(b);
@@ -743,7 +802,11 @@ impl OccupancyMap {
     pub(crate) fn for_each_brick(&self, mut f: impl FnMut(BrickView<'_>)) {
         for &b in self.index.values() {
             let br = &self.bricks[b as usize];
-            f(BrickView { map: self, brick: br });
+            f(BrickView {
+                map: self,
+                brick: br,
+                slot: b as usize,
+            });
         }
     }
 
@@ -752,6 +815,7 @@ impl OccupancyMap {
         self.index.get(&pack(bk)).map(|&b| BrickView {
             map: self,
             brick: &self.bricks[b as usize],
+            slot: b as usize,
         })
     }
 
@@ -776,8 +840,8 @@ impl OccupancyMap {
         let l = self.cfg.l_max;
         match self.brick_mut(bk) {
             Some(b) => {
+                self.cells[b as usize * BRICK_CELLS + local(v)] = Cell { l, t: now };
                 let br = &mut self.bricks[b as usize];
-                br.cells[local(v)] = Cell { l, t: now };
                 br.last_seen = now;
                 br.last_hit = now;
                 true
@@ -793,9 +857,8 @@ impl OccupancyMap {
         let l = self.cfg.l_min;
         match self.brick_mut(bk) {
             Some(b) => {
-                let br = &mut self.bricks[b as usize];
-                br.cells[local(v)] = Cell { l, t: now };
-                br.last_seen = now;
+                self.cells[b as usize * BRICK_CELLS + local(v)] = Cell { l, t: now };
+                self.bricks[b as usize].last_seen = now;
                 true
             }
             None => false,
@@ -807,6 +870,7 @@ impl OccupancyMap {
 pub(crate) struct BrickView<'a> {
     map: &'a OccupancyMap,
     brick: &'a Brick,
+    slot: usize,
 }
 
 impl BrickView<'_> {
@@ -836,7 +900,8 @@ impl BrickView<'_> {
             self.brick.coords[2] << BRICK_SHIFT,
         ];
         let now = self.map.now;
-        self.brick.cells.iter().enumerate().map(move |(i, c)| {
+        let cells = &self.map.cells[self.slot * BRICK_CELLS..(self.slot + 1) * BRICK_CELLS];
+        cells.iter().enumerate().map(move |(i, c)| {
             let i = i as i32;
             let v = [base[0] + (i & 7), base[1] + ((i >> 3) & 7), base[2] + (i >> 6)];
             (v, self.map.classify(self.map.decayed(c, now)))
