@@ -38,6 +38,8 @@ def rust_encodings(tmp_path_factory):
     cmd = ["cargo", "test", "--quiet", "-p", "fts_msgs", "--test", "golden_cdr"]
     if os.environ.get("FTS_CARGO_PROFILE") == "release":
         cmd.append("--release")
+    if os.environ.get("FTS_NET_ISOLATION") == "netns":
+        cmd.append("--offline")  # no network in the namespace
     r = subprocess.run(
         cmd,
         cwd=REPO_DIR, env=env, capture_output=True, text=True, timeout=900,
