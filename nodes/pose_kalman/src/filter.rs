@@ -423,6 +423,12 @@ impl PoseFilter {
                 other => other,
             });
         }
+        if age_s > window {
+            return Err(Rejection::TooOld {
+                age_s,
+                history_s: window,
+            });
+        }
         // Duplicate of an accepted stamp; a rejected entry of the same stamp is replaced.
         if let Some(i) = self
             .history
@@ -435,12 +441,6 @@ impl PoseFilter {
                 });
             }
             let _ = self.history.remove(i);
-        }
-        if age_s > window {
-            return Err(Rejection::TooOld {
-                age_s,
-                history_s: window,
-            });
         }
         let k = self
             .history

@@ -407,3 +407,30 @@ fn set_params_retunes_without_losing_the_track() {
     assert_eq!(f.params().mahalanobis_gate_chi2, 1e6);
     assert_eq!(f.counters().initialisations, 1);
 }
+
+/// A flipped symmetric pose without its equivalents is gated; the match of the same stamp, which carries
+/// them, then replaces it and is used (this is how the node combines `matching/pose` and `matching/match`).
+#[test]
+fn gated_pose_is_superseded_by_the_match_of_the_same_stamp() {
+    let sym = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
+    let mut f = PoseFilter::new(&Params::default()).unwrap();
+    for k in 0..10 {
+        f.process(&good(k as f64 * 0.1)).unwrap();
+    }
+    let mut flipped = good(1.0);
+    let q = UnitQuaternion::new_normalize(flipped.pose.orientation);
+    flipped.pose = Pose::new(flipped.pose.position_m, q * sym);
+    assert!(matches!(f.process(&flipped), Err(Rejection::Gated { .. })));
+    let mut with_equivalents = flipped.clone();
+    with_equivalents.equivalent_poses = vec![flipped.pose, Pose::new(flipped.pose.position_m, q)];
+    assert!(matches!(
+        f.process(&with_equivalents),
+        Ok(Accepted::Updated { pose_index: 1, .. })
+    ));
+    assert_eq!(f.state_time_s(), Some(1.0));
+    // And the pose again (same stamp, now accepted): a duplicate.
+    assert!(matches!(
+        f.process(&flipped),
+        Err(Rejection::Duplicate { .. })
+    ));
+}
