@@ -268,6 +268,9 @@ impl Ctx<'_> {
     }
 }
 
+/// Hypotheses per model refined on the range points after the first verification pass.
+const REFINED_HYPOTHESES_PER_MODEL: usize = 3;
+
 struct Scored {
     pairings: Vec<Pairing>,
     fit: crate::fit::PoseFit,
@@ -431,7 +434,15 @@ impl Matcher {
             }
             scored.sort_by(|a, b| b.feature_score.total_cmp(&a.feature_score));
             let mut best: Option<ModelHypothesis> = None;
-            for s in scored.iter().take(p.verified_hypotheses_per_model) {
+            // Stage 1: verify the top hypotheses as fitted; stage 2: refine the best few on the points.
+            let mut order: Vec<usize> = (0..scored.len().min(p.verified_hypotheses_per_model)).collect();
+            if let Some(frame) = range {
+                let pre: Vec<f64> =
+                    order.iter().map(|&i| verify(model, &scored[i].fit.pose, frame, &returns, &vs).score).collect();
+                order.sort_by(|a, b| pre[*b].total_cmp(&pre[*a]));
+                order.truncate(REFINED_HYPOTHESES_PER_MODEL);
+            }
+            for s in order.iter().map(|&i| &scored[i]) {
                 let mut pose = s.fit.pose;
                 let mut cov = s.fit.covariance;
                 let (ver, verified) = match range {

@@ -225,7 +225,7 @@ mod tests {
         assert_relative_eq!(d.row(2).norm(), (120f64).to_radians().sin(), epsilon = 1e-12);
         // Orthonormalised: symmetric about the bisector of U and V, W along +z.
         let o = direction_cosines(r, &ThreePointLimits::default()).unwrap();
-        assert_relative_eq!(o.matrix().row(2), Vector3::z().transpose(), epsilon = 1e-12);
+        assert_relative_eq!(o.matrix().row(2).transpose(), Vector3::z(), epsilon = 1e-12);
         assert_relative_eq!((o.matrix() * o.matrix().transpose()), Matrix3::identity(), epsilon = 1e-12);
         let u = Vector3::new(d[(0, 0)], d[(0, 1)], d[(0, 2)]);
         let v = Vector3::new(d[(1, 0)], d[(1, 1)], d[(1, 2)]);

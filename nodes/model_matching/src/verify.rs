@@ -13,7 +13,7 @@
 //! | hit at `r̂` | return at `r < r̂ − tol` | occluded by something in front (neutral) |
 //! | hit at `r̂` | return at `r > r̂ + tol` | **violation**: the beam went through the model |
 //! | hit | no return | **missing** (dark surface or gated; weighted by `missing_return_weight`) |
-//! | miss | return | **unexplained** point |
+//! | miss | return within the model's bounding sphere | **unexplained** point (farther: something else, neutral) |
 //!
 //! `inlier_fraction = inliers / (inliers + violations + unexplained)` over the returns sample (the
 //! share of the object's points the model explains), `support = inliers / (inliers + violations +
@@ -157,6 +157,7 @@ pub fn verify(
     let origin_body = inv * Point3::origin();
     let o = parry3d::math::Point::new(origin_body.x as f32, origin_body.y as f32, origin_body.z as f32);
     let composite = CompositeShapeRef(&model.mesh);
+    let center = (pose * Point3::origin()).coords;
     let mut sum_sq = 0.0;
     let mut face_acc: Vec<(u16, usize, f64)> = Vec::new();
     let mut classify = |r: usize, c: usize, keep: bool, counts: &mut Counts, v: &mut Verification| {
@@ -190,7 +191,13 @@ pub fn verify(
                 }
             }
             (Some(_), None) => counts.missing += 1,
-            (None, Some(_)) => counts.unexplained += 1,
+            // A return the model does not explain counts against it only inside its bounding sphere:
+            // farther away it belongs to something else in the scene (occluder, background structure).
+            (None, Some(meas)) => {
+                if (d * meas - center).norm() <= model.bounding_radius_m + s.range_tolerance_m {
+                    counts.unexplained += 1;
+                }
+            }
             (None, None) => {}
         }
     };

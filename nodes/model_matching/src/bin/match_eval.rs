@@ -109,6 +109,11 @@ fn main() -> anyhow::Result<()> {
             set.len() - ok - wrong
         );
     }
+    if std::env::var_os("MATCH_EVAL_VERBOSE").is_some() {
+        for t in all.iter().filter(|t| t.visible_faces >= 3 && t.identified.as_deref() != Some(t.truth_model.as_str())) {
+            println!("miss: {} at {} m, {} faces: {} {:?}", t.truth_model, t.range_m, t.visible_faces, t.reason, t.candidates);
+        }
+    }
     println!("\n## Single-frame pose error of correct identifications (>= 3 visible faces)");
     println!("| model | range m | n | attitude median deg | attitude p95 deg | attitude max deg | position median % | position p95 % | reported 1-sigma median deg | time median ms |");
     println!("|---|---|---|---|---|---|---|---|---|---|");

@@ -1,0 +1,189 @@
+//! Behaviour of the matcher: explicit no-match results, tracking mode, symmetric models, malformed
+//! input, message conversion, occlusion.
+#![allow(clippy::unwrap_used)]
+mod common;
+
+use fts_msgs::std_msgs::Header;
+use model_matching::convert::{model_match_msg, pose_msg, scene_from_feature_map};
+use model_matching::evaluation::{pose_error, random_pose};
+use model_matching::scene::Scene;
+use model_matching::synthetic::SyntheticScanner;
+use model_matching::{Mode, Prediction};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn frame_of(id: &str, pose: &Isometry3<f64>, seed: u64) -> (Scene, model_matching::scene::RangeFrame) {
+    let m = common::matcher();
+    let model = m.models().iter().find(|x| x.id == id).unwrap();
+    let scanner = SyntheticScanner::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let f = scanner.render(model, pose, &mut rng);
+    let map = scanner.feature_map(model, pose, &f, &mut rng);
+    (scene_from_feature_map(&map).unwrap().0, f.range)
+}
+
+#[test]
+fn empty_feature_map_is_an_explicit_no_match() {
+    let m = common::matcher();
+    let out = m.match_frame(&Scene::default(), None, None);
+    assert!(!out.matched);
+    assert!(out.reason.contains("no surfaces"), "{}", out.reason);
+    let msg = model_match_msg(&out, Header::default(), 0.001);
+    assert!(!msg.matched && !msg.reason.is_empty() && msg.mode == "acquisition");
+    assert!(pose_msg(&out, Header::default()).is_none());
+}
+
+#[test]
+fn a_lone_plane_is_no_match_with_a_reason() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let pose = random_pose(&mut rng, 30.0, 0.02);
+    let (mut scene, _) = frame_of("box_satellite", &pose, 3);
+    scene.surfaces.truncate(1);
+    scene.edges.clear();
+    let out = common::matcher().match_frame(&scene, None, None);
+    assert!(!out.matched);
+    assert!(out.reason.contains("no consistent interpretation"), "{}", out.reason);
+    assert_eq!(out.candidates.len(), 4, "every model is scored");
+}
+
+#[test]
+fn matched_result_has_scores_for_every_model_runner_up_and_feature_points() {
+    let pose = Isometry3::from_parts(
+        Translation3::new(0.3, -0.2, 30.0),
+        UnitQuaternion::from_euler_angles(0.5, -0.4, 2.2),
+    );
+    let (scene, range) = frame_of("box_satellite", &pose, 4);
+    let m = common::matcher();
+    let out = m.match_frame(&scene, Some(&range), None);
+    assert!(out.matched, "{}", out.reason);
+    let b = out.best.as_ref().unwrap();
+    assert_eq!(b.model_id, "box_satellite");
+    assert_eq!(out.candidates.len(), 4);
+    let (runner, rs) = out.runner_up.clone().unwrap();
+    assert_ne!(runner, "box_satellite");
+    assert!(rs < b.score);
+    // Within the Table 1 accuracy at 30 m: 0.3 deg and 1 % of range.
+    let (att, pos) = pose_error(&b.equivalent_poses, &pose);
+    assert!(att < 0.3f64.to_radians(), "attitude error {} deg", att.to_degrees());
+    assert!(pos < 0.3, "position error {pos} m");
+    // Feature points are the model's, moved by the estimated pose.
+    let dock = b.feature_points.iter().find(|(n, _)| n == "docking_port").unwrap().1;
+    assert!((dock - pose * nalgebra::Point3::new(0.95, 0.0, 0.0)).norm() < 0.05);
+    // Covariance from the fit: symmetric, positive, not a constant.
+    let c = b.covariance;
+    assert!((c - c.transpose()).norm() < 1e-12 * c.norm().max(1.0));
+    assert!(c.symmetric_eigen().eigenvalues.iter().all(|l| *l > 0.0));
+    let msg = model_match_msg(&out, Header::default(), 0.01);
+    assert_eq!(msg.model_id, "box_satellite");
+    assert_eq!(msg.candidates.len(), 4);
+    assert!(!msg.correspondences.is_empty() && !msg.feature_points.is_empty());
+    assert_eq!(msg.equivalent_poses.len(), 1, "box_satellite has no symmetry");
+    let p = pose_msg(&out, Header::default()).unwrap();
+    assert!((p.pose.covariance[0] - c[(0, 0)]).abs() < 1e-15 && (p.pose.covariance[35] - c[(5, 5)]).abs() < 1e-15);
+}
+
+#[test]
+fn tracking_is_seeded_and_falls_back_to_acquisition() {
+    let pose = Isometry3::from_parts(
+        Translation3::new(-0.2, 0.1, 30.0),
+        UnitQuaternion::from_euler_angles(-1.0, 0.3, 0.7),
+    );
+    let (scene, range) = frame_of("box_satellite", &pose, 5);
+    let m = common::matcher();
+    let near = Isometry3::from_parts(
+        Translation3::from(pose.translation.vector + Vector3::new(0.05, 0.02, -0.04)),
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.02) * pose.rotation,
+    );
+    let out = m.match_frame(&scene, Some(&range), Some(&Prediction { model_id: "box_satellite".into(), scanner_from_target: near }));
+    assert!(out.matched && out.mode == Mode::Tracking, "{}", out.reason);
+    let (att, _) = pose_error(&out.best.as_ref().unwrap().equivalent_poses, &pose);
+    assert!(att < 0.3f64.to_radians());
+    // A prediction 90 degrees off gates every face out: tracking fails, acquisition recovers.
+    let far = Isometry3::from_parts(pose.translation, UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 1.57) * pose.rotation);
+    let out = m.match_frame(&scene, Some(&range), Some(&Prediction { model_id: "box_satellite".into(), scanner_from_target: far }));
+    assert!(out.matched && out.mode == Mode::Acquisition, "{}", out.reason);
+}
+
+#[test]
+fn symmetric_strut_reports_every_equivalent_pose() {
+    let pose = Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, 10.0),
+        UnitQuaternion::from_euler_angles(0.9, 0.6, 0.2),
+    );
+    let (scene, range) = frame_of("truss_strut", &pose, 6);
+    let out = common::matcher().match_frame(&scene, Some(&range), None);
+    assert!(out.matched, "{}", out.reason);
+    let b = out.best.unwrap();
+    assert_eq!(b.model_id, "truss_strut");
+    let m = common::matcher();
+    let model = m.models().iter().find(|x| x.id == "truss_strut").unwrap();
+    assert!(model.symmetry.len() >= 4, "at least C4 about the strut axis");
+    assert_eq!(b.equivalent_poses.len(), model.symmetry.len());
+    for (e, s) in b.equivalent_poses.iter().zip(&model.symmetry) {
+        let rel = b.pose.rotation.inverse() * e.rotation;
+        assert!(rel.angle_to(s) < 1e-9);
+        assert!((e.translation.vector - b.pose.translation.vector).norm() < 1e-12);
+    }
+    // The truth is one of them, within the 10 m accuracy.
+    let (att, _) = pose_error(&b.equivalent_poses, &pose);
+    assert!(att < 1f64.to_radians(), "{} deg", att.to_degrees());
+}
+
+#[test]
+fn partial_occlusion_still_matches() {
+    let pose = Isometry3::from_parts(
+        Translation3::new(0.2, 0.0, 30.0),
+        UnitQuaternion::from_euler_angles(0.3, 0.8, -0.5),
+    );
+    let (scene, mut range) = frame_of("box_satellite", &pose, 7);
+    // An occluder in front of the left third of the image: returns at 20 m there.
+    let w = range.width;
+    let mut hidden = 0;
+    for r in 0..range.height {
+        for c in 0..w / 2 {
+            let v = &mut range.range_m[r * w + c];
+            if v.is_finite() {
+                hidden += 1;
+            }
+            *v = 20.0;
+        }
+    }
+    assert!(hidden > 0);
+    // The segmentation would not report the hidden surfaces: keep those whose centroid is right.
+    let mut scene = scene;
+    scene.surfaces.retain(|s| s.centroid.x / s.centroid.z > 0.0);
+    let ids: Vec<u32> = scene.surfaces.iter().map(|s| s.id).collect();
+    scene.edges.retain(|e| ids.contains(&e.surface_a) && ids.contains(&e.surface_b));
+    let out = common::matcher().match_frame(&scene, Some(&range), None);
+    if scene.surfaces.len() >= 2 {
+        assert!(out.matched, "{}", out.reason);
+        assert_eq!(out.best.unwrap().model_id, "box_satellite");
+    }
+}
+
+#[test]
+fn malformed_surfaces_are_skipped_and_counted() {
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let pose = random_pose(&mut rng, 30.0, 0.02);
+    let m = common::matcher();
+    let model = m.models().iter().find(|x| x.id == "box_satellite").unwrap();
+    let scanner = SyntheticScanner::default();
+    let f = scanner.render(model, &pose, &mut rng);
+    let mut map = scanner.feature_map(model, &pose, &f, &mut rng);
+    let n = map.surfaces.len();
+    map.surfaces[0].parameters[0] = f64::NAN;
+    map.surfaces[1].parameters.pop();
+    let (scene, report) = scene_from_feature_map(&map).unwrap();
+    assert_eq!(scene.surfaces.len(), n - 2);
+    assert_eq!(report.skipped_surfaces.len(), 2);
+    assert!(report.skipped_surfaces[1].1.contains("parameters"), "{:?}", report.skipped_surfaces);
+    map.surfaces[3].id = map.surfaces[2].id;
+    assert!(scene_from_feature_map(&map).is_err());
+}
+
+#[test]
+fn unknown_model_ids_are_rejected() {
+    let e = model_matching::prepare_library(&common::library(), &["nope".into()]).unwrap_err();
+    assert!(e.to_string().contains("nope") && e.to_string().contains("box_satellite"), "{e}");
+}
