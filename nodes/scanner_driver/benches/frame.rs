@@ -2,6 +2,8 @@
 //! parameters, seeded) at four points of the approach: 100 m (t = 0 s, few pixels hit), 30 m
 //! (t = 100 s), 5 m (t = 300 s, ~80 % hit) and 3 m (t = 550 s, every pixel hits).
 //! Throughput is in simulated returns (pixels) per second; hits are printed once per case.
+#![allow(missing_docs)] // criterion_group! generates undocumented items
+
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use scanner_driver::scenario::Scenario;
 use scanner_driver::{ScannerParams, Simulator};

@@ -57,10 +57,23 @@ fn imu_attitude(m: &Imu) -> Result<([f64; 4], [f64; 3]), &'static str> {
     if m.orientation_covariance[0] == -1.0 {
         return Err("rejected.imu.no_orientation");
     }
-    let q = [m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w];
-    let w = [m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z];
+    let q = [
+        m.orientation.x,
+        m.orientation.y,
+        m.orientation.z,
+        m.orientation.w,
+    ];
+    let w = [
+        m.angular_velocity.x,
+        m.angular_velocity.y,
+        m.angular_velocity.z,
+    ];
     // An unknown angular velocity (covariance[0] = -1) is taken as zero rate.
-    let w = if m.angular_velocity_covariance[0] == -1.0 { [0.0; 3] } else { w };
+    let w = if m.angular_velocity_covariance[0] == -1.0 {
+        [0.0; 3]
+    } else {
+        w
+    };
     Ok((q, w))
 }
 
@@ -68,22 +81,41 @@ fn main() -> ExitCode {
     fts_node::main::<Params, _, _>("scanner_driver", |mut node| async move {
         let p = node.params().0;
         let scenario_path = resolve_scenario(&p.scenario_file);
-        let scenario = Scenario::load(&scenario_path).with_context(|| format!("scenario_file = {}", p.scenario_file))?;
+        let scenario = Scenario::load(&scenario_path)
+            .with_context(|| format!("scenario_file = {}", p.scenario_file))?;
         let sim = Simulator::new(p.clone(), scenario)?;
         let scan_duration = sim.raster().scan_duration_s;
         let mut backend: Box<dyn ScannerBackend> = Box::new(SimulatedScanner::new(sim));
-        tracing::info!("scanner_driver: backend {}, {}x{} at {} Hz", backend.name(), p.width, p.height, p.frame_rate_hz);
+        tracing::info!(
+            "scanner_driver: backend {}, {}x{} at {} Hz",
+            backend.name(),
+            p.width,
+            p.height,
+            p.frame_rate_hz
+        );
 
         let range_pub = node.publisher::<Image>("scanner/range", Qos::Sensor)?;
         let refl_pub = node.publisher::<Image>("scanner/reflectance", Qos::Sensor)?;
         let sigma_pub = node.publisher::<Image>("scanner/range_sigma", Qos::Sensor)?;
         // Reliable: matches both best-effort and reliable subscribers.
         let info_pub = node.publisher::<ScanInfo>("scanner/scan_info", Qos::State)?;
-        let points_pub = if p.publish_points { Some(node.publisher::<PointCloud2>("scanner/points", Qos::Sensor)?) } else { None };
+        let points_pub = if p.publish_points {
+            Some(node.publisher::<PointCloud2>("scanner/points", Qos::Sensor)?)
+        } else {
+            None
+        };
         let truth_pub = node.publisher::<Odometry>("sim/target_truth", Qos::State)?;
         let labels_pub = node.publisher::<Image>("sim/labels", Qos::Sensor)?;
-        let tf_pub = if p.publish_tf { Some(node.tf_publisher()?) } else { None };
-        let imu_sub = if p.attitude_source == "imu" { Some(node.subscription::<Imu>(&p.imu_topic, Qos::Sensor)?) } else { None };
+        let tf_pub = if p.publish_tf {
+            Some(node.tf_publisher()?)
+        } else {
+            None
+        };
+        let imu_sub = if p.attitude_source == "imu" {
+            Some(node.subscription::<Imu>(&p.imu_topic, Qos::Sensor)?)
+        } else {
+            None
+        };
         let diagnostics = node.diagnostics();
         diagnostics.set("backend", backend.name());
         diagnostics.set("attitude_source", &p.attitude_source);
@@ -92,15 +124,27 @@ fn main() -> ExitCode {
         let start_ros = node.now();
         let start = Instant::now();
         // Latched static TF; the publisher lives as long as the loop below.
-        let tf_static = if p.publish_tf { Some(node.tf_static_publisher()?) } else { None };
+        let tf_static = if p.publish_tf {
+            Some(node.tf_static_publisher()?)
+        } else {
+            None
+        };
         if let Some(ts) = &tf_static {
             let m = &p.scanner_mount_xyz_m;
             let r = &p.scanner_mount_rpy_rad;
-            ts.publish(static_transforms(start_ros, &p.frames, [m[0], m[1], m[2]], [r[0], r[1], r[2]]))?;
+            ts.publish(static_transforms(
+                start_ros,
+                &p.frames,
+                [m[0], m[1], m[2]],
+                [r[0], r[1], r[2]],
+            ))?;
         }
         let period = Duration::from_secs_f64(1.0 / p.frame_rate_hz);
         // A frame is published when its scan has finished: the first at start + scan duration.
-        let mut tick = tokio::time::interval_at(tokio::time::Instant::now() + Duration::from_secs_f64(scan_duration), period);
+        let mut tick = tokio::time::interval_at(
+            tokio::time::Instant::now() + Duration::from_secs_f64(scan_duration),
+            period,
+        );
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         let mut last_start: Option<f64> = None;
         loop {

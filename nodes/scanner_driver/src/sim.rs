@@ -57,6 +57,15 @@ struct TriInfo {
     reflectivity: f64,
 }
 
+/// The nearest return of a pixel: range [m], triangle, sun and look direction in the body frame.
+struct Hit {
+    range: f64,
+    info: TriInfo,
+    sun: Vector3<f64>,
+    retro_gain: Option<f64>,
+    dir: Vector3<f64>,
+}
+
 struct RayObject {
     mesh: TriMesh,
     tris: Vec<TriInfo>,
@@ -161,6 +170,10 @@ impl Frame {
 
     /// 3D point of pixel (i, j) in the optical frame at the stamp (platform motion during the scan
     /// corrected with the row's `row_reference_from_scanner`), or `None` where the range is invalid.
+    ///
+    /// The correction is a rotation (the `ScanInfo` contract): the displacement of the scanner on its
+    /// lever arm about base_link (|ω| × 0.75 m × |t − stamp|, 0.1 mm at 3 mrad/s) and the rotation
+    /// within one row are not corrected.
     pub fn point(&self, i: usize, j: usize) -> Option<Point3<f64>> {
         let r = self.range_m[self.index(i, j)];
         if r.is_nan() {
@@ -433,15 +446,14 @@ impl Simulator {
                     }
                 }
                 // Nearest hit over objects: (range, tri info, sun in body, retro gain).
-                let mut best: Option<(f64, TriInfo, Vector3<f64>, Option<f64>, Vector3<f64>)> =
-                    None;
+                let mut best: Option<Hit> = None;
                 for (k, obj) in self.objects.iter().enumerate() {
                     let p = &poses[k];
                     let o = p.o0 + p.d_o * s;
                     let dir = (p.r0 * d + p.d_r * d * s).normalize();
                     let v = obj.center - o;
                     let tca = v.dot(&dir);
-                    let limit = best.map_or(max_r, |b| b.0);
+                    let limit = best.as_ref().map_or(max_r, |b| b.range);
                     if tca + obj.radius < 0.0
                         || tca - obj.radius > limit
                         || v.norm_squared() - tca * tca > obj.radius * obj.radius
@@ -491,13 +503,32 @@ impl Simulator {
                             },
                             |x| x.1,
                         );
-                        best = Some((t, info, p.sun, Some(gain), dir));
+                        best = Some(Hit {
+                            range: t,
+                            info,
+                            sun: p.sun,
+                            retro_gain: Some(gain),
+                            dir,
+                        });
                     } else if let Some((r, info)) = surface {
-                        best = Some((r, info, p.sun, None, dir));
+                        best = Some(Hit {
+                            range: r,
+                            info,
+                            sun: p.sun,
+                            retro_gain: None,
+                            dir,
+                        });
                     }
                 }
                 let idx = i * w + j;
-                let Some((r, info, sun, retro, dir)) = best else {
+                let Some(Hit {
+                    range: r,
+                    info,
+                    sun,
+                    retro_gain: retro,
+                    dir,
+                }) = best
+                else {
                     stats.no_return_pixels += 1;
                     continue;
                 };

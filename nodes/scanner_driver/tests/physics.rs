@@ -370,3 +370,61 @@ fn the_hemisphere_raster_sees_objects_all_around() {
         );
     }
 }
+
+#[test]
+fn imu_attitude_drives_the_platform_through_the_backend_trait() {
+    use scanner_driver::backend::{ScannerBackend, SimulatedScanner};
+    let sc = scene(
+        "imu",
+        &[("wall", &wall_model(0.5))],
+        &wall_scenario(10.0, ""),
+    );
+    let mut p = params(96, 96);
+    p.attitude_source = "imu".into();
+    p.modulation.mode = "docking".into();
+    let mut b = SimulatedScanner::new(Simulator::new(p, sc).unwrap());
+    assert!(
+        !b.acquire(0.0).unwrap().stats.attitude_available,
+        "no Imu yet"
+    );
+    // Yawing at 0.3 rad/s, sampled at 100 Hz.
+    for k in 0..300 {
+        let t = k as f64 * 0.01;
+        let q = nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3 * t);
+        b.platform_attitude(t, [q.i, q.j, q.k, q.w], [0.0, 0.0, 0.3])
+            .unwrap();
+    }
+    assert!(
+        b.platform_attitude(1.0, [0.0, 0.0, 0.0, 0.0], [0.0; 3])
+            .is_err(),
+        "bad samples are refused"
+    );
+    let f = b.acquire(1.0).unwrap();
+    assert!(f.stats.attitude_available);
+    assert!((f.odom_from_base_link.euler_angles().2 - 0.3 * f.stamp_s).abs() < 1e-9);
+    // The first row was measured half a scan before the stamp: its reference rotation is the yaw
+    // over that interval.
+    let dt = f.raster.pixel_time_offset_s(0, 48);
+    assert!((f.row_reference_from_scanner[0].angle() - 0.3 * dt.abs()).abs() < 1e-9);
+    let target_from_optical = f.truth.optical_from_target.inverse();
+    let mut n = 0;
+    for i in 0..96 {
+        for j in 0..96 {
+            if let Some(pt) = f.point(i, j) {
+                let q = target_from_optical * pt;
+                let k = f.index(i, j);
+                let intra_row = 0.3 * 0.5 * f.raster.dwell_s * 96.0 * f.range_m[k] as f64;
+                let lever = 0.3 * 0.75 * f.raster.pixel_time_offset_s(i, j).abs();
+                assert!(
+                    (q.x - 0.5).abs() < 5.0 * f.range_sigma_m[k] as f64 + intra_row + lever + 1e-5,
+                    "({i},{j}) off by {} σ {} label {}",
+                    q.x - 0.5,
+                    f.range_sigma_m[k],
+                    f.labels[k]
+                );
+                n += 1;
+            }
+        }
+    }
+    assert!(n > 5000);
+}
