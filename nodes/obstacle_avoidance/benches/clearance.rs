@@ -10,18 +10,25 @@ use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::Point3;
-use obstacle_avoidance::{CheckConfig, Checker, JointPositions, MeshResolver, ObstacleIndex, RobotModel, SelfFilter};
+use obstacle_avoidance::{
+    CheckConfig, Checker, JointPositions, MeshResolver, ObstacleIndex, RobotModel, SelfFilter,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 fn center(v: [i32; 3]) -> Point3<f32> {
-    Point3::new((v[0] as f32 + 0.5) * 0.05, (v[1] as f32 + 0.5) * 0.05, (v[2] as f32 + 0.5) * 0.05)
+    Point3::new(
+        (v[0] as f32 + 0.5) * 0.05,
+        (v[1] as f32 + 0.5) * 0.05,
+        (v[2] as f32 + 0.5) * 0.05,
+    )
 }
 
 fn bench(c: &mut Criterion) {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../urdf/fts_telerobot.urdf");
     let model = RobotModel::load(&p, &MeshResolver::for_urdf_file(&p)).expect("URDF");
-    let checker = Checker::new(model.clone(), "base_link", CheckConfig::default()).expect("checker");
+    let checker =
+        Checker::new(model.clone(), "base_link", CheckConfig::default()).expect("checker");
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     // Configurations: arms moved within +-0.6 rad of straight ahead (the working posture).
     let configs: Vec<JointPositions> = (0..64)
@@ -51,7 +58,11 @@ fn bench(c: &mut Criterion) {
     let mut clutter = Vec::with_capacity(50_000);
     let mut seen = std::collections::HashSet::new();
     while clutter.len() < 50_000 {
-        let v = [rng.random_range(-20..80), rng.random_range(-50..50), rng.random_range(-40..40)];
+        let v = [
+            rng.random_range(-20..80),
+            rng.random_range(-50..50),
+            rng.random_range(-40..40),
+        ];
         let pc = center(v);
         if seen.insert(v) && !filter.contains(&pc) {
             clutter.push(pc);

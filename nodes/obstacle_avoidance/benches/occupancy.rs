@@ -9,7 +9,9 @@ use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::{UnitQuaternion, Vector3};
-use obstacle_avoidance::{MeshResolver, OccupancyConfig, OccupancyMap, RangeScan, RobotModel, SelfFilter};
+use obstacle_avoidance::{
+    MeshResolver, OccupancyConfig, OccupancyMap, RangeScan, RobotModel, SelfFilter,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -18,17 +20,29 @@ const H: usize = 256;
 
 fn angles() -> (Vec<f64>, Vec<f64>) {
     let half = 45f64.to_radians();
-    let az = (0..W).map(|j| -half + 2.0 * half * (j as f64 + 0.5) / W as f64).collect();
-    let el = (0..H).map(|i| half - 2.0 * half * (i as f64 + 0.5) / H as f64).collect();
+    let az = (0..W)
+        .map(|j| -half + 2.0 * half * (j as f64 + 0.5) / W as f64)
+        .collect();
+    let el = (0..H)
+        .map(|i| half - 2.0 * half * (i as f64 + 0.5) / H as f64)
+        .collect();
     (az, el)
 }
 
 fn structured(az: &[f64], el: &[f64]) -> Vec<f32> {
-    let spheres = [(Vector3::new(0.3, -0.2, 2.0), 0.5), (Vector3::new(-0.6, 0.3, 1.5), 0.3), (Vector3::new(0.8, 0.4, 3.0), 0.8)];
+    let spheres = [
+        (Vector3::new(0.3, -0.2, 2.0), 0.5),
+        (Vector3::new(-0.6, 0.3, 1.5), 0.3),
+        (Vector3::new(0.8, 0.4, 3.0), 0.8),
+    ];
     let mut r = vec![5.0f32; W * H];
     for i in 0..H {
         for j in 0..W {
-            let d = Vector3::new(el[i].cos() * az[j].sin(), -el[i].sin(), el[i].cos() * az[j].cos());
+            let d = Vector3::new(
+                el[i].cos() * az[j].sin(),
+                -el[i].sin(),
+                el[i].cos() * az[j].cos(),
+            );
             let mut best = 5.0f64;
             for (c, rad) in &spheres {
                 let b = -d.dot(c);
@@ -53,12 +67,16 @@ fn bench(c: &mut Criterion) {
     let opt = poses[model.link_index("scanner_optical_frame").expect("frame")];
     let filter = SelfFilter::new(&model, &poses, 0.05);
     let (az, el) = angles();
-    let rowq: Vec<UnitQuaternion<f64>> =
-        (0..H).map(|i| UnitQuaternion::from_euler_angles(0.0, (i as f64 - 128.0) * 1e-4, 0.0)).collect();
+    let rowq: Vec<UnitQuaternion<f64>> = (0..H)
+        .map(|i| UnitQuaternion::from_euler_angles(0.0, (i as f64 - 128.0) * 1e-4, 0.0))
+        .collect();
     let sigma = vec![0.01f32; W * H];
     let mut rng = ChaCha8Rng::seed_from_u64(42);
     let random: Vec<f32> = (0..W * H).map(|_| rng.random_range(1.0..5.0)).collect();
-    let scenes = [("structured", structured(&az, &el)), ("random_1_5m", random)];
+    let scenes = [
+        ("structured", structured(&az, &el)),
+        ("random_1_5m", random),
+    ];
     let mut g = c.benchmark_group("occupancy_insert");
     g.throughput(Throughput::Elements((W * H) as u64));
     g.sample_size(20);
@@ -78,7 +96,10 @@ fn bench(c: &mut Criterion) {
                     row_reference_from_scanner: &rowq,
                     stamp_s: stamp,
                 };
-                black_box(map.insert_scan(black_box(&scan), &opt, &filter).expect("scan"))
+                black_box(
+                    map.insert_scan(black_box(&scan), &opt, &filter)
+                        .expect("scan"),
+                )
             })
         });
     }

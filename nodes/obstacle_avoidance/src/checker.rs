@@ -140,7 +140,9 @@ fn link_pair_distance(
         let ia = pa * sa.link_from_shape;
         for sb in &lb.shapes {
             let ib = pb * sb.link_from_shape;
-            if let Some(d) = crate::distance::shape_distance(&ia, sa.shape.as_ref(), &ib, sb.shape.as_ref()) {
+            if let Some(d) =
+                crate::distance::shape_distance(&ia, sa.shape.as_ref(), &ib, sb.shape.as_ref())
+            {
                 if best.as_ref().is_none_or(|x| d < x.0) {
                     best = Some((d, ia, sa.shape.as_ref(), ib, sb.shape.as_ref()));
                 }
@@ -148,8 +150,10 @@ fn link_pair_distance(
         }
     }
     let (d, ia, sa, ib, sb) = best?;
-    let (p1, p2) = crate::distance::closest_pair(&ia, sa, &ib, sb, d)
-        .unwrap_or((Point3::from(ia.translation.vector), Point3::from(ib.translation.vector)));
+    let (p1, p2) = crate::distance::closest_pair(&ia, sa, &ib, sb, d).unwrap_or((
+        Point3::from(ia.translation.vector),
+        Point3::from(ib.translation.vector),
+    ));
     Some((d.max(0.0), p1, p2))
 }
 
@@ -248,7 +252,11 @@ impl ClearanceReport {
         self.links
             .iter()
             .chain(&self.self_collisions)
-            .max_by(|a, b| a.status.cmp(&b.status).then(b.distance_m.total_cmp(&a.distance_m)))
+            .max_by(|a, b| {
+                a.status
+                    .cmp(&b.status)
+                    .then(b.distance_m.total_cmp(&a.distance_m))
+            })
     }
 }
 
@@ -308,11 +316,13 @@ pub struct Checker {
 impl Checker {
     /// Builds the checker. `base` is the report frame (normally `base_link`).
     pub fn new(model: RobotModel, base_frame: &str, cfg: CheckConfig) -> Result<Self> {
-        let base = model.link_index(base_frame).ok_or_else(|| Error::UnknownFrame {
-            frame: base_frame.to_owned(),
-            parameter: "base_frame",
-            robot: model.name().to_owned(),
-        })?;
+        let base = model
+            .link_index(base_frame)
+            .ok_or_else(|| Error::UnknownFrame {
+                frame: base_frame.to_owned(),
+                parameter: "base_frame",
+                robot: model.name().to_owned(),
+            })?;
         let acm = AllowedCollisionMatrix::from_model(&model, cfg.self_stop_margin_m);
         let geom_links: Vec<usize> = (0..model.links().len())
             .filter(|&l| !model.links()[l].shapes.is_empty())
@@ -400,7 +410,12 @@ impl Checker {
     }
 
     /// Full check at configuration `q` against `index`.
-    pub fn check(&self, index: &ObstacleIndex, q: &JointPositions, unknown_as_occupied: bool) -> ClearanceReport {
+    pub fn check(
+        &self,
+        index: &ObstacleIndex,
+        q: &JointPositions,
+        unknown_as_occupied: bool,
+    ) -> ClearanceReport {
         let poses = self.link_poses(q);
         self.check_poses(index, &poses, unknown_as_occupied)
     }
@@ -436,7 +451,12 @@ impl Checker {
                     distance_m: f64::INFINITY,
                     point_on_link: nan,
                     point_on_obstacle: nan,
-                    obstacle: if unknown_as_occupied { "unknown" } else { "occupancy" }.to_owned(),
+                    obstacle: if unknown_as_occupied {
+                        "unknown"
+                    } else {
+                        "occupancy"
+                    }
+                    .to_owned(),
                     self_collision: false,
                 },
             };
@@ -449,13 +469,21 @@ impl Checker {
             let n = self.model.links().len();
             let mut best: Vec<Option<(f64, Point3<f64>, Point3<f64>, usize)>> = vec![None; n];
             let mut involved = vec![false; n];
-            let sq = self.cfg.query_radius_m.min(self.cfg.self_warning_margin_m.max(self.cfg.self_stop_margin_m) * 2.0);
+            let sq = self.cfg.query_radius_m.min(
+                self.cfg
+                    .self_warning_margin_m
+                    .max(self.cfg.self_stop_margin_m)
+                    * 2.0,
+            );
             let spheres: Vec<Option<(Point3<f64>, f64)>> = self
                 .model
                 .links()
                 .iter()
                 .zip(poses)
-                .map(|(l, p)| l.bounding_sphere.map(|b| (p * b.center.cast::<f64>(), f64::from(b.radius))))
+                .map(|(l, p)| {
+                    l.bounding_sphere
+                        .map(|b| (p * b.center.cast::<f64>(), f64::from(b.radius)))
+                })
                 .collect();
             for &(a, b) in &self.pairs {
                 involved[a] = true;
@@ -488,7 +516,11 @@ impl Checker {
                 self_collisions.push(match best[l] {
                     Some((d, pl, po, other)) => LinkClearance {
                         link_name: name,
-                        status: self.status(d, self.cfg.self_warning_margin_m, self.cfg.self_stop_margin_m),
+                        status: self.status(
+                            d,
+                            self.cfg.self_warning_margin_m,
+                            self.cfg.self_stop_margin_m,
+                        ),
                         distance_m: d,
                         point_on_link: pl,
                         point_on_obstacle: po,
@@ -573,7 +605,9 @@ impl Checker {
                 return bad(format!("unknown joint '{n}'"));
             };
             if !self.model.joints()[ji].is_independent() {
-                return bad(format!("joint '{n}' is fixed or a mimic joint and cannot be commanded"));
+                return bad(format!(
+                    "joint '{n}' is fixed or a mimic joint and cannot be commanded"
+                ));
             }
             if idx.contains(&ji) {
                 return bad(format!("joint '{n}' listed twice"));
@@ -584,19 +618,32 @@ impl Checker {
         let mut prev_t = f64::NEG_INFINITY;
         for (k, p) in traj.points.iter().enumerate() {
             if p.positions.len() != idx.len() {
-                return bad(format!("point {k} has {} positions for {} joints", p.positions.len(), idx.len()));
+                return bad(format!(
+                    "point {k} has {} positions for {} joints",
+                    p.positions.len(),
+                    idx.len()
+                ));
             }
             if !p.time_from_start_s.is_finite() || p.time_from_start_s < 0.0 {
-                return bad(format!("point {k} time_from_start {} s is not finite and >= 0", p.time_from_start_s));
+                return bad(format!(
+                    "point {k} time_from_start {} s is not finite and >= 0",
+                    p.time_from_start_s
+                ));
             }
             if p.time_from_start_s <= prev_t {
-                return bad(format!("point {k} time_from_start {} s does not increase", p.time_from_start_s));
+                return bad(format!(
+                    "point {k} time_from_start {} s does not increase",
+                    p.time_from_start_s
+                ));
             }
             prev_t = p.time_from_start_s;
             let mut q = current.clone();
             for (&ji, &v) in idx.iter().zip(&p.positions) {
                 if !v.is_finite() {
-                    return bad(format!("point {k} position of '{}' is {v}", self.model.joints()[ji].name));
+                    return bad(format!(
+                        "point {k} position of '{}' is {v}",
+                        self.model.joints()[ji].name
+                    ));
                 }
                 q.0[ji] = v;
             }
@@ -654,7 +701,12 @@ impl Checker {
             let (tb, qb) = (&w[1].0, &w[1].1);
             for i in 1..=n {
                 let s = i as f64 / n as f64;
-                let q = JointPositions(qa.0.iter().zip(&qb.0).map(|(a, b)| a + s * (b - a)).collect());
+                let q = JointPositions(
+                    qa.0.iter()
+                        .zip(&qb.0)
+                        .map(|(a, b)| a + s * (b - a))
+                        .collect(),
+                );
                 if let Some(v) = check_at(ta + s * (tb - ta), &q) {
                     return Ok(v);
                 }

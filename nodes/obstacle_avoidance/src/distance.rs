@@ -150,10 +150,19 @@ impl ObstacleIndex {
         let bsize = res * BRICK as f32;
         let h = Vector3::repeat(idx.half);
         let in_region = |u: &UnknownSpace<'_>, c: &Point3<f32>| {
-            c.x >= u.min.x && c.y >= u.min.y && c.z >= u.min.z && c.x <= u.max.x && c.y <= u.max.y && c.z <= u.max.z
+            c.x >= u.min.x
+                && c.y >= u.min.y
+                && c.z >= u.min.z
+                && c.x <= u.max.x
+                && c.y <= u.max.y
+                && c.z <= u.max.z
         };
         let brick_box = |bk: [i32; 3]| {
-            let mn = Point3::new(bk[0] as f32 * bsize, bk[1] as f32 * bsize, bk[2] as f32 * bsize);
+            let mn = Point3::new(
+                bk[0] as f32 * bsize,
+                bk[1] as f32 * bsize,
+                bk[2] as f32 * bsize,
+            );
             (mn, mn + Vector3::repeat(bsize))
         };
         let push_brick = |idx: &mut ObstacleIndex, bk: [i32; 3], cells: &[(Point3<f32>, bool)]| {
@@ -203,7 +212,12 @@ impl ObstacleIndex {
             let bk = bv.coords();
             let (bmin, bmax) = brick_box(bk);
             let region = unknown.filter(|u| {
-                bmax.x >= u.min.x && bmax.y >= u.min.y && bmax.z >= u.min.z && bmin.x <= u.max.x && bmin.y <= u.max.y && bmin.z <= u.max.z
+                bmax.x >= u.min.x
+                    && bmax.y >= u.min.y
+                    && bmax.z >= u.min.z
+                    && bmin.x <= u.max.x
+                    && bmin.y <= u.max.y
+                    && bmin.z <= u.max.z
             });
             if region.is_none() && !bv.may_hold_occupied() {
                 return;
@@ -462,9 +476,18 @@ pub(crate) fn closest_pair(
 /// Euclidean distance when the closest features are edges or vertices (it overestimated the distance
 /// by up to a centimetre in our brute-force tests); cuboid pairs therefore go through GJK like every
 /// other convex pair.
-pub(crate) fn shape_distance(iso1: &Iso32, g1: &dyn Shape, iso2: &Iso32, g2: &dyn Shape) -> Option<f32> {
+pub(crate) fn shape_distance(
+    iso1: &Iso32,
+    g1: &dyn Shape,
+    iso2: &Iso32,
+    g2: &dyn Shape,
+) -> Option<f32> {
     if let (Some(c1), Some(c2)) = (g1.as_cuboid(), g2.as_cuboid()) {
-        return Some(query::details::distance_support_map_support_map(&iso1.inv_mul(iso2), c1, c2));
+        return Some(query::details::distance_support_map_support_map(
+            &iso1.inv_mul(iso2),
+            c1,
+            c2,
+        ));
     }
     query::distance(iso1, g1, iso2, g2).ok()
 }

@@ -63,7 +63,9 @@ pub enum Error {
         reason: String,
     },
     /// A joint type we do not model (floating, planar, spherical).
-    #[error("joint '{joint}' has unsupported type '{kind}' (supported: revolute, continuous, prismatic, fixed)")]
+    #[error(
+        "joint '{joint}' has unsupported type '{kind}' (supported: revolute, continuous, prismatic, fixed)"
+    )]
     UnsupportedJoint {
         /// The joint.
         joint: String,
@@ -99,7 +101,10 @@ pub enum Error {
         reason: String,
     },
     /// A collision mesh file that cannot be found.
-    #[error("link '{link}': mesh '{filename}' not found (tried: {})", display_paths(tried))]
+    #[error(
+        "link '{link}': mesh '{filename}' not found (tried: {})",
+        display_paths(tried)
+    )]
     MissingMesh {
         /// The link.
         link: String,
@@ -146,7 +151,7 @@ pub enum Error {
     #[error("trajectory: {0}")]
     InvalidTrajectory(String),
     /// A parameter outside its allowed range.
-    #[error("parameter {name} = {value}: {allowed}")]
+    #[error("{name} = {value}: must be {allowed}")]
     InvalidParameter {
         /// Parameter name.
         name: &'static str,

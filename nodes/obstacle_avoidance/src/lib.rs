@@ -46,7 +46,10 @@ pub fn find_upwards(path: &Path, start: &Path) -> Option<PathBuf> {
     if path.is_absolute() {
         return path.is_file().then(|| path.to_path_buf());
     }
-    start.ancestors().map(|d| d.join(path)).find(|p| p.is_file())
+    start
+        .ancestors()
+        .map(|d| d.join(path))
+        .find(|p| p.is_file())
 }
 
 /// Counters of the node state for `/diagnostics`.
@@ -97,11 +100,14 @@ impl ObstacleAvoidance {
     /// Invalid parameters, or `base_frame` / `scanner_frame` not links of the model.
     pub fn new(model: RobotModel, params: Params) -> Result<Self> {
         params.validate()?;
-        let scanner = model.link_index(&params.scanner_frame).ok_or_else(|| Error::UnknownFrame {
-            frame: params.scanner_frame.clone(),
-            parameter: "scanner_frame",
-            robot: model.name().to_owned(),
-        })?;
+        let scanner =
+            model
+                .link_index(&params.scanner_frame)
+                .ok_or_else(|| Error::UnknownFrame {
+                    frame: params.scanner_frame.clone(),
+                    parameter: "scanner_frame",
+                    robot: model.name().to_owned(),
+                })?;
         let joints = JointStateTracker::new(&model);
         let checker = Checker::new(model, &params.base_frame, params.check_config())?;
         Ok(Self {
@@ -119,10 +125,11 @@ impl ObstacleAvoidance {
     /// `params.package_paths` and `extra_roots` (e.g. `AMENT_PREFIX_PATH` entries) for `package://`.
     pub fn load(params: Params, cwd: &Path, extra_roots: &[PathBuf]) -> Result<Self> {
         params.validate()?;
-        let path = find_upwards(Path::new(&params.urdf_path), cwd).ok_or_else(|| Error::UrdfRead {
-            path: PathBuf::from(&params.urdf_path),
-            message: format!("not found in {} or any directory above it", cwd.display()),
-        })?;
+        let path =
+            find_upwards(Path::new(&params.urdf_path), cwd).ok_or_else(|| Error::UrdfRead {
+                path: PathBuf::from(&params.urdf_path),
+                message: format!("not found in {} or any directory above it", cwd.display()),
+            })?;
         let mut resolver = MeshResolver::for_urdf_file(&path);
         for (n, d) in params.packages() {
             resolver = resolver.with_package(n, d);
@@ -154,7 +161,11 @@ impl ObstacleAvoidance {
     }
 
     /// Merges a JointState message.
-    pub fn update_joint_state(&mut self, names: &[String], positions: &[f64]) -> Result<UpdateSummary> {
+    pub fn update_joint_state(
+        &mut self,
+        names: &[String],
+        positions: &[f64],
+    ) -> Result<UpdateSummary> {
         let model = self.checker.model();
         self.joints.update(model, names, positions)
     }
@@ -172,7 +183,11 @@ impl ObstacleAvoidance {
     /// Integrates a range scan at the current joint state.
     pub fn insert_scan(&mut self, scan: &RangeScan<'_>) -> Result<InsertStats> {
         let poses = self.link_poses();
-        let filter = SelfFilter::new(self.checker.model(), &poses, self.params.self_filter_padding_m);
+        let filter = SelfFilter::new(
+            self.checker.model(),
+            &poses,
+            self.params.self_filter_padding_m,
+        );
         match self.map.insert_scan(scan, &poses[self.scanner], &filter) {
             Ok(st) => {
                 self.counters.scans += 1;
@@ -193,7 +208,11 @@ impl ObstacleAvoidance {
         }
         let idx = if self.params.unknown_as_occupied {
             let poses = self.link_poses();
-            let filter = SelfFilter::new(self.checker.model(), &poses, self.params.self_filter_padding_m);
+            let filter = SelfFilter::new(
+                self.checker.model(),
+                &poses,
+                self.params.self_filter_padding_m,
+            );
             let w = |v: &[f64]| Point3::new(v[0] as f32, v[1] as f32, v[2] as f32);
             ObstacleIndex::build(
                 &self.map,

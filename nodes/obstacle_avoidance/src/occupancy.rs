@@ -117,7 +117,9 @@ impl OccupancyConfig {
 
 impl Default for OccupancyConfig {
     fn default() -> Self {
-        Self::from_probabilities(0.05, 0.3, 6.0, 0.10, 2.0, 0.7, 0.4, 0.12, 0.97, 0.5, 30.0, 16384)
+        Self::from_probabilities(
+            0.05, 0.3, 6.0, 0.10, 2.0, 0.7, 0.4, 0.12, 0.97, 0.5, 30.0, 16384,
+        )
     }
 }
 
@@ -156,7 +158,8 @@ impl Hasher for KeyHasher {
     }
     fn write(&mut self, bytes: &[u8]) {
         for b in bytes {
-            self.0 = (self.0.rotate_left(5) ^ u64::from(*b)).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+            self.0 =
+                (self.0.rotate_left(5) ^ u64::from(*b)).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
         }
     }
     fn write_u64(&mut self, k: u64) {
@@ -200,7 +203,12 @@ impl RangeScan<'_> {
             return bad(format!("empty image {}x{}", self.width, self.height));
         }
         if self.range_m.len() != n {
-            return bad(format!("range has {} pixels, expected {}x{} = {n}", self.range_m.len(), self.width, self.height));
+            return bad(format!(
+                "range has {} pixels, expected {}x{} = {n}",
+                self.range_m.len(),
+                self.width,
+                self.height
+            ));
         }
         if let Some(s) = self.range_sigma_m {
             if s.len() != n {
@@ -208,10 +216,18 @@ impl RangeScan<'_> {
             }
         }
         if self.column_azimuth_rad.len() != self.width {
-            return bad(format!("column_azimuth_rad has {} entries, width is {}", self.column_azimuth_rad.len(), self.width));
+            return bad(format!(
+                "column_azimuth_rad has {} entries, width is {}",
+                self.column_azimuth_rad.len(),
+                self.width
+            ));
         }
         if self.row_elevation_rad.len() != self.height {
-            return bad(format!("row_elevation_rad has {} entries, height is {}", self.row_elevation_rad.len(), self.height));
+            return bad(format!(
+                "row_elevation_rad has {} entries, height is {}",
+                self.row_elevation_rad.len(),
+                self.height
+            ));
         }
         if self.row_reference_from_scanner.len() != self.height {
             return bad(format!(
@@ -220,10 +236,19 @@ impl RangeScan<'_> {
                 self.height
             ));
         }
-        if let Some(a) = self.column_azimuth_rad.iter().chain(self.row_elevation_rad).find(|a| !a.is_finite()) {
+        if let Some(a) = self
+            .column_azimuth_rad
+            .iter()
+            .chain(self.row_elevation_rad)
+            .find(|a| !a.is_finite())
+        {
             return bad(format!("non-finite angle {a}"));
         }
-        if let Some(q) = self.row_reference_from_scanner.iter().find(|q| !q.coords.iter().all(|v| v.is_finite())) {
+        if let Some(q) = self
+            .row_reference_from_scanner
+            .iter()
+            .find(|q| !q.coords.iter().all(|v| v.is_finite()))
+        {
             return bad(format!("non-finite row quaternion {q:?}"));
         }
         if !self.stamp_s.is_finite() {
@@ -302,7 +327,10 @@ impl SelfFilter {
                 })
             })
             .collect();
-        Self { links, padding_m: pad }
+        Self {
+            links,
+            padding_m: pad,
+        }
     }
 
     /// An empty filter (nothing removed).
@@ -317,8 +345,7 @@ impl SelfFilter {
     pub fn contains(&self, p: &Point3<f32>) -> bool {
         self.links.iter().any(|l| {
             (p - l.center).norm_squared() <= l.radius * l.radius
-                && l
-                    .shapes
+                && l.shapes
                     .iter()
                     .any(|(iso, s)| s.distance_to_point(iso, p, true) <= self.padding_m)
         })
@@ -394,7 +421,8 @@ impl OccupancyMap {
     }
     /// Approximate memory held by cells [bytes].
     pub fn memory_bytes(&self) -> usize {
-        self.cells.len() * std::mem::size_of::<Cell>() + self.bricks.len() * std::mem::size_of::<Brick>()
+        self.cells.len() * std::mem::size_of::<Cell>()
+            + self.bricks.len() * std::mem::size_of::<Brick>()
     }
 
     /// Map time [s since epoch] of an absolute stamp (the epoch is set by the first scan).
@@ -446,7 +474,11 @@ impl OccupancyMap {
 
     /// State of voxel `v` at the time of the last scan.
     pub fn state(&self, v: [i32; 3]) -> CellState {
-        let bk = [v[0] >> BRICK_SHIFT, v[1] >> BRICK_SHIFT, v[2] >> BRICK_SHIFT];
+        let bk = [
+            v[0] >> BRICK_SHIFT,
+            v[1] >> BRICK_SHIFT,
+            v[2] >> BRICK_SHIFT,
+        ];
         match self.index.get(&pack(bk)) {
             None => CellState::Unknown,
             Some(&b) => {
@@ -500,7 +532,8 @@ impl OccupancyMap {
             }
             None => {
                 self.bricks.push(brick);
-                self.cells.resize(self.bricks.len() * BRICK_CELLS, Cell::default());
+                self.cells
+                    .resize(self.bricks.len() * BRICK_CELLS, Cell::default());
                 (self.bricks.len() - 1) as u32
             }
         };
@@ -574,9 +607,17 @@ impl OccupancyMap {
                     continue;
                 }
                 st.hits += 1;
-                let w = if sigma > hit_norm { hit_norm / sigma } else { 1.0 };
+                let w = if sigma > hit_norm {
+                    hit_norm / sigma
+                } else {
+                    1.0
+                };
                 let v = self.voxel_of(&p);
-                let bk = [v[0] >> BRICK_SHIFT, v[1] >> BRICK_SHIFT, v[2] >> BRICK_SHIFT];
+                let bk = [
+                    v[0] >> BRICK_SHIFT,
+                    v[1] >> BRICK_SHIFT,
+                    v[2] >> BRICK_SHIFT,
+                ];
                 match self.brick_mut(bk) {
                     Some(b) => {
                         let l_new;
@@ -586,7 +627,8 @@ impl OccupancyMap {
                                 rays.push([d.x, d.y, d.z, clear]);
                                 continue;
                             }
-                            l_new = (self.decayed(&c, now) + w * cfg.l_hit).clamp(cfg.l_min, cfg.l_max);
+                            l_new =
+                                (self.decayed(&c, now) + w * cfg.l_hit).clamp(cfg.l_min, cfg.l_max);
                         }
                         self.cells[b as usize * BRICK_CELLS + local(v)] = Cell { l: l_new, t: now };
                         let br = &mut self.bricks[b as usize];
@@ -599,10 +641,21 @@ impl OccupancyMap {
                 rays.push([d.x, d.y, d.z, clear]);
             }
         }
-        let o = [origin.x * self.inv_res, origin.y * self.inv_res, origin.z * self.inv_res];
+        let o = [
+            origin.x * self.inv_res,
+            origin.y * self.inv_res,
+            origin.z * self.inv_res,
+        ];
         let mut decay = (f32::NAN, 1.0);
         for ray in &rays {
-            self.clear_ray(o, [ray[0], ray[1], ray[2]], ray[3] * self.inv_res, now, &mut decay, &mut st);
+            self.clear_ray(
+                o,
+                [ray[0], ray[1], ray[2]],
+                ray[3] * self.inv_res,
+                now,
+                &mut decay,
+                &mut st,
+            );
         }
         self.rays = rays;
         self.maintain(&mut st);
@@ -611,7 +664,12 @@ impl OccupancyMap {
 
     /// Inserts points with a common sensor origin, all in the map frame (no self filter, sigma 0):
     /// a lower-level entry point for tests and point clouds.
-    pub fn insert_points(&mut self, origin: &Point3<f32>, points: &[Point3<f32>], stamp_s: f64) -> InsertStats {
+    pub fn insert_points(
+        &mut self,
+        origin: &Point3<f32>,
+        points: &[Point3<f32>],
+        stamp_s: f64,
+    ) -> InsertStats {
         let now = self.rel_time(stamp_s);
         if now > self.now {
             self.now = now;
@@ -635,7 +693,11 @@ impl OccupancyMap {
             }
             st.hits += 1;
             let v = self.voxel_of(p);
-            let bk = [v[0] >> BRICK_SHIFT, v[1] >> BRICK_SHIFT, v[2] >> BRICK_SHIFT];
+            let bk = [
+                v[0] >> BRICK_SHIFT,
+                v[1] >> BRICK_SHIFT,
+                v[2] >> BRICK_SHIFT,
+            ];
             if let Some(b) = self.brick_mut(bk) {
                 let c = self.cells[b as usize * BRICK_CELLS + local(v)];
                 if c.t != now {
@@ -651,10 +713,21 @@ impl OccupancyMap {
             }
             rays.push([d.x, d.y, d.z, (r - 0.5 * cfg.voxel_size_m).max(0.0)]);
         }
-        let o = [origin.x * self.inv_res, origin.y * self.inv_res, origin.z * self.inv_res];
+        let o = [
+            origin.x * self.inv_res,
+            origin.y * self.inv_res,
+            origin.z * self.inv_res,
+        ];
         let mut decay = (f32::NAN, 1.0);
         for ray in &rays {
-            self.clear_ray(o, [ray[0], ray[1], ray[2]], ray[3] * self.inv_res, now, &mut decay, &mut st);
+            self.clear_ray(
+                o,
+                [ray[0], ray[1], ray[2]],
+                ray[3] * self.inv_res,
+                now,
+                &mut decay,
+                &mut st,
+            );
         }
         self.maintain(&mut st);
         st
@@ -676,7 +749,11 @@ impl OccupancyMap {
         if len <= 0.0 {
             return;
         }
-        let mut ix = [o[0].floor() as i32, o[1].floor() as i32, o[2].floor() as i32];
+        let mut ix = [
+            o[0].floor() as i32,
+            o[1].floor() as i32,
+            o[2].floor() as i32,
+        ];
         let mut step = [0i32; 3];
         let mut tmax = [f32::INFINITY; 3];
         let mut tdelta = [f32::INFINITY; 3];
@@ -707,7 +784,11 @@ impl OccupancyMap {
                         } else {
                             if c.t != decay.0 {
                                 let dt = now - c.t;
-                                let f = if dt <= 0.0 || !tau.is_finite() { 1.0 } else { (-dt / tau).exp() };
+                                let f = if dt <= 0.0 || !tau.is_finite() {
+                                    1.0
+                                } else {
+                                    (-dt / tau).exp()
+                                };
                                 *decay = (c.t, f);
                             }
                             c.l * decay.1
@@ -745,7 +826,11 @@ impl OccupancyMap {
 
     #[inline]
     fn enter_brick(&mut self, ix: [i32; 3], now: f32) -> Option<usize> {
-        let b = self.brick_mut([ix[0] >> BRICK_SHIFT, ix[1] >> BRICK_SHIFT, ix[2] >> BRICK_SHIFT])?;
+        let b = self.brick_mut([
+            ix[0] >> BRICK_SHIFT,
+            ix[1] >> BRICK_SHIFT,
+            ix[2] >> BRICK_SHIFT,
+        ])?;
         self.bricks[b as usize].last_seen = now;
         Some(b as usize * BRICK_CELLS)
     }
@@ -835,7 +920,11 @@ impl OccupancyMap {
 
     /// Marks voxel `v` occupied at the current map time (tests, benches, synthetic obstacles).
     pub fn set_occupied(&mut self, v: [i32; 3]) -> bool {
-        let bk = [v[0] >> BRICK_SHIFT, v[1] >> BRICK_SHIFT, v[2] >> BRICK_SHIFT];
+        let bk = [
+            v[0] >> BRICK_SHIFT,
+            v[1] >> BRICK_SHIFT,
+            v[2] >> BRICK_SHIFT,
+        ];
         let now = self.now;
         let l = self.cfg.l_max;
         match self.brick_mut(bk) {
@@ -852,7 +941,11 @@ impl OccupancyMap {
 
     /// Marks voxel `v` free at the current map time.
     pub fn set_free(&mut self, v: [i32; 3]) -> bool {
-        let bk = [v[0] >> BRICK_SHIFT, v[1] >> BRICK_SHIFT, v[2] >> BRICK_SHIFT];
+        let bk = [
+            v[0] >> BRICK_SHIFT,
+            v[1] >> BRICK_SHIFT,
+            v[2] >> BRICK_SHIFT,
+        ];
         let now = self.now;
         let l = self.cfg.l_min;
         match self.brick_mut(bk) {
@@ -903,7 +996,11 @@ impl BrickView<'_> {
         let cells = &self.map.cells[self.slot * BRICK_CELLS..(self.slot + 1) * BRICK_CELLS];
         cells.iter().enumerate().map(move |(i, c)| {
             let i = i as i32;
-            let v = [base[0] + (i & 7), base[1] + ((i >> 3) & 7), base[2] + (i >> 6)];
+            let v = [
+                base[0] + (i & 7),
+                base[1] + ((i >> 3) & 7),
+                base[2] + (i >> 6),
+            ];
             (v, self.map.classify(self.map.decayed(c, now)))
         })
     }

@@ -16,7 +16,8 @@ pub struct Params {
     /// Robot URDF file (expanded, not xacro). Relative paths are taken from the working directory,
     /// then from the directories above it. Default `urdf/fts_telerobot.urdf`.
     pub urdf_path: String,
-    /// Extra `package://` locations as `name=/path/to/package` entries. Default empty.
+    /// Extra `package://` locations as `name=/path/to/package` entries (empty strings are ignored, so
+    /// a YAML file can write `[""]` for "none"). Default empty.
     pub package_paths: Vec<String>,
     /// Report frame and occupancy frame: a link of the URDF. Default `base_link`.
     pub base_frame: String,
@@ -155,21 +156,49 @@ impl Params {
 
     /// Checks every parameter against its allowed range.
     pub fn validate(&self) -> Result<()> {
-        check(!self.urdf_path.is_empty(), "urdf_path", "\"\"", "must name a URDF file")?;
+        check(
+            !self.urdf_path.is_empty(),
+            "urdf_path",
+            "\"\"",
+            "the name of a URDF file",
+        )?;
         for p in &self.package_paths {
             check(
-                p.split_once('=').is_some_and(|(n, d)| !n.is_empty() && !d.is_empty()),
+                p.is_empty()
+                    || p.split_once('=')
+                        .is_some_and(|(n, d)| !n.is_empty() && !d.is_empty()),
                 "package_paths",
                 p,
-                "entries must be name=/path",
+                "entries must be name=/path (empty entries are ignored)",
             )?;
         }
-        check(!self.base_frame.is_empty(), "base_frame", "\"\"", "must name a URDF link")?;
-        check(!self.scanner_frame.is_empty(), "scanner_frame", "\"\"", "must name a URDF link")?;
-        check(in_range(self.voxel_size_m, 0.01, 0.5), "voxel_size_m", self.voxel_size_m, "0.01..=0.5 m")?;
-        check(in_range(self.min_range_m, 0.0, 100.0), "min_range_m", self.min_range_m, "0..=100 m")?;
         check(
-            in_range(self.max_integration_range_m, 0.0, 100.0) && self.max_integration_range_m > self.min_range_m,
+            !self.base_frame.is_empty(),
+            "base_frame",
+            "\"\"",
+            "the name of a URDF link",
+        )?;
+        check(
+            !self.scanner_frame.is_empty(),
+            "scanner_frame",
+            "\"\"",
+            "the name of a URDF link",
+        )?;
+        check(
+            in_range(self.voxel_size_m, 0.01, 0.5),
+            "voxel_size_m",
+            self.voxel_size_m,
+            "0.01..=0.5 m",
+        )?;
+        check(
+            in_range(self.min_range_m, 0.0, 100.0),
+            "min_range_m",
+            self.min_range_m,
+            "0..=100 m",
+        )?;
+        check(
+            in_range(self.max_integration_range_m, 0.0, 100.0)
+                && self.max_integration_range_m > self.min_range_m,
             "max_integration_range_m",
             self.max_integration_range_m,
             "> min_range_m and <= 100 m",
@@ -180,7 +209,12 @@ impl Params {
             self.max_range_sigma_m,
             "> 0 m",
         )?;
-        check(in_range(self.clearing_sigma_factor, 0.0, 5.0), "clearing_sigma_factor", self.clearing_sigma_factor, "0..=5")?;
+        check(
+            in_range(self.clearing_sigma_factor, 0.0, 5.0),
+            "clearing_sigma_factor",
+            self.clearing_sigma_factor,
+            "0..=5",
+        )?;
         check(
             self.hit_probability > 0.5 && self.hit_probability < 1.0,
             "hit_probability",
@@ -206,7 +240,8 @@ impl Params {
             "(hit_probability, 1)",
         )?;
         check(
-            self.occupied_probability >= 0.5 && self.occupied_probability < self.clamp_max_probability,
+            self.occupied_probability >= 0.5
+                && self.occupied_probability < self.clamp_max_probability,
             "occupied_probability",
             self.occupied_probability,
             "[0.5, clamp_max_probability)",
@@ -217,7 +252,12 @@ impl Params {
             self.decay_time_constant_s,
             "0 (no decay) ..= 1e6 s",
         )?;
-        check((64..=1_000_000).contains(&self.max_bricks), "max_bricks", self.max_bricks, "64..=1000000")?;
+        check(
+            (64..=1_000_000).contains(&self.max_bricks),
+            "max_bricks",
+            self.max_bricks,
+            "64..=1000000",
+        )?;
         check(
             in_range(self.self_filter_padding_m, 0.0, 0.5),
             "self_filter_padding_m",
@@ -243,7 +283,8 @@ impl Params {
             "> 0 m",
         )?;
         check(
-            self.self_warning_margin_m.is_finite() && self.self_warning_margin_m > self.self_stop_margin_m,
+            self.self_warning_margin_m.is_finite()
+                && self.self_warning_margin_m > self.self_stop_margin_m,
             "self_warning_margin_m",
             self.self_warning_margin_m,
             "> self_stop_margin_m",
@@ -254,7 +295,10 @@ impl Params {
             self.query_radius_m,
             "warning_margin_m..=10 m",
         )?;
-        for (name, v) in [("workspace_min_m", &self.workspace_min_m), ("workspace_max_m", &self.workspace_max_m)] {
+        for (name, v) in [
+            ("workspace_min_m", &self.workspace_min_m),
+            ("workspace_max_m", &self.workspace_max_m),
+        ] {
             check(
                 v.len() == 3 && v.iter().all(|x| x.is_finite()),
                 name,
@@ -263,7 +307,10 @@ impl Params {
             )?;
         }
         check(
-            self.workspace_min_m.iter().zip(&self.workspace_max_m).all(|(a, b)| a < b),
+            self.workspace_min_m
+                .iter()
+                .zip(&self.workspace_max_m)
+                .all(|(a, b)| a < b),
             "workspace_max_m",
             format!("{:?}", self.workspace_max_m),
             "each component > workspace_min_m",
@@ -274,8 +321,18 @@ impl Params {
             self.max_trajectory_samples,
             "1..=1000000",
         )?;
-        check(in_range(self.report_rate_hz, 0.1, 200.0), "report_rate_hz", self.report_rate_hz, "0.1..=200 Hz")?;
-        check(self.marker_max_voxels <= 1_000_000, "marker_max_voxels", self.marker_max_voxels, "0..=1000000")?;
+        check(
+            in_range(self.report_rate_hz, 0.1, 200.0),
+            "report_rate_hz",
+            self.report_rate_hz,
+            "0.1..=200 Hz",
+        )?;
+        check(
+            self.marker_max_voxels <= 1_000_000,
+            "marker_max_voxels",
+            self.marker_max_voxels,
+            "0..=1000000",
+        )?;
         Ok(())
     }
 

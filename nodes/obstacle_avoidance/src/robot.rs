@@ -273,7 +273,9 @@ impl RobotModel {
             return Err(Error::UnsupportedGeometry {
                 link,
                 element: format!("<{tag}>"),
-                reason: format!("geometry element <{tag}> is not one of box, cylinder, sphere, mesh, capsule"),
+                reason: format!(
+                    "geometry element <{tag}> is not one of box, cylinder, sphere, mesh, capsule"
+                ),
             });
         }
         let robot = urdf_rs::read_from_string(text).map_err(|e| Error::UrdfSyntax {
@@ -312,17 +314,23 @@ impl RobotModel {
                 });
             }
             let find = |name: &str, role: &'static str| {
-                link_index.get(name).copied().ok_or_else(|| Error::UnknownLink {
-                    joint: j.name.clone(),
-                    role,
-                    link: name.to_owned(),
-                })
+                link_index
+                    .get(name)
+                    .copied()
+                    .ok_or_else(|| Error::UnknownLink {
+                        joint: j.name.clone(),
+                        role,
+                        link: name.to_owned(),
+                    })
             };
             let parent = find(&j.parent.link, "parent")?;
             let child = find(&j.child.link, "child")?;
             if parent == child {
                 return Err(Error::NotATree {
-                    reason: format!("joint '{}' has link '{}' as its own parent", j.name, j.parent.link),
+                    reason: format!(
+                        "joint '{}' has link '{}' as its own parent",
+                        j.name, j.parent.link
+                    ),
                 });
             }
             if let Some(prev) = parent_joint[child] {
@@ -391,14 +399,20 @@ impl RobotModel {
         }
 
         // Tree: exactly one root, every link reachable.
-        let roots: Vec<usize> = (0..links.len()).filter(|&i| parent_joint[i].is_none()).collect();
+        let roots: Vec<usize> = (0..links.len())
+            .filter(|&i| parent_joint[i].is_none())
+            .collect();
         if roots.len() != 1 {
             let names: Vec<&str> = roots.iter().map(|&i| links[i].name.as_str()).collect();
             return Err(Error::NotATree {
                 reason: if roots.is_empty() {
                     "every link has a parent (cycle)".to_owned()
                 } else {
-                    format!("{} root links ({}); exactly one expected", roots.len(), names.join(", "))
+                    format!(
+                        "{} root links ({}); exactly one expected",
+                        roots.len(),
+                        names.join(", ")
+                    )
                 },
             });
         }
@@ -423,7 +437,10 @@ impl RobotModel {
         }
         if let Some(i) = seen.iter().position(|s| !s) {
             return Err(Error::NotATree {
-                reason: format!("link '{}' is not reachable from root '{}' (cycle)", links[i].name, links[root].name),
+                reason: format!(
+                    "link '{}' is not reachable from root '{}' (cycle)",
+                    links[i].name, links[root].name
+                ),
             });
         }
 
@@ -659,7 +676,9 @@ fn build_joint(j: &urdf_rs::Joint, parent: usize, child: usize) -> Result<Joint>
         JointKind::Revolute | JointKind::Prismatic => {
             let (lo, hi) = (j.limit.lower, j.limit.upper);
             if !lo.is_finite() || !hi.is_finite() || lo > hi {
-                return Err(bad(format!("limit lower {lo} upper {hi}: need finite lower <= upper")));
+                return Err(bad(format!(
+                    "limit lower {lo} upper {hi}: need finite lower <= upper"
+                )));
             }
             Some((lo, hi))
         }
@@ -673,7 +692,11 @@ fn build_joint(j: &urdf_rs::Joint, parent: usize, child: usize) -> Result<Joint>
         parent_from_joint: pose_to_iso(&j.origin),
         axis,
         limits,
-        velocity_limit: if j.limit.velocity.is_finite() { j.limit.velocity } else { 0.0 },
+        velocity_limit: if j.limit.velocity.is_finite() {
+            j.limit.velocity
+        } else {
+            0.0
+        },
         mimic: None,
     })
 }
@@ -730,7 +753,10 @@ fn build_link_shapes(l: &urdf_rs::Link, resolver: &MeshResolver) -> Result<Vec<C
             continue;
         };
         if !positive(radius) || !positive(length) {
-            return Err(invalid(r, format!("cylinder radius {radius} length {length} must be > 0")));
+            return Err(invalid(
+                r,
+                format!("cylinder radius {radius} length {length} must be > 0"),
+            ));
         }
         let axis = r.origin.rotation * Vector3::z();
         let ends = [
@@ -746,7 +772,9 @@ fn build_link_shapes(l: &urdf_rs::Link, resolver: &MeshResolver) -> Result<Vec<C
             if let urdf_rs::Geometry::Sphere { radius: rs } = s.geom {
                 if (rs - radius).abs() <= 1e-9 * (1.0 + radius) {
                     for e in 0..2 {
-                        if caps[e].is_none() && (s.origin.translation.vector - ends[e]).norm() <= tol {
+                        if caps[e].is_none()
+                            && (s.origin.translation.vector - ends[e]).norm() <= tol
+                        {
                             caps[e] = Some(k);
                             break;
                         }
@@ -792,7 +820,11 @@ fn build_link_shapes(l: &urdf_rs::Link, resolver: &MeshResolver) -> Result<Vec<C
                 if !positive(*radius) {
                     return Err(invalid(r, format!("sphere radius {radius} must be > 0")));
                 }
-                (ShapeKind::Sphere, origin32, SharedShape::ball(*radius as f32))
+                (
+                    ShapeKind::Sphere,
+                    origin32,
+                    SharedShape::ball(*radius as f32),
+                )
             }
             urdf_rs::Geometry::Cylinder { radius, length } => {
                 let iso = Isometry3::from_parts(r.origin.translation, r.origin.rotation * y_to_z());
@@ -804,7 +836,10 @@ fn build_link_shapes(l: &urdf_rs::Link, resolver: &MeshResolver) -> Result<Vec<C
             }
             urdf_rs::Geometry::Capsule { radius, length } => {
                 if !positive(*radius) || !(length.is_finite() && *length >= 0.0) {
-                    return Err(invalid(r, format!("capsule radius {radius} length {length} invalid")));
+                    return Err(invalid(
+                        r,
+                        format!("capsule radius {radius} length {length} invalid"),
+                    ));
                 }
                 let iso = Isometry3::from_parts(r.origin.translation, r.origin.rotation * y_to_z());
                 (
@@ -816,7 +851,10 @@ fn build_link_shapes(l: &urdf_rs::Link, resolver: &MeshResolver) -> Result<Vec<C
             urdf_rs::Geometry::Mesh { filename, scale } => {
                 let scale = scale.map(|s| s.0).unwrap_or([1.0; 3]);
                 if !scale.iter().all(|v| v.is_finite() && *v != 0.0) {
-                    return Err(invalid(r, format!("mesh scale {scale:?} must be finite and non-zero")));
+                    return Err(invalid(
+                        r,
+                        format!("mesh scale {scale:?} must be finite and non-zero"),
+                    ));
                 }
                 let pts = load_mesh_points(&l.name, &r.name, filename, resolver)?;
                 let pts: Vec<Point3<f32>> = pts
@@ -861,11 +899,13 @@ fn load_mesh_points(
             reason: format!("mesh '{filename}': only STL and OBJ collision meshes are supported"),
         });
     }
-    let path = resolver.resolve(filename).map_err(|tried| Error::MissingMesh {
-        link: link.to_owned(),
-        filename: filename.to_owned(),
-        tried,
-    })?;
+    let path = resolver
+        .resolve(filename)
+        .map_err(|tried| Error::MissingMesh {
+            link: link.to_owned(),
+            filename: filename.to_owned(),
+            tried,
+        })?;
     let read_err = |message: String| Error::MeshRead {
         link: link.to_owned(),
         path: path.clone(),
@@ -885,10 +925,9 @@ fn load_mesh_points(
             triangulate: true,
             ..Default::default()
         };
-        let (models, _) = tobj::load_obj_buf(&mut reader, &opts, |_| {
-            Ok((Vec::new(), Default::default()))
-        })
-        .map_err(|e| read_err(e.to_string()))?;
+        let (models, _) =
+            tobj::load_obj_buf(&mut reader, &opts, |_| Ok((Vec::new(), Default::default())))
+                .map_err(|e| read_err(e.to_string()))?;
         models
             .iter()
             .flat_map(|m| m.mesh.positions.chunks_exact(3))

@@ -6,8 +6,8 @@ use std::path::Path;
 
 use nalgebra::Point3;
 use obstacle_avoidance::{
-    AllowReason, CheckConfig, Checker, ClearanceStatus, MeshResolver, ObstacleIndex, OccupancyConfig,
-    OccupancyMap, RobotModel, Trajectory, TrajectoryPoint,
+    AllowReason, CheckConfig, Checker, ClearanceStatus, MeshResolver, ObstacleIndex,
+    OccupancyConfig, OccupancyMap, RobotModel, Trajectory, TrajectoryPoint,
 };
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -20,7 +20,11 @@ fn telerobot() -> RobotModel {
 fn ur5() -> RobotModel {
     let f = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
     let p = f.join("ur5/ur5.urdf");
-    RobotModel::load(&p, &MeshResolver::for_urdf_file(&p).with_package("ur_description", f.join("ur_description"))).unwrap()
+    RobotModel::load(
+        &p,
+        &MeshResolver::for_urdf_file(&p).with_package("ur_description", f.join("ur_description")),
+    )
+    .unwrap()
 }
 fn checker(m: RobotModel, base: &str) -> Checker {
     Checker::new(m, base, CheckConfig::default()).unwrap()
@@ -47,7 +51,11 @@ fn random_voxels(rng: &mut ChaCha8Rng, n: usize, lo: [f32; 3], hi: [f32; 3]) -> 
                 let x = rng.random_range(lo[a]..hi[a]);
                 (x / r).floor() as i32
             });
-            Point3::new((v[0] as f32 + 0.5) * r, (v[1] as f32 + 0.5) * r, (v[2] as f32 + 0.5) * r)
+            Point3::new(
+                (v[0] as f32 + 0.5) * r,
+                (v[1] as f32 + 0.5) * r,
+                (v[2] as f32 + 0.5) * r,
+            )
         })
         .collect()
 }
@@ -66,13 +74,25 @@ fn check_against_brute_force(c: &Checker, seed: u64, n_vox: usize, lo: [f32; 3],
         if brute <= qr {
             let h = fast.unwrap_or_else(|| panic!("{name}: brute {brute} but fast found nothing"));
             // Same exact kernel (GJK, f32): agreement to 1e-5 m.
-            assert!((h.distance - brute.max(0.0)).abs() < 1e-5, "{name}: fast {} brute {brute}", h.distance);
+            assert!(
+                (h.distance - brute.max(0.0)).abs() < 1e-5,
+                "{name}: fast {} brute {brute}",
+                h.distance
+            );
             if h.distance > 1e-3 {
                 let gap = (h.point_on_link - h.point_on_obstacle).norm();
-                assert!((gap - h.distance).abs() < 2e-3, "{name}: closest points {gap} apart, distance {}", h.distance);
+                assert!(
+                    (gap - h.distance).abs() < 2e-3,
+                    "{name}: closest points {gap} apart, distance {}",
+                    h.distance
+                );
             }
         } else {
-            assert!(fast.is_none(), "{name}: fast {:?} but brute {brute} > {qr}", fast);
+            assert!(
+                fast.is_none(),
+                "{name}: fast {:?} but brute {brute} > {qr}",
+                fast
+            );
         }
     }
 }
@@ -125,15 +145,33 @@ fn acm_from_urdf() {
     let m = c.model();
     let l = |n: &str| m.link_index(n).unwrap();
     let acm = c.acm();
-    assert_eq!(acm.get(l("left_shoulder_roll_link"), l("left_shoulder_pitch_link")), Some(AllowReason::Adjacent));
-    assert_eq!(acm.get(l("base_link"), l("scanner_link")), Some(AllowReason::Rigid));
-    assert_eq!(acm.get(l("base_link"), l("left_arm_mount")), Some(AllowReason::Rigid));
+    assert_eq!(
+        acm.get(l("left_shoulder_roll_link"), l("left_shoulder_pitch_link")),
+        Some(AllowReason::Adjacent)
+    );
+    assert_eq!(
+        acm.get(l("base_link"), l("scanner_link")),
+        Some(AllowReason::Rigid)
+    );
+    assert_eq!(
+        acm.get(l("base_link"), l("left_arm_mount")),
+        Some(AllowReason::Rigid)
+    );
     // Mount (rigid on the body) and first arm link are adjacent.
-    assert!(acm.get(l("left_arm_mount"), l("left_shoulder_roll_link")).is_some());
+    assert!(
+        acm.get(l("left_arm_mount"), l("left_shoulder_roll_link"))
+            .is_some()
+    );
     // Arm against arm and arm against body are checked.
-    assert_eq!(acm.get(l("left_end_effector"), l("right_end_effector")), None);
+    assert_eq!(
+        acm.get(l("left_end_effector"), l("right_end_effector")),
+        None
+    );
     assert_eq!(acm.get(l("left_forearm_roll_link"), l("base_link")), None);
-    assert!(c.self_pairs().contains(&(l("left_wrist_pitch_link").min(l("right_wrist_pitch_link")), l("left_wrist_pitch_link").max(l("right_wrist_pitch_link")))));
+    assert!(c.self_pairs().contains(&(
+        l("left_wrist_pitch_link").min(l("right_wrist_pitch_link")),
+        l("left_wrist_pitch_link").max(l("right_wrist_pitch_link"))
+    )));
     // No checked pair collides at the default pose.
     let idx = ObstacleIndex::empty(0.05);
     let r = c.check(&idx, &m.default_positions(), false);
@@ -157,7 +195,11 @@ fn self_collision_between_arms() {
             q.0[j] = roll;
             q.0[p] = -1.0 + 2.0 * k as f64 / 40.0;
             let r = c.check(&idx, &q, false);
-            if let Some(e) = r.self_collisions.iter().find(|e| e.status == ClearanceStatus::Collision && e.link_name.starts_with("left") && e.obstacle.starts_with("right")) {
+            if let Some(e) = r.self_collisions.iter().find(|e| {
+                e.status == ClearanceStatus::Collision
+                    && e.link_name.starts_with("left")
+                    && e.obstacle.starts_with("right")
+            }) {
                 found = Some(e.clone());
             }
         }
@@ -167,10 +209,18 @@ fn self_collision_between_arms() {
 }
 
 fn arm_names(side: &str) -> Vec<String> {
-    ["shoulder_roll", "shoulder_pitch", "upper_arm_roll", "elbow_pitch", "forearm_roll", "wrist_pitch", "wrist_roll"]
-        .iter()
-        .map(|j| format!("{side}_{j}_joint"))
-        .collect()
+    [
+        "shoulder_roll",
+        "shoulder_pitch",
+        "upper_arm_roll",
+        "elbow_pitch",
+        "forearm_roll",
+        "wrist_pitch",
+        "wrist_roll",
+    ]
+    .iter()
+    .map(|j| format!("{side}_{j}_joint"))
+    .collect()
 }
 
 /// A block of voxels in the left arm's swing: the trajectory check finds the first colliding time
@@ -184,13 +234,23 @@ fn trajectory_first_collision() {
     // Block of 5x5x5 voxels where the left tool frame is at shoulder pitch 0.8 rad.
     let mut q = start.clone();
     q.0[pj] = 0.8;
-    let tool = c.link_poses(&q)[m.link_index("left_tool_frame").unwrap()].translation.vector;
+    let tool = c.link_poses(&q)[m.link_index("left_tool_frame").unwrap()]
+        .translation
+        .vector;
     let mut vox = Vec::new();
     for dx in -2..=2 {
         for dy in -2..=2 {
             for dz in -2..=2 {
-                let v = [(tool.x / 0.05).floor() as i32 + dx, (tool.y / 0.05).floor() as i32 + dy, (tool.z / 0.05).floor() as i32 + dz];
-                vox.push(Point3::new((v[0] as f32 + 0.5) * 0.05, (v[1] as f32 + 0.5) * 0.05, (v[2] as f32 + 0.5) * 0.05));
+                let v = [
+                    (tool.x / 0.05).floor() as i32 + dx,
+                    (tool.y / 0.05).floor() as i32 + dy,
+                    (tool.z / 0.05).floor() as i32 + dz,
+                ];
+                vox.push(Point3::new(
+                    (v[0] as f32 + 0.5) * 0.05,
+                    (v[1] as f32 + 0.5) * 0.05,
+                    (v[2] as f32 + 0.5) * 0.05,
+                ));
             }
         }
     }
@@ -201,7 +261,10 @@ fn trajectory_first_collision() {
     pos[1] = 1.2;
     let traj = Trajectory {
         joint_names: names.clone(),
-        points: vec![TrajectoryPoint { positions: pos.clone(), time_from_start_s: 4.0 }],
+        points: vec![TrajectoryPoint {
+            positions: pos.clone(),
+            time_from_start_s: 4.0,
+        }],
     };
     let v = c.check_trajectory(&idx, &traj, &start, false).unwrap();
     assert!(!v.collision_free, "{v:?}");
@@ -219,15 +282,25 @@ fn trajectory_first_collision() {
         }
     }
     let t_ref = t_ref.unwrap();
-    assert!(t_ref < 4.0 * 0.8 / 1.2, "stop before the hand reaches the block centre");
+    assert!(
+        t_ref < 4.0 * 0.8 / 1.2,
+        "stop before the hand reaches the block centre"
+    );
     // Each sample moves link points by at most 2.5 cm; with ~2 m reach that is >= 0.0125 rad of
     // the 1.2 rad pitch, i.e. samples are at most ~0.042 s apart here.
     let dt = 4.0 * 0.025 / 1.2 / 1.5;
-    assert!(v.first_collision_time_s >= t_ref - 1e-3 && v.first_collision_time_s <= t_ref + dt, "{} vs {t_ref}", v.first_collision_time_s);
+    assert!(
+        v.first_collision_time_s >= t_ref - 1e-3 && v.first_collision_time_s <= t_ref + dt,
+        "{} vs {t_ref}",
+        v.first_collision_time_s
+    );
     // The opposite swing is clear.
     let away = Trajectory {
         joint_names: names,
-        points: vec![TrajectoryPoint { positions: pos.iter().map(|p| -p).collect(), time_from_start_s: 4.0 }],
+        points: vec![TrajectoryPoint {
+            positions: pos.iter().map(|p| -p).collect(),
+            time_from_start_s: 4.0,
+        }],
     };
     let v2 = c.check_trajectory(&idx, &away, &start, false).unwrap();
     assert!(v2.collision_free, "{v2:?}");
@@ -249,15 +322,32 @@ fn trajectory_samples_bound_link_motion() {
         let mut prev = c.link_poses(&qa);
         for i in 1..=n {
             let s = i as f64 / n as f64;
-            let q = obstacle_avoidance::JointPositions(qa.0.iter().zip(&qb.0).map(|(a, b)| a + s * (b - a)).collect());
+            let q = obstacle_avoidance::JointPositions(
+                qa.0.iter()
+                    .zip(&qb.0)
+                    .map(|(a, b)| a + s * (b - a))
+                    .collect(),
+            );
             let cur = c.link_poses(&q);
             for (l, link) in m.links().iter().enumerate() {
-                let Some(bs) = link.bounding_sphere else { continue };
+                let Some(bs) = link.bounding_sphere else {
+                    continue;
+                };
                 let c0 = bs.center.cast::<f64>();
-                for d in [nalgebra::Vector3::x(), nalgebra::Vector3::y(), nalgebra::Vector3::z(), -nalgebra::Vector3::x()] {
+                for d in [
+                    nalgebra::Vector3::x(),
+                    nalgebra::Vector3::y(),
+                    nalgebra::Vector3::z(),
+                    -nalgebra::Vector3::x(),
+                ] {
                     let p = c0 + d * f64::from(bs.radius);
                     let moved = (cur[l] * p - prev[l] * p).norm();
-                    assert!(moved <= bound / n as f64 + 1e-9, "link {} moved {moved} > {}", link.name, bound / n as f64);
+                    assert!(
+                        moved <= bound / n as f64 + 1e-9,
+                        "link {} moved {moved} > {}",
+                        link.name,
+                        bound / n as f64
+                    );
                 }
             }
             prev = cur;
@@ -270,16 +360,43 @@ fn trajectory_rejections() {
     let c = checker(telerobot(), "base_link");
     let idx = ObstacleIndex::empty(0.05);
     let q = c.model().default_positions();
-    let pt = |p: Vec<f64>, t: f64| TrajectoryPoint { positions: p, time_from_start_s: t };
+    let pt = |p: Vec<f64>, t: f64| TrajectoryPoint {
+        positions: p,
+        time_from_start_s: t,
+    };
     let cases = vec![
-        Trajectory { joint_names: vec!["nope".into()], points: vec![pt(vec![0.0], 1.0)] },
-        Trajectory { joint_names: vec!["left_finger_b_joint".into()], points: vec![pt(vec![0.0], 1.0)] },
-        Trajectory { joint_names: vec!["left_elbow_pitch_joint".into()], points: vec![pt(vec![0.0, 1.0], 1.0)] },
-        Trajectory { joint_names: vec!["left_elbow_pitch_joint".into()], points: vec![pt(vec![f64::NAN], 1.0)] },
-        Trajectory { joint_names: vec!["left_elbow_pitch_joint".into()], points: vec![pt(vec![0.1], 2.0), pt(vec![0.2], 1.0)] },
-        Trajectory { joint_names: vec!["left_elbow_pitch_joint".into()], points: vec![] },
+        Trajectory {
+            joint_names: vec!["nope".into()],
+            points: vec![pt(vec![0.0], 1.0)],
+        },
+        Trajectory {
+            joint_names: vec!["left_finger_b_joint".into()],
+            points: vec![pt(vec![0.0], 1.0)],
+        },
+        Trajectory {
+            joint_names: vec!["left_elbow_pitch_joint".into()],
+            points: vec![pt(vec![0.0, 1.0], 1.0)],
+        },
+        Trajectory {
+            joint_names: vec!["left_elbow_pitch_joint".into()],
+            points: vec![pt(vec![f64::NAN], 1.0)],
+        },
+        Trajectory {
+            joint_names: vec!["left_elbow_pitch_joint".into()],
+            points: vec![pt(vec![0.1], 2.0), pt(vec![0.2], 1.0)],
+        },
+        Trajectory {
+            joint_names: vec!["left_elbow_pitch_joint".into()],
+            points: vec![],
+        },
         // 2.6 rad of a 1 m-reach joint needs > 20,000 samples of 2.5 cm? No: ~100; use a huge spin instead.
-        Trajectory { joint_names: vec!["left_wrist_roll_joint".into(), "left_shoulder_roll_joint".into()], points: vec![pt(vec![1e4, 2.9], 1.0)] },
+        Trajectory {
+            joint_names: vec![
+                "left_wrist_roll_joint".into(),
+                "left_shoulder_roll_joint".into(),
+            ],
+            points: vec![pt(vec![1e4, 2.9], 1.0)],
+        },
     ];
     for t in cases {
         let e = c.check_trajectory(&idx, &t, &q, false);

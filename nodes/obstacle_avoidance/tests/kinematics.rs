@@ -35,8 +35,18 @@ fn origin(xyz: [f64; 3], rpy: [f64; 3]) -> M4 {
     let (sp, cp) = rpy[1].sin_cos();
     let (sy, cy) = rpy[2].sin_cos();
     [
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr, xyz[0]],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr, xyz[1]],
+        [
+            cy * cp,
+            cy * sp * sr - sy * cr,
+            cy * sp * cr + sy * sr,
+            xyz[0],
+        ],
+        [
+            sy * cp,
+            sy * sp * sr + cy * cr,
+            sy * sp * cr - cy * sr,
+            xyz[1],
+        ],
         [-sp, cp * sr, cp * cr, xyz[2]],
         [0.0, 0.0, 0.0, 1.0],
     ]
@@ -73,7 +83,9 @@ fn brute_fk(robot: &urdf_rs::Robot, link: &str, q: &dyn Fn(&str) -> f64) -> M4 {
             None => q(&j.name),
         };
         let motion = match j.joint_type {
-            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => rot(j.axis.xyz.0, value),
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
+                rot(j.axis.xyz.0, value)
+            }
             urdf_rs::JointType::Prismatic => trans(j.axis.xyz.0, value),
             _ => ident(),
         };
@@ -92,9 +104,13 @@ fn fixtures() -> PathBuf {
 }
 
 fn load(path: &Path) -> (RobotModel, urdf_rs::Robot) {
-    let res = MeshResolver::for_urdf_file(path).with_package("ur_description", fixtures().join("ur_description"));
+    let res = MeshResolver::for_urdf_file(path)
+        .with_package("ur_description", fixtures().join("ur_description"));
     let text = std::fs::read_to_string(path).unwrap();
-    (RobotModel::from_urdf_str(&text, &res).unwrap(), urdf_rs::read_from_string(&text).unwrap())
+    (
+        RobotModel::from_urdf_str(&text, &res).unwrap(),
+        urdf_rs::read_from_string(&text).unwrap(),
+    )
 }
 
 fn compare(model: &RobotModel, raw: &urdf_rs::Robot, q: &JointPositions) {
@@ -105,7 +121,13 @@ fn compare(model: &RobotModel, raw: &urdf_rs::Robot, q: &JointPositions) {
         let h = poses[i].to_homogeneous();
         for r in 0..4 {
             for c in 0..4 {
-                assert!((h[(r, c)] - b[r][c]).abs() < 1e-9, "link {} ({r},{c}): {} vs {}", l.name, h[(r, c)], b[r][c]);
+                assert!(
+                    (h[(r, c)] - b[r][c]).abs() < 1e-9,
+                    "link {} ({r},{c}): {} vs {}",
+                    l.name,
+                    h[(r, c)],
+                    b[r][c]
+                );
             }
         }
     }
@@ -180,13 +202,29 @@ fn scanner_frames_match_architecture() {
     let (m, _) = load(&repo().join("urdf/fts_telerobot.urdf"));
     let poses = m.forward_kinematics(&m.default_positions());
     let s = poses[m.link_index("scanner_link").unwrap()];
-    assert_relative_eq!(s.translation.vector, nalgebra::Vector3::new(0.60, 0.0, 0.45), epsilon = 1e-12);
+    assert_relative_eq!(
+        s.translation.vector,
+        nalgebra::Vector3::new(0.60, 0.0, 0.45),
+        epsilon = 1e-12
+    );
     assert_relative_eq!(s.rotation.angle(), 0.0, epsilon = 1e-12);
     let o = poses[m.link_index("scanner_optical_frame").unwrap()];
     // optical z forward (= base +x), x right (= base -y), y down (= base -z).
-    assert_relative_eq!(o.rotation * nalgebra::Vector3::z(), nalgebra::Vector3::x(), epsilon = 1e-12);
-    assert_relative_eq!(o.rotation * nalgebra::Vector3::x(), -nalgebra::Vector3::y(), epsilon = 1e-12);
-    assert_relative_eq!(o.rotation * nalgebra::Vector3::y(), -nalgebra::Vector3::z(), epsilon = 1e-12);
+    assert_relative_eq!(
+        o.rotation * nalgebra::Vector3::z(),
+        nalgebra::Vector3::x(),
+        epsilon = 1e-12
+    );
+    assert_relative_eq!(
+        o.rotation * nalgebra::Vector3::x(),
+        -nalgebra::Vector3::y(),
+        epsilon = 1e-12
+    );
+    assert_relative_eq!(
+        o.rotation * nalgebra::Vector3::y(),
+        -nalgebra::Vector3::z(),
+        epsilon = 1e-12
+    );
 }
 
 /// Arms are FTS-class: ~1.75 m from shoulder to finger tips, straight ahead at zero.
@@ -195,11 +233,19 @@ fn arm_reach_at_zero() {
     let (m, _) = load(&repo().join("urdf/fts_telerobot.urdf"));
     let p = m.forward_kinematics(&m.default_positions());
     for side in ["left", "right"] {
-        let mount = p[m.link_index(&format!("{side}_arm_mount")).unwrap()].translation.vector;
-        let tool = p[m.link_index(&format!("{side}_tool_frame")).unwrap()].translation.vector;
+        let mount = p[m.link_index(&format!("{side}_arm_mount")).unwrap()]
+            .translation
+            .vector;
+        let tool = p[m.link_index(&format!("{side}_tool_frame")).unwrap()]
+            .translation
+            .vector;
         let reach = (tool - mount).norm();
         assert!((1.6..1.9).contains(&reach), "{side} reach {reach}");
-        assert_relative_eq!((tool - mount).normalize(), nalgebra::Vector3::x(), epsilon = 1e-9);
+        assert_relative_eq!(
+            (tool - mount).normalize(),
+            nalgebra::Vector3::x(),
+            epsilon = 1e-9
+        );
     }
 }
 
@@ -208,20 +254,52 @@ fn joint_state_merge_and_unknown_counting() {
     let (m, _) = load(&repo().join("urdf/fts_telerobot.urdf"));
     let mut t = JointStateTracker::new(&m);
     let n = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
-    let s = t.update(&m, &n(&["left_elbow_pitch_joint", "bogus"]), &[0.5, 1.0]).unwrap();
+    let s = t
+        .update(&m, &n(&["left_elbow_pitch_joint", "bogus"]), &[0.5, 1.0])
+        .unwrap();
     assert_eq!((s.applied, s.unknown), (1, 1));
-    let s = t.update(&m, &n(&["right_elbow_pitch_joint", "left_finger_a_joint"]), &[-0.25, 0.02]).unwrap();
+    let s = t
+        .update(
+            &m,
+            &n(&["right_elbow_pitch_joint", "left_finger_a_joint"]),
+            &[-0.25, 0.02],
+        )
+        .unwrap();
     assert_eq!(s.applied, 2);
     let q = t.positions();
-    assert_eq!(q.0[m.joint_index("left_elbow_pitch_joint").unwrap()], 0.5, "earlier value kept");
-    assert_eq!(q.0[m.joint_index("right_elbow_pitch_joint").unwrap()], -0.25);
-    assert_eq!(q.0[m.joint_index("left_finger_b_joint").unwrap()], 0.02, "mimic follows");
-    let s = t.update(&m, &n(&["left_elbow_pitch_joint"]), &[f64::NAN]).unwrap();
+    assert_eq!(
+        q.0[m.joint_index("left_elbow_pitch_joint").unwrap()],
+        0.5,
+        "earlier value kept"
+    );
+    assert_eq!(
+        q.0[m.joint_index("right_elbow_pitch_joint").unwrap()],
+        -0.25
+    );
+    assert_eq!(
+        q.0[m.joint_index("left_finger_b_joint").unwrap()],
+        0.02,
+        "mimic follows"
+    );
+    let s = t
+        .update(&m, &n(&["left_elbow_pitch_joint"]), &[f64::NAN])
+        .unwrap();
     assert_eq!((s.applied, s.non_finite), (0, 1));
-    assert_eq!(t.positions().0[m.joint_index("left_elbow_pitch_joint").unwrap()], 0.5);
+    assert_eq!(
+        t.positions().0[m.joint_index("left_elbow_pitch_joint").unwrap()],
+        0.5
+    );
     assert!(t.update(&m, &n(&["a", "b"]), &[1.0]).is_err());
     let st = t.stats();
-    assert_eq!((st.messages, st.rejected_messages, st.unknown_names, st.non_finite), (3, 1, 1, 1));
+    assert_eq!(
+        (
+            st.messages,
+            st.rejected_messages,
+            st.unknown_names,
+            st.non_finite
+        ),
+        (3, 1, 1, 1)
+    );
     assert_eq!(t.unknown_names().collect::<Vec<_>>(), vec!["bogus"]);
     assert!(t.missing(&m).any(|j| j == "left_shoulder_roll_joint"));
 }

@@ -108,7 +108,11 @@ fn occupied_wins_within_a_scan_and_updates_once() {
     assert_eq!(m.state([20, 0, 0]), CellState::Occupied);
     // Three more misses: free.
     for k in 0..3 {
-        m.insert_points(&o, &[Point3::new(2.025, 0.025, 0.025)], 10.2 + 0.1 * k as f64);
+        m.insert_points(
+            &o,
+            &[Point3::new(2.025, 0.025, 0.025)],
+            10.2 + 0.1 * k as f64,
+        );
     }
     assert_eq!(m.state([20, 0, 0]), CellState::Free);
 }
@@ -124,7 +128,11 @@ fn decay_to_unknown_and_forgetting() {
     assert!(m.brick_count() >= 3);
     // Observe an unrelated far-away cell much later: the first ray's cells are unknown again and
     // their bricks are forgotten (log-odds 0.85 * exp(-t/2) < 0.05 after t = 5.7 s).
-    let st = m.insert_points(&Point3::new(100.0, 100.0, 100.0), &[Point3::new(100.5, 100.0, 100.0)], 30.0);
+    let st = m.insert_points(
+        &Point3::new(100.0, 100.0, 100.0),
+        &[Point3::new(100.5, 100.0, 100.0)],
+        30.0,
+    );
     assert_eq!(m.state([20, 0, 0]), CellState::Unknown);
     assert_eq!(m.state([5, 0, 0]), CellState::Unknown);
     assert!(st.bricks_forgotten >= 3, "{st:?}");
@@ -141,7 +149,11 @@ fn memory_is_bounded() {
         .map(|k| {
             let a = k as f32 * 0.7;
             let b = k as f32 * 0.3;
-            Point3::new(5.0 * a.cos() * b.cos(), 5.0 * a.sin() * b.cos(), 5.0 * b.sin())
+            Point3::new(
+                5.0 * a.cos() * b.cos(),
+                5.0 * a.sin() * b.cos(),
+                5.0 * b.sin(),
+            )
         })
         .collect();
     let mut dropped = 0;
@@ -152,7 +164,10 @@ fn memory_is_bounded() {
         evicted += st.bricks_evicted;
         assert!(m.brick_count() <= 64);
     }
-    assert!(dropped > 0 && evicted > 0, "capacity losses are counted: {dropped} {evicted}");
+    assert!(
+        dropped > 0 && evicted > 0,
+        "capacity losses are counted: {dropped} {evicted}"
+    );
 }
 
 #[test]
@@ -160,7 +175,10 @@ fn sigma_weighting_and_rejection() {
     let model = common::telerobot();
     let poses = model.forward_kinematics(&model.default_positions());
     let opt = poses[model.link_index("scanner_optical_frame").unwrap()];
-    let scene = common::Scene { spheres: vec![(Point3::new(3.0, 0.0, 0.45), 0.5)], robot: vec![] };
+    let scene = common::Scene {
+        spheres: vec![(Point3::new(3.0, 0.0, 0.45), 0.5)],
+        robot: vec![],
+    };
     let mut s = common::scan(&scene, &opt, 8, 8, 0.05, 0.05, &|_| 0.0, 0.05, 1.0);
     s.sigma[0] = 0.5; // above max_range_sigma_m = 0.1
     s.sigma[1] = f32::NAN;
@@ -184,7 +202,10 @@ fn scan_geometry_with_row_attitude_correction() {
     let opt = poses[model.link_index("scanner_optical_frame").unwrap()];
     let c = Point3::new(2.5, 0.6, 0.2);
     let r = 0.4;
-    let scene = common::Scene { spheres: vec![(c, r)], robot: vec![] };
+    let scene = common::Scene {
+        spheres: vec![(c, r)],
+        robot: vec![],
+    };
     // Platform yaws 0.2 rad over the 64 rows (attitude rate during the scan).
     let yaw = |i: usize| (i as f64 - 32.0) / 64.0 * 0.2;
     let s = common::scan(&scene, &opt, 96, 64, 0.6, 0.4, &yaw, 0.0, 5.0);
@@ -197,7 +218,10 @@ fn scan_geometry_with_row_attitude_correction() {
     for v in &occ {
         let p = m.voxel_center(*v).cast::<f64>();
         let dist = ((p - c).norm() - r).abs();
-        assert!(dist <= f64::from(hd) + 1e-6, "voxel {v:?} is {dist} m off the sphere surface");
+        assert!(
+            dist <= f64::from(hd) + 1e-6,
+            "voxel {v:?} is {dist} m off the sphere surface"
+        );
     }
     // The sphere's centre was never observed free.
     assert_ne!(m.state_at(&c.cast()), CellState::Free);
@@ -210,7 +234,9 @@ fn scan_geometry_with_row_attitude_correction() {
     let off = m2
         .occupied_voxels()
         .iter()
-        .filter(|v| ((m2.voxel_center(**v).cast::<f64>() - c).norm() - r).abs() > f64::from(hd) + 1e-6)
+        .filter(|v| {
+            ((m2.voxel_center(**v).cast::<f64>() - c).norm() - r).abs() > f64::from(hd) + 1e-6
+        })
         .count();
     assert!(off > 50, "without correction {off} voxels off the surface");
 }
@@ -226,7 +252,10 @@ fn self_filter_removes_the_robot() {
     let poses = model.forward_kinematics(&q);
     let opt = poses[model.link_index("scanner_optical_frame").unwrap()];
     let robot = common::robot_shapes(&model, &poses);
-    let scene = common::Scene { spheres: vec![(Point3::new(3.0, -0.8, 0.3), 0.4)], robot: robot.clone() };
+    let scene = common::Scene {
+        spheres: vec![(Point3::new(3.0, -0.8, 0.3), 0.4)],
+        robot: robot.clone(),
+    };
     let s = common::scan(&scene, &opt, 120, 90, 0.9, 0.7, &|_| 0.0, 0.005, 1.0);
     let filter = SelfFilter::new(&model, &poses, Params::default().self_filter_padding_m);
     let mut m = OccupancyMap::new(cfg());
@@ -242,7 +271,8 @@ fn self_filter_removes_the_robot() {
     }
     // Without the filter the arm shows up as obstacle.
     let mut m2 = OccupancyMap::new(cfg());
-    m2.insert_scan(&s.view(), &opt, &SelfFilter::none()).unwrap();
+    m2.insert_scan(&s.view(), &opt, &SelfFilter::none())
+        .unwrap();
     assert!(m2.occupied_voxels().len() > m.occupied_voxels().len() + 50);
     let _ = Vector3::<f32>::zeros();
 }
@@ -252,7 +282,10 @@ fn invalid_scans_are_rejected() {
     let model = common::telerobot();
     let poses = model.forward_kinematics(&model.default_positions());
     let opt = poses[model.link_index("scanner_optical_frame").unwrap()];
-    let scene = common::Scene { spheres: vec![], robot: vec![] };
+    let scene = common::Scene {
+        spheres: vec![],
+        robot: vec![],
+    };
     let s = common::scan(&scene, &opt, 8, 8, 0.1, 0.1, &|_| 0.0, 0.0, 1.0);
     let mut m = OccupancyMap::new(cfg());
     let mut v = s.view();

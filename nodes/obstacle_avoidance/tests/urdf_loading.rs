@@ -26,30 +26,49 @@ fn telerobot_structure() {
         let arm: Vec<_> = m
             .joints()
             .iter()
-            .filter(|j| j.name.starts_with(side) && j.is_independent() && !j.name.contains("finger"))
+            .filter(|j| {
+                j.name.starts_with(side) && j.is_independent() && !j.name.contains("finger")
+            })
             .collect();
         assert_eq!(arm.len(), 7, "{side} arm has 7 DOF");
         let finger_b = m.joint_index(&format!("{side}_finger_b_joint")).unwrap();
         assert!(m.joints()[finger_b].mimic.is_some());
-        assert_eq!(m.joints()[m.joint_index(&format!("{side}_wrist_roll_joint")).unwrap()].kind, JointKind::Continuous);
-        assert_eq!(m.joints()[m.joint_index(&format!("{side}_finger_a_joint")).unwrap()].kind, JointKind::Prismatic);
+        assert_eq!(
+            m.joints()[m.joint_index(&format!("{side}_wrist_roll_joint")).unwrap()].kind,
+            JointKind::Continuous
+        );
+        assert_eq!(
+            m.joints()[m.joint_index(&format!("{side}_finger_a_joint")).unwrap()].kind,
+            JointKind::Prismatic
+        );
     }
     // Capsules are fused from cylinder + two spheres: one shape per arm link.
     let l = &m.links()[m.link_index("left_upper_arm_roll_link").unwrap()];
     assert_eq!(l.shapes.len(), 1);
     assert_eq!(l.shapes[0].kind, ShapeKind::Capsule);
-    let caps = m.links().iter().flat_map(|l| &l.shapes).filter(|s| s.kind == ShapeKind::Capsule).count();
+    let caps = m
+        .links()
+        .iter()
+        .flat_map(|l| &l.shapes)
+        .filter(|s| s.kind == ShapeKind::Capsule)
+        .count();
     assert_eq!(caps, 14);
 }
 
 #[test]
 fn ur5_with_package_meshes_loads() {
     let p = fixtures().join("ur5/ur5.urdf");
-    let res = MeshResolver::for_urdf_file(&p).with_package("ur_description", fixtures().join("ur_description"));
+    let res = MeshResolver::for_urdf_file(&p)
+        .with_package("ur_description", fixtures().join("ur_description"));
     let m = RobotModel::load(&p, &res).unwrap();
     assert_eq!(m.links()[m.root()].name, "world");
     assert_eq!(m.joints().iter().filter(|j| j.is_independent()).count(), 6);
-    let hulls = m.links().iter().flat_map(|l| &l.shapes).filter(|s| s.kind == ShapeKind::MeshHull).count();
+    let hulls = m
+        .links()
+        .iter()
+        .flat_map(|l| &l.shapes)
+        .filter(|s| s.kind == ShapeKind::MeshHull)
+        .count();
     assert_eq!(hulls, 7, "5 STL + 2 OBJ meshes (one relative path)");
     // The search root (the fixture dir's parent chain) also finds the package without an explicit map.
     let res2 = MeshResolver {
@@ -65,7 +84,9 @@ fn load_str(s: &str) -> Result<RobotModel, Error> {
 
 #[test]
 fn rejects_empty_robot() {
-    assert!(matches!(load_str(r#"<robot name="r"/>"#), Err(Error::EmptyRobot { robot }) if robot == "r"));
+    assert!(
+        matches!(load_str(r#"<robot name="r"/>"#), Err(Error::EmptyRobot { robot }) if robot == "r")
+    );
 }
 
 #[test]
@@ -89,7 +110,12 @@ fn rejects_missing_mesh_naming_link_and_paths() {
     match RobotModel::from_urdf_str(s, &res) {
         Err(e @ Error::MissingMesh { .. }) => {
             let msg = e.to_string();
-            assert!(msg.contains("hand") && msg.contains("package://nopkg/meshes/hand.stl") && msg.contains("/nonexistent/nopkg/meshes/hand.stl"), "{msg}");
+            assert!(
+                msg.contains("hand")
+                    && msg.contains("package://nopkg/meshes/hand.stl")
+                    && msg.contains("/nonexistent/nopkg/meshes/hand.stl"),
+                "{msg}"
+            );
         }
         other => panic!("{other:?}"),
     }
@@ -98,11 +124,15 @@ fn rejects_missing_mesh_naming_link_and_paths() {
 #[test]
 fn rejects_unknown_joint_references() {
     let s = r#"<robot name="r"><link name="a"/><joint name="j" type="fixed"><parent link="a"/><child link="ghost"/></joint></robot>"#;
-    assert!(matches!(load_str(s), Err(Error::UnknownLink { joint, role: "child", link }) if joint == "j" && link == "ghost"));
+    assert!(
+        matches!(load_str(s), Err(Error::UnknownLink { joint, role: "child", link }) if joint == "j" && link == "ghost")
+    );
     let s = r#"<robot name="r"><link name="a"/><link name="b"/>
       <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
       <limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="nope"/></joint></robot>"#;
-    assert!(matches!(load_str(s), Err(Error::UnknownMimicJoint { joint, mimicked }) if joint == "j" && mimicked == "nope"));
+    assert!(
+        matches!(load_str(s), Err(Error::UnknownMimicJoint { joint, mimicked }) if joint == "j" && mimicked == "nope")
+    );
 }
 
 #[test]
@@ -116,7 +146,9 @@ fn rejects_unsupported_geometry() {
         other => panic!("{other:?}"),
     }
     let s = r#"<robot name="r"><link name="l"><collision name="c"><geometry><mesh filename="/tmp/x.dae"/></geometry></collision></link></robot>"#;
-    assert!(matches!(load_str(s), Err(Error::UnsupportedGeometry { link, element, .. }) if link == "l" && element == "c"));
+    assert!(
+        matches!(load_str(s), Err(Error::UnsupportedGeometry { link, element, .. }) if link == "l" && element == "c")
+    );
     let s = r#"<robot name="r"><link name="l"><collision><geometry><sphere radius="-1"/></geometry></collision></link></robot>"#;
     assert!(matches!(load_str(s), Err(Error::InvalidGeometry { link, .. }) if link == "l"));
 }
@@ -130,14 +162,19 @@ fn rejects_unsupported_joint_and_non_trees() {
     let s = r#"<robot name="r"><link name="a"/><link name="b"/><link name="c"/>
       <joint name="j1" type="fixed"><parent link="a"/><child link="c"/></joint>
       <joint name="j2" type="fixed"><parent link="b"/><child link="c"/></joint></robot>"#;
-    assert!(matches!(load_str(s), Err(Error::NotATree { reason }) if reason.contains("j1") && reason.contains("j2")));
+    assert!(
+        matches!(load_str(s), Err(Error::NotATree { reason }) if reason.contains("j1") && reason.contains("j2"))
+    );
     let s = r#"<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 0"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint></robot>"#;
     assert!(matches!(load_str(s), Err(Error::InvalidJoint { joint, .. }) if joint == "j"));
 }
 
 #[test]
 fn rejects_malformed_xml() {
-    assert!(matches!(load_str("<robot name=\"r\"><link name=\"a\">"), Err(Error::UrdfSyntax { .. })));
+    assert!(matches!(
+        load_str("<robot name=\"r\"><link name=\"a\">"),
+        Err(Error::UrdfSyntax { .. })
+    ));
 }
 
 #[test]
@@ -152,7 +189,12 @@ fn capsule_extension_and_cylinder_axis() {
     // URDF cylinders and capsules run along z: their extent in z is half-length (+ radius for capsules).
     for (s, zext) in [(&sh[0], 0.3f32), (&sh[1], 0.2f32)] {
         let aabb = s.shape.compute_aabb(&s.link_from_shape);
-        assert!((aabb.maxs.z - zext).abs() < 1e-5, "{:?} {}", s.kind, aabb.maxs.z);
+        assert!(
+            (aabb.maxs.z - zext).abs() < 1e-5,
+            "{:?} {}",
+            s.kind,
+            aabb.maxs.z
+        );
         assert!((aabb.maxs.y - 0.1).abs() < 1e-5);
     }
 }

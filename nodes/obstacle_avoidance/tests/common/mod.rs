@@ -62,8 +62,12 @@ pub fn scan(
     sigma: f32,
     stamp: f64,
 ) -> OwnedScan {
-    let az: Vec<f64> = (0..width).map(|j| -az_half + 2.0 * az_half * (j as f64 + 0.5) / width as f64).collect();
-    let el: Vec<f64> = (0..height).map(|i| el_half - 2.0 * el_half * (i as f64 + 0.5) / height as f64).collect();
+    let az: Vec<f64> = (0..width)
+        .map(|j| -az_half + 2.0 * az_half * (j as f64 + 0.5) / width as f64)
+        .collect();
+    let el: Vec<f64> = (0..height)
+        .map(|i| el_half - 2.0 * el_half * (i as f64 + 0.5) / height as f64)
+        .collect();
     let rowq: Vec<UnitQuaternion<f64>> = (0..height)
         .map(|i| UnitQuaternion::from_axis_angle(&Vector3::y_axis(), row_yaw_rad(i)))
         .collect();
@@ -71,7 +75,11 @@ pub fn scan(
     let mut range = vec![f32::NAN; width * height];
     for i in 0..height {
         for j in 0..width {
-            let d_meas = Vector3::new(el[i].cos() * az[j].sin(), -el[i].sin(), el[i].cos() * az[j].cos());
+            let d_meas = Vector3::new(
+                el[i].cos() * az[j].sin(),
+                -el[i].sin(),
+                el[i].cos() * az[j].cos(),
+            );
             let d = base_from_optical.rotation * (rowq[i] * d_meas);
             let mut best = f64::INFINITY;
             for (c, r) in &scene.spheres {
@@ -111,14 +119,19 @@ pub fn scan(
 }
 
 /// The robot's collision shapes at `poses` (base frame).
-pub fn robot_shapes(model: &RobotModel, poses: &[Isometry3<f64>]) -> Vec<(Isometry3<f32>, SharedShape)> {
+pub fn robot_shapes(
+    model: &RobotModel,
+    poses: &[Isometry3<f64>],
+) -> Vec<(Isometry3<f32>, SharedShape)> {
     model
         .links()
         .iter()
         .zip(poses)
         .flat_map(|(l, p)| {
             let p32: Isometry3<f32> = p.cast();
-            l.shapes.iter().map(move |s| (p32 * s.link_from_shape, s.shape.clone()))
+            l.shapes
+                .iter()
+                .map(move |s| (p32 * s.link_from_shape, s.shape.clone()))
         })
         .collect()
 }
