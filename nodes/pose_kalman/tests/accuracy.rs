@@ -27,14 +27,59 @@ const NAMES: [&str; TABLE1_LEN] = [
     "attitude rate z [deg/s]",
 ];
 
+/// The paper's Table 1 accuracy column, for reading the figures (not asserted: the synthetic noise is
+/// an assumption, the full-pipeline check belongs to the evaluation issue).
+const TABLE1: [&str; TABLE1_LEN] = [
+    "1% of range to 0.016 ft (4.9 mm)",
+    "0.7% of range^(1/3) to 0.01 ft/s (3 mm/s)",
+    "0.05 deg",
+    "0.05 deg",
+    "0.003 deg/s",
+    "0.003 deg/s",
+    "0.3 deg within 100 ft",
+    "0.3 deg within 100 ft",
+    "0.3 deg within 100 ft",
+    "0.01 deg/s within 100 ft",
+    "0.01 deg/s within 100 ft",
+    "0.01 deg/s within 100 ft",
+];
+
 struct Figures {
     raw: [f64; TABLE1_LEN],
     filtered: [f64; TABLE1_LEN],
     sigma: [f64; TABLE1_LEN],
 }
 
-fn scenario(start_range_m: f64, end_range_m: f64, seed: u64) -> Figures {
-    let params = Params::default();
+/// Truth wander (white accelerations, ASD) and the filter's process noise.
+#[derive(Clone, Copy)]
+struct Wander {
+    truth_accel: f64,
+    truth_ang_accel: f64,
+    filter_accel: f64,
+    filter_ang_accel: f64,
+}
+
+const DEFAULT_WANDER: Wander = Wander {
+    truth_accel: 0.002,
+    truth_ang_accel: 0.001,
+    filter_accel: 0.002,
+    filter_ang_accel: 0.001,
+};
+
+/// A truly torque-free, unforced target (the paper's free-floating satellite) and a filter tuned for it.
+const QUIET: Wander = Wander {
+    truth_accel: 0.0,
+    truth_ang_accel: 0.0,
+    filter_accel: 1e-4,
+    filter_ang_accel: 1e-5,
+};
+
+fn scenario(start_range_m: f64, end_range_m: f64, seed: u64, w: Wander) -> Figures {
+    let params = Params {
+        linear_accel_noise_mps2_per_sqrt_hz: w.filter_accel,
+        angular_accel_noise_radps2_per_sqrt_hz: w.filter_ang_accel,
+        ..Params::default()
+    };
     let body = {
         let [r, p, y] = params.body_from_reference_rpy_rad;
         UnitQuaternion::from_euler_angles(r, p, y)
@@ -60,7 +105,7 @@ fn scenario(start_range_m: f64, end_range_m: f64, seed: u64) -> Figures {
     for k in 0..=steps {
         let t = k as f64 * dt;
         if k > 0 {
-            propagate_truth(&mut rng, &mut x, dt, 0.002, 0.001, 10);
+            propagate_truth(&mut rng, &mut x, dt, w.truth_accel, w.truth_ang_accel, 10);
         }
         let m = noise.measure(&mut rng, t, &x.p, &x.q);
         let _ = f.process(&m);
@@ -117,25 +162,33 @@ fn scenario(start_range_m: f64, end_range_m: f64, seed: u64) -> Figures {
 
 #[test]
 fn filter_improves_on_raw_measurements_for_every_table1_quantity() {
-    for (name, a, b, seed) in [
-        ("hold at 10 m", 10.0, 10.0, 10),
-        ("hold at 30 m", 30.0, 30.0, 30),
-        ("approach 30 -> 10 m", 30.0, 10.0, 3010),
+    for (name, a, b, seed, wander) in [
+        ("hold at 10 m", 10.0, 10.0, 10, DEFAULT_WANDER),
+        ("hold at 30 m", 30.0, 30.0, 30, DEFAULT_WANDER),
+        ("approach 30 -> 10 m", 30.0, 10.0, 3010, DEFAULT_WANDER),
+        (
+            "approach 30 -> 10 m, torque-free unforced truth, filter q = 1e-4 / 1e-5",
+            30.0,
+            10.0,
+            3011,
+            QUIET,
+        ),
     ] {
-        let fig = scenario(a, b, seed);
+        let fig = scenario(a, b, seed, wander);
         eprintln!("\n{name} (10 Hz, 1 cm + 0.1% range, 0.2 deg per axis; after 5 s):");
         eprintln!(
-            "{:<26} {:>12} {:>12} {:>12}",
-            "quantity (RMS error)", "raw", "filtered", "mean 1σ"
+            "{:<26} {:>12} {:>12} {:>12}   {}",
+            "quantity (RMS error)", "raw", "filtered", "mean 1σ", "Table 1 accuracy"
         );
         for (i, quantity) in NAMES.iter().enumerate() {
             let k = if i >= 2 { 1f64.to_degrees() } else { 1.0 };
             eprintln!(
-                "{:<26} {:>12.5} {:>12.5} {:>12.5}",
+                "{:<26} {:>12.5} {:>12.5} {:>12.5}   {}",
                 quantity,
                 fig.raw[i] * k,
                 fig.filtered[i] * k,
-                fig.sigma[i] * k
+                fig.sigma[i] * k,
+                TABLE1[i]
             );
             assert!(
                 fig.filtered[i] < fig.raw[i],
