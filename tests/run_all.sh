@@ -9,7 +9,8 @@
 #    colcon build of fts_msgs) -- quick when already done
 # 4. pytest tests/ inside tests/netns_run.sh (private network namespace, loopback only)
 #
-# Exits non-zero if any step fails; pytest collecting no test (exit 5) is a failure too.
+# Exits non-zero if any step fails (a cargo test failure still lets the rclpy harness run);
+# pytest collecting no test (exit 5) is a failure too.
 # Environment: FTS_SKIP_CARGO_TEST=1 skips step 1 (e.g. when cargo test just ran);
 # FTS_CARGO_PROFILE=release tests release binaries.
 set -uo pipefail
@@ -22,6 +23,7 @@ step() { printf '\n=== run_all: %s\n' "$*"; }
 fail() { echo "run_all: FAILED: $*" >&2; exit 1; }
 now() { date +%s; }
 T0=$(now)
+CARGO_OK=1
 
 command -v cargo >/dev/null 2>&1 || fail "cargo is not on PATH (install the Rust toolchain)"
 
@@ -35,7 +37,13 @@ RUST_CDR_DIR=$(mktemp -d "${TMPDIR:-/tmp}/fts_rust_cdr.XXXXXX")
 trap 'rm -rf "$RUST_CDR_DIR"' EXIT
 if [ "${FTS_SKIP_CARGO_TEST:-0}" != 1 ]; then
     step "cargo test --workspace --no-fail-fast"
-    FTS_WRITE_RUST_CDR="$RUST_CDR_DIR" cargo test --workspace --no-fail-fast "${PROFILE_ARGS[@]}" || fail "cargo test --workspace"
+    # A failure here is reported at the end; the rclpy harness still runs.
+    if FTS_WRITE_RUST_CDR="$RUST_CDR_DIR" cargo test --workspace --no-fail-fast "${PROFILE_ARGS[@]}"; then
+        CARGO_OK=1
+    else
+        CARGO_OK=0
+        echo "run_all: cargo test --workspace FAILED (continuing with the rclpy harness)" >&2
+    fi
     export FTS_RUST_CDR_DIR="$RUST_CDR_DIR"
 fi
 T1=$(now)
@@ -60,7 +68,9 @@ T4=$(now)
 printf '\nrun_all: cargo test %ss, build %ss, ROS 2 setup %ss, pytest %ss, total %ss\n' \
     $((T1 - T0)) $((T2 - T1)) $((T3 - T2)) $((T4 - T3)) $((T4 - T0))
 case $rc in
-    0) echo "run_all: all tests passed" ;;
+    0) ;;
     5) fail "pytest collected no tests" ;;
-    *) fail "pytest exited with status $rc" ;;
+    *) fail "pytest exited with status $rc$([ "$CARGO_OK" = 1 ] || echo '; cargo test --workspace failed too')" ;;
 esac
+[ "$CARGO_OK" = 1 ] || fail "cargo test --workspace (the rclpy harness passed)"
+echo "run_all: all tests passed"
