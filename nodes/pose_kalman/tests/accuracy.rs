@@ -177,8 +177,8 @@ fn filter_improves_on_raw_measurements_for_every_table1_quantity() {
         let fig = scenario(a, b, seed, wander);
         eprintln!("\n{name} (10 Hz, 1 cm + 0.1% range, 0.2 deg per axis; after 5 s):");
         eprintln!(
-            "{:<26} {:>12} {:>12} {:>12}   {}",
-            "quantity (RMS error)", "raw", "filtered", "mean 1σ", "Table 1 accuracy"
+            "{:<26} {:>12} {:>12} {:>12}   Table 1 accuracy",
+            "quantity (RMS error)", "raw", "filtered", "mean 1σ"
         );
         for (i, quantity) in NAMES.iter().enumerate() {
             let k = if i >= 2 { 1f64.to_degrees() } else { 1.0 };
