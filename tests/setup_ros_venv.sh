@@ -68,8 +68,12 @@ find_python311() {
 
 # ---------------------------------------------------------------- mode
 MODE=venv
-if [ -n "${ROS_DISTRO:-}" ] && python3 -c 'import rclpy' >/dev/null 2>&1; then
-    MODE=system
+if [ -n "${ROS_DISTRO:-}" ]; then
+    if python3 -c 'import rclpy' >/dev/null 2>&1; then
+        MODE=system
+    else
+        info "note: ROS_DISTRO=$ROS_DISTRO is set but python3 cannot import rclpy; using the PyPI kilted venv instead"
+    fi
 fi
 
 if [ "$MODE" = system ]; then
