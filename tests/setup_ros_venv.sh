@@ -69,8 +69,11 @@ find_python311() {
 # ---------------------------------------------------------------- mode
 MODE=venv
 if [ -n "${ROS_DISTRO:-}" ]; then
-    if python3 -c 'import rclpy' >/dev/null 2>&1; then
+    RCLPY_AT=$(python3 -c 'import os, rclpy; print(os.path.realpath(rclpy.__file__))' 2>/dev/null || true)
+    if [ -n "$RCLPY_AT" ] && [ "${RCLPY_AT#"$(realpath -m "$VENV")"/}" = "$RCLPY_AT" ]; then
         MODE=system
+    elif [ -n "$RCLPY_AT" ]; then
+        :  # tests/ros_env.sh of this venv is sourced: stay in venv mode
     else
         info "note: ROS_DISTRO=$ROS_DISTRO is set but python3 cannot import rclpy; using the PyPI kilted venv instead"
     fi
