@@ -32,9 +32,15 @@ pub fn phase_rad(range_m: f64, f_hz: f64) -> f64 {
 }
 
 /// Wrap an angle to [0, 2π).
+#[inline]
 pub fn wrap_2pi(x: f64) -> f64 {
-    let w = x.rem_euclid(2.0 * PI);
-    if w >= 2.0 * PI { 0.0 } else { w }
+    // floor-based (cheaper than fmod); exact for the phases of ranges up to the km scale.
+    let w = x - 2.0 * PI * (x * (0.5 / PI)).floor();
+    if (0.0..2.0 * PI).contains(&w) {
+        w
+    } else {
+        x.rem_euclid(2.0 * PI) % (2.0 * PI)
+    }
 }
 
 /// Range [m] in [0, Ra) from a phase measured at frequency `f_hz`.
@@ -59,7 +65,14 @@ pub fn unwrap_two_frequency(
     let r_beat = ra_b * wrap_2pi(phase_fine - phase_coarse) / (2.0 * PI);
     let r_fine = ra_f * wrap_2pi(phase_fine) / (2.0 * PI);
     let k = ((r_beat - r_fine) / ra_f).round();
-    (r_fine + k * ra_f).rem_euclid(ra_b)
+    let r = r_fine + k * ra_f;
+    if r < 0.0 {
+        r + ra_b
+    } else if r >= ra_b {
+        r - ra_b
+    } else {
+        r
+    }
 }
 
 /// One programmable modulation mode.

@@ -571,17 +571,17 @@ impl Simulator {
                 stats.valid_pixels += 1;
             }
         }
-        // S/N summary and median range.
-        let mut s: Vec<f32> = snr_db.iter().copied().filter(|x| !x.is_nan()).collect();
-        if !s.is_empty() {
-            s.sort_by(f32::total_cmp);
-            stats.snr_min_db = s[0];
-            stats.snr_max_db = s[s.len() - 1];
-            stats.snr_median_db = s[s.len() / 2];
-        } else {
+        // S/N summary (median by selection, not a sort) and median range.
+        let mut snr_list: Vec<f32> = snr_db.iter().copied().filter(|x| !x.is_nan()).collect();
+        if snr_list.is_empty() {
             stats.snr_min_db = f32::NAN;
             stats.snr_max_db = f32::NAN;
             stats.snr_median_db = f32::NAN;
+        } else {
+            stats.snr_min_db = snr_list.iter().copied().fold(f32::INFINITY, f32::min);
+            stats.snr_max_db = snr_list.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            let m = snr_list.len() / 2;
+            stats.snr_median_db = *snr_list.select_nth_unstable_by(m, f32::total_cmp).1;
         }
         let mut rv: Vec<f32> = range_m.iter().copied().filter(|x| !x.is_nan()).collect();
         stats.median_range_m = if rv.is_empty() {

@@ -45,6 +45,10 @@ fn range_error_sample_sigma_matches_the_model() {
     let mean = z.iter().sum::<f64>() / n;
     let sd = (z.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
     // Standard error of a sample σ over 65536 draws is 0.28 %; allow 2 %.
+    eprintln!(
+        "range error: sample σ / model σ = {sd:.4}, mean {mean:.4} σ over {} pixels",
+        z.len()
+    );
     assert!((sd - 1.0).abs() < 0.02, "normalised error σ = {sd}");
     assert!(mean.abs() < 0.02, "bias {mean} σ");
     // The model σ at the centre: σ_R = Ra/2π / √(S/N) from the closed-form link budget.
