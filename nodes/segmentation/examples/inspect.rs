@@ -1,36 +1,49 @@
-//! Prints the segmentation of the benchmark scene (development aid).
-use nalgebra::Vector3;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use segmentation::synthetic::{Camera, Primitive, Scene, render};
-use segmentation::{SegmentationParams, segment};
+//! Development aid: prints ground truth and segmentation of one scanner_driver frame as ASCII.
+//! `cargo run -p segmentation --example inspect -- SCENARIO TIME`
+use scanner_driver::scenario::Scenario;
+use scanner_driver::{ScannerParams, Simulator};
+use segmentation::SegmentationParams;
+use segmentation::eval_scanner::evaluate_frame;
 
 fn main() {
-    let mut s = Scene::box_on_wall();
-    s.primitives.push(Primitive::Cylinder {
-        base: Vector3::new(-1.5, -1.0, 3.5),
-        axis: Vector3::new(0.3, 1.0, 0.1).normalize(),
-        radius_m: 0.12,
-        length_m: 2.5,
-        id: 30,
-    });
-    let w = 256;
-    let cam = Camera {
-        width: w,
-        height: 256,
-        fov_az_rad: 0.7,
-        fov_el_rad: 0.7,
-        ..Camera::default()
+    let args: Vec<String> = std::env::args().collect();
+    let name = args
+        .get(1)
+        .cloned()
+        .unwrap_or_else(|| "docking_approach".into());
+    let t: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(300.0);
+    let path = format!(
+        "{}/../../config/scenarios/{name}.yaml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let Ok(sc) = Scenario::load(&path) else {
+        return;
     };
-    let r = render(&s, &cam, &mut ChaCha8Rng::seed_from_u64(1));
-    let seg = match segment(&r.frame, &SegmentationParams::default()) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("{e}");
+    let Ok(mut sim) = Simulator::new(ScannerParams::default(), sc) else {
+        return;
+    };
+    for t0 in [150.0, 300.0, 450.0] {
+        if t0 < t {
+            sim.generate(t0);
+        }
+    }
+    let f = sim.generate(t);
+    let e = match evaluate_frame(&f, &SegmentationParams::default(), 0.8, 0.01) {
+        Ok(e) => e,
+        Err(err) => {
+            eprintln!("{err}");
             return;
         }
     };
-    for s in &seg.surfaces {
+    let w = e.range_frame.width;
+    let h = e.range_frame.height;
+    let mut gt_sizes = std::collections::BTreeMap::new();
+    for &l in &e.truth_labels {
+        *gt_sizes.entry(l).or_insert(0) += 1;
+    }
+    println!("gt sizes {gt_sizes:?}");
+    println!("{:?}", e.report);
+    for s in &e.segmentation.surfaces {
         println!(
             "surf {} px {} dof {} rms {:.4} exp {:.4}",
             s.id,
@@ -40,16 +53,74 @@ fn main() {
             s.fit.expected_rms_m
         );
     }
-    println!(
-        "edges {} vertices {} noise {} {}",
-        seg.edges.len(),
-        seg.vertices.len(),
-        seg.noise_regions,
-        seg.noise_pixels
-    );
-    let mut counts = [0usize; 4];
-    for s in &seg.states {
-        counts[*s as usize] += 1;
+    let mut st = [0usize; 4];
+    for s in &e.segmentation.states {
+        st[*s as usize] += 1;
     }
-    println!("states {counts:?}");
+    println!(
+        "states {st:?} noise {} {}",
+        e.segmentation.noise_regions, e.segmentation.noise_pixels
+    );
+    if let Some(lab) = args.get(3).and_then(|s| s.parse::<u16>().ok()) {
+        let cloud = segmentation::frame::back_project(&e.range_frame);
+        let lf =
+            segmentation::local::local_fits(&e.range_frame, &cloud, &SegmentationParams::default());
+        let mut v: Vec<(f64, f64, f64, f32)> = (0..w * h)
+            .filter(|&k| e.truth_labels[k] == lab && lf.residual_m2[k].is_finite())
+            .map(|k| {
+                (
+                    lf.residual_m2[k] / lf.expected_m2[k],
+                    lf.expected_m2[k].sqrt(),
+                    cloud.sigma[k],
+                    e.range_frame.range_m[k],
+                )
+            })
+            .collect();
+        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for q in [0.1, 0.5, 0.9] {
+            println!("label {lab} q{q}: {:?}", v[(v.len() as f64 * q) as usize]);
+        }
+        let tr: Vec<(f32, f32)> = (0..w * h)
+            .filter(|&k| e.truth_labels[k] == lab)
+            .take(12)
+            .map(|k| {
+                (
+                    e.range_frame.range_m[k] - f.true_range_m[k],
+                    e.range_frame.range_sigma_m[k],
+                )
+            })
+            .collect();
+        println!("errors vs sigma {tr:?}");
+    }
+    let ch = |l: u16| {
+        if l == 0 {
+            ' '
+        } else {
+            (b'A' + ((l - 1) % 26) as u8) as char
+        }
+    };
+    for i in (0..h).step_by(4) {
+        let a: String = (0..w)
+            .step_by(4)
+            .map(|j| ch(e.truth_labels[i * w + j]))
+            .collect();
+        let b: String = (0..w)
+            .step_by(4)
+            .map(|j| {
+                let k = i * w + j;
+                let l = e.segmentation.labels[k];
+                if l == 0 {
+                    match e.segmentation.states[k] {
+                        0 => ' ',
+                        1 => '.',
+                        2 => 'r',
+                        _ => 's',
+                    }
+                } else {
+                    ch(l)
+                }
+            })
+            .collect();
+        println!("{a} | {b}");
+    }
 }

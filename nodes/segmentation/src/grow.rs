@@ -283,8 +283,17 @@ impl Ctx<'_> {
     #[inline]
     fn smooth(&self, p: usize, q: usize, cos_tau: f64) -> bool {
         let (np, nq) = (self.local.normals[p], self.local.normals[q]);
-        if np.dot(&nq) < cos_tau || self.jump_between(p, q) {
+        if self.jump_between(p, q) {
             return false;
+        }
+        let dot = np.dot(&nq);
+        if dot < cos_tau {
+            // Allow for the noise of the two local normals (3 sigma per axis).
+            let tau = cos_tau.clamp(-1.0, 1.0).acos()
+                + 3.0 * (self.local.normal_var_rad2[p] + self.local.normal_var_rad2[q]).sqrt();
+            if dot < tau.min(std::f64::consts::FRAC_PI_2).cos() {
+                return false;
+            }
         }
         let d = self.cloud.points[q] - self.cloud.points[p];
         let k = self.params.grow_distance_sigma_factor;

@@ -32,6 +32,7 @@
 pub mod assembler;
 mod error;
 pub mod eval;
+pub mod eval_scanner;
 pub mod features;
 pub mod fit;
 pub mod frame;

@@ -35,7 +35,10 @@ pub struct LocalFits {
     pub residual_m2: Vec<f64>,
     /// Predicted point-to-plane variance of one point in the window [m^2], floor included.
     pub expected_m2: Vec<f64>,
-    /// True where pixel p has a range jump to its right or lower neighbour (or to no return).
+    /// Variance of the local normal's direction per tangent axis [rad^2], from the noise model:
+    /// `expected / (count * lambda_2)`.
+    pub normal_var_rad2: Vec<f64>,
+    /// True where pixel p has a range jump to its right neighbour (or to no return).
     pub jump_right: Vec<bool>,
     /// Same for the lower neighbour.
     pub jump_down: Vec<bool>,
@@ -299,6 +302,7 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
     let mut normals = vec![Vector3::zeros(); n];
     let mut residual_m2 = vec![f64::INFINITY; n];
     let mut expected_m2 = vec![floor2; n];
+    let mut normal_var_rad2 = vec![f64::INFINITY; n];
     let mut sums = vec![0.0f64; w * CH];
     for i in 0..hr.min(h) {
         let (a, b) = (i % ring_len * w * CH, (i % ring_len + 1) * w * CH);
@@ -352,8 +356,9 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
             normals[p] = nrm;
             residual_m2[p] = l3;
             expected_m2[p] = expected;
+            normal_var_rad2[p] = expected / (cnt * l2.max(1e-300));
             // A window whose points are (nearly) collinear has no plane.
-            let planar_support = l2 > 4.0 * l3 && l2 > 4.0 * expected;
+            let planar_support = l2 > 2.0 * l3 && l2 > expected;
             if planar_support && l3 <= params.flat_residual_factor * expected {
                 states[p] = STATE_FLAT;
             } else if s[11] > 0.5 {
@@ -363,11 +368,94 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
             }
         }
     }
+    // Second scale: a step pixel's (2h+1)^2 window straddles a range jump, but the pixel itself
+    // may lie on a surface (next to an occluding edge, or on a thin strut a few pixels across).
+    // Roof pixels may be on a strongly curved surface (a strut a few pixels across). Refit those
+    // pixels with their 3x3 window; they are flat if that window holds no range jump and fits a
+    // plane within noise: step pixels with the usual factor, roof pixels only with a mean squared
+    // residual no larger than the predicted variance (at pixel scale a crease can look nearly
+    // flat, and must stay a roof).
+    if hr > 1 {
+        let min_pts = (params.min_window_points as usize).min(6);
+        for i in 0..h {
+            for j in 0..w {
+                let p = i * w + j;
+                let factor = match states[p] {
+                    STATE_STEP => params.flat_residual_factor,
+                    STATE_ROOF => params.flat_residual_factor.min(1.0),
+                    _ => continue,
+                };
+                let mut m = [0.0f64; 11];
+                let mut jump = false;
+                for r in i.saturating_sub(1)..(i + 2).min(h) {
+                    for c in j.saturating_sub(1)..(j + 2).min(w) {
+                        let q = r * w + c;
+                        if !cloud.valid[q] {
+                            continue;
+                        }
+                        // Jumps between pixels of this window.
+                        if (c + 1 < w && c < j + 1 && jump_right[q])
+                            || (r + 1 < h && r < i + 1 && jump_down[q])
+                        {
+                            jump = true;
+                        }
+                        let x = cloud.points[q] - origin;
+                        let v = [
+                            1.0,
+                            x.x,
+                            x.y,
+                            x.z,
+                            x.x * x.x,
+                            x.x * x.y,
+                            x.x * x.z,
+                            x.y * x.y,
+                            x.y * x.z,
+                            x.z * x.z,
+                            sig[q] * sig[q],
+                        ];
+                        for k in 0..11 {
+                            m[k] += v[k];
+                        }
+                    }
+                }
+                if jump || (m[0] as usize) < min_pts {
+                    continue;
+                }
+                let inv = 1.0 / m[0];
+                let c = Vector3::new(m[1] * inv, m[2] * inv, m[3] * inv);
+                let ray = cloud.rays[p];
+                let Some((l3, l2, mut nrm)) = smallest_eigen_fast(
+                    m[4] * inv - c.x * c.x,
+                    m[5] * inv - c.x * c.y,
+                    m[6] * inv - c.x * c.z,
+                    m[7] * inv - c.y * c.y,
+                    m[8] * inv - c.y * c.z,
+                    m[9] * inv - c.z * c.z,
+                    &ray,
+                ) else {
+                    continue;
+                };
+                if nrm.dot(&ray) > 0.0 {
+                    nrm = -nrm;
+                }
+                let cosi = nrm.dot(&ray);
+                let expected = m[10] * inv * cosi * cosi + floor2;
+                if l2 > 2.0 * l3 && l2 > expected && l3 <= factor * expected {
+                    states[p] = STATE_FLAT;
+                    normals[p] = nrm;
+                    residual_m2[p] = l3;
+                    expected_m2[p] = expected;
+                    normal_var_rad2[p] = expected / (m[0] * l2);
+                }
+            }
+        }
+    }
     LocalFits {
         states,
         normals,
         residual_m2,
         expected_m2,
+        normal_var_rad2,
         jump_right,
         jump_down,
     }
