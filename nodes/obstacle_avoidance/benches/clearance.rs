@@ -1,3 +1,4 @@
+#![allow(missing_docs)]
 //! Full-arm check (every link of both arms, body and scanner against occupancy, plus self-collision
 //! of all checked link pairs) against 50,000 occupied 5 cm voxels, at seeded random configurations.
 //! - `slab_50k`: a 5 m x 5 m docking-target face, 5 voxels thick, 0.3 m beyond the straight arms'

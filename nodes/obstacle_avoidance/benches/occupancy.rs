@@ -1,3 +1,4 @@
+#![allow(missing_docs)]
 //! Occupancy insertion with ray clearing (points/s). Scans come from the telerobot's scanner
 //! (URDF pose), 256 x 256 pixels over +-45 deg, integrated into a persistent map (steady state: each
 //! iteration is the next frame, 0.1 s later).

@@ -90,10 +90,10 @@ impl AllowedCollisionMatrix {
                 if !has_geom(a) || !has_geom(b) || m.get(a, b).is_some() {
                     continue;
                 }
-                if let Some(d) = link_pair_distance(model, &poses, a, b) {
-                    if f64::from(d.0) <= default_pose_margin_m {
-                        m.set(a, b, AllowReason::DefaultPose);
-                    }
+                if let Some(d) = link_pair_distance(model, &poses, a, b)
+                    && f64::from(d.0) <= default_pose_margin_m
+                {
+                    m.set(a, b, AllowReason::DefaultPose);
                 }
             }
         }
@@ -142,10 +142,9 @@ fn link_pair_distance(
             let ib = pb * sb.link_from_shape;
             if let Some(d) =
                 crate::distance::shape_distance(&ia, sa.shape.as_ref(), &ib, sb.shape.as_ref())
+                && best.as_ref().is_none_or(|x| d < x.0)
             {
-                if best.as_ref().is_none_or(|x| d < x.0) {
-                    best = Some((d, ia, sa.shape.as_ref(), ib, sb.shape.as_ref()));
-                }
+                best = Some((d, ia, sa.shape.as_ref(), ib, sb.shape.as_ref()));
             }
         }
     }
@@ -156,6 +155,9 @@ fn link_pair_distance(
     ));
     Some((d.max(0.0), p1, p2))
 }
+
+/// Closest other link: (distance, point on this link, point on the other, other link index).
+type PairHit = (f64, Point3<f64>, Point3<f64>, usize);
 
 /// Clearance status of a link.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -467,7 +469,7 @@ impl Checker {
         if self.cfg.self_collision {
             // Per link: closest other link among checked pairs.
             let n = self.model.links().len();
-            let mut best: Vec<Option<(f64, Point3<f64>, Point3<f64>, usize)>> = vec![None; n];
+            let mut best: Vec<Option<PairHit>> = vec![None; n];
             let mut involved = vec![false; n];
             let sq = self.cfg.query_radius_m.min(
                 self.cfg

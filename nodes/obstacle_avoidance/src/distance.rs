@@ -23,6 +23,9 @@ use parry3d::shape::{Cuboid, Shape};
 use crate::occupancy::{BRICK, CellState, OccupancyMap, SelfFilter};
 use crate::robot::Iso32;
 
+/// Best exact result: (distance, obstacle box centre, half extents, unknown, shape index).
+type BestBox = (f32, Point3<f32>, Vector3<f32>, bool, usize);
+
 /// Unknown space treated as occupied, inside a box of the map frame.
 #[derive(Clone, Copy)]
 pub struct UnknownSpace<'a> {
@@ -114,7 +117,7 @@ impl ObstacleIndex {
                 )
             })
             .collect();
-        sorted.sort_by(|a, b| a.0.cmp(&b.0));
+        sorted.sort_by_key(|a| a.0);
         let mut k = 0;
         while k < sorted.len() {
             let key = sorted[k].0;
@@ -339,7 +342,7 @@ impl ObstacleIndex {
         order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
 
         // Best exact result so far: (distance, obstacle cube/box centre, half extents, unknown, shape).
-        let mut best: Option<(f32, Point3<f32>, Vector3<f32>, bool, usize)> = None;
+        let mut best: Option<BestBox> = None;
         let mut ub = max_dist;
         let mut cand: Vec<(f32, u32)> = Vec::new();
         let hd = self.half_diag;
@@ -387,10 +390,10 @@ impl ObstacleIndex {
                 break;
             }
             let p = self.cells[k as usize];
-            if let Some((d, s)) = exact(link, &p, &half) {
-                if d < bd {
-                    best = Some((d, p, half, self.unknown_flag[k as usize], s));
-                }
+            if let Some((d, s)) = exact(link, &p, &half)
+                && d < bd
+            {
+                best = Some((d, p, half, self.unknown_flag[k as usize], s));
             }
         }
         let (d, center, he, unknown, s) = best?;
@@ -429,10 +432,10 @@ fn exact(link: &PlacedLink<'_>, center: &Point3<f32>, half: &Vector3<f32>) -> Op
     let iso = Iso32::translation(center.x, center.y, center.z);
     let mut best: Option<(f32, usize)> = None;
     for (i, (siso, s)) in link.shapes.iter().enumerate() {
-        if let Some(d) = shape_distance(siso, *s, &iso, &cube) {
-            if best.is_none_or(|b| d < b.0) {
-                best = Some((d, i));
-            }
+        if let Some(d) = shape_distance(siso, *s, &iso, &cube)
+            && best.is_none_or(|b| d < b.0)
+        {
+            best = Some((d, i));
         }
     }
     best

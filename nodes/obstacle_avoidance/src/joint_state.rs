@@ -93,10 +93,10 @@ impl JointStateTracker {
                 s.non_finite += 1;
                 continue;
             }
-            if let Some((lo, hi)) = j.limits {
-                if q < lo - 1e-6 || q > hi + 1e-6 {
-                    self.stats.out_of_limits += 1;
-                }
+            if let Some((lo, hi)) = j.limits
+                && (q < lo - 1e-6 || q > hi + 1e-6)
+            {
+                self.stats.out_of_limits += 1;
             }
             self.positions.0[ji] = q;
             self.received[ji] = true;

@@ -211,7 +211,7 @@ fn markers(state: &mut ObstacleAvoidance, r: &ClearanceReport, header: Header) -
         id: 0,
         r#type: Marker::CUBE_LIST,
         action: Marker::ADD,
-        pose: identity.clone(),
+        pose: identity,
         scale: Vector3 {
             x: res,
             y: res,

@@ -210,10 +210,10 @@ impl RangeScan<'_> {
                 self.height
             ));
         }
-        if let Some(s) = self.range_sigma_m {
-            if s.len() != n {
-                return bad(format!("range_sigma has {} pixels, expected {n}", s.len()));
-            }
+        if let Some(s) = self.range_sigma_m
+            && s.len() != n
+        {
+            return bad(format!("range_sigma has {} pixels, expected {n}", s.len()));
         }
         if self.column_azimuth_rad.len() != self.width {
             return bad(format!(

@@ -769,15 +769,13 @@ fn build_link_shapes(l: &urdf_rs::Link, resolver: &MeshResolver) -> Result<Vec<C
             if used[k] || k == i {
                 continue;
             }
-            if let urdf_rs::Geometry::Sphere { radius: rs } = s.geom {
-                if (rs - radius).abs() <= 1e-9 * (1.0 + radius) {
-                    for e in 0..2 {
-                        if caps[e].is_none()
-                            && (s.origin.translation.vector - ends[e]).norm() <= tol
-                        {
-                            caps[e] = Some(k);
-                            break;
-                        }
+            if let urdf_rs::Geometry::Sphere { radius: rs } = s.geom
+                && (rs - radius).abs() <= 1e-9 * (1.0 + radius)
+            {
+                for e in 0..2 {
+                    if caps[e].is_none() && (s.origin.translation.vector - ends[e]).norm() <= tol {
+                        caps[e] = Some(k);
+                        break;
                     }
                 }
             }
@@ -835,7 +833,7 @@ fn build_link_shapes(l: &urdf_rs::Link, resolver: &MeshResolver) -> Result<Vec<C
                 )
             }
             urdf_rs::Geometry::Capsule { radius, length } => {
-                if !positive(*radius) || !(length.is_finite() && *length >= 0.0) {
+                if !positive(*radius) || !length.is_finite() || *length < 0.0 {
                     return Err(invalid(
                         r,
                         format!("capsule radius {radius} length {length} invalid"),

@@ -40,14 +40,17 @@ proptest! {
         let o = Point3::new(ox + 0.001_234_5, oy + 0.002_345_6, oz + 0.003_456_7);
         let p = Point3::new(px + 0.004_321_1, py + 0.003_210_9, pz + 0.002_109_8);
         let r = (p - o).norm();
-        prop_assume!(r > 0.2);
+        // Within max_integration_range_m (6 m): a hit plus clearing to half a voxel before it.
+        prop_assume!(r > 0.2 && r < 5.9);
         let mut m = OccupancyMap::new(cfg());
         m.insert_points(&o, &[p], 10.0);
         let res = 0.05f32;
         let clear = r - res / 2.0;
         let d = (p - o) / r;
         let mut walked = HashSet::new();
-        let n = (clear / 0.0005) as usize;
+        // Walk to 1 mm short of the end: the traversal's f32 parameter accumulates ~1e-3 voxel of
+        // rounding over 100+ steps, so a cell entered within that of the end is a tie.
+        let n = ((clear - 0.001) / 0.0005) as usize;
         for k in 0..n {
             let q = o + d * (k as f32 * 0.0005);
             let f = q.coords / res;

@@ -95,10 +95,11 @@ pub fn scan(
             }
             let ray = Ray::new(Point3::from(o.cast::<f32>()), d.cast::<f32>());
             for (iso, s) in &scene.robot {
-                if let Some(t) = s.cast_ray(iso, &ray, 100.0, true) {
-                    if f64::from(t) < best && t > 0.0 {
-                        best = f64::from(t);
-                    }
+                if let Some(t) = s.cast_ray(iso, &ray, 100.0, true)
+                    && f64::from(t) < best
+                    && t > 0.0
+                {
+                    best = f64::from(t);
                 }
             }
             if best.is_finite() {
