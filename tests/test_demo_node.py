@@ -405,6 +405,16 @@ def test_clean_shutdown_leaves_the_graph(demo, probe, sig):
     n = demo()
     probe.wait_for_topic("/fts/demo/pose", "geometry_msgs/msg/PoseStamped")
     assert n.stop(sig) == 0, n.output()[-2000:]
-    # DDS announced the departure: rclpy drops the node and its endpoints well before lease expiry.
-    probe.spin_until(lambda: FQ not in probe.node_names() and probe.node.count_publishers("/fts/demo/pose") == 0,
-                     5, "demo_node to leave the graph")
+    # The node announced its departure (ros2-client publishes the participant's node list without
+    # it before the participant is dropped): rclpy drops the node well before lease expiry.
+    probe.spin_until(lambda: FQ not in probe.node_names(), 5, "demo_node to leave the node list")
+
+
+@pytest.mark.xfail(strict=True, reason="known RustDDS/Fast DDS limitation: Fast DDS keeps a RustDDS "
+                   "participant's endpoints until its lease expires (~60 s) after a clean exit; the node "
+                   "itself leaves the graph at once (test_clean_shutdown_leaves_the_graph)")
+def test_clean_shutdown_removes_endpoints_at_once(demo, probe):
+    n = demo()
+    probe.wait_for_topic("/fts/demo/pose", "geometry_msgs/msg/PoseStamped")
+    assert n.stop(signal.SIGINT) == 0, n.output()[-2000:]
+    probe.spin_until(lambda: probe.node.count_publishers("/fts/demo/pose") == 0, 5, "demo_node's publishers to go")

@@ -2,14 +2,17 @@
 //! bridged into it, and node logs forwarded to `/rosout`.
 
 use ros2_client::{NodeLoggingHandle, RosoutRaw, ros2::LogLevel};
-use std::sync::OnceLock;
+use std::sync::Mutex;
 use tracing::{Event, Level, Subscriber};
+use tracing_log::NormalizeEvent;
 use tracing_subscriber::layer::{Context, SubscriberExt};
 use tracing_subscriber::util::SubscriberInitExt;
 use tracing_subscriber::{EnvFilter, Layer};
 
-/// Where `/rosout` records go once the node exists.
-static ROSOUT: OnceLock<(NodeLoggingHandle, String)> = OnceLock::new();
+/// Where `/rosout` records go while the node exists. Cleared by [`detach_rosout`] before the DDS
+/// participant is dropped: the handle holds a publisher, and a participant with a live publisher
+/// is never dropped, so it would never announce that it leaves.
+static ROSOUT: Mutex<Option<(NodeLoggingHandle, String)>> = Mutex::new(None);
 
 struct RosoutLayer;
 
@@ -28,14 +31,18 @@ impl tracing::field::Visit for MessageVisitor {
 
 impl<S: Subscriber> Layer<S> for RosoutLayer {
     fn on_event(&self, event: &Event<'_>, _ctx: Context<'_, S>) {
-        let Some((handle, name)) = ROSOUT.get() else {
-            return;
-        };
-        let meta = event.metadata();
+        // Records bridged from the `log` crate carry their real target in the normalized metadata.
+        let normalized = event.normalized_metadata();
+        let meta = normalized.as_ref().unwrap_or_else(|| event.metadata());
         // Only our own crates' records: RustDDS's internals stay on stderr.
         if meta.target().starts_with("rustdds") || meta.target().starts_with("ros2_client") {
             return;
         }
+        // try_lock: publishing to /rosout may itself log; never re-enter.
+        let Ok(guard) = ROSOUT.try_lock() else { return };
+        let Some((handle, name)) = guard.as_ref() else {
+            return;
+        };
         let level = match *meta.level() {
             Level::ERROR => LogLevel::Error,
             Level::WARN => LogLevel::Warn,
@@ -68,8 +75,8 @@ pub fn init(level: Option<&str>, stdout: bool) {
         "error" | "fatal" => "error",
         _ => "info",
     };
-    // RustDDS is chatty at info; keep it at warn unless asked for with RUST_LOG.
-    let default = format!("{base},rustdds=warn,ros2_client=warn");
+    // RustDDS is chatty (it warns about every fragmented sample): errors only unless RUST_LOG asks.
+    let default = format!("{base},rustdds=error,ros2_client=warn");
     let filter = std::env::var("RUST_LOG")
         .ok()
         .and_then(|s| EnvFilter::try_new(s).ok())
@@ -89,5 +96,10 @@ pub fn init(level: Option<&str>, stdout: bool) {
 
 /// Starts forwarding records to `/rosout` for node `name`.
 pub fn attach_rosout(handle: NodeLoggingHandle, name: &str) {
-    let _ = ROSOUT.set((handle, name.to_string()));
+    *ROSOUT.lock().unwrap_or_else(|e| e.into_inner()) = Some((handle, name.to_string()));
+}
+
+/// Stops forwarding to `/rosout` and releases the publisher.
+pub fn detach_rosout() {
+    *ROSOUT.lock().unwrap_or_else(|e| e.into_inner()) = None;
 }

@@ -126,6 +126,8 @@ pub struct FtsNode<P: NodeParams> {
     diagnostics: Diagnostics,
     shutdown: watch::Receiver<bool>,
     graceful: Arc<std::sync::atomic::AtomicBool>,
+    /// Latest `/clock` [ns], or -1 before the first.
+    sim_time_ns: Arc<std::sync::atomic::AtomicI64>,
 }
 
 impl<P: NodeParams> FtsNode<P> {
@@ -172,9 +174,27 @@ impl<P: NodeParams> FtsNode<P> {
         self.diagnostics.clone()
     }
 
-    /// Current ROS time (simulated when `use_sim_time` is true).
+    /// Whether the `use_sim_time` parameter is true.
+    pub fn use_sim_time(&self) -> bool {
+        let s = self.shared.lock().unwrap_or_else(|e| e.into_inner());
+        matches!(
+            s.map.get("use_sim_time"),
+            Some(ParameterValue::Boolean(true))
+        )
+    }
+
+    /// Current ROS time: the latest `/clock` when `use_sim_time` is true (zero before the first
+    /// clock message, as rclcpp), else the system clock.
     pub fn now(&self) -> Time {
-        Time::from_nanos(self.node.time_now().to_nanos())
+        if self.use_sim_time() {
+            Time::from_nanos(
+                self.sim_time_ns
+                    .load(std::sync::atomic::Ordering::SeqCst)
+                    .max(0),
+            )
+        } else {
+            Time::from_nanos(self.node.time_now_not_simulated().to_nanos())
+        }
     }
 
     /// A header stamped now.
@@ -522,6 +542,7 @@ fn build_node<P: NodeParams>(
         diagnostics,
         shutdown,
         graceful: Arc::new(std::sync::atomic::AtomicBool::new(false)),
+        sim_time_ns: Arc::new(std::sync::atomic::AtomicI64::new(-1)),
     })
 }
 
@@ -588,6 +609,16 @@ where
                 tracing::error!("node spinner stopped: {e:?}");
             }
         });
+        // ros2-client's own /clock reader uses the type builtin_interfaces/Time, which does not
+        // match rosgraph_msgs/Clock publishers: keep our own simulated clock.
+        let clock = node.subscription::<fts_msgs::rosgraph_msgs::Clock>("/clock", Qos::Sensor)?;
+        let sim_time = Arc::clone(&node.sim_time_ns);
+        tokio::spawn(async move {
+            loop {
+                let c = clock.recv().await;
+                sim_time.store(c.clock.as_nanos(), std::sync::atomic::Ordering::SeqCst);
+            }
+        });
         let diag_pub = node.publisher::<DiagnosticArray>("/diagnostics", Qos::State)?;
         let diagnostics = node.diagnostics();
         let fqn = node.fully_qualified_name();
@@ -628,6 +659,11 @@ where
     // Dropping the runtime ends the spinner and every task; then the participant goes, and
     // RustDDS announces to its peers that this node has left.
     runtime.shutdown_timeout(std::time::Duration::from_millis(500));
+    crate::logging::detach_rosout();
+    // The node is gone: ros2-client has published the participant's node list without it (and
+    // RustDDS its endpoint disposals). Give the event loop a moment to put them on the wire before
+    // the participant stops, so peers see the node leave now rather than at lease expiry.
+    std::thread::sleep(std::time::Duration::from_millis(300));
     drop(context);
     match result {
         Ok(()) => ExitCode::SUCCESS,
