@@ -29,7 +29,8 @@ pub struct EvaluatedFrame {
 }
 
 /// Unit normals of the planar faces of a simulated frame, from its noise-free ranges: a face is
-/// planar when its noise-free points fit a plane within `1e-4` m RMS.
+/// planar when its noise-free points fit a plane within `1e-3` m RMS (the simulator tessellates
+/// curved parts with a 0.5 mm chord error, and rows are corrected at their middle time).
 pub fn truth_plane_normals(frame: &Frame) -> BTreeMap<u16, Vector3<f64>> {
     let mut moments: BTreeMap<u16, Moments> = BTreeMap::new();
     let (w, h) = (frame.raster.width, frame.raster.height);
@@ -54,7 +55,7 @@ pub fn truth_plane_normals(frame: &Frame) -> BTreeMap<u16, Vector3<f64>> {
         .into_iter()
         .filter_map(|(l, m)| {
             let (n, _, rms, _) = m.plane(&origin, 0.0)?;
-            (m.n >= 10.0 && rms < 1e-4).then_some((l, n))
+            (m.n >= 10.0 && rms < 1e-3).then_some((l, n))
         })
         .collect()
 }

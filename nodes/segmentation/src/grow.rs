@@ -219,7 +219,22 @@ impl Ctx<'_> {
         let stride = pixels.len().div_ceil(CURVED_SAMPLE);
         let sample: Vec<u32> = pixels.iter().step_by(stride).copied().collect();
         run(&sample)?;
-        run(pixels)
+        let fit = run(pixels)?;
+        // One round of outlier rejection (points beyond 3 predicted sigmas: pixels of an
+        // adjoining part that grew in smoothly), then refit.
+        let kept: Vec<u32> = pixels
+            .iter()
+            .copied()
+            .filter(|&q| {
+                let x = self.cloud.points[q as usize];
+                let d = fit.model.distance(&x);
+                d * d <= 9.0 * self.var_perp(q as usize, &fit.model.normal_at(&x))
+            })
+            .collect();
+        if kept.len() * 100 < pixels.len() * 99 && kept.len() >= pixels.len() / 2 {
+            return run(&kept).or(Some(fit));
+        }
+        Some(fit)
     }
 
     /// Lowest-order accepted model: (model, full curved fit if curved).
