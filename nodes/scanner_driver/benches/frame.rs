@@ -1,7 +1,8 @@
 //! Frame generation on the default scene (config/scenarios/docking_approach.yaml, 256×256, default
 //! parameters, seeded) at four points of the approach: 100 m (t = 0 s, few pixels hit), 30 m
 //! (t = 100 s), 5 m (t = 300 s, ~80 % hit) and 3 m (t = 550 s, every pixel hits).
-//! Throughput is in simulated returns (pixels) per second; hits are printed once per case.
+//! Throughput is in simulated returns (pixels) per second; hits, the modulation mode and the accuracy
+//! (rms range error against truth vs the rms model σ) are printed once per case.
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
@@ -32,7 +33,21 @@ fn frames(c: &mut Criterion) {
             eprintln!("cannot build the simulator");
             return;
         };
+        let _ = sim.generate(t); // let the automatic modulation settle
         let f = sim.generate(t);
+        let (mut se, mut ss, mut m) = (0.0f64, 0.0f64, 0usize);
+        for k in 0..f.range_m.len() {
+            if !f.range_m[k].is_nan() {
+                se += (f.range_m[k] as f64 - f.true_range_m[k] as f64).powi(2);
+                ss += (f.range_sigma_m[k] as f64).powi(2);
+                m += 1;
+            }
+        }
+        eprintln!(
+            "{label}: accuracy over {m} valid pixels: rms range error {:.2} mm, rms model sigma {:.2} mm",
+            1e3 * (se / m.max(1) as f64).sqrt(),
+            1e3 * (ss / m.max(1) as f64).sqrt()
+        );
         eprintln!(
             "{label}: {} of {n} pixels hit, {} valid, mode {}",
             n - f.stats.no_return_pixels as u64,
