@@ -3,9 +3,13 @@
 //! trusted; a malformed message (duplicate ids, image size or encoding mismatch) is an error.
 
 use crate::matcher::MatchOutcome;
-use crate::scene::{EdgeType, RangeFrame, Scene, SceneEdge, SceneSurface, SceneVertex, SurfaceKind};
+use crate::scene::{
+    EdgeType, RangeFrame, Scene, SceneEdge, SceneSurface, SceneVertex, SurfaceKind,
+};
 use fts_msgs::geometry_msgs::{Pose, PoseWithCovariance, PoseWithCovarianceStamped};
-use fts_msgs::msg::{CandidateScore, Correspondence, Edge, FeatureMap, FeaturePoint, ModelMatch, ScanInfo, Surface};
+use fts_msgs::msg::{
+    CandidateScore, Correspondence, Edge, FeatureMap, FeaturePoint, ModelMatch, ScanInfo, Surface,
+};
 use fts_msgs::sensor_msgs::Image;
 use fts_msgs::std_msgs::Header;
 use nalgebra::{DMatrix, Matrix3, Point3, Vector3};
@@ -57,7 +61,9 @@ fn surface(s: &Surface) -> Result<SceneSurface, String> {
         return Err("non-finite parameters".into());
     }
     let centroid = finite_point(&s.centroid).ok_or("non-finite centroid")?;
-    let normal = finite_vec(&s.normal).and_then(unit).ok_or("normal is not a finite unit vector")?;
+    let normal = finite_vec(&s.normal)
+        .and_then(unit)
+        .ok_or("normal is not a finite unit vector")?;
     if !(s.area_m2.is_finite() && s.area_m2 >= 0.0) {
         return Err(format!("area_m2 = {} is not finite and >= 0", s.area_m2));
     }
@@ -69,23 +75,43 @@ fn surface(s: &Surface) -> Result<SceneSurface, String> {
         t => return Err(format!("unknown surface type {t}")),
     };
     if p.len() != need {
-        return Err(format!("type {} needs {need} parameters, got {}", s.r#type, p.len()));
+        return Err(format!(
+            "type {} needs {need} parameters, got {}",
+            s.r#type,
+            p.len()
+        ));
     }
-    let cov = (s.parameter_covariance.len() == need * need && s.parameter_covariance.iter().all(|x| x.is_finite()))
-        .then(|| DMatrix::from_row_slice(need, need, &s.parameter_covariance));
+    let cov = (s.parameter_covariance.len() == need * need
+        && s.parameter_covariance.iter().all(|x| x.is_finite()))
+    .then(|| DMatrix::from_row_slice(need, need, &s.parameter_covariance));
     let (kind, normal_sigma_rad, offset_sigma_m) = match s.r#type {
         Surface::TYPE_PLANE => {
             let n = unit(Vector3::new(p[0], p[1], p[2])).ok_or("plane normal is not unit")?;
             let (sn, sd) = match &cov {
                 Some(c) => {
                     let tr = c[(0, 0)] + c[(1, 1)] + c[(2, 2)];
-                    let j = nalgebra::DVector::from_vec(vec![-centroid.x, -centroid.y, -centroid.z, 1.0]);
+                    let j = nalgebra::DVector::from_vec(vec![
+                        -centroid.x,
+                        -centroid.y,
+                        -centroid.z,
+                        1.0,
+                    ]);
                     let var_d = (j.transpose() * c * &j)[(0, 0)];
                     ((tr.max(0.0) / 2.0).sqrt(), var_d.max(0.0).sqrt())
                 }
-                None => (0.0, s.fit_rms_m.max(0.0) / (f64::from(s.pixel_count.max(1))).sqrt()),
+                None => (
+                    0.0,
+                    s.fit_rms_m.max(0.0) / (f64::from(s.pixel_count.max(1))).sqrt(),
+                ),
             };
-            (SurfaceKind::Plane { normal: n, offset_m: p[3] }, sn, sd)
+            (
+                SurfaceKind::Plane {
+                    normal: n,
+                    offset_m: p[3],
+                },
+                sn,
+                sd,
+            )
         }
         Surface::TYPE_CYLINDER => {
             let a = unit(Vector3::new(p[0], p[1], p[2])).ok_or("cylinder axis is not unit")?;
@@ -99,14 +125,31 @@ fn surface(s: &Surface) -> Result<SceneSurface, String> {
                 ),
                 None => (0.0, 0.0),
             };
-            (SurfaceKind::Cylinder { axis: a, point: Point3::new(p[3], p[4], p[5]), radius_m: p[6] }, sn, sd)
+            (
+                SurfaceKind::Cylinder {
+                    axis: a,
+                    point: Point3::new(p[3], p[4], p[5]),
+                    radius_m: p[6],
+                },
+                sn,
+                sd,
+            )
         }
         _ => {
             if p[3] <= 0.0 {
                 return Err(format!("sphere radius {} <= 0", p[3]));
             }
-            let sd = cov.as_ref().map_or(0.0, |c| ((c[(0, 0)] + c[(1, 1)] + c[(2, 2)]).max(0.0) / 3.0).sqrt());
-            (SurfaceKind::Sphere { center: Point3::new(p[0], p[1], p[2]), radius_m: p[3] }, 0.0, sd)
+            let sd = cov.as_ref().map_or(0.0, |c| {
+                ((c[(0, 0)] + c[(1, 1)] + c[(2, 2)]).max(0.0) / 3.0).sqrt()
+            });
+            (
+                SurfaceKind::Sphere {
+                    center: Point3::new(p[0], p[1], p[2]),
+                    radius_m: p[3],
+                },
+                0.0,
+                sd,
+            )
         }
     };
     Ok(SceneSurface {
@@ -116,7 +159,11 @@ fn surface(s: &Surface) -> Result<SceneSurface, String> {
         centroid,
         area_m2: s.area_m2,
         pixel_count: s.pixel_count,
-        fit_rms_m: if s.fit_rms_m.is_finite() { s.fit_rms_m.max(0.0) } else { 0.0 },
+        fit_rms_m: if s.fit_rms_m.is_finite() {
+            s.fit_rms_m.max(0.0)
+        } else {
+            0.0
+        },
         normal_sigma_rad,
         offset_sigma_m,
         adjacent: s.adjacent_surface_ids.clone(),
@@ -156,15 +203,21 @@ pub fn scene_from_feature_map(map: &FeatureMap) -> Result<(Scene, InputReport), 
             report.skipped_edges += 1;
             continue;
         }
-        scene.edges.push(SceneEdge { edge_type: t, surface_a: e.surface_a, surface_b: e.surface_b });
+        scene.edges.push(SceneEdge {
+            edge_type: t,
+            surface_a: e.surface_a,
+            surface_b: e.surface_b,
+        });
     }
     for v in &map.vertices {
         match finite_point(&v.position) {
-            Some(p) if v.position_covariance.iter().all(|x| x.is_finite()) => scene.vertices.push(SceneVertex {
-                position: p,
-                covariance: Matrix3::from_row_slice(&v.position_covariance),
-                surface_ids: v.surface_ids.clone(),
-            }),
+            Some(p) if v.position_covariance.iter().all(|x| x.is_finite()) => {
+                scene.vertices.push(SceneVertex {
+                    position: p,
+                    covariance: Matrix3::from_row_slice(&v.position_covariance),
+                    surface_ids: v.surface_ids.clone(),
+                })
+            }
             _ => report.skipped_vertices += 1,
         }
     }
@@ -180,7 +233,11 @@ pub fn range_frame_from_msgs(range: &Image, info: &ScanInfo) -> Result<RangeFram
         .map_err(|e| InputError::Image(format!("{e:?}")))?;
     let mut rows = Vec::with_capacity(info.row_reference_from_scanner.len());
     for (i, q) in info.row_reference_from_scanner.iter().enumerate() {
-        rows.push(q.to_unit().ok_or_else(|| InputError::Scan(format!("row_reference_from_scanner[{i}] is not a valid quaternion")))?);
+        rows.push(q.to_unit().ok_or_else(|| {
+            InputError::Scan(format!(
+                "row_reference_from_scanner[{i}] is not a valid quaternion"
+            ))
+        })?);
     }
     let frame = RangeFrame {
         width: info.width as usize,
@@ -190,7 +247,9 @@ pub fn range_frame_from_msgs(range: &Image, info: &ScanInfo) -> Result<RangeFram
         row_reference_from_scanner: rows,
         range_m: pixels,
     };
-    frame.validate().map_err(|e| InputError::Scan(e.to_string()))?;
+    frame
+        .validate()
+        .map_err(|e| InputError::Scan(e.to_string()))?;
     Ok(frame)
 }
 
@@ -205,7 +264,11 @@ fn covariance_array(m: &nalgebra::Matrix6<f64>) -> [f64; 36] {
 }
 
 /// The `ModelMatch` message of an outcome.
-pub fn model_match_msg(outcome: &MatchOutcome, header: Header, processing_time_s: f64) -> ModelMatch {
+pub fn model_match_msg(
+    outcome: &MatchOutcome,
+    header: Header,
+    processing_time_s: f64,
+) -> ModelMatch {
     let mut msg = ModelMatch {
         header,
         matched: outcome.matched,
@@ -231,7 +294,10 @@ pub fn model_match_msg(outcome: &MatchOutcome, header: Header, processing_time_s
     if let (true, Some(b)) = (outcome.matched, &outcome.best) {
         msg.model_id = b.model_id.clone();
         msg.score = b.score;
-        msg.pose = PoseWithCovariance { pose: Pose::from(b.pose), covariance: covariance_array(&b.covariance) };
+        msg.pose = PoseWithCovariance {
+            pose: Pose::from(b.pose),
+            covariance: covariance_array(&b.covariance),
+        };
         msg.equivalent_poses = b.equivalent_poses.iter().map(|p| Pose::from(*p)).collect();
         msg.correspondences = b
             .correspondences
@@ -245,7 +311,10 @@ pub fn model_match_msg(outcome: &MatchOutcome, header: Header, processing_time_s
         msg.feature_points = b
             .feature_points
             .iter()
-            .map(|(n, p)| FeaturePoint { name: n.clone(), position: (*p).into() })
+            .map(|(n, p)| FeaturePoint {
+                name: n.clone(),
+                position: (*p).into(),
+            })
             .collect();
         msg.inlier_fraction = b.verification.inlier_fraction;
         msg.rms_residual_m = b.verification.rms_residual_m;
@@ -261,7 +330,10 @@ pub fn pose_msg(outcome: &MatchOutcome, header: Header) -> Option<PoseWithCovari
     let b = outcome.best.as_ref().filter(|_| outcome.matched)?;
     Some(PoseWithCovarianceStamped {
         header,
-        pose: PoseWithCovariance { pose: Pose::from(b.pose), covariance: covariance_array(&b.covariance) },
+        pose: PoseWithCovariance {
+            pose: Pose::from(b.pose),
+            covariance: covariance_array(&b.covariance),
+        },
     })
 }
 
@@ -280,7 +352,8 @@ pub fn prediction_from_odometry(
     stamp_s: f64,
     max_age_s: f64,
 ) -> Option<crate::matcher::Prediction> {
-    if !odom.header.frame_id.is_empty() && !frame_id.is_empty() && odom.header.frame_id != frame_id {
+    if !odom.header.frame_id.is_empty() && !frame_id.is_empty() && odom.header.frame_id != frame_id
+    {
         return None;
     }
     let pose = odom.pose.pose.to_isometry()?;
@@ -333,7 +406,10 @@ impl RangeBuffer {
 
     /// The range frame with exactly this stamp, if both parts arrived (`None`), or the conversion
     /// error.
-    pub fn take(&mut self, stamp: &fts_msgs::builtin_interfaces::Time) -> Option<Result<RangeFrame, InputError>> {
+    pub fn take(
+        &mut self,
+        stamp: &fts_msgs::builtin_interfaces::Time,
+    ) -> Option<Result<RangeFrame, InputError>> {
         let i = self.images.iter().position(|m| m.header.stamp == *stamp)?;
         let j = self.infos.iter().position(|m| m.header.stamp == *stamp)?;
         let image = self.images.remove(i)?;

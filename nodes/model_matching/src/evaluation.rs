@@ -38,18 +38,25 @@ pub fn random_pose<R: Rng>(rng: &mut R, range_m: f64, max_bearing_rad: f64) -> I
     let az = rng.random_range(-max_bearing_rad..=max_bearing_rad);
     let el = rng.random_range(-max_bearing_rad..=max_bearing_rad);
     let d = Vector3::new(el.cos() * az.sin(), -el.sin(), el.cos() * az.cos());
-    Isometry3::from_parts(Translation3::from(d * range_m), UnitQuaternion::from_quaternion(q))
+    Isometry3::from_parts(
+        Translation3::from(d * range_m),
+        UnitQuaternion::from_quaternion(q),
+    )
 }
 
 /// Pose error of an estimate against truth, minimised over the model's symmetry.
-pub fn pose_error(
-    estimate_equivalents: &[Isometry3<f64>],
-    truth: &Isometry3<f64>,
-) -> (f64, f64) {
+pub fn pose_error(estimate_equivalents: &[Isometry3<f64>], truth: &Isometry3<f64>) -> (f64, f64) {
     estimate_equivalents
         .iter()
-        .map(|e| (e.rotation.angle_to(&truth.rotation), (e.translation.vector - truth.translation.vector).norm()))
-        .fold((f64::INFINITY, f64::INFINITY), |a, b| if b.0 < a.0 { b } else { a })
+        .map(|e| {
+            (
+                e.rotation.angle_to(&truth.rotation),
+                (e.translation.vector - truth.translation.vector).norm(),
+            )
+        })
+        .fold((f64::INFINITY, f64::INFINITY), |a, b| {
+            if b.0 < a.0 { b } else { a }
+        })
 }
 
 /// One trial's outcome.
@@ -101,25 +108,34 @@ pub fn run_trials<R: Rng>(
 ) -> Vec<Trial> {
     let mut out = Vec::new();
     let equivalents = |id: &str, p: &Isometry3<f64>| {
-        matcher.models().iter().find(|m| m.id == id).map(|m| m.equivalent_poses(p)).unwrap_or_else(|| vec![*p])
+        matcher
+            .models()
+            .iter()
+            .find(|m| m.id == id)
+            .map(|m| m.equivalent_poses(p))
+            .unwrap_or_else(|| vec![*p])
     };
     for &range_m in ranges_m {
         for _ in 0..trials_per_range {
             let truth = random_pose(rng, range_m, max_bearing_rad);
             let frame = frame_of(&truth, rng);
             let t0 = std::time::Instant::now();
-            let outcome = matcher.match_frame(&frame.scene, frame.range.as_ref(), None::<&Prediction>);
+            let outcome =
+                matcher.match_frame(&frame.scene, frame.range.as_ref(), None::<&Prediction>);
             let dt = t0.elapsed().as_secs_f64();
-            let identified = outcome.matched.then(|| outcome.best.as_ref().map(|b| b.model_id.clone())).flatten();
+            let identified = outcome
+                .matched
+                .then(|| outcome.best.as_ref().map(|b| b.model_id.clone()))
+                .flatten();
             let (mut att, mut pos, mut sig) = (None, None, None);
-            if let (Some(id), Some(b)) = (&identified, &outcome.best) {
-                if id == truth_model {
-                    let (a, p) = pose_error(&equivalents(id, &b.pose), &truth);
-                    att = Some(a);
-                    pos = Some(p);
-                    let rot = b.covariance.fixed_view::<3, 3>(3, 3).symmetric_eigen();
-                    sig = Some(rot.eigenvalues.max().max(0.0).sqrt());
-                }
+            if let (Some(id), Some(b)) = (&identified, &outcome.best)
+                && id == truth_model
+            {
+                let (a, p) = pose_error(&equivalents(id, &b.pose), &truth);
+                att = Some(a);
+                pos = Some(p);
+                let rot = b.covariance.fixed_view::<3, 3>(3, 3).symmetric_eigen();
+                sig = Some(rot.eigenvalues.max().max(0.0).sqrt());
             }
             out.push(Trial {
                 truth_model: truth_model.to_string(),
@@ -147,7 +163,11 @@ pub fn summarise(trials: &[Trial]) -> Summary {
     let mut s = Summary::default();
     for t in trials {
         let got = t.identified.clone().unwrap_or_else(|| "none".into());
-        *s.confusion.entry(t.truth_model.clone()).or_default().entry(got.clone()).or_default() += 1;
+        *s.confusion
+            .entry(t.truth_model.clone())
+            .or_default()
+            .entry(got.clone())
+            .or_default() += 1;
         let ok = got == t.truth_model;
         s.correct_all.1 += 1;
         s.correct_all.0 += usize::from(ok);
@@ -173,9 +193,19 @@ pub fn synthetic_source<'a, R: Rng>(
                 *counts.entry(*l).or_default() += 1;
             }
         }
-        let visible_faces = counts.values().filter(|c| **c >= scanner.min_region_pixels).count();
-        let scene = crate::convert::scene_from_feature_map(&map).map(|s| s.0).unwrap_or_default();
-        EvalFrame { scene, range: Some(frame.range), visible_faces, occluded_fraction: 0.0 }
+        let visible_faces = counts
+            .values()
+            .filter(|c| **c >= scanner.min_region_pixels)
+            .count();
+        let scene = crate::convert::scene_from_feature_map(&map)
+            .map(|s| s.0)
+            .unwrap_or_default();
+        EvalFrame {
+            scene,
+            range: Some(frame.range),
+            visible_faces,
+            occluded_fraction: 0.0,
+        }
     }
 }
 
@@ -193,9 +223,19 @@ pub fn segment_synthetic(
     let sigma: Vec<f32> = r
         .range_m
         .iter()
-        .map(|x| if x.is_finite() { (scanner.range_sigma_m + scanner.range_sigma_per_m * f64::from(*x)) as f32 } else { f32::NAN })
+        .map(|x| {
+            if x.is_finite() {
+                (scanner.range_sigma_m + scanner.range_sigma_per_m * f64::from(*x)) as f32
+            } else {
+                f32::NAN
+            }
+        })
         .collect();
-    let refl: Vec<f32> = r.range_m.iter().map(|x| if x.is_finite() { 0.5 } else { 0.0 }).collect();
+    let refl: Vec<f32> = r
+        .range_m
+        .iter()
+        .map(|x| if x.is_finite() { 0.5 } else { 0.0 })
+        .collect();
     let seg_frame = segmentation::RangeFrame::new(
         r.width,
         r.height,
@@ -209,7 +249,9 @@ pub fn segment_synthetic(
         "scanner_optical_frame".into(),
     )
     .map_err(|e| e.to_string())?;
-    segmentation::segment(&seg_frame, params).map(|s| s.to_feature_map()).map_err(|e| e.to_string())
+    segmentation::segment(&seg_frame, params)
+        .map(|s| s.to_feature_map())
+        .map_err(|e| e.to_string())
 }
 
 /// Distinct model faces with at least `min_pixels` pixels in a truth label image.

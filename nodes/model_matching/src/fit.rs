@@ -9,8 +9,11 @@
 
 use crate::model::{MatchModel, ModelFaceKind};
 use crate::scene::{SceneSurface, SurfaceKind};
-use crate::three_point::{pose_from_three_points, ThreePointLimits};
-use nalgebra::{DMatrix, DVector, Isometry3, Matrix3, Matrix6, Point3, Translation3, UnitQuaternion, Vector3, Vector6};
+use crate::three_point::{ThreePointLimits, pose_from_three_points};
+use nalgebra::{
+    DMatrix, DVector, Isometry3, Matrix3, Matrix6, Point3, Translation3, UnitQuaternion, Vector3,
+    Vector6,
+};
 
 /// A pairing of scene surface `scene` (index into the scene surfaces) with oriented model face `face`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -50,7 +53,10 @@ pub struct FitSigmas {
 /// Apply a perturbation (module convention).
 pub fn perturb(pose: &Isometry3<f64>, d: &Vector6<f64>) -> Isometry3<f64> {
     let rot = UnitQuaternion::from_scaled_axis(Vector3::new(d[3], d[4], d[5])) * pose.rotation;
-    Isometry3::from_parts(Translation3::from(pose.translation.vector + Vector3::new(d[0], d[1], d[2])), rot)
+    Isometry3::from_parts(
+        Translation3::from(pose.translation.vector + Vector3::new(d[0], d[1], d[2])),
+        rot,
+    )
 }
 
 /// Initial pose of a set of pairings, `None` when the pairings leave the attitude undetermined.
@@ -63,20 +69,30 @@ pub fn initial_pose(
     // Plane pairings.
     let planes: Vec<(Vector3<f64>, f64, Vector3<f64>, f64)> = pairings
         .iter()
-        .filter_map(|p| match (&scene[p.scene].kind, &model.faces[p.face].kind) {
-            (SurfaceKind::Plane { normal, offset_m }, ModelFaceKind::Plane { normal: nm, offset_m: dm }) => {
-                Some((*normal, *offset_m, *nm, *dm))
-            }
-            _ => None,
-        })
+        .filter_map(
+            |p| match (&scene[p.scene].kind, &model.faces[p.face].kind) {
+                (
+                    SurfaceKind::Plane { normal, offset_m },
+                    ModelFaceKind::Plane {
+                        normal: nm,
+                        offset_m: dm,
+                    },
+                ) => Some((*normal, *offset_m, *nm, *dm)),
+                _ => None,
+            },
+        )
         .collect();
     // Best-conditioned plane triple -> three virtual feature points -> the paper's construction.
     let mut best: Option<(f64, [usize; 3])> = None;
     for i in 0..planes.len() {
         for j in (i + 1)..planes.len() {
             for k in (j + 1)..planes.len() {
-                let det = Matrix3::from_columns(&[planes[i].0, planes[j].0, planes[k].0]).determinant().abs();
-                let detm = Matrix3::from_columns(&[planes[i].2, planes[j].2, planes[k].2]).determinant().abs();
+                let det = Matrix3::from_columns(&[planes[i].0, planes[j].0, planes[k].0])
+                    .determinant()
+                    .abs();
+                let detm = Matrix3::from_columns(&[planes[i].2, planes[j].2, planes[k].2])
+                    .determinant()
+                    .abs();
                 let q = det.min(detm);
                 if best.is_none_or(|(b, _)| q > b) {
                     best = Some((q, [i, j, k]));
@@ -87,20 +103,30 @@ pub fn initial_pose(
     if let Some((q, [i, j, k])) = best {
         // |det| of three unit normals: 1 for a box corner, 0 when they share a direction.
         if q > 0.15 {
-            let pts = |a: usize, b: usize, c: usize, scene_side: bool| -> Option<[Point3<f64>; 3]> {
-                let sel = |x: usize| if scene_side { (planes[x].0, planes[x].1) } else { (planes[x].2, planes[x].3) };
-                let (na, da) = sel(a);
-                let (nb, db) = sel(b);
-                let (nc, dc) = sel(c);
-                let m = Matrix3::from_rows(&[na.transpose(), nb.transpose(), nc.transpose()]);
-                let v = m.try_inverse()? * Vector3::new(da, db, dc);
-                let e1 = na.cross(&nb).try_normalize(1e-9)?;
-                let e2 = nb.cross(&nc).try_normalize(1e-9)?;
-                let p2 = Point3::from(v);
-                Some([p2 + e2, p2, p2 + e1])
-            };
+            let pts =
+                |a: usize, b: usize, c: usize, scene_side: bool| -> Option<[Point3<f64>; 3]> {
+                    let sel = |x: usize| {
+                        if scene_side {
+                            (planes[x].0, planes[x].1)
+                        } else {
+                            (planes[x].2, planes[x].3)
+                        }
+                    };
+                    let (na, da) = sel(a);
+                    let (nb, db) = sel(b);
+                    let (nc, dc) = sel(c);
+                    let m = Matrix3::from_rows(&[na.transpose(), nb.transpose(), nc.transpose()]);
+                    let v = m.try_inverse()? * Vector3::new(da, db, dc);
+                    let e1 = na.cross(&nb).try_normalize(1e-9)?;
+                    let e2 = nb.cross(&nc).try_normalize(1e-9)?;
+                    let p2 = Point3::from(v);
+                    Some([p2 + e2, p2, p2 + e1])
+                };
             if let (Some(r), Some(p)) = (pts(i, j, k, true), pts(i, j, k, false)) {
-                let limits = ThreePointLimits { min_separation_m: 1e-3, min_angle_rad: sigmas.min_triangle_angle_rad };
+                let limits = ThreePointLimits {
+                    min_separation_m: 1e-3,
+                    min_angle_rad: sigmas.min_triangle_angle_rad,
+                };
                 if let Ok(pose) = pose_from_three_points(p, r, &limits) {
                     return Some((pose, true));
                 }
@@ -130,7 +156,10 @@ pub fn initial_pose(
         for q in &pairings[x + 1..] {
             let ds = scene[p.scene].centroid - scene[q.scene].centroid;
             let dm = model.faces[p.face].centroid - model.faces[q.face].centroid;
-            let w = 0.1 / (model.faces[p.face].radius_of_gyration_m + model.faces[q.face].radius_of_gyration_m + 0.1);
+            let w = 0.1
+                / (model.faces[p.face].radius_of_gyration_m
+                    + model.faces[q.face].radius_of_gyration_m
+                    + 0.1);
             b += ds * dm.transpose() * w;
         }
     }
@@ -160,7 +189,10 @@ fn translation_lsq(
         a += Matrix3::identity() * w_weak;
         rhs += (s.centroid - cen) * w_weak;
         match (&s.kind, &f.kind) {
-            (SurfaceKind::Plane { normal, offset_m }, ModelFaceKind::Plane { offset_m: dm, .. }) => {
+            (
+                SurfaceKind::Plane { normal, offset_m },
+                ModelFaceKind::Plane { offset_m: dm, .. },
+            ) => {
                 let w = 1.0e4;
                 a += normal * normal.transpose() * w;
                 rhs += normal * ((offset_m - dm) * w);
@@ -202,7 +234,13 @@ pub fn residuals(
         let cen = pose * f.centroid;
         let weak = f.radius_of_gyration_m.max(0.05);
         match (&s.kind, &f.kind) {
-            (SurfaceKind::Plane { normal, .. }, ModelFaceKind::Plane { normal: nm, offset_m: dm }) => {
+            (
+                SurfaceKind::Plane { normal, .. },
+                ModelFaceKind::Plane {
+                    normal: nm,
+                    offset_m: dm,
+                },
+            ) => {
                 let n_pred = r * nm;
                 let c = normal.cross(&n_pred) / sn;
                 out.extend_from_slice(&[c.x, c.y, c.z]);
@@ -212,7 +250,15 @@ pub fn residuals(
                 let d = d - n_pred * n_pred.dot(&d);
                 out.extend_from_slice(&[d.x / weak, d.y / weak, d.z / weak]);
             }
-            (SurfaceKind::Cylinder { axis, point, .. }, ModelFaceKind::Cylinder { axis: am, center, length_m, .. }) => {
+            (
+                SurfaceKind::Cylinder { axis, point, .. },
+                ModelFaceKind::Cylinder {
+                    axis: am,
+                    center,
+                    length_m,
+                    ..
+                },
+            ) => {
                 let mut a_pred = r * am;
                 if a_pred.dot(axis) < 0.0 {
                     a_pred = -a_pred;
@@ -278,7 +324,9 @@ pub fn gauss_newton(
         let g = &jt * DVector::from_vec(r0.clone());
         // Levenberg damping keeps rank-deficient problems (symmetric axes) bounded.
         let damped = h.clone() + DMatrix::identity(6, 6) * (1e-9 * h.trace().max(1e-12));
-        let Some(step) = damped.lu().solve(&(-g)) else { break };
+        let Some(step) = damped.lu().solve(&(-g)) else {
+            break;
+        };
         let step = Vector6::from_iterator(step.iter().copied());
         pose = perturb(&pose, &step);
         if step.norm() < 1e-10 {
@@ -299,7 +347,11 @@ pub fn covariance_from_information(info: &Matrix6<f64>, max_variance: f64) -> Ma
     let mut cov = Matrix6::zeros();
     for k in 0..6 {
         let lam = eig.eigenvalues[k];
-        let var = if lam > 1.0 / max_variance { 1.0 / lam } else { max_variance };
+        let var = if lam > 1.0 / max_variance {
+            1.0 / lam
+        } else {
+            max_variance
+        };
         let v = eig.eigenvectors.column(k);
         cov += v * v.transpose() * var;
     }
@@ -319,15 +371,22 @@ pub fn fit_pose(
         Some(p) => (p, false),
         None => initial_pose(scene, model, pairings, sigmas)?,
     };
-    let (pose, info, chi2, m) =
-        gauss_newton(init, iterations, |p, out| residuals(scene, model, pairings, sigmas, p, out));
+    let (pose, info, chi2, m) = gauss_newton(init, iterations, |p, out| {
+        residuals(scene, model, pairings, sigmas, p, out)
+    });
     let dof = m.saturating_sub(6).max(1);
     let scale = (chi2 / dof as f64).max(1.0);
     let covariance = covariance_from_information(&info, 1e4) * scale;
     if !pose.translation.vector.iter().all(|x| x.is_finite()) {
         return None;
     }
-    Some(PoseFit { pose, covariance, chi2, dof, from_three_points })
+    Some(PoseFit {
+        pose,
+        covariance,
+        chi2,
+        dof,
+        from_three_points,
+    })
 }
 
 /// Rotation angle between two poses [rad].

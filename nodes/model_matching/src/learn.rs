@@ -109,7 +109,9 @@ pub struct LearntModel {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LearnError {
     /// No view had a usable surface.
-    #[error("no usable surface in {views} views: nothing to learn (check the scans and min_pixels)")]
+    #[error(
+        "no usable surface in {views} views: nothing to learn (check the scans and min_pixels)"
+    )]
     NoSurfaces {
         /// Views given.
         views: usize,
@@ -152,14 +154,19 @@ impl CylAcc {
 }
 
 fn min_distance(a: &[Point3<f64>], b: &[Point3<f64>]) -> f64 {
-    a.iter().flat_map(|p| b.iter().map(move |q| (p - q).norm())).fold(f64::INFINITY, f64::min)
+    a.iter()
+        .flat_map(|p| b.iter().map(move |q| (p - q).norm()))
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Learn a model from feature maps of the object at known poses.
 ///
 /// # Errors
 /// [`LearnError::NoSurfaces`] when no view has a usable surface.
-pub fn learn(views: &[(FeatureMap, Isometry3<f64>)], s: &LearnSettings) -> Result<LearntModel, LearnError> {
+pub fn learn(
+    views: &[(FeatureMap, Isometry3<f64>)],
+    s: &LearnSettings,
+) -> Result<LearntModel, LearnError> {
     let mut planes: Vec<PlaneAcc> = Vec::new();
     let mut cyls: Vec<CylAcc> = Vec::new();
     let mut spheres: Vec<(Point3<f64>, f64, f64, usize)> = Vec::new();
@@ -179,8 +186,11 @@ pub fn learn(views: &[(FeatureMap, Isometry3<f64>)], s: &LearnSettings) -> Resul
             let refl = f64::from(surf.mean_reflectance).clamp(0.0, 1.0);
             match (surf.r#type, surf.parameters.len()) {
                 (Surface::TYPE_PLANE, 4) if boundary.len() >= 3 => {
-                    let n = inv.rotation * Vector3::new(surf.parameters[0], surf.parameters[1], surf.parameters[2]);
-                    let Some(n) = n.try_normalize(1e-9) else { continue };
+                    let n = inv.rotation
+                        * Vector3::new(surf.parameters[0], surf.parameters[1], surf.parameters[2]);
+                    let Some(n) = n.try_normalize(1e-9) else {
+                        continue;
+                    };
                     let c = inv * Point3::new(surf.centroid.x, surf.centroid.y, surf.centroid.z);
                     let d = n.dot(&c.coords);
                     let found = planes.iter_mut().find(|pl| {
@@ -210,7 +220,11 @@ pub fn learn(views: &[(FeatureMap, Isometry3<f64>)], s: &LearnSettings) -> Resul
                 }
                 (Surface::TYPE_CYLINDER, 7) => {
                     let p = &surf.parameters;
-                    let Some(a) = (inv.rotation * Vector3::new(p[0], p[1], p[2])).try_normalize(1e-9) else { continue };
+                    let Some(a) =
+                        (inv.rotation * Vector3::new(p[0], p[1], p[2])).try_normalize(1e-9)
+                    else {
+                        continue;
+                    };
                     let q = inv * Point3::new(p[3], p[4], p[5]);
                     let r = p[6];
                     let mut pts = boundary;
@@ -252,7 +266,9 @@ pub fn learn(views: &[(FeatureMap, Isometry3<f64>)], s: &LearnSettings) -> Resul
                 (Surface::TYPE_SPHERE, 4) => {
                     let p = &surf.parameters;
                     let c = inv * Point3::new(p[0], p[1], p[2]);
-                    match spheres.iter_mut().find(|(sc, sr, _, _)| (sc.coords - c.coords).norm() <= s.axis_distance_m.max(0.2 * sr)) {
+                    match spheres.iter_mut().find(|(sc, sr, _, _)| {
+                        (sc.coords - c.coords).norm() <= s.axis_distance_m.max(0.2 * sr)
+                    }) {
                         Some(e) => {
                             let k = e.3 as f64;
                             e.0 = Point3::from((e.0.coords * k + c.coords) / (k + 1.0));
@@ -273,24 +289,41 @@ pub fn learn(views: &[(FeatureMap, Isometry3<f64>)], s: &LearnSettings) -> Resul
         let d = pl.offset();
         let (u, v) = crate::model::basis(&n);
         // (u, v, n) is right-handed, so counter-clockwise in (u, v) is counter-clockwise about n.
-        let pts2: Vec<Point2<f64>> = pl.points.iter().map(|p| Point2::new(u.dot(&p.coords), v.dot(&p.coords))).collect();
+        let pts2: Vec<Point2<f64>> = pl
+            .points
+            .iter()
+            .map(|p| Point2::new(u.dot(&p.coords), v.dot(&p.coords)))
+            .collect();
         let hull = convex_hull(&pts2);
         if hull.len() < 3 {
             continue;
         }
-        let polygon: Vec<Point3<f64>> = hull.iter().map(|q| Point3::from(u * q.x + v * q.y + n * d)).collect();
+        let polygon: Vec<Point3<f64>> = hull
+            .iter()
+            .map(|q| Point3::from(u * q.x + v * q.y + n * d))
+            .collect();
         let area = polygon_area(&hull);
         if area < s.min_face_area_m2 {
             continue;
         }
-        out.planes.push(LearntPlane { normal: n, offset_m: d, polygon, reflectance: pl.refl_sum / pl.members as f64, members: pl.members });
+        out.planes.push(LearntPlane {
+            normal: n,
+            offset_m: d,
+            polygon,
+            reflectance: pl.refl_sum / pl.members as f64,
+            members: pl.members,
+        });
     }
     for c in &cyls {
         let a = c.axis();
         let p = Point3::from(c.p_sum / c.w_sum);
         let ts: Vec<f64> = c.points.iter().map(|q| a.dot(&(q - p))).collect();
-        let (lo, hi) = ts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), t| (l.min(*t), h.max(*t)));
-        if !(hi > lo) {
+        let (lo, hi) = ts
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), t| {
+                (l.min(*t), h.max(*t))
+            });
+        if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
             continue;
         }
         out.cylinders.push(LearntCylinder {
@@ -303,7 +336,11 @@ pub fn learn(views: &[(FeatureMap, Isometry3<f64>)], s: &LearnSettings) -> Resul
         });
     }
     for (c, r, refl, _) in spheres {
-        out.spheres.push(LearntSphere { center: c, radius_m: r, reflectance: refl });
+        out.spheres.push(LearntSphere {
+            center: c,
+            radius_m: r,
+            reflectance: refl,
+        });
     }
     if out.planes.is_empty() && out.cylinders.is_empty() && out.spheres.is_empty() {
         return Err(LearnError::NoSurfaces { views: views.len() });
@@ -319,17 +356,23 @@ pub fn convex_hull(points: &[Point2<f64>]) -> Vec<Point2<f64>> {
     if p.len() < 3 {
         return p;
     }
-    let cross = |o: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>| (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x);
+    let cross = |o: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>| {
+        (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
+    };
     let mut lower: Vec<Point2<f64>> = Vec::new();
     for q in &p {
-        while lower.len() >= 2 && cross(&lower[lower.len() - 2], &lower[lower.len() - 1], q) <= 1e-12 {
+        while lower.len() >= 2
+            && cross(&lower[lower.len() - 2], &lower[lower.len() - 1], q) <= 1e-12
+        {
             lower.pop();
         }
         lower.push(*q);
     }
     let mut upper: Vec<Point2<f64>> = Vec::new();
     for q in p.iter().rev() {
-        while upper.len() >= 2 && cross(&upper[upper.len() - 2], &upper[upper.len() - 1], q) <= 1e-12 {
+        while upper.len() >= 2
+            && cross(&upper[upper.len() - 2], &upper[upper.len() - 1], q) <= 1e-12
+        {
             upper.pop();
         }
         upper.push(*q);
@@ -364,10 +407,18 @@ impl LearntModel {
         obj_file: &str,
         feature_points: &[(String, Point3<f64>)],
     ) -> (String, String) {
-        let mut obj = String::from("# Learnt planar faces (model_matching learn_model), body frame, outward CCW.\n");
+        let mut obj = String::from(
+            "# Learnt planar faces (model_matching learn_model), body frame, outward CCW.\n",
+        );
         let mut yaml = String::new();
-        let _ = writeln!(yaml, "# Learnt by model_matching's learn_model from range scans at known poses.");
-        let _ = writeln!(yaml, "# Format: fts_models (see config/models/box_satellite.yaml).");
+        let _ = writeln!(
+            yaml,
+            "# Learnt by model_matching's learn_model from range scans at known poses."
+        );
+        let _ = writeln!(
+            yaml,
+            "# Format: fts_models (see config/models/box_satellite.yaml)."
+        );
         let _ = writeln!(yaml, "id: {id}");
         let _ = writeln!(yaml, "description: {}", serde_json_escape(description));
         let _ = writeln!(yaml, "parts:");
@@ -378,29 +429,53 @@ impl LearntModel {
                 for v in &p.polygon {
                     let _ = writeln!(obj, "v {:.6} {:.6} {:.6}", v.x, v.y, v.z);
                 }
-                let idx: Vec<String> = (0..p.polygon.len()).map(|i| (base + i).to_string()).collect();
+                let idx: Vec<String> = (0..p.polygon.len())
+                    .map(|i| (base + i).to_string())
+                    .collect();
                 let _ = writeln!(obj, "f {}", idx.join(" "));
                 base += p.polygon.len();
             }
-            let refl = self.planes.iter().map(|p| p.reflectance).sum::<f64>() / self.planes.len() as f64;
+            let refl =
+                self.planes.iter().map(|p| p.reflectance).sum::<f64>() / self.planes.len() as f64;
             let _ = writeln!(yaml, "  - name: faces");
             let _ = writeln!(yaml, "    reflectivity: {:.3}", refl.clamp(0.01, 1.0));
             let _ = writeln!(yaml, "    mesh: {{file: {obj_file}, scale: 1.0}}");
         }
         for (k, c) in self.cylinders.iter().enumerate() {
-            let q = UnitQuaternion::rotation_between(&Vector3::z(), &c.axis)
-                .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
+            let q = UnitQuaternion::rotation_between(&Vector3::z(), &c.axis).unwrap_or_else(|| {
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+            });
             let (r, p, y) = q.euler_angles();
             let _ = writeln!(yaml, "  - name: cylinder_{k}");
-            let _ = writeln!(yaml, "    xyz: {}", fmt3(&[c.center.x, c.center.y, c.center.z]));
+            let _ = writeln!(
+                yaml,
+                "    xyz: {}",
+                fmt3(&[c.center.x, c.center.y, c.center.z])
+            );
             let _ = writeln!(yaml, "    rpy: {}", fmt3(&[r, p, y]));
-            let _ = writeln!(yaml, "    reflectivity: {:.3}", c.reflectance.clamp(0.01, 1.0));
-            let _ = writeln!(yaml, "    cylinder: {{radius: {:.6}, length: {:.6}, caps: false}}", c.radius_m, c.length_m);
+            let _ = writeln!(
+                yaml,
+                "    reflectivity: {:.3}",
+                c.reflectance.clamp(0.01, 1.0)
+            );
+            let _ = writeln!(
+                yaml,
+                "    cylinder: {{radius: {:.6}, length: {:.6}, caps: false}}",
+                c.radius_m, c.length_m
+            );
         }
         for (k, s) in self.spheres.iter().enumerate() {
             let _ = writeln!(yaml, "  - name: sphere_{k}");
-            let _ = writeln!(yaml, "    xyz: {}", fmt3(&[s.center.x, s.center.y, s.center.z]));
-            let _ = writeln!(yaml, "    reflectivity: {:.3}", s.reflectance.clamp(0.01, 1.0));
+            let _ = writeln!(
+                yaml,
+                "    xyz: {}",
+                fmt3(&[s.center.x, s.center.y, s.center.z])
+            );
+            let _ = writeln!(
+                yaml,
+                "    reflectivity: {:.3}",
+                s.reflectance.clamp(0.01, 1.0)
+            );
             let _ = writeln!(yaml, "    sphere: {{radius: {:.6}}}", s.radius_m);
         }
         if !feature_points.is_empty() {
@@ -434,15 +509,31 @@ mod tests {
 
     #[test]
     fn hull_of_a_square_with_interior_points() {
-        let pts: Vec<Point2<f64>> =
-            [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0), (0.5, 0.5), (0.2, 0.7), (0.5, 0.0)].iter().map(|(x, y)| Point2::new(*x, *y)).collect();
+        let pts: Vec<Point2<f64>> = [
+            (0.0, 0.0),
+            (1.0, 0.0),
+            (1.0, 1.0),
+            (0.0, 1.0),
+            (0.5, 0.5),
+            (0.2, 0.7),
+            (0.5, 0.0),
+        ]
+        .iter()
+        .map(|(x, y)| Point2::new(*x, *y))
+        .collect();
         let h = convex_hull(&pts);
         assert_eq!(h.len(), 4);
-        assert!((polygon_area(&h) - 1.0).abs() < 1e-12, "counter-clockwise, unit area");
+        assert!(
+            (polygon_area(&h) - 1.0).abs() < 1e-12,
+            "counter-clockwise, unit area"
+        );
     }
 
     #[test]
     fn no_views_is_an_error() {
-        assert_eq!(learn(&[], &LearnSettings::default()), Err(LearnError::NoSurfaces { views: 0 }));
+        assert_eq!(
+            learn(&[], &LearnSettings::default()),
+            Err(LearnError::NoSurfaces { views: 0 })
+        );
     }
 }

@@ -31,7 +31,7 @@ pub mod synthetic;
 pub mod three_point;
 pub mod verify;
 
-pub use matcher::{Matcher, MatchOutcome, Mode, Prediction};
+pub use matcher::{MatchOutcome, Matcher, Mode, Prediction};
 pub use model::MatchModel;
 pub use params::MatchParams;
 
@@ -51,7 +51,9 @@ pub enum MatchError {
     #[error(transparent)]
     ModelPrep(#[from] model::ModelPrepError),
     /// The library has no models (after filtering by `model_ids`).
-    #[error("model library is empty: no model to match against (check model_directory and model_ids)")]
+    #[error(
+        "model library is empty: no model to match against (check model_directory and model_ids)"
+    )]
     EmptyLibrary,
     /// A `model_ids` entry is not in the library.
     #[error("model_ids names `{id}`, which is not in the library (have: {available})")]
@@ -71,7 +73,10 @@ pub enum MatchError {
 /// # Errors
 /// [`MatchError::UnknownModel`] for an id not in the library, [`MatchError::ModelPrep`],
 /// [`MatchError::EmptyLibrary`].
-pub fn prepare_library(library: &fts_models::ModelLibrary, ids: &[String]) -> Result<Vec<MatchModel>, MatchError> {
+pub fn prepare_library(
+    library: &fts_models::ModelLibrary,
+    ids: &[String],
+) -> Result<Vec<MatchModel>, MatchError> {
     for id in ids {
         if library.get(id).is_none() {
             return Err(MatchError::UnknownModel {

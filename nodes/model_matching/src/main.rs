@@ -13,9 +13,10 @@ use fts_msgs::nav_msgs::Odometry;
 use fts_msgs::sensor_msgs::Image;
 use fts_node::{NodeParams, Qos};
 use model_matching::convert::{
-    model_match_msg, pose_msg, prediction_from_odometry, scene_from_feature_map, seconds, RangeBuffer,
+    RangeBuffer, model_match_msg, pose_msg, prediction_from_odometry, scene_from_feature_map,
+    seconds,
 };
-use model_matching::{prepare_library, MatchParams, Matcher, Mode};
+use model_matching::{MatchParams, Matcher, Mode, prepare_library};
 use serde::{Deserialize, Serialize};
 use std::process::ExitCode;
 
@@ -26,7 +27,9 @@ struct Params(MatchParams);
 
 impl NodeParams for Params {
     fn validate(&self) -> Result<(), String> {
-        self.0.validate().map_err(|e| format!("{} = {}: must be {}", e.name, e.value, e.allowed))
+        self.0
+            .validate()
+            .map_err(|e| format!("{} = {}: must be {}", e.name, e.value, e.allowed))
     }
 }
 
@@ -38,7 +41,11 @@ fn main() -> ExitCode {
         let models = prepare_library(&library, &params.model_ids)?;
         tracing::info!(
             "model library: {}",
-            models.iter().map(|m| m.id.as_str()).collect::<Vec<_>>().join(", ")
+            models
+                .iter()
+                .map(|m| m.id.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
         );
         let matcher = Matcher::new(params.clone(), models)?;
         let match_pub = node.publisher::<ModelMatch>("matching/match", Qos::State)?;

@@ -18,11 +18,11 @@
 //! * Every model gets a score; the best is the identification, the second the runner-up. No match
 //!   comes with a reason.
 
-use crate::fit::{fit_pose, FitSigmas, Pairing};
-use crate::model::{angle, folded_angle, MatchModel, ModelFaceKind};
+use crate::fit::{FitSigmas, Pairing, fit_pose};
+use crate::model::{MatchModel, ModelFaceKind, angle, folded_angle};
 use crate::params::MatchParams;
 use crate::scene::{EdgeType, RangeFrame, Scene, SceneSurface, SurfaceKind};
-use crate::verify::{refine_on_points, verify, FrameSamples, Verification, VerifySettings};
+use crate::verify::{FrameSamples, Verification, VerifySettings, refine_on_points, verify};
 use fts_models::Convexity;
 use nalgebra::{Isometry3, Matrix6, Point3};
 
@@ -147,7 +147,10 @@ fn unary_ok(s: &SceneSurface, f: &crate::model::ModelFace, p: &MatchParams) -> b
     let area_ok = s.area_m2 <= f.area_m2 * p.area_tolerance_factor + 0.02;
     match (&s.kind, &f.kind) {
         (SurfaceKind::Plane { .. }, ModelFaceKind::Plane { .. }) => area_ok,
-        (SurfaceKind::Cylinder { radius_m: rs, .. }, ModelFaceKind::Cylinder { radius_m: rm, .. })
+        (
+            SurfaceKind::Cylinder { radius_m: rs, .. },
+            ModelFaceKind::Cylinder { radius_m: rm, .. },
+        )
         | (SurfaceKind::Sphere { radius_m: rs, .. }, ModelFaceKind::Sphere { radius_m: rm, .. }) => {
             area_ok && (rs - rm).abs() <= p.radius_tolerance_factor * rm + 0.02
         }
@@ -155,15 +158,31 @@ fn unary_ok(s: &SceneSurface, f: &crate::model::ModelFace, p: &MatchParams) -> b
     }
 }
 
-fn tracking_ok(s: &SceneSurface, f: &crate::model::ModelFace, pose: &Isometry3<f64>, p: &MatchParams) -> bool {
+fn tracking_ok(
+    s: &SceneSurface,
+    f: &crate::model::ModelFace,
+    pose: &Isometry3<f64>,
+    p: &MatchParams,
+) -> bool {
     match (&s.kind, &f.kind) {
-        (SurfaceKind::Plane { normal, .. }, ModelFaceKind::Plane { normal: nm, offset_m }) => {
+        (
+            SurfaceKind::Plane { normal, .. },
+            ModelFaceKind::Plane {
+                normal: nm,
+                offset_m,
+            },
+        ) => {
             let n = pose.rotation * nm;
             let d = offset_m + n.dot(&pose.translation.vector);
             angle(normal, &n) <= p.tracking_angle_gate_rad
                 && (n.dot(&s.centroid.coords) - d).abs() <= p.tracking_distance_gate_m
         }
-        (SurfaceKind::Cylinder { axis, point, .. }, ModelFaceKind::Cylinder { axis: am, center, .. }) => {
+        (
+            SurfaceKind::Cylinder { axis, point, .. },
+            ModelFaceKind::Cylinder {
+                axis: am, center, ..
+            },
+        ) => {
             let a = pose.rotation * am;
             let c = pose * center;
             let d = point - c;
@@ -193,15 +212,29 @@ impl Ctx<'_> {
                 return false;
             }
             return match (&si.kind, &sj.kind) {
-                (SurfaceKind::Plane { normal: ni, .. }, SurfaceKind::Plane { normal: nj, offset_m: dj }) => {
-                    angle(ni, nj) <= ang_tol(sig) && (nj.dot(&si.centroid.coords) - dj).abs() <= p.distance_tolerance_m
+                (
+                    SurfaceKind::Plane { normal: ni, .. },
+                    SurfaceKind::Plane {
+                        normal: nj,
+                        offset_m: dj,
+                    },
+                ) => {
+                    angle(ni, nj) <= ang_tol(sig)
+                        && (nj.dot(&si.centroid.coords) - dj).abs() <= p.distance_tolerance_m
                 }
-                _ => (si.centroid - sj.centroid).norm() <= self.model.pair(a, b).max_distance_m + p.distance_tolerance_m,
+                _ => {
+                    (si.centroid - sj.centroid).norm()
+                        <= self.model.pair(a, b).max_distance_m + p.distance_tolerance_m
+                }
             };
         }
         let pair = self.model.pair(a, b);
         if let (Some((di, ci)), Some((dj, cj))) = (surface_direction(si), surface_direction(sj)) {
-            let measured = if ci || cj { folded_angle(&di, &dj) } else { angle(&di, &dj) };
+            let measured = if ci || cj {
+                folded_angle(&di, &dj)
+            } else {
+                angle(&di, &dj)
+            };
             if pair.angle_rad.is_finite() && (measured - pair.angle_rad).abs() > ang_tol(sig) {
                 return false;
             }
@@ -224,27 +257,32 @@ impl Ctx<'_> {
         if (si.centroid - sj.centroid).norm() > pair.max_distance_m + tol_d {
             return false;
         }
-        if p.use_edge_constraints {
-            if let Some(t) = self.scene.roof_edge(si.id, sj.id) {
-                let want = match t {
-                    EdgeType::ConvexRoof => Convexity::Convex,
-                    _ => Convexity::Concave,
-                };
-                if pair.edge != Some(want) {
-                    return false;
-                }
+        if p.use_edge_constraints
+            && let Some(t) = self.scene.roof_edge(si.id, sj.id)
+        {
+            let want = match t {
+                EdgeType::ConvexRoof => Convexity::Convex,
+                _ => Convexity::Concave,
+            };
+            if pair.edge != Some(want) {
+                return false;
             }
         }
         true
     }
 
     fn search(&mut self, level: usize, assign: &mut Vec<Option<usize>>, matched: usize) {
-        if self.nodes >= self.params.max_tree_nodes_per_model || self.leaves.len() >= self.params.max_hypotheses_per_model {
+        if self.nodes >= self.params.max_tree_nodes_per_model
+            || self.leaves.len() >= self.params.max_hypotheses_per_model
+        {
             return;
         }
         self.nodes += 1;
         let remaining = self.surfaces.len() - level;
-        let need = self.params.min_matched_surfaces.max(self.best_count.saturating_sub(1));
+        let need = self
+            .params
+            .min_matched_surfaces
+            .max(self.best_count.saturating_sub(1));
         if matched + remaining < need {
             return;
         }
@@ -309,13 +347,24 @@ impl Matcher {
 
     /// Match one frame. With a fresh `prediction` of a library model the search is seeded (tracking);
     /// otherwise, or when the seeded search fails and fallback is enabled, exhaustive (acquisition).
-    pub fn match_frame(&self, scene: &Scene, range: Option<&RangeFrame>, prediction: Option<&Prediction>) -> MatchOutcome {
-        if let Some(pred) = prediction {
-            if let Some(m) = self.models.iter().find(|m| m.id == pred.model_id) {
-                let out = self.run(scene, range, &[m], Some(&pred.scanner_from_target), Mode::Tracking);
-                if out.matched || !self.params.tracking_fallback_to_acquisition {
-                    return out;
-                }
+    pub fn match_frame(
+        &self,
+        scene: &Scene,
+        range: Option<&RangeFrame>,
+        prediction: Option<&Prediction>,
+    ) -> MatchOutcome {
+        if let Some(pred) = prediction
+            && let Some(m) = self.models.iter().find(|m| m.id == pred.model_id)
+        {
+            let out = self.run(
+                scene,
+                range,
+                &[m],
+                Some(&pred.scanner_from_target),
+                Mode::Tracking,
+            );
+            if out.matched || !self.params.tracking_fallback_to_acquisition {
+                return out;
             }
         }
         let all: Vec<&MatchModel> = self.models.iter().collect();
@@ -331,7 +380,9 @@ impl Matcher {
         mode: Mode,
     ) -> MatchOutcome {
         let p = &self.params;
-        let no = |reason: String, candidates: Vec<CandidateResult>, best: Option<ModelHypothesis>| MatchOutcome {
+        let no = |reason: String,
+                  candidates: Vec<CandidateResult>,
+                  best: Option<ModelHypothesis>| MatchOutcome {
             matched: false,
             reason,
             mode,
@@ -342,11 +393,17 @@ impl Matcher {
         if scene.surfaces.is_empty() {
             return no("feature map has no surfaces".into(), Vec::new(), None);
         }
-        let mut surfaces: Vec<&SceneSurface> =
-            scene.surfaces.iter().filter(|s| s.pixel_count >= p.min_surface_pixels).collect();
+        let mut surfaces: Vec<&SceneSurface> = scene
+            .surfaces
+            .iter()
+            .filter(|s| s.pixel_count >= p.min_surface_pixels)
+            .collect();
         if surfaces.is_empty() {
             return no(
-                format!("no surface has at least min_surface_pixels = {} pixels", p.min_surface_pixels),
+                format!(
+                    "no surface has at least min_surface_pixels = {} pixels",
+                    p.min_surface_pixels
+                ),
                 Vec::new(),
                 None,
             );
@@ -355,7 +412,9 @@ impl Matcher {
         surfaces.truncate(p.max_scene_surfaces);
         let total_area: f64 = surfaces.iter().map(|s| s.area_m2).sum();
         let owned: Vec<SceneSurface> = surfaces.iter().map(|s| (*s).clone()).collect();
-        let returns = range.map(|f| FrameSamples::new(f, p.verification_samples)).unwrap_or_default();
+        let returns = range
+            .map(|f| FrameSamples::new(f, p.verification_samples))
+            .unwrap_or_default();
         let vs = VerifySettings {
             samples: p.verification_samples,
             range_tolerance_m: p.range_tolerance_m,
@@ -374,7 +433,9 @@ impl Matcher {
                 .map(|s| {
                     (0..model.faces.len())
                         .filter(|&k| unary_ok(s, &model.faces[k], p))
-                        .filter(|&k| seed.is_none_or(|pose| tracking_ok(s, &model.faces[k], pose, p)))
+                        .filter(|&k| {
+                            seed.is_none_or(|pose| tracking_ok(s, &model.faces[k], pose, p))
+                        })
                         .collect()
                 })
                 .collect();
@@ -398,9 +459,26 @@ impl Matcher {
                     .enumerate()
                     .filter_map(|(i, f)| f.map(|face| Pairing { scene: i, face }))
                     .collect();
-                let Some(fit) = fit_pose(&owned, model, &pairings, &sigmas, p.refinement_iterations, None)
-                    .or_else(|| seed.and_then(|s| fit_pose(&owned, model, &pairings, &sigmas, p.refinement_iterations, Some(*s))))
-                else {
+                let Some(fit) = fit_pose(
+                    &owned,
+                    model,
+                    &pairings,
+                    &sigmas,
+                    p.refinement_iterations,
+                    None,
+                )
+                .or_else(|| {
+                    seed.and_then(|s| {
+                        fit_pose(
+                            &owned,
+                            model,
+                            &pairings,
+                            &sigmas,
+                            p.refinement_iterations,
+                            Some(*s),
+                        )
+                    })
+                }) else {
                     continue;
                 };
                 // Hidden faces cannot be seen: a matched face must face the sensor at the fitted pose.
@@ -418,29 +496,51 @@ impl Matcher {
                 // lie on some model face anyway (a pose that explains more of the scene ranks higher).
                 let area: f64 = (0..owned.len())
                     .filter(|&i| {
-                        pairings.iter().any(|pr| pr.scene == i) || explained(&owned[i], model, &fit.pose, p)
+                        pairings.iter().any(|pr| pr.scene == i)
+                            || explained(&owned[i], model, &fit.pose, p)
                     })
                     .map(|i| owned[i].area_m2)
                     .sum();
                 let reduced = fit.chi2 / fit.dof as f64;
-                let feature_score = (area / total_area.max(1e-12)) * (1.0 / (1.0 + 0.02 * (reduced - 1.0).max(0.0)));
+                let feature_score = (area / total_area.max(1e-12))
+                    * (1.0 / (1.0 + 0.02 * (reduced - 1.0).max(0.0)));
                 // Deduplicate symmetric copies.
-                let dup = scored.iter_mut().find(|o| same_pose(model, &o.fit.pose, &fit.pose, p));
+                let dup = scored
+                    .iter_mut()
+                    .find(|o| same_pose(model, &o.fit.pose, &fit.pose, p));
                 match dup {
                     Some(o) if o.feature_score >= feature_score => {}
-                    Some(o) => *o = Scored { pairings, fit, feature_score },
-                    None => scored.push(Scored { pairings, fit, feature_score }),
+                    Some(o) => {
+                        *o = Scored {
+                            pairings,
+                            fit,
+                            feature_score,
+                        }
+                    }
+                    None => scored.push(Scored {
+                        pairings,
+                        fit,
+                        feature_score,
+                    }),
                 }
             }
             scored.sort_by(|a, b| b.feature_score.total_cmp(&a.feature_score));
             let mut best: Option<ModelHypothesis> = None;
             // Stage 1: verify the top hypotheses as fitted; stage 2: refine the best few on the points.
-            let mut order: Vec<usize> = (0..scored.len().min(p.verified_hypotheses_per_model)).collect();
+            let mut order: Vec<usize> =
+                (0..scored.len().min(p.verified_hypotheses_per_model)).collect();
             if let Some(frame) = range {
-                let pre: Vec<f64> =
-                    order.iter().map(|&i| verify(model, &scored[i].fit.pose, frame, &returns, &vs).score).collect();
+                let pre: Vec<f64> = order
+                    .iter()
+                    .map(|&i| verify(model, &scored[i].fit.pose, frame, &returns, &vs).score)
+                    .collect();
                 order.sort_by(|a, b| pre[*b].total_cmp(&pre[*a]));
-                order.truncate(REFINED_HYPOTHESES_PER_MODEL);
+                // Tracking: the gates leave one pose family; refine only the best.
+                order.truncate(if seed.is_some() {
+                    1
+                } else {
+                    REFINED_HYPOTHESES_PER_MODEL
+                });
             }
             for s in order.iter().map(|&i| &scored[i]) {
                 let mut pose = s.fit.pose;
@@ -450,13 +550,17 @@ impl Matcher {
                         let mut v = verify(model, &pose, frame, &returns, &vs);
                         if p.refine_with_range_points {
                             for _ in 0..3 {
-                                let Some((refined, c)) = refine_on_points(model, &pose, &v, 3) else { break };
+                                let Some((refined, c)) = refine_on_points(model, &pose, &v, 3)
+                                else {
+                                    break;
+                                };
                                 let v2 = verify(model, &refined, frame, &returns, &vs);
                                 // Accept unless the refinement loses support (it minimises the residuals of
                                 // the current inliers, so a small score change is resampling noise).
                                 if v2.score + 0.02 >= v.score {
                                     let moved = refined.rotation.angle_to(&pose.rotation)
-                                        + (refined.translation.vector - pose.translation.vector).norm();
+                                        + (refined.translation.vector - pose.translation.vector)
+                                            .norm();
                                     pose = refined;
                                     cov = c;
                                     v = v2;
@@ -502,7 +606,11 @@ impl Matcher {
                     covariance: cov,
                     equivalent_poses: model.equivalent_poses(&pose),
                     correspondences,
-                    feature_points: model.feature_points.iter().map(|(n, q)| (n.clone(), pose * q)).collect(),
+                    feature_points: model
+                        .feature_points
+                        .iter()
+                        .map(|(n, q)| (n.clone(), pose * q))
+                        .collect(),
                     verification: ver,
                     verified,
                 });
@@ -511,13 +619,19 @@ impl Matcher {
                 model_id: model.id.clone(),
                 score: best.as_ref().map_or(0.0, |b| b.score),
                 matched_surfaces: best.as_ref().map_or(0, |b| b.correspondences.len()),
-                inlier_fraction: best.as_ref().map_or(0.0, |b| b.verification.inlier_fraction),
+                inlier_fraction: best
+                    .as_ref()
+                    .map_or(0.0, |b| b.verification.inlier_fraction),
                 interpretations: leaves.len(),
                 tree_nodes: nodes,
             };
             results.push((cand, best));
         }
-        results.sort_by(|a, b| b.0.score.total_cmp(&a.0.score).then(a.0.model_id.cmp(&b.0.model_id)));
+        results.sort_by(|a, b| {
+            b.0.score
+                .total_cmp(&a.0.score)
+                .then(a.0.model_id.cmp(&b.0.model_id))
+        });
         let candidates: Vec<CandidateResult> = results.iter().map(|r| r.0.clone()).collect();
         let runner_up = candidates.get(1).map(|c| (c.model_id.clone(), c.score));
         let mut it = results.into_iter();
@@ -539,7 +653,10 @@ impl Matcher {
             return MatchOutcome {
                 runner_up,
                 ..no(
-                    format!("best candidate `{}` scored {:.3}, below min_score {:.3}", top.model_id, top.score, p.min_score),
+                    format!(
+                        "best candidate `{}` scored {:.3}, below min_score {:.3}",
+                        top.model_id, top.score, p.min_score
+                    ),
                     candidates,
                     Some(best),
                 )
@@ -558,7 +675,14 @@ impl Matcher {
                 )
             };
         }
-        MatchOutcome { matched: true, reason: String::new(), mode, best: Some(best), runner_up, candidates }
+        MatchOutcome {
+            matched: true,
+            reason: String::new(),
+            mode,
+            best: Some(best),
+            runner_up,
+            candidates,
+        }
     }
 }
 
@@ -568,7 +692,8 @@ fn explained(s: &SceneSurface, model: &MatchModel, pose: &Isometry3<f64>, p: &Ma
     let local = pose.inverse() * s.centroid;
     let n_local = pose.rotation.inverse() * s.normal;
     model.faces.iter().any(|f| {
-        let near = (local - f.centroid).norm() <= f.radius_of_gyration_m * 2.0 + p.distance_tolerance_m;
+        let near =
+            (local - f.centroid).norm() <= f.radius_of_gyration_m * 2.0 + p.distance_tolerance_m;
         near && match (&s.kind, &f.kind) {
             (SurfaceKind::Plane { .. }, ModelFaceKind::Plane { normal, offset_m }) => {
                 angle(&n_local, normal) <= 2.0 * p.normal_angle_tolerance_rad
@@ -592,10 +717,18 @@ fn plane_residual(s: &SceneSurface, f: &crate::model::ModelFace, pose: &Isometry
 }
 
 /// Whether two poses of `model` are the same up to its symmetry.
-pub fn same_pose(model: &MatchModel, a: &Isometry3<f64>, b: &Isometry3<f64>, p: &MatchParams) -> bool {
+pub fn same_pose(
+    model: &MatchModel,
+    a: &Isometry3<f64>,
+    b: &Isometry3<f64>,
+    p: &MatchParams,
+) -> bool {
     if (a.translation.vector - b.translation.vector).norm() > p.duplicate_pose_distance_m {
         // Symmetry is about the body origin, so equivalent poses share the translation.
         return false;
     }
-    model.equivalent_poses(b).iter().any(|e| a.rotation.angle_to(&e.rotation) < p.duplicate_pose_angle_rad)
+    model
+        .equivalent_poses(b)
+        .iter()
+        .any(|e| a.rotation.angle_to(&e.rotation) < p.duplicate_pose_angle_rad)
 }

@@ -137,13 +137,20 @@ impl MatchModel {
         let mut faces = Vec::new();
         for f in &model.faces {
             match &f.kind {
-                FaceKind::Plane { normal, offset_m, polygon } => {
+                FaceKind::Plane {
+                    normal,
+                    offset_m,
+                    polygon,
+                } => {
                     let centroid = polygon_centroid(polygon, normal);
                     let rg = rms_distance(polygon, &centroid);
                     faces.push(ModelFace {
                         face_id: f.face_id,
                         name: f.name.clone(),
-                        kind: ModelFaceKind::Plane { normal: normal.into_inner(), offset_m: *offset_m },
+                        kind: ModelFaceKind::Plane {
+                            normal: normal.into_inner(),
+                            offset_m: *offset_m,
+                        },
                         area_m2: f.area_m2,
                         centroid,
                         samples: polygon.clone(),
@@ -153,7 +160,10 @@ impl MatchModel {
                         faces.push(ModelFace {
                             face_id: f.face_id,
                             name: format!("{}-", f.name),
-                            kind: ModelFaceKind::Plane { normal: -normal.into_inner(), offset_m: -offset_m },
+                            kind: ModelFaceKind::Plane {
+                                normal: -normal.into_inner(),
+                                offset_m: -offset_m,
+                            },
                             area_m2: f.area_m2,
                             centroid,
                             samples: polygon.clone(),
@@ -161,21 +171,35 @@ impl MatchModel {
                         });
                     }
                 }
-                FaceKind::Cylinder { axis, center, radius_m, length_m } => {
+                FaceKind::Cylinder {
+                    axis,
+                    center,
+                    radius_m,
+                    length_m,
+                } => {
                     let a = axis.into_inner();
                     let (u, v) = basis(&a);
                     let mut samples = Vec::new();
                     for end in [-0.5, 0.5] {
                         for k in 0..16 {
                             let t = f64::from(k) * std::f64::consts::TAU / 16.0;
-                            samples.push(center + a * (end * length_m) + (u * t.cos() + v * t.sin()) * *radius_m);
+                            samples.push(
+                                center
+                                    + a * (end * length_m)
+                                    + (u * t.cos() + v * t.sin()) * *radius_m,
+                            );
                         }
                     }
                     let rg = (radius_m * radius_m + length_m * length_m / 12.0).sqrt();
                     faces.push(ModelFace {
                         face_id: f.face_id,
                         name: f.name.clone(),
-                        kind: ModelFaceKind::Cylinder { axis: a, center: *center, radius_m: *radius_m, length_m: *length_m },
+                        kind: ModelFaceKind::Cylinder {
+                            axis: a,
+                            center: *center,
+                            radius_m: *radius_m,
+                            length_m: *length_m,
+                        },
                         area_m2: f.area_m2,
                         centroid: *center,
                         samples,
@@ -191,7 +215,10 @@ impl MatchModel {
                     faces.push(ModelFace {
                         face_id: f.face_id,
                         name: f.name.clone(),
-                        kind: ModelFaceKind::Sphere { center: *center, radius_m: *radius_m },
+                        kind: ModelFaceKind::Sphere {
+                            center: *center,
+                            radius_m: *radius_m,
+                        },
                         area_m2: f.area_m2,
                         centroid: *center,
                         samples,
@@ -241,26 +268,48 @@ impl MatchModel {
             }
         }
         let tm = model.triangulate(MESH_CHORD_ERROR_M);
-        let vertices: Vec<parry3d::math::Point<f32>> =
-            tm.vertices.iter().map(|p| parry3d::math::Point::new(p.x as f32, p.y as f32, p.z as f32)).collect();
+        let vertices: Vec<parry3d::math::Point<f32>> = tm
+            .vertices
+            .iter()
+            .map(|p| parry3d::math::Point::new(p.x as f32, p.y as f32, p.z as f32))
+            .collect();
         let triangle_normals = tm
             .triangles
             .iter()
             .map(|t| {
-                let (a, b, c) = (tm.vertices[t[0] as usize], tm.vertices[t[1] as usize], tm.vertices[t[2] as usize]);
-                (b - a).cross(&(c - a)).try_normalize(1e-15).unwrap_or_else(Vector3::z)
+                let (a, b, c) = (
+                    tm.vertices[t[0] as usize],
+                    tm.vertices[t[1] as usize],
+                    tm.vertices[t[2] as usize],
+                );
+                (b - a)
+                    .cross(&(c - a))
+                    .try_normalize(1e-15)
+                    .unwrap_or_else(Vector3::z)
             })
             .collect();
-        let mesh = TriMesh::new(vertices, tm.triangles.clone())
-            .map_err(|e| ModelPrepError::Mesh { id: model.id.clone(), reason: format!("{e:?}") })?;
+        let mesh =
+            TriMesh::new(vertices, tm.triangles.clone()).map_err(|e| ModelPrepError::Mesh {
+                id: model.id.clone(),
+                reason: format!("{e:?}"),
+            })?;
         let symmetry = close_group(&model.symmetry);
         Ok(Self {
             id: model.id.clone(),
             faces,
             pairs,
-            feature_points: model.feature_points.iter().map(|(k, v)| (k.clone(), *v)).collect(),
+            feature_points: model
+                .feature_points
+                .iter()
+                .map(|(k, v)| (k.clone(), *v))
+                .collect(),
             symmetry,
-            vertices: model.relations.vertices.iter().map(|v| (v.position, v.faces.clone())).collect(),
+            vertices: model
+                .relations
+                .vertices
+                .iter()
+                .map(|v| (v.position, v.faces.clone()))
+                .collect(),
             mesh,
             face_of_triangle: tm.face_of_triangle.clone(),
             triangle_normals,
@@ -278,7 +327,9 @@ impl MatchModel {
     pub fn equivalent_poses(&self, scanner_from_target: &Isometry3<f64>) -> Vec<Isometry3<f64>> {
         self.symmetry
             .iter()
-            .map(|s| scanner_from_target * Isometry3::from_parts(nalgebra::Translation3::identity(), *s))
+            .map(|s| {
+                scanner_from_target * Isometry3::from_parts(nalgebra::Translation3::identity(), *s)
+            })
             .collect()
     }
 }
@@ -295,7 +346,16 @@ fn tolerant_edge(model: &ObjectModel, a: &ModelFace, b: &ModelFace) -> Option<Co
     if has_edges(a.face_id) || has_edges(b.face_id) {
         return None;
     }
-    let (ModelFaceKind::Plane { normal: na, offset_m: da }, ModelFaceKind::Plane { normal: nb, offset_m: db }) = (&a.kind, &b.kind)
+    let (
+        ModelFaceKind::Plane {
+            normal: na,
+            offset_m: da,
+        },
+        ModelFaceKind::Plane {
+            normal: nb,
+            offset_m: db,
+        },
+    ) = (&a.kind, &b.kind)
     else {
         return None;
     };
@@ -304,26 +364,37 @@ fn tolerant_edge(model: &ObjectModel, a: &ModelFace, b: &ModelFace) -> Option<Co
     }
     let dense = |f: &ModelFace| -> Vec<Point3<f64>> {
         let n = f.samples.len();
-        (0..n).flat_map(|i| {
-            let (p, q) = (f.samples[i], f.samples[(i + 1) % n]);
-            (0..4).map(move |k| p + (q - p) * (f64::from(k) / 4.0))
-        }).collect()
+        (0..n)
+            .flat_map(|i| {
+                let (p, q) = (f.samples[i], f.samples[(i + 1) % n]);
+                (0..4).map(move |k| p + (q - p) * (f64::from(k) / 4.0))
+            })
+            .collect()
     };
     let (sa, sb) = (dense(a), dense(b));
-    let gap = sa.iter().flat_map(|p| sb.iter().map(move |q| (p - q).norm())).fold(f64::INFINITY, f64::min);
+    let gap = sa
+        .iter()
+        .flat_map(|p| sb.iter().map(move |q| (p - q).norm()))
+        .fold(f64::INFINITY, f64::min);
     if gap > TOLERANT_EDGE_GAP_M {
         return None;
     }
     let behind_b = na.dot(&b.centroid.coords) - da;
     let behind_a = nb.dot(&a.centroid.coords) - db;
-    Some(if behind_a < 0.0 && behind_b < 0.0 { Convexity::Convex } else { Convexity::Concave })
+    Some(if behind_a < 0.0 && behind_b < 0.0 {
+        Convexity::Convex
+    } else {
+        Convexity::Concave
+    })
 }
 
 /// The group generated by `generators` (identity first), by closing under products; capped at 120
 /// elements (more than any finite rotation group of a rigid body needs except the icosahedral).
 pub fn close_group(generators: &[UnitQuaternion<f64>]) -> Vec<UnitQuaternion<f64>> {
     let mut group = vec![UnitQuaternion::identity()];
-    let known = |g: &Vec<UnitQuaternion<f64>>, q: &UnitQuaternion<f64>| g.iter().any(|h| h.angle_to(q) < 1e-6);
+    let known = |g: &Vec<UnitQuaternion<f64>>, q: &UnitQuaternion<f64>| {
+        g.iter().any(|h| h.angle_to(q) < 1e-6)
+    };
     for q in generators {
         if !known(&group, q) {
             group.push(*q);
@@ -349,10 +420,16 @@ pub fn close_group(generators: &[UnitQuaternion<f64>]) -> Vec<UnitQuaternion<f64
 /// Angle between the directions of two faces (see [`FacePair::angle_rad`]).
 pub fn direction_angle(a: &ModelFaceKind, b: &ModelFaceKind) -> f64 {
     match (a, b) {
-        (ModelFaceKind::Plane { normal: n, .. }, ModelFaceKind::Plane { normal: m, .. }) => angle(n, m),
+        (ModelFaceKind::Plane { normal: n, .. }, ModelFaceKind::Plane { normal: m, .. }) => {
+            angle(n, m)
+        }
         (ModelFaceKind::Plane { normal: n, .. }, ModelFaceKind::Cylinder { axis, .. })
-        | (ModelFaceKind::Cylinder { axis, .. }, ModelFaceKind::Plane { normal: n, .. }) => folded_angle(n, axis),
-        (ModelFaceKind::Cylinder { axis: a, .. }, ModelFaceKind::Cylinder { axis: b, .. }) => folded_angle(a, b),
+        | (ModelFaceKind::Cylinder { axis, .. }, ModelFaceKind::Plane { normal: n, .. }) => {
+            folded_angle(n, axis)
+        }
+        (ModelFaceKind::Cylinder { axis: a, .. }, ModelFaceKind::Cylinder { axis: b, .. }) => {
+            folded_angle(a, b)
+        }
         _ => f64::NAN,
     }
 }
@@ -369,7 +446,11 @@ pub fn folded_angle(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
 
 /// Two unit vectors completing `a` to an orthonormal basis.
 pub fn basis(a: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
-    let helper = if a.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let helper = if a.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
     let u = a.cross(&helper).normalize();
     let v = a.cross(&u);
     (u, v)

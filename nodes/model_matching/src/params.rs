@@ -137,28 +137,57 @@ impl MatchParams {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(ParamError { name, value: v.to_string(), allowed: "finite and > 0" })
+                Err(ParamError {
+                    name,
+                    value: v.to_string(),
+                    allowed: "finite and > 0",
+                })
             }
         }
         fn nonneg(name: &'static str, v: f64) -> Result<(), ParamError> {
             if v.is_finite() && v >= 0.0 {
                 Ok(())
             } else {
-                Err(ParamError { name, value: v.to_string(), allowed: "finite and >= 0" })
+                Err(ParamError {
+                    name,
+                    value: v.to_string(),
+                    allowed: "finite and >= 0",
+                })
             }
         }
         fn unit(name: &'static str, v: f64) -> Result<(), ParamError> {
             if (0.0..=1.0).contains(&v) {
                 Ok(())
             } else {
-                Err(ParamError { name, value: v.to_string(), allowed: "in [0, 1]" })
+                Err(ParamError {
+                    name,
+                    value: v.to_string(),
+                    allowed: "in [0, 1]",
+                })
             }
         }
-        fn at_least(name: &'static str, v: usize, min: usize, allowed: &'static str) -> Result<(), ParamError> {
-            if v >= min { Ok(()) } else { Err(ParamError { name, value: v.to_string(), allowed }) }
+        fn at_least(
+            name: &'static str,
+            v: usize,
+            min: usize,
+            allowed: &'static str,
+        ) -> Result<(), ParamError> {
+            if v >= min {
+                Ok(())
+            } else {
+                Err(ParamError {
+                    name,
+                    value: v.to_string(),
+                    allowed,
+                })
+            }
         }
         if self.model_directory.trim().is_empty() {
-            return Err(ParamError { name: "model_directory", value: "\"\"".into(), allowed: "a non-empty path" });
+            return Err(ParamError {
+                name: "model_directory",
+                value: "\"\"".into(),
+                allowed: "a non-empty path",
+            });
         }
         at_least("max_scene_surfaces", self.max_scene_surfaces, 1, ">= 1")?;
         if self.max_scene_surfaces > 16 {
@@ -176,7 +205,10 @@ impl MatchParams {
                 allowed: "<= max_scene_surfaces",
             });
         }
-        pos("normal_angle_tolerance_rad", self.normal_angle_tolerance_rad)?;
+        pos(
+            "normal_angle_tolerance_rad",
+            self.normal_angle_tolerance_rad,
+        )?;
         if self.normal_angle_tolerance_rad >= std::f64::consts::FRAC_PI_2 {
             return Err(ParamError {
                 name: "normal_angle_tolerance_rad",
@@ -193,13 +225,38 @@ impl MatchParams {
             });
         }
         unit("radius_tolerance_factor", self.radius_tolerance_factor)?;
-        at_least("max_hypotheses_per_model", self.max_hypotheses_per_model, 1, ">= 1")?;
-        at_least("max_tree_nodes_per_model", self.max_tree_nodes_per_model, 1, ">= 1")?;
-        at_least("verified_hypotheses_per_model", self.verified_hypotheses_per_model, 1, ">= 1")?;
-        at_least("refinement_iterations", self.refinement_iterations, 1, ">= 1")?;
+        at_least(
+            "max_hypotheses_per_model",
+            self.max_hypotheses_per_model,
+            1,
+            ">= 1",
+        )?;
+        at_least(
+            "max_tree_nodes_per_model",
+            self.max_tree_nodes_per_model,
+            1,
+            ">= 1",
+        )?;
+        at_least(
+            "verified_hypotheses_per_model",
+            self.verified_hypotheses_per_model,
+            1,
+            ">= 1",
+        )?;
+        at_least(
+            "refinement_iterations",
+            self.refinement_iterations,
+            1,
+            ">= 1",
+        )?;
         pos("min_normal_sigma_rad", self.min_normal_sigma_rad)?;
         pos("min_offset_sigma_m", self.min_offset_sigma_m)?;
-        at_least("verification_samples", self.verification_samples, 16, ">= 16")?;
+        at_least(
+            "verification_samples",
+            self.verification_samples,
+            16,
+            ">= 16",
+        )?;
         pos("range_tolerance_m", self.range_tolerance_m)?;
         nonneg("range_tolerance_fraction", self.range_tolerance_fraction)?;
         unit("missing_return_weight", self.missing_return_weight)?;
@@ -207,7 +264,10 @@ impl MatchParams {
         unit("min_inlier_fraction", self.min_inlier_fraction)?;
         pos("tracking_angle_gate_rad", self.tracking_angle_gate_rad)?;
         pos("tracking_distance_gate_m", self.tracking_distance_gate_m)?;
-        pos("tracking_max_prediction_age_s", self.tracking_max_prediction_age_s)?;
+        pos(
+            "tracking_max_prediction_age_s",
+            self.tracking_max_prediction_age_s,
+        )?;
         pos("duplicate_pose_angle_rad", self.duplicate_pose_angle_rad)?;
         pos("duplicate_pose_distance_m", self.duplicate_pose_distance_m)?;
         pos("min_triangle_angle_rad", self.min_triangle_angle_rad)?;
@@ -230,8 +290,8 @@ impl MatchParams {
         struct File {
             model_matching: Node,
         }
-        let file: File =
-            serde_yaml_ng::from_str(text).map_err(|e| crate::MatchError::ParamsYaml(e.to_string()))?;
+        let file: File = serde_yaml_ng::from_str(text)
+            .map_err(|e| crate::MatchError::ParamsYaml(e.to_string()))?;
         file.model_matching.ros__parameters.validate()?;
         Ok(file.model_matching.ros__parameters)
     }
@@ -256,22 +316,39 @@ mod tests {
 
     #[test]
     fn invalid_values_are_named() {
-        let p = MatchParams { min_score: 1.5, ..Default::default() };
+        let p = MatchParams {
+            min_score: 1.5,
+            ..Default::default()
+        };
         let e = p.validate().unwrap_err();
         assert_eq!(e.name, "min_score");
-        assert!(e.to_string().contains("1.5") && e.to_string().contains("[0, 1]"), "{e}");
-        let p = MatchParams { normal_angle_tolerance_rad: f64::NAN, ..Default::default() };
+        assert!(
+            e.to_string().contains("1.5") && e.to_string().contains("[0, 1]"),
+            "{e}"
+        );
+        let p = MatchParams {
+            normal_angle_tolerance_rad: f64::NAN,
+            ..Default::default()
+        };
         assert_eq!(p.validate().unwrap_err().name, "normal_angle_tolerance_rad");
-        let p = MatchParams { max_scene_surfaces: 40, ..Default::default() };
+        let p = MatchParams {
+            max_scene_surfaces: 40,
+            ..Default::default()
+        };
         assert_eq!(p.validate().unwrap_err().name, "max_scene_surfaces");
     }
 
     #[test]
     fn unknown_keys_and_bad_yaml_are_rejected() {
-        let e = MatchParams::from_ros_yaml("model_matching:\n  ros__parameters:\n    min_scroe: 0.5\n").unwrap_err();
+        let e =
+            MatchParams::from_ros_yaml("model_matching:\n  ros__parameters:\n    min_scroe: 0.5\n")
+                .unwrap_err();
         assert!(e.to_string().contains("min_scroe"), "{e}");
         assert!(MatchParams::from_ros_yaml("model_matching: [").is_err());
-        let e = MatchParams::from_ros_yaml("model_matching:\n  ros__parameters:\n    min_score: -1.0\n").unwrap_err();
+        let e = MatchParams::from_ros_yaml(
+            "model_matching:\n  ros__parameters:\n    min_score: -1.0\n",
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("min_score"), "{e}");
     }
 }

@@ -106,7 +106,9 @@ impl Scene {
     pub fn roof_edge(&self, a: u32, b: u32) -> Option<EdgeType> {
         self.edges
             .iter()
-            .find(|e| (e.surface_a == a && e.surface_b == b) || (e.surface_a == b && e.surface_b == a))
+            .find(|e| {
+                (e.surface_a == a && e.surface_b == b) || (e.surface_a == b && e.surface_b == a)
+            })
             .map(|e| e.edge_type)
             .filter(|t| *t != EdgeType::OccludingStep)
     }
@@ -159,23 +161,51 @@ impl RangeFrame {
     /// [`RangeFrameError`] naming the inconsistent array.
     pub fn validate(&self) -> Result<(), RangeFrameError> {
         let check = |what, got, expected| {
-            if got == expected { Ok(()) } else { Err(RangeFrameError::Size { what, got, expected }) }
+            if got == expected {
+                Ok(())
+            } else {
+                Err(RangeFrameError::Size {
+                    what,
+                    got,
+                    expected,
+                })
+            }
         };
-        check("column_azimuth_rad", self.column_azimuth_rad.len(), self.width)?;
-        check("row_elevation_rad", self.row_elevation_rad.len(), self.height)?;
+        check(
+            "column_azimuth_rad",
+            self.column_azimuth_rad.len(),
+            self.width,
+        )?;
+        check(
+            "row_elevation_rad",
+            self.row_elevation_rad.len(),
+            self.height,
+        )?;
         check("range_m", self.range_m.len(), self.width * self.height)?;
         if !self.row_reference_from_scanner.is_empty() {
-            check("row_reference_from_scanner", self.row_reference_from_scanner.len(), self.height)?;
+            check(
+                "row_reference_from_scanner",
+                self.row_reference_from_scanner.len(),
+                self.height,
+            )?;
         }
-        for (what, v) in [("column_azimuth_rad", &self.column_azimuth_rad), ("row_elevation_rad", &self.row_elevation_rad)] {
+        for (what, v) in [
+            ("column_azimuth_rad", &self.column_azimuth_rad),
+            ("row_elevation_rad", &self.row_elevation_rad),
+        ] {
             if let Some(index) = v.iter().position(|x| !x.is_finite()) {
                 return Err(RangeFrameError::NotFinite { what, index });
             }
         }
-        if let Some(index) =
-            self.row_reference_from_scanner.iter().position(|q| !q.coords.iter().all(|c| c.is_finite()))
+        if let Some(index) = self
+            .row_reference_from_scanner
+            .iter()
+            .position(|q| !q.coords.iter().all(|c| c.is_finite()))
         {
-            return Err(RangeFrameError::NotFinite { what: "row_reference_from_scanner", index });
+            return Err(RangeFrameError::NotFinite {
+                what: "row_reference_from_scanner",
+                index,
+            });
         }
         Ok(())
     }
@@ -198,6 +228,9 @@ impl RangeFrame {
 
     /// Number of pixels with a return.
     pub fn valid_pixels(&self) -> usize {
-        self.range_m.iter().filter(|r| r.is_finite() && **r > 0.0).count()
+        self.range_m
+            .iter()
+            .filter(|r| r.is_finite() && **r > 0.0)
+            .count()
     }
 }

@@ -7,9 +7,9 @@
 
 use crate::model::{MatchModel, ModelFaceKind};
 use crate::scene::RangeFrame;
+use fts_models::Convexity;
 use fts_msgs::geometry_msgs::{Point, Vector3 as MsgVector3};
 use fts_msgs::msg::{Edge, FeatureMap, Surface};
-use fts_models::Convexity;
 use nalgebra::{Isometry3, Matrix3, Matrix4, Point3, Vector3};
 use parry3d::query::Ray;
 use parry3d::shape::CompositeShapeRef;
@@ -63,10 +63,14 @@ impl SyntheticScanner {
     /// An empty frame with this scanner's angles.
     pub fn empty_frame(&self) -> RangeFrame {
         let az = (0..self.width)
-            .map(|j| -self.fov_az_rad / 2.0 + (j as f64 + 0.5) * self.fov_az_rad / self.width as f64)
+            .map(|j| {
+                -self.fov_az_rad / 2.0 + (j as f64 + 0.5) * self.fov_az_rad / self.width as f64
+            })
             .collect();
         let el = (0..self.height)
-            .map(|i| self.fov_el_rad / 2.0 - (i as f64 + 0.5) * self.fov_el_rad / self.height as f64)
+            .map(|i| {
+                self.fov_el_rad / 2.0 - (i as f64 + 0.5) * self.fov_el_rad / self.height as f64
+            })
             .collect();
         RangeFrame {
             width: self.width,
@@ -79,7 +83,12 @@ impl SyntheticScanner {
     }
 
     /// Ray cast `model` at `scanner_from_target` with range noise.
-    pub fn render<R: Rng>(&self, model: &MatchModel, scanner_from_target: &Isometry3<f64>, rng: &mut R) -> SyntheticFrame {
+    pub fn render<R: Rng>(
+        &self,
+        model: &MatchModel,
+        scanner_from_target: &Isometry3<f64>,
+        rng: &mut R,
+    ) -> SyntheticFrame {
         let mut range = self.empty_frame();
         let mut labels = vec![0u16; self.width * self.height];
         let inv = scanner_from_target.inverse();
@@ -89,13 +98,20 @@ impl SyntheticScanner {
         for r in 0..self.height {
             for c in 0..self.width {
                 let d = inv.rotation * range.direction(r, c);
-                let ray = Ray::new(o, parry3d::math::Vector::new(d.x as f32, d.y as f32, d.z as f32));
+                let ray = Ray::new(
+                    o,
+                    parry3d::math::Vector::new(d.x as f32, d.y as f32, d.z as f32),
+                );
                 if let Some((tri, toi)) = composite.cast_local_ray(&ray, 1.0e4, false) {
                     let t = f64::from(toi);
                     let n: f64 = StandardNormal.sample(rng);
                     let sigma = self.range_sigma_m + self.range_sigma_per_m * t;
                     range.range_m[r * self.width + c] = (t + n * sigma) as f32;
-                    labels[r * self.width + c] = model.face_of_triangle.get(tri as usize).copied().unwrap_or(0);
+                    labels[r * self.width + c] = model
+                        .face_of_triangle
+                        .get(tri as usize)
+                        .copied()
+                        .unwrap_or(0);
                 }
             }
         }
@@ -111,13 +127,17 @@ impl SyntheticScanner {
         rng: &mut R,
     ) -> FeatureMap {
         let w = self.width;
-        let pixel_solid_angle = (self.fov_az_rad / self.width as f64) * (self.fov_el_rad / self.height as f64);
+        let pixel_solid_angle =
+            (self.fov_az_rad / self.width as f64) * (self.fov_el_rad / self.height as f64);
         let mut groups: BTreeMap<u16, Vec<(usize, Point3<f64>)>> = BTreeMap::new();
         for r in 0..self.height {
             for c in 0..w {
                 let l = frame.labels[r * w + c];
                 if let (true, Some(rg)) = (l != 0, frame.range.range(r, c)) {
-                    groups.entry(l).or_default().push((r * w + c, Point3::from(frame.range.direction(r, c) * rg)));
+                    groups
+                        .entry(l)
+                        .or_default()
+                        .push((r * w + c, Point3::from(frame.range.direction(r, c) * rg)));
                 }
             }
         }
@@ -135,7 +155,8 @@ impl SyntheticScanner {
                 continue;
             }
             let n_f = pts.len() as f64;
-            let centroid = Point3::from(pts.iter().fold(Vector3::zeros(), |s, p| s + p.1.coords) / n_f);
+            let centroid =
+                Point3::from(pts.iter().fold(Vector3::zeros(), |s, p| s + p.1.coords) / n_f);
             let mut scatter = Matrix3::zeros();
             for (_, p) in pts {
                 let d = p - centroid;
@@ -149,13 +170,21 @@ impl SyntheticScanner {
             }
             let sigma = self.range_sigma_m + self.range_sigma_per_m * centroid.coords.norm();
             let cos_inc = normal.dot(&(-centroid.coords.normalize())).abs().max(0.1);
-            let area: f64 = pts.iter().map(|(_, p)| p.coords.norm_squared() * pixel_solid_angle).sum::<f64>() / cos_inc;
+            let area: f64 = pts
+                .iter()
+                .map(|(_, p)| p.coords.norm_squared() * pixel_solid_angle)
+                .sum::<f64>()
+                / cos_inc;
             let face = model.faces.iter().find(|f| f.face_id == label);
             let id = surface_of_label.len() as u32 + 1;
             surface_of_label.insert(label, id);
             let mut s = Surface {
                 id,
-                normal: MsgVector3 { x: normal.x, y: normal.y, z: normal.z },
+                normal: MsgVector3 {
+                    x: normal.x,
+                    y: normal.y,
+                    z: normal.z,
+                },
                 centroid: centroid.into(),
                 area_m2: area,
                 pixel_count: pts.len() as u32,
@@ -176,7 +205,12 @@ impl SyntheticScanner {
                 c
             };
             match face.map(|f| &f.kind) {
-                Some(ModelFaceKind::Cylinder { axis, center, radius_m, length_m }) => {
+                Some(ModelFaceKind::Cylinder {
+                    axis,
+                    center,
+                    radius_m,
+                    length_m,
+                }) => {
                     let a = scanner_from_target.rotation * axis;
                     let c = scanner_from_target * center;
                     let sa = sigma / (length_m.max(0.05) * n_f.sqrt());
@@ -198,7 +232,11 @@ impl SyntheticScanner {
                     s.parameter_covariance = cov;
                     let radial = (centroid - p) - a * a.dot(&(centroid - p));
                     let nn = radial.try_normalize(1e-9).unwrap_or(normal);
-                    s.normal = MsgVector3 { x: nn.x, y: nn.y, z: nn.z };
+                    s.normal = MsgVector3 {
+                        x: nn.x,
+                        y: nn.y,
+                        z: nn.z,
+                    };
                 }
                 Some(ModelFaceKind::Sphere { center, radius_m }) => {
                     let c = scanner_from_target * center;
@@ -213,7 +251,11 @@ impl SyntheticScanner {
                     }
                     s.parameter_covariance = cov;
                     let nn = (centroid - c).try_normalize(1e-9).unwrap_or(normal);
-                    s.normal = MsgVector3 { x: nn.x, y: nn.y, z: nn.z };
+                    s.normal = MsgVector3 {
+                        x: nn.x,
+                        y: nn.y,
+                        z: nn.z,
+                    };
                 }
                 _ => {
                     let d = normal.dot(&centroid.coords);
@@ -238,17 +280,24 @@ impl SyntheticScanner {
         for r in 0..self.height {
             for c in 0..w {
                 let a = frame.labels[r * w + c];
-                let Some(&sa) = surface_of_label.get(&a) else { continue };
+                let Some(&sa) = surface_of_label.get(&a) else {
+                    continue;
+                };
                 for (rr, cc) in [(r + 1, c), (r, c + 1)] {
                     if rr >= self.height || cc >= w {
                         continue;
                     }
                     let b = frame.labels[rr * w + cc];
-                    let Some(&sb) = surface_of_label.get(&b) else { continue };
+                    let Some(&sb) = surface_of_label.get(&b) else {
+                        continue;
+                    };
                     if sa == sb {
                         continue;
                     }
-                    let (ra, rb) = (frame.range.range(r, c).unwrap_or(0.0), frame.range.range(rr, cc).unwrap_or(0.0));
+                    let (ra, rb) = (
+                        frame.range.range(r, c).unwrap_or(0.0),
+                        frame.range.range(rr, cc).unwrap_or(0.0),
+                    );
                     let step = (ra - rb).abs() > 0.1 + 0.01 * ra;
                     let key = (sa.min(sb), sa.max(sb));
                     let e = touching.entry(key).or_insert((0, 0));
@@ -260,12 +309,19 @@ impl SyntheticScanner {
                 }
             }
         }
-        let label_of = |sid: u32| surface_of_label.iter().find(|(_, v)| **v == sid).map(|(k, _)| *k);
+        let label_of = |sid: u32| {
+            surface_of_label
+                .iter()
+                .find(|(_, v)| **v == sid)
+                .map(|(k, _)| *k)
+        };
         for ((sa, sb), (continuous, steps)) in touching {
             if continuous + steps < 2 {
                 continue;
             }
-            let (Some(la), Some(lb)) = (label_of(sa), label_of(sb)) else { continue };
+            let (Some(la), Some(lb)) = (label_of(sa), label_of(sb)) else {
+                continue;
+            };
             let convexity = model.faces.iter().find(|f| f.face_id == la).and_then(|_| {
                 let ia = model.faces.iter().position(|f| f.face_id == la)?;
                 let ib = model.faces.iter().position(|f| f.face_id == lb)?;
@@ -277,7 +333,14 @@ impl SyntheticScanner {
                 _ => Edge::TYPE_OCCLUDING_STEP,
             };
             let id = map.edges.len() as u32 + 1;
-            map.edges.push(Edge { id, r#type: t, surface_a: sa, surface_b: sb, pixel_count: (continuous + steps) as u32, ..Default::default() });
+            map.edges.push(Edge {
+                id,
+                r#type: t,
+                surface_a: sa,
+                surface_b: sb,
+                pixel_count: (continuous + steps) as u32,
+                ..Default::default()
+            });
             for (x, y) in [(sa, sb), (sb, sa)] {
                 if let Some(s) = map.surfaces.iter_mut().find(|s| s.id == x) {
                     s.adjacent_surface_ids.push(y);

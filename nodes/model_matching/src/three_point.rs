@@ -72,7 +72,10 @@ pub struct ThreePointLimits {
 
 impl Default for ThreePointLimits {
     fn default() -> Self {
-        Self { min_separation_m: 1e-3, min_angle_rad: 1f64.to_radians() }
+        Self {
+            min_separation_m: 1e-3,
+            min_angle_rad: 1f64.to_radians(),
+        }
     }
 }
 
@@ -87,7 +90,11 @@ pub fn paper_direction_cosines(
 ) -> Result<Matrix3<f64>, ThreePointError> {
     let (u, v) = triad_uv(r, limits)?;
     let w = u.cross(&v);
-    Ok(Matrix3::from_rows(&[u.transpose(), v.transpose(), w.transpose()]))
+    Ok(Matrix3::from_rows(&[
+        u.transpose(),
+        v.transpose(),
+        w.transpose(),
+    ]))
 }
 
 /// The orthonormalised direction cosine matrix: the rotation nearest to `[Uᵀ; Vᵀ; (W/|W|)ᵀ]`.
@@ -134,7 +141,10 @@ pub fn pose_from_three_points(
     let rotation = d_scene.inverse() * d_model;
     let mean = |q: &[Point3<f64>; 3]| (q[0].coords + q[1].coords + q[2].coords) / 3.0;
     let t = mean(&r) - rotation * mean(&p);
-    Ok(Isometry3::from_parts(Translation3::from(t), UnitQuaternion::from_rotation_matrix(&rotation)))
+    Ok(Isometry3::from_parts(
+        Translation3::from(t),
+        UnitQuaternion::from_rotation_matrix(&rotation),
+    ))
 }
 
 /// The rotation nearest to `m` in the Frobenius norm (polar factor by SVD, with the determinant fixed to
@@ -176,7 +186,10 @@ fn triad_uv(
     let sin = u.cross(&v).norm();
     let angle_rad = sin.clamp(0.0, 1.0).asin();
     if angle_rad < limits.min_angle_rad {
-        return Err(ThreePointError::NearlyColinear { angle_rad, min_angle_rad: limits.min_angle_rad });
+        return Err(ThreePointError::NearlyColinear {
+            angle_rad,
+            min_angle_rad: limits.min_angle_rad,
+        });
     }
     Ok((u, v))
 }
@@ -192,7 +205,11 @@ mod tests {
     /// frame itself and D of the measured points is the transposed attitude (the paper's direction
     /// cosines: rows are the body axes in scanner coordinates).
     fn right_angle_triple() -> [Point3<f64>; 3] {
-        [Point3::new(2.0, 1.5, 0.0), Point3::new(0.0, 0.0, 0.0), Point3::new(2.0, 0.0, 0.0)]
+        [
+            Point3::new(2.0, 1.5, 0.0),
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(2.0, 0.0, 0.0),
+        ]
     }
 
     #[test]
@@ -210,7 +227,11 @@ mod tests {
     #[test]
     fn scanner_axes_triple_is_identity() {
         // R2 = 0, R3 = x, R1 = x + y: U = x, V = y, W = z, D = I.
-        let r = [Point3::new(1.0, 1.0, 0.0), Point3::origin(), Point3::new(1.0, 0.0, 0.0)];
+        let r = [
+            Point3::new(1.0, 1.0, 0.0),
+            Point3::origin(),
+            Point3::new(1.0, 0.0, 0.0),
+        ];
         let d = paper_direction_cosines(r, &ThreePointLimits::default()).unwrap();
         assert_relative_eq!(d, Matrix3::identity(), epsilon = 1e-15);
     }
@@ -218,55 +239,103 @@ mod tests {
     #[test]
     fn oblique_triple_has_unit_u_v_and_w_of_length_sine() {
         // 60 degrees at P3: U = x, V = (cos 120°, sin 120°, 0) pointing from R3 to R1.
-        let r = [Point3::new(1.0 - 0.5, 3f64.sqrt() / 2.0, 0.0), Point3::origin(), Point3::new(1.0, 0.0, 0.0)];
+        let r = [
+            Point3::new(1.0 - 0.5, 3f64.sqrt() / 2.0, 0.0),
+            Point3::origin(),
+            Point3::new(1.0, 0.0, 0.0),
+        ];
         let d = paper_direction_cosines(r, &ThreePointLimits::default()).unwrap();
         assert_relative_eq!(d.row(0).norm(), 1.0, epsilon = 1e-12);
         assert_relative_eq!(d.row(1).norm(), 1.0, epsilon = 1e-12);
-        assert_relative_eq!(d.row(2).norm(), (120f64).to_radians().sin(), epsilon = 1e-12);
+        assert_relative_eq!(
+            d.row(2).norm(),
+            (120f64).to_radians().sin(),
+            epsilon = 1e-12
+        );
         // Orthonormalised: symmetric about the bisector of U and V, W along +z.
         let o = direction_cosines(r, &ThreePointLimits::default()).unwrap();
         assert_relative_eq!(o.matrix().row(2).transpose(), Vector3::z(), epsilon = 1e-12);
-        assert_relative_eq!((o.matrix() * o.matrix().transpose()), Matrix3::identity(), epsilon = 1e-12);
+        assert_relative_eq!(
+            (o.matrix() * o.matrix().transpose()),
+            Matrix3::identity(),
+            epsilon = 1e-12
+        );
         let u = Vector3::new(d[(0, 0)], d[(0, 1)], d[(0, 2)]);
         let v = Vector3::new(d[(1, 0)], d[(1, 1)], d[(1, 2)]);
         let u_o = o.matrix().row(0).transpose();
         let v_o = o.matrix().row(1).transpose();
         // Polar factor bends U and V by the same angle towards orthogonality.
         assert_relative_eq!(u.angle(&u_o), v.angle(&v_o), epsilon = 1e-12);
-        assert_relative_eq!(u_o.angle(&v_o), std::f64::consts::FRAC_PI_2, epsilon = 1e-12);
+        assert_relative_eq!(
+            u_o.angle(&v_o),
+            std::f64::consts::FRAC_PI_2,
+            epsilon = 1e-12
+        );
     }
 
     #[test]
     fn colinear_and_nearly_colinear_points_are_rejected() {
         let limits = ThreePointLimits::default();
-        let r = [Point3::new(2.0, 0.0, 10.0), Point3::new(0.0, 0.0, 10.0), Point3::new(1.0, 0.0, 10.0)];
+        let r = [
+            Point3::new(2.0, 0.0, 10.0),
+            Point3::new(0.0, 0.0, 10.0),
+            Point3::new(1.0, 0.0, 10.0),
+        ];
         assert!(matches!(
             pose_from_three_points(r, r, &limits),
             Err(ThreePointError::NearlyColinear { .. })
         ));
         // 0.5 degree off the line: below the default 1 degree.
         let off = 0.5f64.to_radians();
-        let r = [Point3::new(1.0 - off.cos(), off.sin(), 0.0), Point3::origin(), Point3::new(1.0, 0.0, 0.0)];
+        let r = [
+            Point3::new(1.0 - off.cos(), off.sin(), 0.0),
+            Point3::origin(),
+            Point3::new(1.0, 0.0, 0.0),
+        ];
         let err = direction_cosines(r, &limits).unwrap_err();
         match err {
-            ThreePointError::NearlyColinear { angle_rad, .. } => assert_relative_eq!(angle_rad, off, epsilon = 1e-9),
+            ThreePointError::NearlyColinear { angle_rad, .. } => {
+                assert_relative_eq!(angle_rad, off, epsilon = 1e-9)
+            }
             e => panic!("unexpected {e}"),
         }
         // 2 degrees is accepted.
         let on = 2f64.to_radians();
-        let r = [Point3::new(1.0 - on.cos(), on.sin(), 0.0), Point3::origin(), Point3::new(1.0, 0.0, 0.0)];
+        let r = [
+            Point3::new(1.0 - on.cos(), on.sin(), 0.0),
+            Point3::origin(),
+            Point3::new(1.0, 0.0, 0.0),
+        ];
         assert!(direction_cosines(r, &limits).is_ok());
-        let msg = ThreePointError::NearlyColinear { angle_rad: 0.001, min_angle_rad: 0.017 }.to_string();
+        let msg = ThreePointError::NearlyColinear {
+            angle_rad: 0.001,
+            min_angle_rad: 0.017,
+        }
+        .to_string();
         assert!(msg.contains("colinear"), "{msg}");
     }
 
     #[test]
     fn coincident_and_non_finite_points_are_rejected() {
         let limits = ThreePointLimits::default();
-        let r = [Point3::new(1.0, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0), Point3::new(0.0, 1.0, 0.0)];
-        assert!(matches!(direction_cosines(r, &limits), Err(ThreePointError::Coincident { a: 1, b: 2, .. })));
-        let r = [Point3::new(f64::NAN, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0), Point3::new(0.0, 1.0, 0.0)];
-        assert_eq!(direction_cosines(r, &limits), Err(ThreePointError::NotFinite { index: 1 }));
+        let r = [
+            Point3::new(1.0, 0.0, 0.0),
+            Point3::new(1.0, 0.0, 0.0),
+            Point3::new(0.0, 1.0, 0.0),
+        ];
+        assert!(matches!(
+            direction_cosines(r, &limits),
+            Err(ThreePointError::Coincident { a: 1, b: 2, .. })
+        ));
+        let r = [
+            Point3::new(f64::NAN, 0.0, 0.0),
+            Point3::new(1.0, 0.0, 0.0),
+            Point3::new(0.0, 1.0, 0.0),
+        ];
+        assert_eq!(
+            direction_cosines(r, &limits),
+            Err(ThreePointError::NotFinite { index: 1 })
+        );
     }
 
     #[test]

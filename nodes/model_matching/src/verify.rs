@@ -107,30 +107,49 @@ impl FrameSamples {
             returns.push(all[x as usize]);
             x += step;
         }
-        Self { returns, bbox: (rows[0] != usize::MAX).then_some((rows, cols)) }
+        Self {
+            returns,
+            bbox: (rows[0] != usize::MAX).then_some((rows, cols)),
+        }
     }
 }
 
-fn projected_bbox(frame: &RangeFrame, center: &Point3<f64>, radius: f64) -> Option<([usize; 2], [usize; 2])> {
+fn projected_bbox(
+    frame: &RangeFrame,
+    center: &Point3<f64>,
+    radius: f64,
+) -> Option<([usize; 2], [usize; 2])> {
     let dist = center.coords.norm();
     if dist <= radius || dist == 0.0 {
-        return Some(([0, frame.height.saturating_sub(1)], [0, frame.width.saturating_sub(1)]));
+        return Some((
+            [0, frame.height.saturating_sub(1)],
+            [0, frame.width.saturating_sub(1)],
+        ));
     }
     let half = (radius / dist).asin() * 1.2;
     let az0 = center.x.atan2(center.z);
     let el0 = (-center.y).atan2(center.x.hypot(center.z));
-    let cols: Vec<usize> =
-        (0..frame.width).filter(|&c| (frame.column_azimuth_rad[c] - az0).abs() <= half / el0.cos().max(0.05)).collect();
-    let rows: Vec<usize> = (0..frame.height).filter(|&r| (frame.row_elevation_rad[r] - el0).abs() <= half).collect();
+    let cols: Vec<usize> = (0..frame.width)
+        .filter(|&c| (frame.column_azimuth_rad[c] - az0).abs() <= half / el0.cos().max(0.05))
+        .collect();
+    let rows: Vec<usize> = (0..frame.height)
+        .filter(|&r| (frame.row_elevation_rad[r] - el0).abs() <= half)
+        .collect();
     match (rows.first(), rows.last(), cols.first(), cols.last()) {
         (Some(&r0), Some(&r1), Some(&c0), Some(&c1)) => Some(([r0, r1], [c0, c1])),
         _ => None,
     }
 }
 
-fn union(a: Option<([usize; 2], [usize; 2])>, b: Option<([usize; 2], [usize; 2])>) -> Option<([usize; 2], [usize; 2])> {
+fn union(
+    a: Option<([usize; 2], [usize; 2])>,
+    b: Option<([usize; 2], [usize; 2])>,
+) -> Option<([usize; 2], [usize; 2])> {
     match (a, b) {
-        (Some(a), Some(b)) => Some(([a.0[0].min(b.0[0]), a.0[1].max(b.0[1])], [a.1[0].min(b.1[0]), a.1[1].max(b.1[1])])),
+        (Some(a), Some(b)) => Some((
+            [a.0[0].min(b.0[0]), a.0[1].max(b.0[1])],
+            [a.1[0].min(b.1[0]), a.1[1].max(b.1[1])],
+        )),
         (x, None) | (None, x) => x,
     }
 }
@@ -155,52 +174,67 @@ pub fn verify(
     let mut v = Verification::default();
     let inv = pose.inverse();
     let origin_body = inv * Point3::origin();
-    let o = parry3d::math::Point::new(origin_body.x as f32, origin_body.y as f32, origin_body.z as f32);
+    let o = parry3d::math::Point::new(
+        origin_body.x as f32,
+        origin_body.y as f32,
+        origin_body.z as f32,
+    );
     let composite = CompositeShapeRef(&model.mesh);
     let center = (pose * Point3::origin()).coords;
     let mut sum_sq = 0.0;
     let mut face_acc: Vec<(u16, usize, f64)> = Vec::new();
-    let mut classify = |r: usize, c: usize, keep: bool, counts: &mut Counts, v: &mut Verification| {
-        let d = frame.direction(r, c);
-        let db = inv.rotation * d;
-        let ray = Ray::new(o, parry3d::math::Vector::new(db.x as f32, db.y as f32, db.z as f32));
-        let hit = composite.cast_local_ray(&ray, 1.0e4, false);
-        match (hit, frame.range(r, c)) {
-            (Some((tri, toi)), Some(meas)) => {
-                let pred = f64::from(toi);
-                let tol = s.range_tolerance_m + s.range_tolerance_fraction * pred;
-                let res = meas - pred;
-                if res.abs() <= tol {
-                    counts.inliers += 1;
-                    if keep {
-                        sum_sq += res * res;
-                        v.inlier_samples.push(InlierSample { point: Point3::from(d * meas), triangle: tri });
-                        let fid = model.face_of_triangle.get(tri as usize).copied().unwrap_or(0);
-                        match face_acc.iter_mut().find(|e| e.0 == fid) {
-                            Some(e) => {
-                                e.1 += 1;
-                                e.2 += res * res;
+    let mut classify =
+        |r: usize, c: usize, keep: bool, counts: &mut Counts, v: &mut Verification| {
+            let d = frame.direction(r, c);
+            let db = inv.rotation * d;
+            let ray = Ray::new(
+                o,
+                parry3d::math::Vector::new(db.x as f32, db.y as f32, db.z as f32),
+            );
+            let hit = composite.cast_local_ray(&ray, 1.0e4, false);
+            match (hit, frame.range(r, c)) {
+                (Some((tri, toi)), Some(meas)) => {
+                    let pred = f64::from(toi);
+                    let tol = s.range_tolerance_m + s.range_tolerance_fraction * pred;
+                    let res = meas - pred;
+                    if res.abs() <= tol {
+                        counts.inliers += 1;
+                        if keep {
+                            sum_sq += res * res;
+                            v.inlier_samples.push(InlierSample {
+                                point: Point3::from(d * meas),
+                                triangle: tri,
+                            });
+                            let fid = model
+                                .face_of_triangle
+                                .get(tri as usize)
+                                .copied()
+                                .unwrap_or(0);
+                            match face_acc.iter_mut().find(|e| e.0 == fid) {
+                                Some(e) => {
+                                    e.1 += 1;
+                                    e.2 += res * res;
+                                }
+                                None => face_acc.push((fid, 1, res * res)),
                             }
-                            None => face_acc.push((fid, 1, res * res)),
                         }
+                    } else if res < 0.0 {
+                        counts.occluded += 1;
+                    } else {
+                        counts.violations += 1;
                     }
-                } else if res < 0.0 {
-                    counts.occluded += 1;
-                } else {
-                    counts.violations += 1;
                 }
-            }
-            (Some(_), None) => counts.missing += 1,
-            // A return the model does not explain counts against it only inside its bounding sphere:
-            // farther away it belongs to something else in the scene (occluder, background structure).
-            (None, Some(meas)) => {
-                if (d * meas - center).norm() <= model.bounding_radius_m + s.range_tolerance_m {
-                    counts.unexplained += 1;
+                (Some(_), None) => counts.missing += 1,
+                // A return the model does not explain counts against it only inside its bounding sphere:
+                // farther away it belongs to something else in the scene (occluder, background structure).
+                (None, Some(meas)) => {
+                    if (d * meas - center).norm() <= model.bounding_radius_m + s.range_tolerance_m {
+                        counts.unexplained += 1;
+                    }
                 }
+                (None, None) => {}
             }
-            (None, None) => {}
-        }
-    };
+        };
     // Returns sample.
     let mut on_returns = Counts::default();
     for &(r, c) in &samples.returns {
@@ -208,17 +242,28 @@ pub fn verify(
     }
     // Grid sample.
     let mut on_grid = Counts::default();
-    let region = union(samples.bbox, projected_bbox(frame, &(pose * Point3::origin()), model.bounding_radius_m));
+    let region = union(
+        samples.bbox,
+        projected_bbox(frame, &(pose * Point3::origin()), model.bounding_radius_m),
+    );
     let mut grid_n = 0;
     if let Some((rows, cols)) = region {
         let n_rows = rows[1] - rows[0] + 1;
         let n_cols = cols[1] - cols[0] + 1;
-        let stride = ((n_rows * n_cols) as f64 / (s.samples / 2).max(1) as f64).sqrt().max(1.0);
+        let stride = ((n_rows * n_cols) as f64 / (s.samples / 2).max(1) as f64)
+            .sqrt()
+            .max(1.0);
         let mut fr = 0.0;
         while (fr as usize) < n_rows {
             let mut fc = (fr * 0.618_034) % stride;
             while (fc as usize) < n_cols {
-                classify(rows[0] + fr as usize, cols[0] + fc as usize, false, &mut on_grid, &mut v);
+                classify(
+                    rows[0] + fr as usize,
+                    cols[0] + fc as usize,
+                    false,
+                    &mut on_grid,
+                    &mut v,
+                );
                 grid_n += 1;
                 fc += stride;
             }
@@ -232,12 +277,29 @@ pub fn verify(
     v.unexplained = on_returns.unexplained;
     v.occluded = on_returns.occluded + on_grid.occluded;
     let seen = on_returns.inliers + on_returns.violations + on_returns.unexplained;
-    v.inlier_fraction = if seen > 0 { on_returns.inliers as f64 / seen as f64 } else { 0.0 };
-    let predicted = on_grid.inliers as f64 + on_grid.violations as f64 + s.missing_return_weight * on_grid.missing as f64;
-    let support = if predicted > 0.0 { on_grid.inliers as f64 / predicted } else { 0.0 };
+    v.inlier_fraction = if seen > 0 {
+        on_returns.inliers as f64 / seen as f64
+    } else {
+        0.0
+    };
+    let predicted = on_grid.inliers as f64
+        + on_grid.violations as f64
+        + s.missing_return_weight * on_grid.missing as f64;
+    let support = if predicted > 0.0 {
+        on_grid.inliers as f64 / predicted
+    } else {
+        0.0
+    };
     v.score = v.inlier_fraction * support;
-    v.rms_residual_m = if v.inliers > 0 { (sum_sq / v.inliers as f64).sqrt() } else { 0.0 };
-    v.face_residuals = face_acc.into_iter().map(|(f, n, ss)| (f, n, (ss / n as f64).sqrt())).collect();
+    v.rms_residual_m = if v.inliers > 0 {
+        (sum_sq / v.inliers as f64).sqrt()
+    } else {
+        0.0
+    };
+    v.face_residuals = face_acc
+        .into_iter()
+        .map(|(f, n, ss)| (f, n, (ss / n as f64).sqrt()))
+        .collect();
     v
 }
 

@@ -13,7 +13,11 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-fn frame_of(id: &str, pose: &Isometry3<f64>, seed: u64) -> (Scene, model_matching::scene::RangeFrame) {
+fn frame_of(
+    id: &str,
+    pose: &Isometry3<f64>,
+    seed: u64,
+) -> (Scene, model_matching::scene::RangeFrame) {
     let m = common::matcher();
     let model = m.models().iter().find(|x| x.id == id).unwrap();
     let scanner = SyntheticScanner::default();
@@ -43,7 +47,11 @@ fn a_lone_plane_is_no_match_with_a_reason() {
     scene.edges.clear();
     let out = common::matcher().match_frame(&scene, None, None);
     assert!(!out.matched);
-    assert!(out.reason.contains("no consistent interpretation"), "{}", out.reason);
+    assert!(
+        out.reason.contains("no consistent interpretation"),
+        "{}",
+        out.reason
+    );
     assert_eq!(out.candidates.len(), 4, "every model is scored");
 }
 
@@ -65,10 +73,19 @@ fn matched_result_has_scores_for_every_model_runner_up_and_feature_points() {
     assert!(rs < b.score);
     // Within the Table 1 accuracy at 30 m: 0.3 deg and 1 % of range.
     let (att, pos) = pose_error(&b.equivalent_poses, &pose);
-    assert!(att < 0.3f64.to_radians(), "attitude error {} deg", att.to_degrees());
+    assert!(
+        att < 0.3f64.to_radians(),
+        "attitude error {} deg",
+        att.to_degrees()
+    );
     assert!(pos < 0.3, "position error {pos} m");
     // Feature points are the model's, moved by the estimated pose.
-    let dock = b.feature_points.iter().find(|(n, _)| n == "docking_port").unwrap().1;
+    let dock = b
+        .feature_points
+        .iter()
+        .find(|(n, _)| n == "docking_port")
+        .unwrap()
+        .1;
     assert!((dock - pose * nalgebra::Point3::new(0.95, 0.0, 0.0)).norm() < 0.05);
     // Covariance from the fit: symmetric, positive, not a constant.
     let c = b.covariance;
@@ -78,9 +95,16 @@ fn matched_result_has_scores_for_every_model_runner_up_and_feature_points() {
     assert_eq!(msg.model_id, "box_satellite");
     assert_eq!(msg.candidates.len(), 4);
     assert!(!msg.correspondences.is_empty() && !msg.feature_points.is_empty());
-    assert_eq!(msg.equivalent_poses.len(), 1, "box_satellite has no symmetry");
+    assert_eq!(
+        msg.equivalent_poses.len(),
+        1,
+        "box_satellite has no symmetry"
+    );
     let p = pose_msg(&out, Header::default()).unwrap();
-    assert!((p.pose.covariance[0] - c[(0, 0)]).abs() < 1e-15 && (p.pose.covariance[35] - c[(5, 5)]).abs() < 1e-15);
+    assert!(
+        (p.pose.covariance[0] - c[(0, 0)]).abs() < 1e-15
+            && (p.pose.covariance[35] - c[(5, 5)]).abs() < 1e-15
+    );
 }
 
 #[test]
@@ -95,14 +119,35 @@ fn tracking_is_seeded_and_falls_back_to_acquisition() {
         Translation3::from(pose.translation.vector + Vector3::new(0.05, 0.02, -0.04)),
         UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.02) * pose.rotation,
     );
-    let out = m.match_frame(&scene, Some(&range), Some(&Prediction { model_id: "box_satellite".into(), scanner_from_target: near }));
+    let out = m.match_frame(
+        &scene,
+        Some(&range),
+        Some(&Prediction {
+            model_id: "box_satellite".into(),
+            scanner_from_target: near,
+        }),
+    );
     assert!(out.matched && out.mode == Mode::Tracking, "{}", out.reason);
     let (att, _) = pose_error(&out.best.as_ref().unwrap().equivalent_poses, &pose);
     assert!(att < 0.3f64.to_radians());
     // A prediction 90 degrees off gates every face out: tracking fails, acquisition recovers.
-    let far = Isometry3::from_parts(pose.translation, UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 1.57) * pose.rotation);
-    let out = m.match_frame(&scene, Some(&range), Some(&Prediction { model_id: "box_satellite".into(), scanner_from_target: far }));
-    assert!(out.matched && out.mode == Mode::Acquisition, "{}", out.reason);
+    let far = Isometry3::from_parts(
+        pose.translation,
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 1.57) * pose.rotation,
+    );
+    let out = m.match_frame(
+        &scene,
+        Some(&range),
+        Some(&Prediction {
+            model_id: "box_satellite".into(),
+            scanner_from_target: far,
+        }),
+    );
+    assert!(
+        out.matched && out.mode == Mode::Acquisition,
+        "{}",
+        out.reason
+    );
 }
 
 #[test]
@@ -118,7 +163,10 @@ fn symmetric_strut_reports_every_equivalent_pose() {
     assert_eq!(b.model_id, "truss_strut");
     let m = common::matcher();
     let model = m.models().iter().find(|x| x.id == "truss_strut").unwrap();
-    assert!(model.symmetry.len() >= 4, "at least C4 about the strut axis");
+    assert!(
+        model.symmetry.len() >= 4,
+        "at least C4 about the strut axis"
+    );
     assert_eq!(b.equivalent_poses.len(), model.symmetry.len());
     for (e, s) in b.equivalent_poses.iter().zip(&model.symmetry) {
         let rel = b.pose.rotation.inverse() * e.rotation;
@@ -154,7 +202,9 @@ fn partial_occlusion_still_matches() {
     let mut scene = scene;
     scene.surfaces.retain(|s| s.centroid.x / s.centroid.z > 0.0);
     let ids: Vec<u32> = scene.surfaces.iter().map(|s| s.id).collect();
-    scene.edges.retain(|e| ids.contains(&e.surface_a) && ids.contains(&e.surface_b));
+    scene
+        .edges
+        .retain(|e| ids.contains(&e.surface_a) && ids.contains(&e.surface_b));
     let out = common::matcher().match_frame(&scene, Some(&range), None);
     if scene.surfaces.len() >= 2 {
         assert!(out.matched, "{}", out.reason);
@@ -177,7 +227,11 @@ fn malformed_surfaces_are_skipped_and_counted() {
     let (scene, report) = scene_from_feature_map(&map).unwrap();
     assert_eq!(scene.surfaces.len(), n - 2);
     assert_eq!(report.skipped_surfaces.len(), 2);
-    assert!(report.skipped_surfaces[1].1.contains("parameters"), "{:?}", report.skipped_surfaces);
+    assert!(
+        report.skipped_surfaces[1].1.contains("parameters"),
+        "{:?}",
+        report.skipped_surfaces
+    );
     map.surfaces[3].id = map.surfaces[2].id;
     assert!(scene_from_feature_map(&map).is_err());
 }
@@ -185,5 +239,8 @@ fn malformed_surfaces_are_skipped_and_counted() {
 #[test]
 fn unknown_model_ids_are_rejected() {
     let e = model_matching::prepare_library(&common::library(), &["nope".into()]).unwrap_err();
-    assert!(e.to_string().contains("nope") && e.to_string().contains("box_satellite"), "{e}");
+    assert!(
+        e.to_string().contains("nope") && e.to_string().contains("box_satellite"),
+        "{e}"
+    );
 }

@@ -9,14 +9,14 @@
 //!
 //! ```text
 //! learn_model --reference config/models/box_satellite.yaml --out /tmp/box_satellite_learnt \
-//!             [--id box_satellite_learnt] [--views 40] [--range-m 25] [--seed 1]
+//!             [--id box_satellite_learnt] [--views 24] [--range-m 25] [--seed 1]
 //! ```
 
-use anyhow::{bail, Context};
-use model_matching::evaluation::segment_synthetic;
-use model_matching::learn::{learn, LearnSettings};
-use model_matching::synthetic::SyntheticScanner;
+use anyhow::{Context, bail};
 use model_matching::MatchModel;
+use model_matching::evaluation::segment_synthetic;
+use model_matching::learn::{LearnSettings, learn};
+use model_matching::synthetic::SyntheticScanner;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -26,7 +26,7 @@ fn main() -> anyhow::Result<()> {
     let mut reference: Option<PathBuf> = None;
     let mut out: Option<PathBuf> = None;
     let mut id: Option<String> = None;
-    let mut views = 40usize;
+    let mut views = 24usize;
     let mut range_m = 25.0f64;
     let mut seed = 1u64;
     let mut args = std::env::args().skip(1);
@@ -40,7 +40,9 @@ fn main() -> anyhow::Result<()> {
             "--range-m" => range_m = val()?.parse().context("--range-m")?,
             "--seed" => seed = val()?.parse().context("--seed")?,
             "-h" | "--help" => {
-                println!("learn_model --reference MODEL.yaml --out PATH_WITHOUT_EXT [--id ID] [--views N] [--range-m R] [--seed S]");
+                println!(
+                    "learn_model --reference MODEL.yaml --out PATH_WITHOUT_EXT [--id ID] [--views N] [--range-m R] [--seed S]"
+                );
                 return Ok(());
             }
             other => bail!("unknown argument `{other}` (see --help)"),
@@ -62,24 +64,42 @@ fn main() -> anyhow::Result<()> {
     for k in 0..views {
         let z = 1.0 - 2.0 * (k as f64 + 0.5) / views as f64;
         let r = (1.0 - z * z).sqrt();
-        let d = Vector3::new(r * (golden * k as f64).cos(), r * (golden * k as f64).sin(), z);
-        let look = UnitQuaternion::rotation_between(&d, &-Vector3::z())
-            .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
-        let roll = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), rng.random_range(-3.14..3.14));
+        let d = Vector3::new(
+            r * (golden * k as f64).cos(),
+            r * (golden * k as f64).sin(),
+            z,
+        );
+        let look = UnitQuaternion::rotation_between(&d, &-Vector3::z()).unwrap_or_else(|| {
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        });
+        let roll = UnitQuaternion::from_axis_angle(
+            &Vector3::z_axis(),
+            rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
+        );
         let pose = Isometry3::from_parts(Translation3::new(0.0, 0.0, range_m), roll * look);
         let frame = scanner.render(&truth, &pose, &mut rng);
-        let map = segment_synthetic(&scanner, &frame, &seg).map_err(|e| anyhow::anyhow!("segmenting view {k}: {e}"))?;
+        let map = segment_synthetic(&scanner, &frame, &seg)
+            .map_err(|e| anyhow::anyhow!("segmenting view {k}: {e}"))?;
         maps.push((map, pose));
     }
     let learnt = learn(&maps, &LearnSettings::default())?;
     let obj_name = format!(
         "{}.obj",
-        out.file_name().and_then(|s| s.to_str()).context("--out must end in a file name")?
+        out.file_name()
+            .and_then(|s| s.to_str())
+            .context("--out must end in a file name")?
     );
-    let fps: Vec<_> = object.feature_points.iter().map(|(k, v)| (k.clone(), *v)).collect();
+    let fps: Vec<_> = object
+        .feature_points
+        .iter()
+        .map(|(k, v)| (k.clone(), *v))
+        .collect();
     let (yaml, obj) = learnt.to_files(
         &id,
-        &format!("Learnt from {views} simulated scans of {} at {range_m} m", object.id),
+        &format!(
+            "Learnt from {views} simulated scans of {} at {range_m} m",
+            object.id
+        ),
         &obj_name,
         &fps,
     );

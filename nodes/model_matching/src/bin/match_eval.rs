@@ -10,8 +10,10 @@
 //! this crate's ideal segmentation. With `--learnt`, the learnt model replaces `--replaces` in the
 //! matcher's library while frames are still rendered from the hand-built model.
 
-use anyhow::{bail, Context};
-use model_matching::evaluation::{run_trials, segmented_source, summarise, synthetic_source, Trial};
+use anyhow::{Context, bail};
+use model_matching::evaluation::{
+    Trial, run_trials, segmented_source, summarise, synthetic_source,
+};
 use model_matching::synthetic::SyntheticScanner;
 use model_matching::{MatchModel, MatchParams, Matcher};
 use rand::SeedableRng;
@@ -38,14 +40,21 @@ fn main() -> anyhow::Result<()> {
         let mut val = || args.next().with_context(|| format!("{a} needs a value"));
         match a.as_str() {
             "--trials" => trials = val()?.parse()?,
-            "--ranges" => ranges = val()?.split(',').map(|s| s.trim().parse()).collect::<Result<_, _>>()?,
+            "--ranges" => {
+                ranges = val()?
+                    .split(',')
+                    .map(|s| s.trim().parse())
+                    .collect::<Result<_, _>>()?
+            }
             "--source" => source = val()?,
             "--seed" => seed = val()?.parse()?,
             "--models" => models_dir = val()?,
             "--learnt" => learnt = Some(val()?),
             "--replaces" => replaces = val()?,
             "-h" | "--help" => {
-                println!("match_eval [--trials N] [--ranges a,b,c] [--source segmented|ideal] [--seed S] [--models DIR] [--learnt FILE --replaces ID]");
+                println!(
+                    "match_eval [--trials N] [--ranges a,b,c] [--source segmented|ideal] [--seed S] [--models DIR] [--learnt FILE --replaces ID]"
+                );
                 return Ok(());
             }
             other => bail!("unknown argument `{other}`"),
@@ -55,7 +64,11 @@ fn main() -> anyhow::Result<()> {
         bail!("--source must be `segmented` or `ideal`");
     }
     let library = fts_models::ModelLibrary::load_dir(&models_dir)?;
-    let truth_models: Vec<MatchModel> = library.models.iter().map(MatchModel::new).collect::<Result<_, _>>()?;
+    let truth_models: Vec<MatchModel> = library
+        .models
+        .iter()
+        .map(MatchModel::new)
+        .collect::<Result<_, _>>()?;
     let mut matcher_models: Vec<MatchModel> = truth_models
         .iter()
         .filter(|m| learnt.is_none() || m.id != replaces)
@@ -63,7 +76,11 @@ fn main() -> anyhow::Result<()> {
         .collect::<anyhow::Result<Result<_, _>>>()??;
     if let Some(path) = &learnt {
         let mut m = fts_models::ObjectModel::from_yaml_file(path)?;
-        println!("learnt model `{}` ({} faces) stands in for `{replaces}`", m.id, m.faces.len());
+        println!(
+            "learnt model `{}` ({} faces) stands in for `{replaces}`",
+            m.id,
+            m.faces.len()
+        );
         // The learnt model stands for the hand-built one: same id, so identification and pose errors
         // are scored against the hand-built truth.
         m.id = replaces.clone();
@@ -79,29 +96,71 @@ fn main() -> anyhow::Result<()> {
             continue;
         }
         let t = if source == "segmented" {
-            run_trials(&matcher, &truth.id, &ranges, trials, 2.5f64.to_radians(), &mut rng, segmented_source(&scanner, truth, &seg))
+            run_trials(
+                &matcher,
+                &truth.id,
+                &ranges,
+                trials,
+                2.5f64.to_radians(),
+                &mut rng,
+                segmented_source(&scanner, truth, &seg),
+            )
         } else {
-            run_trials(&matcher, &truth.id, &ranges, trials, 2.5f64.to_radians(), &mut rng, synthetic_source(&scanner, truth))
+            run_trials(
+                &matcher,
+                &truth.id,
+                &ranges,
+                trials,
+                2.5f64.to_radians(),
+                &mut rng,
+                synthetic_source(&scanner, truth),
+            )
         };
         all.extend(t);
     }
     println!("# match_eval: source {source}, {trials} trials per model and range, seed {seed}");
-    println!("scanner: {}x{} px, {:.0}x{:.0} deg, range sigma {} m + {} x range", scanner.width, scanner.height, scanner.fov_az_rad.to_degrees(), scanner.fov_el_rad.to_degrees(), scanner.range_sigma_m, scanner.range_sigma_per_m);
+    println!(
+        "scanner: {}x{} px, {:.0}x{:.0} deg, range sigma {} m + {} x range",
+        scanner.width,
+        scanner.height,
+        scanner.fov_az_rad.to_degrees(),
+        scanner.fov_el_rad.to_degrees(),
+        scanner.range_sigma_m,
+        scanner.range_sigma_per_m
+    );
     let s = summarise(&all);
     println!("\n## Confusion matrix (rows: truth, columns: identified)");
-    let mut cols: Vec<String> = s.confusion.values().flat_map(|r| r.keys().cloned()).collect();
+    let mut cols: Vec<String> = s
+        .confusion
+        .values()
+        .flat_map(|r| r.keys().cloned())
+        .collect();
     cols.sort();
     cols.dedup();
     println!("| truth | {} |", cols.join(" | "));
     println!("|---|{}", "---|".repeat(cols.len()));
     for (truth, row) in &s.confusion {
-        let cells: Vec<String> = cols.iter().map(|c| row.get(c).copied().unwrap_or(0).to_string()).collect();
+        let cells: Vec<String> = cols
+            .iter()
+            .map(|c| row.get(c).copied().unwrap_or(0).to_string())
+            .collect();
         println!("| {truth} | {} |", cells.join(" | "));
     }
     let three: Vec<&Trial> = all.iter().filter(|t| t.visible_faces >= 3).collect();
-    for (label, set) in [("all views", all.iter().collect::<Vec<_>>()), (">= 3 visible faces", three)] {
-        let ok = set.iter().filter(|t| t.identified.as_deref() == Some(t.truth_model.as_str())).count();
-        let wrong = set.iter().filter(|t| t.identified.is_some() && t.identified.as_deref() != Some(t.truth_model.as_str())).count();
+    for (label, set) in [
+        ("all views", all.iter().collect::<Vec<_>>()),
+        (">= 3 visible faces", three),
+    ] {
+        let ok = set
+            .iter()
+            .filter(|t| t.identified.as_deref() == Some(t.truth_model.as_str()))
+            .count();
+        let wrong = set
+            .iter()
+            .filter(|t| {
+                t.identified.is_some() && t.identified.as_deref() != Some(t.truth_model.as_str())
+            })
+            .count();
         println!(
             "\nidentification, {label}: {ok}/{} correct ({:.1}%), {wrong} wrong, {} no match",
             set.len(),
@@ -110,25 +169,49 @@ fn main() -> anyhow::Result<()> {
         );
     }
     if std::env::var_os("MATCH_EVAL_VERBOSE").is_some() {
-        for t in all.iter().filter(|t| t.visible_faces >= 3 && t.identified.as_deref() != Some(t.truth_model.as_str())) {
-            println!("miss: {} at {} m, {} faces: {} {:?}", t.truth_model, t.range_m, t.visible_faces, t.reason, t.candidates);
+        for t in all.iter().filter(|t| {
+            t.visible_faces >= 3 && t.identified.as_deref() != Some(t.truth_model.as_str())
+        }) {
+            println!(
+                "miss: {} at {} m, {} faces: {} {:?}",
+                t.truth_model, t.range_m, t.visible_faces, t.reason, t.candidates
+            );
         }
     }
     println!("\n## Single-frame pose error of correct identifications (>= 3 visible faces)");
-    println!("| model | range m | n | attitude median deg | attitude p95 deg | attitude max deg | position median % | position p95 % | reported 1-sigma median deg | time median ms |");
+    println!(
+        "| model | range m | n | attitude median deg | attitude p95 deg | attitude max deg | position median % | position p95 % | reported 1-sigma median deg | time median ms |"
+    );
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for truth in &truth_models {
         for &r in &ranges {
             let rows: Vec<&Trial> = all
                 .iter()
-                .filter(|t| t.truth_model == truth.id && t.range_m == r && t.visible_faces >= 3 && t.attitude_error_rad.is_some())
+                .filter(|t| {
+                    t.truth_model == truth.id
+                        && t.range_m == r
+                        && t.visible_faces >= 3
+                        && t.attitude_error_rad.is_some()
+                })
                 .collect();
             if rows.is_empty() {
                 continue;
             }
-            let mut att: Vec<f64> = rows.iter().filter_map(|t| t.attitude_error_rad).map(f64::to_degrees).collect();
-            let mut pos: Vec<f64> = rows.iter().filter_map(|t| t.position_error_m).map(|p| 100.0 * p / r).collect();
-            let mut sig: Vec<f64> = rows.iter().filter_map(|t| t.attitude_sigma_rad).map(f64::to_degrees).collect();
+            let mut att: Vec<f64> = rows
+                .iter()
+                .filter_map(|t| t.attitude_error_rad)
+                .map(f64::to_degrees)
+                .collect();
+            let mut pos: Vec<f64> = rows
+                .iter()
+                .filter_map(|t| t.position_error_m)
+                .map(|p| 100.0 * p / r)
+                .collect();
+            let mut sig: Vec<f64> = rows
+                .iter()
+                .filter_map(|t| t.attitude_sigma_rad)
+                .map(f64::to_degrees)
+                .collect();
             let mut time: Vec<f64> = rows.iter().map(|t| t.processing_time_s * 1e3).collect();
             println!(
                 "| {} | {r} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} |",
