@@ -1,6 +1,7 @@
 //! Segmentation speed: full phases 1 and 2 (states, grouping, fits, feature map) on seeded
 //! synthetic frames of a box in front of a wall plus a strut, at 256x256 and 640x480; and
 //! phase 1 alone at both sizes.
+#![allow(missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;

@@ -50,8 +50,8 @@ pub enum TopicMessage {
     RangeSigma(Image),
     /// Reflectance image.
     Reflectance(Image),
-    /// Scan info.
-    ScanInfo(ScanInfo),
+    /// Scan info (boxed: it is much larger than an image header).
+    ScanInfo(Box<ScanInfo>),
 }
 
 /// Bounded stamp-matching buffer.
@@ -95,7 +95,7 @@ impl FrameAssembler {
             TopicMessage::Range(m) => entry.range.replace(m).is_some(),
             TopicMessage::RangeSigma(m) => entry.range_sigma.replace(m).is_some(),
             TopicMessage::Reflectance(m) => entry.reflectance.replace(m).is_some(),
-            TopicMessage::ScanInfo(m) => entry.scan_info.replace(m).is_some(),
+            TopicMessage::ScanInfo(m) => entry.scan_info.replace(*m).is_some(),
         };
         if dup {
             self.counters.duplicates += 1;
@@ -146,7 +146,7 @@ mod tests {
     #[test]
     fn completes_in_any_order_and_counts_drops() {
         let mut a = FrameAssembler::new(2);
-        assert!(a.push(TopicMessage::ScanInfo(info(1))).is_none());
+        assert!(a.push(TopicMessage::ScanInfo(Box::new(info(1)))).is_none());
         assert!(a.push(TopicMessage::Range(img(2))).is_none());
         assert!(a.push(TopicMessage::Range(img(1))).is_none());
         assert!(a.push(TopicMessage::Reflectance(img(1))).is_none());
@@ -166,7 +166,7 @@ mod tests {
         a.push(TopicMessage::Reflectance(img(4)));
         a.push(TopicMessage::Range(img(4)));
         assert_eq!(a.counters.duplicates, 1);
-        assert!(a.push(TopicMessage::ScanInfo(info(4))).is_some());
+        assert!(a.push(TopicMessage::ScanInfo(Box::new(info(4)))).is_some());
         assert_eq!(a.counters.dropped_incomplete, 2);
         assert_eq!(a.pending(), 0);
     }

@@ -2,11 +2,12 @@
 //! comparison of range image segmentation algorithms", IEEE PAMI 18(7), 1996.
 //!
 //! With overlap O(m, s) between ground-truth region m and machine region s, and tolerance T
-//! (0.5 < T <= 1): m and s are a **correct detection** when O >= T|m| and O >= T|s|; m is
-//! **over-segmented** into s_1..s_k (k >= 2) when each O(m, s_i) >= T|s_i| and their sum
-//! >= T|m|; s is an **under-segmentation** of m_1..m_k when each O(m_i, s) >= T|m_i| and their
-//! sum >= T|s|; remaining ground-truth regions are **missed**, remaining machine regions
-//! **noise**. Each region takes part in at most one classification, in that order.
+//! (0.5 < T <= 1): m and s are a **correct detection** when O is at least T|m| and T|s|; m is
+//! **over-segmented** into s_1..s_k (k of at least 2) when each O(m, s_i) is at least T|s_i|
+//! and their sum at least T|m|; s is an **under-segmentation** of m_1..m_k when each O(m_i, s)
+//! is at least T|m_i| and their sum at least T|s|; remaining ground-truth regions are
+//! **missed**, remaining machine regions **noise**. Each region takes part in at most one
+//! classification, in that order.
 
 use nalgebra::Vector3;
 use std::collections::BTreeMap;

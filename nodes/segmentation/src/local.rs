@@ -114,13 +114,13 @@ pub fn smallest_eigen_fast(
     };
     let mut v = mul(guess);
     let n1 = v.norm_squared();
-    if !(n1 > 0.0) {
+    if n1.is_nan() || n1 <= 0.0 {
         return None;
     }
     v /= n1.sqrt();
     v = mul(&v);
     let n2 = v.norm_squared();
-    if !(n2 > 0.0) {
+    if n2.is_nan() || n2 <= 0.0 {
         return None;
     }
     v /= n2.sqrt();
@@ -189,6 +189,7 @@ pub fn smallest_eigen(
 }
 
 /// Phase 1: local plane fits and the state image.
+#[allow(clippy::needless_range_loop)]
 pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams) -> LocalFits {
     let (w, h) = (frame.width, frame.height);
     let n = w * h;
@@ -284,9 +285,7 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
                     cur[c] = prev[c] + v[c];
                 }
             } else {
-                for c in 0..CH {
-                    cur[c] = prev[c];
-                }
+                cur.copy_from_slice(&prev[..CH]);
             }
         }
         for j in 0..w {

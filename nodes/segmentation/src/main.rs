@@ -56,7 +56,7 @@ fn main() -> ExitCode {
                 m = range_sub.recv() => TopicMessage::Range(m),
                 m = sigma_sub.recv() => TopicMessage::RangeSigma(m),
                 m = refl_sub.recv() => TopicMessage::Reflectance(m),
-                m = info_sub.recv() => TopicMessage::ScanInfo(m),
+                m = info_sub.recv() => TopicMessage::ScanInfo(Box::new(m)),
             };
             let complete = assembler.push(msg);
             let c = assembler.counters;

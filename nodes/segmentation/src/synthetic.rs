@@ -231,6 +231,7 @@ impl Scene {
 }
 
 /// Renders `scene` with `camera`; noise from `rng`.
+#[allow(clippy::needless_range_loop)]
 pub fn render(scene: &Scene, camera: &Camera, rng: &mut impl Rng) -> Rendered {
     let (w, h) = (camera.width, camera.height);
     let az: Vec<f64> = (0..w)

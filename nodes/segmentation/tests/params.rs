@@ -46,7 +46,8 @@ fn unknown_key_is_rejected() {
 
 #[test]
 fn out_of_range_values_name_the_parameter() {
-    let cases: Vec<(&str, Box<dyn Fn(&mut SegmentationParams)>)> = vec![
+    type Setter = Box<dyn Fn(&mut SegmentationParams)>;
+    let cases: Vec<(&str, Setter)> = vec![
         ("window_radius_px", Box::new(|p| p.window_radius_px = 0)),
         ("min_window_points", Box::new(|p| p.min_window_points = 26)),
         (
