@@ -25,7 +25,7 @@
 //!   - name: hull
 //!     reflectivity: 0.5
 //!     mesh: {file: meshes/hull.stl, scale: 0.001}  # STL or OBJ, relative to this yaml file
-//! feature_points:                  # name -> body-frame point [m]
+//! feature_points:                  # name -> body-frame point \[m\]
 //!   docking_port: [0.75, 0, 0]
 //! symmetry:                        # optional: rotations under which the model looks identical
 //!   - {axis: [0, 0, 1], angle_rad: 3.141592653589793}

@@ -4,7 +4,7 @@ use nalgebra::{Point3, Unit, Vector3};
 use std::collections::HashMap;
 use std::path::Path;
 
-/// Angle within which adjacent triangles count as coplanar [rad].
+/// Angle within which adjacent triangles count as coplanar \[rad\].
 pub const COPLANAR_ANGLE_RAD: f64 = 0.5 * std::f64::consts::PI / 180.0;
 
 /// Load every triangle of an STL (binary or ASCII) or OBJ file, scaled to metres.

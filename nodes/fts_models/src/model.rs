@@ -17,28 +17,28 @@ pub const CAP_POLYGON_VERTICES: usize = 64;
 /// The shape of a part, in the part frame.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Shape {
-    /// Box centred on the part origin, full edge lengths [m].
+    /// Box centred on the part origin, full edge lengths \[m\].
     Box {
-        /// Edge lengths along part x, y, z [m].
+        /// Edge lengths along part x, y, z \[m\].
         size_m: Vector3<f64>,
     },
     /// Right circular cylinder centred on the origin, axis along part z.
     Cylinder {
-        /// Radius [m].
+        /// Radius \[m\].
         radius_m: f64,
-        /// Length [m].
+        /// Length \[m\].
         length_m: f64,
         /// Whether the two end caps are surfaces.
         caps: bool,
     },
     /// Zero-thickness, two-sided planar polygon in the part xy plane (counter-clockwise from +z).
     Plate {
-        /// Vertices [m].
+        /// Vertices \[m\].
         vertices: Vec<Point2<f64>>,
     },
     /// Sphere centred on the part origin.
     Sphere {
-        /// Radius [m].
+        /// Radius \[m\].
         radius_m: f64,
     },
     /// Triangle mesh loaded from an STL or OBJ file.
@@ -47,7 +47,7 @@ pub enum Shape {
         file: PathBuf,
         /// Scale from file units to metres.
         scale: f64,
-        /// Triangles in the part frame [m], already scaled.
+        /// Triangles in the part frame \[m\], already scaled.
         triangles: Vec<[Point3<f64>; 3]>,
     },
 }
@@ -74,27 +74,27 @@ pub enum FaceKind {
     Plane {
         /// Outward unit normal.
         normal: Unit<Vector3<f64>>,
-        /// Plane offset along the normal [m].
+        /// Plane offset along the normal \[m\].
         offset_m: f64,
-        /// Boundary polygon [m].
+        /// Boundary polygon \[m\].
         polygon: Vec<Point3<f64>>,
     },
     /// Lateral surface of a right circular cylinder.
     Cylinder {
         /// Unit axis.
         axis: Unit<Vector3<f64>>,
-        /// Centre of the axis segment [m].
+        /// Centre of the axis segment \[m\].
         center: Point3<f64>,
-        /// Radius [m].
+        /// Radius \[m\].
         radius_m: f64,
-        /// Length along the axis [m].
+        /// Length along the axis \[m\].
         length_m: f64,
     },
     /// Sphere.
     Sphere {
-        /// Centre [m].
+        /// Centre \[m\].
         center: Point3<f64>,
-        /// Radius [m].
+        /// Radius \[m\].
         radius_m: f64,
     },
 }
@@ -123,7 +123,7 @@ pub struct Face {
     pub name: String,
     /// Geometry.
     pub kind: FaceKind,
-    /// Area [m²] (closed form for primitives, sum of triangles for meshes).
+    /// Area \[m²\] (closed form for primitives, sum of triangles for meshes).
     pub area_m2: f64,
     /// Diffuse reflectivity at 820 nm.
     pub reflectivity: f64,
@@ -139,9 +139,9 @@ pub struct Face {
 pub struct RetroReflector {
     /// Name.
     pub name: String,
-    /// Centre in the body frame [m].
+    /// Centre in the body frame \[m\].
     pub position: Point3<f64>,
-    /// Aperture radius [m].
+    /// Aperture radius \[m\].
     pub radius_m: f64,
     /// Return relative to a white Lambertian surface at normal incidence.
     pub gain: f64,
@@ -150,7 +150,7 @@ pub struct RetroReflector {
 /// Triangles of a model for ray casting, body frame.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TriangleMesh {
-    /// Vertices [m].
+    /// Vertices \[m\].
     pub vertices: Vec<Point3<f64>>,
     /// Triangles, counter-clockwise about the outward normal.
     pub triangles: Vec<[u32; 3]>,
@@ -159,7 +159,7 @@ pub struct TriangleMesh {
 }
 
 impl TriangleMesh {
-    /// Area of triangle `t` [m²].
+    /// Area of triangle `t` \[m²\].
     pub fn triangle_area(&self, t: usize) -> f64 {
         let [a, b, c] = self.triangles[t];
         let (a, b, c) = (
@@ -170,7 +170,7 @@ impl TriangleMesh {
         0.5 * (b - a).cross(&(c - a)).norm()
     }
 
-    /// Total area of the triangles belonging to `face_id` [m²].
+    /// Total area of the triangles belonging to `face_id` \[m²\].
     pub fn face_area(&self, face_id: u16) -> f64 {
         (0..self.triangles.len())
             .filter(|&t| self.face_of_triangle[t] == face_id)
@@ -199,7 +199,7 @@ pub struct ObjectModel {
     pub parts: Vec<Part>,
     /// Faces; `faces[k].face_id == k + 1`.
     pub faces: Vec<Face>,
-    /// Named feature points in the body frame [m].
+    /// Named feature points in the body frame \[m\].
     pub feature_points: BTreeMap<String, Point3<f64>>,
     /// Rotations under which the model looks identical; the identity is always first.
     pub symmetry: Vec<UnitQuaternion<f64>>,
@@ -391,12 +391,12 @@ impl ObjectModel {
             .and_then(|k| self.faces.get(k))
     }
 
-    /// Total surface area [m²] (two-sided plates counted once).
+    /// Total surface area \[m²\] (two-sided plates counted once).
     pub fn surface_area_m2(&self) -> f64 {
         self.faces.iter().map(|f| f.area_m2).sum()
     }
 
-    /// Radius of the smallest origin-centred sphere containing every part [m] (from the triangulation
+    /// Radius of the smallest origin-centred sphere containing every part \[m\] (from the triangulation
     /// at 1 mm chord error).
     pub fn bounding_radius_m(&self) -> f64 {
         self.triangulate(1e-3)
@@ -817,7 +817,7 @@ fn triangulate_face(f: &Face, part: &Part, e: f64, mesh: &mut TriangleMesh) {
     }
 }
 
-/// Rotation helper for callers: body rotation from roll, pitch, yaw [rad] (URDF convention).
+/// Rotation helper for callers: body rotation from roll, pitch, yaw \[rad\] (URDF convention).
 pub fn rotation_from_rpy(roll: f64, pitch: f64, yaw: f64) -> Rotation3<f64> {
     Rotation3::from_euler_angles(roll, pitch, yaw)
 }

@@ -13,7 +13,7 @@ use crate::model::{Face, FaceKind};
 use nalgebra::{Point2, Point3, Unit, Vector3};
 use std::f64::consts::PI;
 
-/// Geometric tolerance of the relation derivation [m].
+/// Geometric tolerance of the relation derivation \[m\].
 pub const RELATION_TOLERANCE_M: f64 = 1e-5;
 
 /// Whether an edge bulges outwards or is a crease inwards.
@@ -28,7 +28,7 @@ pub enum Convexity {
 /// Shape of an edge.
 #[derive(Debug, Clone, PartialEq)]
 pub enum EdgeGeometry {
-    /// Straight segment [m].
+    /// Straight segment \[m\].
     Line {
         /// One end.
         a: Point3<f64>,
@@ -37,11 +37,11 @@ pub enum EdgeGeometry {
     },
     /// Full circle.
     Circle {
-        /// Centre [m].
+        /// Centre \[m\].
         center: Point3<f64>,
         /// Normal of the circle's plane.
         axis: Unit<Vector3<f64>>,
-        /// Radius [m].
+        /// Radius \[m\].
         radius_m: f64,
     },
 }
@@ -53,9 +53,9 @@ pub struct Edge {
     pub faces: [u16; 2],
     /// Geometry.
     pub geometry: EdgeGeometry,
-    /// Length [m].
+    /// Length \[m\].
     pub length_m: f64,
-    /// Angle between the surfaces through the material [rad], in (0, 2π).
+    /// Angle between the surfaces through the material \[rad\], in (0, 2π).
     pub dihedral_angle_rad: f64,
     /// Convex or concave.
     pub convexity: Convexity,
@@ -64,7 +64,7 @@ pub struct Edge {
 /// A point where at least three faces meet.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Vertex {
-    /// Position [m].
+    /// Position \[m\].
     pub position: Point3<f64>,
     /// `face_id`s meeting here, ascending.
     pub faces: Vec<u16>,

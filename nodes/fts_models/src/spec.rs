@@ -15,7 +15,7 @@ pub struct ModelSpec {
     pub description: String,
     /// The parts.
     pub parts: Vec<PartSpec>,
-    /// Named feature points, body frame [m].
+    /// Named feature points, body frame \[m\].
     #[serde(default)]
     pub feature_points: BTreeMap<String, [f64; 3]>,
     /// Rotations under which the model looks identical (identity is implied).
@@ -32,10 +32,10 @@ pub struct ModelSpec {
 pub struct PartSpec {
     /// Part name, unique in the model.
     pub name: String,
-    /// Position of the part frame in the body frame [m].
+    /// Position of the part frame in the body frame \[m\].
     #[serde(default)]
     pub xyz: [f64; 3],
-    /// Roll, pitch, yaw of the part frame in the body frame [rad] (URDF convention: R = Rz(y) Ry(p) Rx(r)).
+    /// Roll, pitch, yaw of the part frame in the body frame \[rad\] (URDF convention: R = Rz(y) Ry(p) Rx(r)).
     #[serde(default)]
     pub rpy: [f64; 3],
     /// Diffuse (Lambertian) reflectivity at 820 nm, 0..1.
@@ -61,7 +61,7 @@ pub struct PartSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BoxSpec {
-    /// Full edge lengths [m].
+    /// Full edge lengths \[m\].
     pub size: [f64; 3],
 }
 
@@ -69,9 +69,9 @@ pub struct BoxSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CylinderSpec {
-    /// Radius [m].
+    /// Radius \[m\].
     pub radius: f64,
-    /// Length along z [m].
+    /// Length along z \[m\].
     pub length: f64,
     /// Whether the end caps are surfaces (default true; false for an open tube or dish rim).
     #[serde(default = "yes")]
@@ -86,7 +86,7 @@ fn yes() -> bool {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlateSpec {
-    /// Polygon vertices in the part xy plane [m], counter-clockwise seen from +z.
+    /// Polygon vertices in the part xy plane \[m\], counter-clockwise seen from +z.
     pub vertices: Vec<[f64; 2]>,
 }
 
@@ -94,7 +94,7 @@ pub struct PlateSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SphereSpec {
-    /// Radius [m].
+    /// Radius \[m\].
     pub radius: f64,
 }
 
@@ -117,13 +117,13 @@ fn one() -> f64 {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RotationSpec {
-    /// Roll, pitch, yaw [rad].
+    /// Roll, pitch, yaw \[rad\].
     #[serde(default)]
     pub rpy: Option<[f64; 3]>,
     /// Rotation axis (need not be unit).
     #[serde(default)]
     pub axis: Option<[f64; 3]>,
-    /// Rotation angle about `axis` [rad].
+    /// Rotation angle about `axis` \[rad\].
     #[serde(default)]
     pub angle_rad: Option<f64>,
 }
@@ -134,9 +134,9 @@ pub struct RotationSpec {
 pub struct RetroSpec {
     /// Name.
     pub name: String,
-    /// Centre in the body frame [m].
+    /// Centre in the body frame \[m\].
     pub xyz: [f64; 3],
-    /// Aperture radius [m] (default 0.025).
+    /// Aperture radius \[m\] (default 0.025).
     #[serde(default = "retro_radius")]
     pub radius_m: f64,
     /// Return relative to a white Lambertian surface at normal incidence (default 1000).

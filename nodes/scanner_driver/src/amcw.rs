@@ -5,28 +5,28 @@
 //! * Two frequencies f(1), f(2) beat: Ra(B) = Ra(1) Ra(2) / |Ra(1) − Ra(2)|; the phase difference
 //!   φ(1) − φ(2) measures the range coarsely over Ra(B), which picks the fold of the fine
 //!   (higher-frequency) measurement ([`unwrap_two_frequency`]).
-//! * S/N = I_sg² / (I_shl² + I_ss² + I_nep²) ([`Radiometry::snr`]); phase noise σ_φ = 1/√(S/N) [rad];
+//! * S/N = I_sg² / (I_shl² + I_ss² + I_nep²) ([`NoiseBudget::snr`]); phase noise σ_φ = 1/√(S/N) \[rad\];
 //!   range noise σ_R = (Ra / 2π) σ_φ with Ra of the finest frequency.
 
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-/// Speed of light in vacuum [m/s].
+/// Speed of light in vacuum \[m/s\].
 pub const SPEED_OF_LIGHT_M_S: f64 = 299_792_458.0;
-/// Elementary charge [C].
+/// Elementary charge \[C\].
 pub const ELEMENTARY_CHARGE_C: f64 = 1.602_176_634e-19;
 
-/// Ambiguity interval Ra = c / 2f [m] of modulation frequency `f_hz`.
+/// Ambiguity interval Ra = c / 2f \[m\] of modulation frequency `f_hz`.
 pub fn ambiguity_interval_m(f_hz: f64) -> f64 {
     SPEED_OF_LIGHT_M_S / (2.0 * f_hz)
 }
 
-/// Beat ambiguity interval Ra(B) = Ra(1) Ra(2) / |Ra(1) − Ra(2)| [m] (infinite for equal intervals).
+/// Beat ambiguity interval Ra(B) = Ra(1) Ra(2) / |Ra(1) − Ra(2)| \[m\] (infinite for equal intervals).
 pub fn beat_interval_m(ra1_m: f64, ra2_m: f64) -> f64 {
     ra1_m * ra2_m / (ra1_m - ra2_m).abs()
 }
 
-/// Phase shift 4π f R / c wrapped to [0, 2π) [rad].
+/// Phase shift 4π f R / c wrapped to [0, 2π) \[rad\].
 pub fn phase_rad(range_m: f64, f_hz: f64) -> f64 {
     wrap_2pi(4.0 * PI * f_hz * range_m / SPEED_OF_LIGHT_M_S)
 }
@@ -43,7 +43,7 @@ pub fn wrap_2pi(x: f64) -> f64 {
     }
 }
 
-/// Range [m] in [0, Ra) from a phase measured at frequency `f_hz`.
+/// Range \[m\] in [0, Ra) from a phase measured at frequency `f_hz`.
 pub fn range_from_phase_m(phase_rad: f64, f_hz: f64) -> f64 {
     ambiguity_interval_m(f_hz) * wrap_2pi(phase_rad) / (2.0 * PI)
 }
@@ -81,22 +81,22 @@ pub fn unwrap_two_frequency(
 pub struct ModulationMode {
     /// Mode name, e.g. `acquisition`, `approach`, `docking`.
     pub name: String,
-    /// One or two modulation frequencies [Hz]; with two, the higher sets the precision and the beat
+    /// One or two modulation frequencies \[Hz\]; with two, the higher sets the precision and the beat
     /// sets the unambiguous interval.
     pub frequencies_hz: Vec<f64>,
-    /// Lower end of the range band this mode serves [m] (automatic selection).
+    /// Lower end of the range band this mode serves \[m\] (automatic selection).
     pub band_min_m: f64,
-    /// Upper end of the range band this mode serves [m] (automatic selection).
+    /// Upper end of the range band this mode serves \[m\] (automatic selection).
     pub band_max_m: f64,
 }
 
 impl ModulationMode {
-    /// The frequency that sets the range precision (the highest) [Hz].
+    /// The frequency that sets the range precision (the highest) \[Hz\].
     pub fn fine_frequency_hz(&self) -> f64 {
         self.frequencies_hz.iter().copied().fold(0.0, f64::max)
     }
 
-    /// Ambiguity interval of every frequency [m].
+    /// Ambiguity interval of every frequency \[m\].
     pub fn ambiguity_intervals_m(&self) -> Vec<f64> {
         self.frequencies_hz
             .iter()
@@ -104,7 +104,7 @@ impl ModulationMode {
             .collect()
     }
 
-    /// Unambiguous interval [m]: Ra for one frequency, Ra(B) for two.
+    /// Unambiguous interval \[m\]: Ra for one frequency, Ra(B) for two.
     pub fn unambiguous_interval_m(&self) -> f64 {
         match self.frequencies_hz.as_slice() {
             [f] => ambiguity_interval_m(*f),
@@ -113,13 +113,13 @@ impl ModulationMode {
         }
     }
 
-    /// Ambiguity interval of the fine frequency [m] (σ_R = Ra_fine σ_φ / 2π).
+    /// Ambiguity interval of the fine frequency \[m\] (σ_R = Ra_fine σ_φ / 2π).
     pub fn fine_interval_m(&self) -> f64 {
         ambiguity_interval_m(self.fine_frequency_hz())
     }
 
     /// Simulate the measurement: noisy phases (σ_φ each, from the standard-normal draws `n1`, `n2`)
-    /// wrapped as the phase meter does, then folded or unwrapped. Returns the measured range [m].
+    /// wrapped as the phase meter does, then folded or unwrapped. Returns the measured range \[m\].
     pub fn measure(&self, range_m: f64, sigma_phase_rad: f64, n1: f64, n2: f64) -> f64 {
         match self.frequencies_hz.as_slice() {
             [f] => range_from_phase_m(phase_rad(range_m, *f) + sigma_phase_rad * n1, *f),
@@ -221,27 +221,27 @@ impl ModeSelector {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Radiometry {
-    /// Mean modulated laser power leaving the scanner [W].
+    /// Mean modulated laser power leaving the scanner \[W\].
     pub laser_power_w: f64,
-    /// Receiver aperture diameter [m].
+    /// Receiver aperture diameter \[m\].
     pub aperture_diameter_m: f64,
     /// Transmission of the receive optics including the 820 nm filter, 0..1.
     pub optics_efficiency: f64,
-    /// Detector responsivity at 820 nm (unity gain) [A/W].
+    /// Detector responsivity at 820 nm (unity gain) \[A/W\].
     pub responsivity_a_w: f64,
     /// Avalanche photodiode gain M (cancels in S/N; kept for the currents' magnitude).
     pub apd_gain: f64,
     /// APD excess noise factor F (multiplies both shot-noise terms).
     pub excess_noise_factor: f64,
-    /// Detector noise-equivalent power, referred to the optical input [W/√Hz].
+    /// Detector noise-equivalent power, referred to the optical input \[W/√Hz\].
     pub nep_w_sqrt_hz: f64,
-    /// Noise bandwidth of the phase measurement [Hz]; 0 means half the pixel rate (1 / 2 dwell time).
+    /// Noise bandwidth of the phase measurement \[Hz\]; 0 means half the pixel rate (1 / 2 dwell time).
     pub noise_bandwidth_hz: f64,
-    /// Solar spectral irradiance at 820 nm [W/m²/nm] (AM0 ≈ 1.0); 0 for eclipse.
+    /// Solar spectral irradiance at 820 nm \[W/m²/nm\] (AM0 ≈ 1.0); 0 for eclipse.
     pub solar_irradiance_w_m2_nm: f64,
-    /// Optical band-pass filter width [nm].
+    /// Optical band-pass filter width \[nm\].
     pub filter_bandwidth_nm: f64,
-    /// Full angle of the receiver's instantaneous field of view [rad].
+    /// Full angle of the receiver's instantaneous field of view \[rad\].
     pub receiver_ifov_rad: f64,
 }
 
@@ -263,16 +263,16 @@ impl Default for Radiometry {
     }
 }
 
-/// Noise terms of one return [A²] and the resulting S/N.
+/// Noise terms of one return \[A²\] and the resulting S/N.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NoiseBudget {
-    /// Signal current I_sg [A].
+    /// Signal current I_sg \[A\].
     pub signal_current_a: f64,
-    /// Signal shot noise I_shl² [A²].
+    /// Signal shot noise I_shl² \[A²\].
     pub signal_shot_a2: f64,
-    /// Solar-background shot noise I_ss² [A²].
+    /// Solar-background shot noise I_ss² \[A²\].
     pub solar_shot_a2: f64,
-    /// Detector NEP noise I_nep² [A²].
+    /// Detector NEP noise I_nep² \[A²\].
     pub nep_a2: f64,
 }
 
@@ -284,30 +284,30 @@ impl NoiseBudget {
     }
 }
 
-/// Phase noise σ_φ = 1/√(S/N) [rad].
+/// Phase noise σ_φ = 1/√(S/N) \[rad\].
 pub fn sigma_phase_rad(snr: f64) -> f64 {
     1.0 / snr.sqrt()
 }
 
-/// Range noise σ_R = (Ra / 2π) σ_φ [m].
+/// Range noise σ_R = (Ra / 2π) σ_φ \[m\].
 pub fn sigma_range_m(ra_m: f64, snr: f64) -> f64 {
     ra_m / (2.0 * PI) * sigma_phase_rad(snr)
 }
 
 impl Radiometry {
-    /// Receiver collecting area [m²].
+    /// Receiver collecting area \[m²\].
     pub fn aperture_area_m2(&self) -> f64 {
         PI * 0.25 * self.aperture_diameter_m * self.aperture_diameter_m
     }
 
-    /// Received laser power from a Lambertian surface [W]:
+    /// Received laser power from a Lambertian surface \[W\]:
     /// P_r = P_t ρ cos θ_i A_r η / (π R²), or with a retro-reflector gain g in place of ρ cos θ_i.
     pub fn received_power_w(&self, apparent_reflectance: f64, range_m: f64) -> f64 {
         self.laser_power_w * apparent_reflectance * self.aperture_area_m2() * self.optics_efficiency
             / (PI * range_m * range_m)
     }
 
-    /// Solar background collected from a sunlit Lambertian surface [W]:
+    /// Solar background collected from a sunlit Lambertian surface \[W\]:
     /// P_s = E_λ Δλ ρ cos θ_sun / π · A_r · Ω_ifov · η, with Ω_ifov = π (ifov/2)².
     pub fn solar_power_w(&self, reflectivity: f64, cos_sun: f64) -> f64 {
         let omega = PI * 0.25 * self.receiver_ifov_rad * self.receiver_ifov_rad;
@@ -318,7 +318,7 @@ impl Radiometry {
             * self.optics_efficiency
     }
 
-    /// Noise terms for received signal and background powers [W] in noise bandwidth `b_hz`:
+    /// Noise terms for received signal and background powers \[W\] in noise bandwidth `b_hz`:
     /// I_sg = M ℜ P_r; I_shl² = 2 q M² F ℜ P_r B; I_ss² = 2 q M² F ℜ P_s B; I_nep² = (M ℜ NEP)² B.
     pub fn budget(&self, p_signal_w: f64, p_solar_w: f64, b_hz: f64) -> NoiseBudget {
         let (m, r, f, q) = (

@@ -9,11 +9,11 @@ pub trait ScannerBackend: Send {
     /// Human-readable backend name for diagnostics (e.g. `simulation:docking_approach.yaml`).
     fn name(&self) -> String;
 
-    /// Acquire the frame whose scan starts at `t_start_s` on the backend clock [s] (seconds since the
+    /// Acquire the frame whose scan starts at `t_start_s` on the backend clock \[s\] (seconds since the
     /// node started). A hardware backend blocks until its frame is complete.
     fn acquire(&mut self, t_start_s: f64) -> Result<Frame, ScannerError>;
 
-    /// Feed a platform attitude sample (`odom ← base_link`, quaternion x y z w, body rate [rad/s]) at
+    /// Feed a platform attitude sample (`odom ← base_link`, quaternion x y z w, body rate \[rad/s\]) at
     /// `t_s` on the backend clock. Backends that do not use it ignore it.
     fn platform_attitude(
         &mut self,

@@ -20,11 +20,11 @@ use nalgebra::{Isometry3, Translation3};
 /// Everything published for one frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameMessages {
-    /// `scanner/range`, 32FC1 [m], NaN invalid.
+    /// `scanner/range`, 32FC1 \[m\], NaN invalid.
     pub range: Image,
     /// `scanner/reflectance`, 32FC1, 0..1.
     pub reflectance: Image,
-    /// `scanner/range_sigma`, 32FC1 [m].
+    /// `scanner/range_sigma`, 32FC1 \[m\].
     pub range_sigma: Image,
     /// `scanner/scan_info`.
     pub scan_info: ScanInfo,
@@ -41,7 +41,7 @@ pub struct FrameMessages {
 /// Bytes per point of the point cloud: x y z reflectance range_sigma t, float32 each.
 pub const POINT_STEP: u32 = 24;
 
-/// The point-cloud fields: x, y, z [m], reflectance, range_sigma [m], t [s] relative to the stamp.
+/// The point-cloud fields: x, y, z \[m\], reflectance, range_sigma \[m\], t \[s\] relative to the stamp.
 pub fn point_fields() -> Vec<PointField> {
     ["x", "y", "z", "reflectance", "range_sigma", "t"]
         .iter()

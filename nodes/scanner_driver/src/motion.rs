@@ -15,35 +15,35 @@ use serde::{Deserialize, Serialize};
 pub enum Translation {
     /// p(t) = p0 + v t.
     Linear {
-        /// p0 [m].
+        /// p0 \[m\].
         position_m: [f64; 3],
-        /// v [m/s].
+        /// v \[m/s\].
         #[serde(default)]
         velocity_m_s: [f64; 3],
     },
     /// Glideslope approach: p(t) = p_f + (p0 − p_f) e^(−t/τ) (closing speed proportional to the
     /// remaining distance, as in a standard docking glideslope).
     Glideslope {
-        /// p0 [m].
+        /// p0 \[m\].
         start_position_m: [f64; 3],
-        /// p_f [m].
+        /// p_f \[m\].
         final_position_m: [f64; 3],
-        /// τ [s].
+        /// τ \[s\].
         time_constant_s: f64,
     },
     /// Clohessy–Wiltshire relative orbit in the Hill frame with mean motion n.
     ClohessyWiltshire {
-        /// Initial relative position [m].
+        /// Initial relative position \[m\].
         position_m: [f64; 3],
-        /// Initial relative velocity [m/s].
+        /// Initial relative velocity \[m/s\].
         velocity_m_s: [f64; 3],
-        /// Mean motion n of the reference orbit [rad/s] (LEO ≈ 0.00113).
+        /// Mean motion n of the reference orbit \[rad/s\] (LEO ≈ 0.00113).
         mean_motion_rad_s: f64,
     },
 }
 
 impl Translation {
-    /// Position [m] and velocity [m/s] at time `t` [s].
+    /// Position \[m\] and velocity \[m/s\] at time `t` \[s\].
     pub fn state(&self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
         match self {
             Translation::Linear {
@@ -106,9 +106,9 @@ pub fn cw_state(
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Attitude {
-    /// Initial roll, pitch, yaw of the body in `odom` [rad].
+    /// Initial roll, pitch, yaw of the body in `odom` \[rad\].
     pub rpy_rad: [f64; 3],
-    /// Body-frame angular velocity [rad/s].
+    /// Body-frame angular velocity \[rad/s\].
     pub angular_velocity_rad_s: [f64; 3],
 }
 
@@ -142,7 +142,7 @@ pub struct ObjectMotion {
 }
 
 impl ObjectMotion {
-    /// `odom_from_target` at `t` [s].
+    /// `odom_from_target` at `t` \[s\].
     pub fn pose(&self, t: f64) -> Isometry3<f64> {
         Isometry3::from_parts(
             Translation3::from(self.translation.state(t).0),
@@ -155,15 +155,15 @@ impl ObjectMotion {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlatformProfile {
-    /// Constant roll, pitch, yaw [rad].
+    /// Constant roll, pitch, yaw \[rad\].
     pub offset_rpy_rad: [f64; 3],
-    /// Constant rates [rad/s].
+    /// Constant rates \[rad/s\].
     pub rate_rpy_rad_s: [f64; 3],
-    /// Oscillation amplitudes [rad].
+    /// Oscillation amplitudes \[rad\].
     pub amplitude_rpy_rad: [f64; 3],
-    /// Oscillation frequencies [Hz].
+    /// Oscillation frequencies \[Hz\].
     pub frequency_hz: [f64; 3],
-    /// Oscillation phases [rad].
+    /// Oscillation phases \[rad\].
     pub phase_rad: [f64; 3],
 }
 
@@ -224,7 +224,7 @@ impl AttitudeTrack {
         }
     }
 
-    /// Add a sample: time [s], orientation `odom_from_base_link` (x, y, z, w; normalised here), body rate [rad/s].
+    /// Add a sample: time \[s\], orientation `odom_from_base_link` (x, y, z, w; normalised here), body rate \[rad/s\].
     pub fn push(
         &mut self,
         t: f64,

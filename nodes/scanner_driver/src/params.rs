@@ -14,13 +14,13 @@ pub struct ModulationParams {
     pub mode: String,
     /// Mode names.
     pub names: Vec<String>,
-    /// Fine (higher) modulation frequency of each mode [Hz]; sets the precision, Ra = c/2f.
+    /// Fine (higher) modulation frequency of each mode \[Hz\]; sets the precision, Ra = c/2f.
     pub fine_frequency_hz: Vec<f64>,
-    /// Second (lower) frequency of each mode [Hz] for two-frequency unwrapping; 0 = single frequency.
+    /// Second (lower) frequency of each mode \[Hz\] for two-frequency unwrapping; 0 = single frequency.
     pub coarse_frequency_hz: Vec<f64>,
-    /// Lower end of each mode's range band [m].
+    /// Lower end of each mode's range band \[m\].
     pub band_min_m: Vec<f64>,
-    /// Upper end of each mode's range band [m].
+    /// Upper end of each mode's range band \[m\].
     pub band_max_m: Vec<f64>,
 }
 
@@ -93,11 +93,11 @@ pub struct ScannerParams {
     pub width: u32,
     /// Image height = rows = elevation samples, 1..4096.
     pub height: u32,
-    /// Full azimuth field of view [rad], (0, π] (π = bearing ±90°, a hemisphere).
+    /// Full azimuth field of view \[rad\], (0, π] (π = bearing ±90°, a hemisphere).
     pub fov_azimuth_rad: f64,
-    /// Full elevation field of view [rad], (0, π].
+    /// Full elevation field of view \[rad\], (0, π].
     pub fov_elevation_rad: f64,
-    /// Frame rate [Hz], (0, 1000].
+    /// Frame rate \[Hz\], (0, 1000].
     pub frame_rate_hz: f64,
     /// Fraction of the frame period spent scanning (the slow mirror's retrace takes the rest), (0, 1].
     pub scan_duty: f64,
@@ -105,13 +105,13 @@ pub struct ScannerParams {
     pub line_duty: f64,
     /// Seed of the noise generator (frame k uses stream k of a ChaCha8 generator).
     pub seed: u64,
-    /// Largest sagitta of the polygons approximating cylinders and spheres [m], (0, 0.1].
+    /// Largest sagitta of the polygons approximating cylinders and spheres \[m\], (0, 0.1].
     pub chord_error_m: f64,
-    /// Nearest range the receiver sees (transmit/receive overlap) [m]; closer hits are gated, ≥ 0.
+    /// Nearest range the receiver sees (transmit/receive overlap) \[m\]; closer hits are gated, ≥ 0.
     pub min_range_m: f64,
-    /// Farthest range simulated [m] (> min_range_m).
+    /// Farthest range simulated \[m\] (> min_range_m).
     pub max_range_m: f64,
-    /// Reflectance gating: returns whose S/N is below this are reported without range (NaN) [dB].
+    /// Reflectance gating: returns whose S/N is below this are reported without range (NaN) \[dB\].
     pub snr_threshold_db: f64,
     /// Target pose and platform attitude sampling: `per_row_linear` (exact at the first and last pixel
     /// of each row, linear in between; error ≲ ω²Δt²/8 per row) or `per_pixel` (exact, slower).
@@ -121,9 +121,9 @@ pub struct ScannerParams {
     pub attitude_source: String,
     /// Imu topic used when `attitude_source` is `imu` (relative names resolve in the node namespace).
     pub imu_topic: String,
-    /// Scanner mount in base_link: xyz [m] (URDF fixed joint `scanner_joint`).
+    /// Scanner mount in base_link: xyz \[m\] (URDF fixed joint `scanner_joint`).
     pub scanner_mount_xyz_m: Vec<f64>,
-    /// Scanner mount in base_link: roll, pitch, yaw [rad].
+    /// Scanner mount in base_link: roll, pitch, yaw \[rad\].
     pub scanner_mount_rpy_rad: Vec<f64>,
     /// Publish `/fts/scanner/points`.
     pub publish_points: bool,

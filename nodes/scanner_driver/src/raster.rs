@@ -13,21 +13,21 @@ pub struct Raster {
     pub width: usize,
     /// Rows.
     pub height: usize,
-    /// Azimuth of each column [rad], positive right, increasing with j.
+    /// Azimuth of each column \[rad\], positive right, increasing with j.
     pub column_azimuth_rad: Vec<f64>,
-    /// Elevation of each row [rad], positive up, row 0 at the top.
+    /// Elevation of each row \[rad\], positive up, row 0 at the top.
     pub row_elevation_rad: Vec<f64>,
-    /// Start of row i relative to the mid-scan stamp [s].
+    /// Start of row i relative to the mid-scan stamp \[s\].
     pub row_time_offset_s: Vec<f64>,
-    /// Time of column j within a row [s] (centre of its dwell).
+    /// Time of column j within a row \[s\] (centre of its dwell).
     pub column_time_offset_s: Vec<f64>,
-    /// Row period [s].
+    /// Row period \[s\].
     pub row_period_s: f64,
-    /// Dwell time of one pixel [s].
+    /// Dwell time of one pixel \[s\].
     pub dwell_s: f64,
-    /// Duration of the scan (height × row period) [s].
+    /// Duration of the scan (height × row period) \[s\].
     pub scan_duration_s: f64,
-    /// Frame period [s].
+    /// Frame period \[s\].
     pub frame_period_s: f64,
     sin_az: Vec<f64>,
     cos_az: Vec<f64>,
@@ -80,7 +80,7 @@ impl Raster {
         )
     }
 
-    /// Time of pixel (i, j) relative to the stamp [s].
+    /// Time of pixel (i, j) relative to the stamp \[s\].
     #[inline]
     pub fn pixel_time_offset_s(&self, i: usize, j: usize) -> f64 {
         self.row_time_offset_s[i] + self.column_time_offset_s[j]

@@ -161,7 +161,7 @@ pub struct Scenario {
     pub source: PathBuf,
     /// Free text.
     pub description: String,
-    /// Scenario time wraps to 0 after this [s].
+    /// Scenario time wraps to 0 after this \[s\].
     pub duration_s: f64,
     /// Unit vector towards the sun in `odom`.
     pub sun_direction_odom: Unit<Vector3<f64>>,
@@ -364,7 +364,7 @@ impl Scenario {
         })
     }
 
-    /// Scenario time for wall/sim time `t` [s]: wraps to 0 after `duration_s`.
+    /// Scenario time for wall/sim time `t` \[s\]: wraps to 0 after `duration_s`.
     pub fn scenario_time(&self, t: f64) -> f64 {
         t.rem_euclid(self.duration_s)
     }

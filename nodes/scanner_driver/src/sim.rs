@@ -57,7 +57,7 @@ struct TriInfo {
     reflectivity: f64,
 }
 
-/// The nearest return of a pixel: range [m], triangle, sun and look direction in the body frame.
+/// The nearest return of a pixel: range \[m\], triangle, sun and look direction in the body frame.
 struct Hit {
     range: f64,
     info: TriInfo,
@@ -96,13 +96,13 @@ pub struct FrameStats {
     pub no_return_pixels: u32,
     /// Pixels that hit a retro-reflector.
     pub retro_pixels: u32,
-    /// S/N over pixels with a return [dB] (NaN without any).
+    /// S/N over pixels with a return \[dB\] (NaN without any).
     pub snr_min_db: f32,
-    /// Median S/N [dB].
+    /// Median S/N \[dB\].
     pub snr_median_db: f32,
-    /// Largest S/N [dB].
+    /// Largest S/N \[dB\].
     pub snr_max_db: f32,
-    /// Median valid range [m] (NaN without any).
+    /// Median valid range \[m\] (NaN without any).
     pub median_range_m: f64,
     /// Whether the platform attitude was available (false: external source with no sample yet).
     pub attitude_available: bool,
@@ -115,9 +115,9 @@ pub struct TargetTruth {
     pub model_id: String,
     /// `scanner_optical_frame ← target` at the stamp.
     pub optical_from_target: Isometry3<f64>,
-    /// Velocity of the target origin relative to the optical frame, in target axes [m/s].
+    /// Velocity of the target origin relative to the optical frame, in target axes \[m/s\].
     pub linear_velocity_m_s: Vector3<f64>,
-    /// Angular velocity of the target relative to the optical frame, in target axes [rad/s].
+    /// Angular velocity of the target relative to the optical frame, in target axes \[rad/s\].
     pub angular_velocity_rad_s: Vector3<f64>,
 }
 
@@ -126,21 +126,21 @@ pub struct TargetTruth {
 pub struct Frame {
     /// Frame counter from 0.
     pub frame_index: u64,
-    /// Mid-scan time on the simulator clock [s] (shared by every image of the frame).
+    /// Mid-scan time on the simulator clock \[s\] (shared by every image of the frame).
     pub stamp_s: f64,
     /// Angles and times.
     pub raster: Raster,
-    /// Measured range [m], NaN where invalid.
+    /// Measured range \[m\], NaN where invalid.
     pub range_m: Vec<f32>,
     /// Apparent reflectance 0..1 (0 without a return).
     pub reflectance: Vec<f32>,
-    /// 1σ range uncertainty [m], NaN where range is NaN.
+    /// 1σ range uncertainty \[m\], NaN where range is NaN.
     pub range_sigma_m: Vec<f32>,
     /// Label (object label offset + face id) of the surface hit, 0 for none.
     pub labels: Vec<u16>,
-    /// S/N of each return [dB], NaN without a return.
+    /// S/N of each return \[dB\], NaN without a return.
     pub snr_db: Vec<f32>,
-    /// Noise-free range of the surface hit [m], NaN without a return (truth, for evaluation).
+    /// Noise-free range of the surface hit \[m\], NaN without a return (truth, for evaluation).
     pub true_range_m: Vec<f32>,
     /// Per row: maps optical-frame vectors at the row's middle time into the optical frame at the stamp.
     pub row_reference_from_scanner: Vec<UnitQuaternion<f64>>,
@@ -154,11 +154,11 @@ pub struct Frame {
     pub base_link_from_optical: Isometry3<f64>,
     /// Target truth at the stamp.
     pub truth: TargetTruth,
-    /// Nearest range the receiver sees [m] (parameter).
+    /// Nearest range the receiver sees \[m\] (parameter).
     pub min_range_m: f64,
-    /// Farthest range simulated [m] (parameter).
+    /// Farthest range simulated \[m\] (parameter).
     pub max_range_m: f64,
-    /// Gating threshold [dB] (parameter).
+    /// Gating threshold \[dB\] (parameter).
     pub snr_threshold_db: f64,
 }
 
@@ -325,7 +325,7 @@ impl Simulator {
         &self.raster
     }
 
-    /// Noise bandwidth in use [Hz].
+    /// Noise bandwidth in use \[Hz\].
     pub fn noise_bandwidth_hz(&self) -> f64 {
         self.bandwidth_hz
     }
