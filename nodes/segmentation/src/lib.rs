@@ -13,8 +13,10 @@
 //!    merged when noise split a surface, small regions counted as noise, boundaries reclaimed.
 //! 4. [`features`]: surfaces, edges, vertices and the adjacency graph.
 //!
-//! [`eval::hoover_metrics`] scores a label image against ground truth (Hoover et al. 1996);
-//! [`msgs`] converts from and to the ROS messages of `fts_msgs`.
+//! [`eval::hoover_metrics`] scores a label image against ground truth (Hoover et al. 1996) and
+//! [`eval_scanner`] does so on scanner_driver scenarios (the `segmentation_eval` command);
+//! [`msgs`] converts from and to the ROS messages of `fts_msgs`; [`assembler`] matches the four
+//! scanner topics of a frame by stamp for the node.
 //!
 //! # Example
 //! ```

@@ -302,23 +302,29 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
     let mut residual_m2 = vec![f64::INFINITY; n];
     let mut expected_m2 = vec![floor2; n];
     let mut normal_var_rad2 = vec![f64::INFINITY; n];
+    // Vertical window sums, kept incrementally: add the row entering the window, subtract the
+    // row leaving it (its ring slot is the one the entering row overwrites).
     let mut sums = vec![0.0f64; w * CH];
     for i in 0..hr.min(h) {
         let (a, b) = (i % ring_len * w * CH, (i % ring_len + 1) * w * CH);
         row_sums(i, &mut ring[a..b], &mut prefix);
+        for (s, v) in sums.iter_mut().zip(&ring[a..b]) {
+            *s += *v;
+        }
     }
     for i in 0..h {
+        if i > hr {
+            let leaving = i - hr - 1;
+            let a = leaving % ring_len * w * CH;
+            for (s, v) in sums.iter_mut().zip(&ring[a..a + w * CH]) {
+                *s -= *v;
+            }
+        }
         let next = i + hr;
         if next < h {
             let (a, b) = (next % ring_len * w * CH, (next % ring_len + 1) * w * CH);
             row_sums(next, &mut ring[a..b], &mut prefix);
-        }
-        let lo = i.saturating_sub(hr);
-        let hi = (i + hr + 1).min(h);
-        sums.iter_mut().for_each(|v| *v = 0.0);
-        for r in lo..hi {
-            let base = r % ring_len * w * CH;
-            for (s, v) in sums.iter_mut().zip(&ring[base..base + w * CH]) {
+            for (s, v) in sums.iter_mut().zip(&ring[a..b]) {
                 *s += *v;
             }
         }
