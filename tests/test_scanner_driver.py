@@ -4,7 +4,7 @@ stamps and frame ids at the configured rate; parameters are visible; bad paramet
 Uses the fixtures of tests/conftest.py. From the repository root:
 
     . tests/ros_env.sh
-    PYTHONPATH="tests:$PYTHONPATH" tests/netns_run.sh "$FTS_PYTHON" -m pytest -p conftest nodes/scanner_driver/tests/ros
+    tests/netns_run.sh "$FTS_PYTHON" -m pytest tests/test_scanner_driver.py
 """
 
 import time
