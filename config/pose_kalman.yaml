@@ -37,6 +37,25 @@ pose_kalman:
     initial_angular_rate_sigma_radps: 0.1
     # Mahalanobis gate (squared distance, chi-square 6 dof); 22.458 is p = 0.999. Range (0, 1e9].
     mahalanobis_gate_chi2: 22.458
+    # Factor on every measurement covariance (variance), for a sensor known to be over-/under-confident.
+    # Default 1. Range [1e-3, 1e6].
+    measurement_covariance_scale: 1.0
+    # Adaptive measurement noise: every adaptive_noise_window measurements (accepted and gated) the median
+    # squared Mahalanobis distance is compared with the chi-square(6) median 5.35; off by more than x1.5,
+    # the covariance scale is multiplied by the ratio, within [1, max_adaptive_noise_scale]. Robust to a
+    # consistently overconfident matcher; sporadic outliers stay gated. Default true.
+    adaptive_measurement_noise: true
+    # Measurements per adaptation step. Default 20. Range [5, 1000].
+    adaptive_noise_window: 20
+    # Largest adaptive variance scale (100 = sigma x 10). Default 100. Range [1, 1e6].
+    max_adaptive_noise_scale: 100.0
+    # Non-rotating chaser frame (REP-105 odom) the filter runs in when TF platform_frame -> reference_frame
+    # is available (the platform's roll/pitch/yaw then is not target motion). Empty: never stabilise.
+    # Default odom.
+    platform_frame: odom
+    # Extrapolation allowed past the newest platform TF sample [s]; beyond, attitude counts as missing.
+    # Default 0.3. Range [0, 5].
+    attitude_max_extrapolation_s: 0.3
     # Floor for zero/negative/tiny position variances of a measurement [m^2] (counted). Default 1e-8.
     min_position_variance_m2: 1.0e-8
     # Floor for zero/negative/tiny rotation variances of a measurement [rad^2] (counted). Default 1e-10.

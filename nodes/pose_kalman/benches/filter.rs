@@ -35,6 +35,7 @@ fn measurements(n: usize) -> Vec<PoseMeasurement> {
                 pose: Pose::new(p, q),
                 covariance: cov,
                 equivalent_poses: vec![],
+                odom_from_reference: None,
             }
         })
         .collect()

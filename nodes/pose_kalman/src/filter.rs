@@ -29,11 +29,14 @@
 
 use std::collections::VecDeque;
 
-use nalgebra::{Matrix6, Quaternion, SMatrix, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{
+    Isometry3, Matrix3, Matrix6, Quaternion, SMatrix, UnitQuaternion, Vector3, Vector6,
+};
 
 use crate::model::{Cov12, Model, Nominal};
 use crate::outputs::{Estimate, Status};
 use crate::params::Params;
+use crate::platform::PlatformMotion;
 use crate::{Error, so3};
 
 /// Named blocks of the 12-dimensional error state (offset of each 3-vector).
@@ -89,6 +92,13 @@ pub struct PoseMeasurement {
     pub covariance: [f64; 36],
     /// Poses equivalent to `pose` under the model's symmetry (may include `pose`; may be empty).
     pub equivalent_poses: Vec<Pose>,
+    /// `odom_from_reference` at `stamp_s`: the pose of the measurement frame in the chaser's non-rotating
+    /// local frame `odom` (platform attitude and scanner lever arm, from TF). With it the filter runs in
+    /// the platform-stabilised frame (odom axes and origin), so the platform's roll, pitch and yaw do not
+    /// appear as target motion; without it (`None`) the reference frame itself is taken as inertial (the
+    /// filter frame is the reference frame). A track keeps one kind: a measurement of the other kind
+    /// re-initialises the filter (counted in [`Counters::frame_changes`]).
+    pub odom_from_reference: Option<Isometry3<f64>>,
 }
 
 /// Why a measurement was not used. Each is counted in [`Counters`].
@@ -180,14 +190,23 @@ pub struct Counters {
     pub initialisations: u64,
     /// Re-initialisations (timeout without accepted measurements or clock jump back).
     pub reinitialisations: u64,
+    /// Re-initialisations because a measurement with `odom_from_reference` followed one without, or the
+    /// reverse (the filter frame changed).
+    pub frame_changes: u64,
+    /// Changes of the adaptive measurement-covariance scale (see [`Params::adaptive_measurement_noise`]).
+    pub noise_scale_changes: u64,
 }
 
 /// Sanitised measurement.
 #[derive(Debug, Clone)]
 struct Clean {
     stamp_s: f64,
+    /// Candidate poses in the filter frame.
     candidates: Vec<(Vector3<f64>, UnitQuaternion<f64>)>,
+    /// Covariance in the filter frame, as given (before any scaling).
     r: Matrix6<f64>,
+    /// True when the measurement was brought into the platform-stabilised (odom) frame.
+    stabilised: bool,
 }
 
 /// Filter state at a time.
@@ -198,6 +217,12 @@ struct State {
     p: Cov12,
     last_accepted_s: f64,
     accepted_since_init: u32,
+    /// The state is in the platform-stabilised (odom) frame.
+    stabilised: bool,
+    /// Adaptive measurement-covariance scale (variance factor, >= 1).
+    noise_scale: f64,
+    /// Squared Mahalanobis distances since the last adaptation step.
+    nis: Vec<f64>,
 }
 
 #[derive(Debug, Clone)]
@@ -223,6 +248,7 @@ struct Entry {
 ///         pose: Pose::new(Vector3::new(0.0, 0.0, 20.0 - 0.1 * t), UnitQuaternion::identity()),
 ///         covariance: cov,
 ///         equivalent_poses: vec![],
+///         odom_from_reference: None,
 ///     };
 ///     f.process(&m).unwrap();
 /// }
@@ -245,6 +271,11 @@ pub struct PoseFilter {
 const MAX_HISTORY: usize = 4096;
 /// Stamps closer than this are the same stamp \[s\].
 const SAME_STAMP_S: f64 = 1e-9;
+/// Median of the chi-square distribution with 6 degrees of freedom.
+const CHI2_6_MEDIAN: f64 = 5.348_120_627;
+/// The adaptive scale changes only when the window's median NIS is off its expectation by more than this
+/// factor (either way): about 3σ of the median of 20 χ²₆ samples, so an honest covariance is left alone.
+const ADAPT_DEADBAND: f64 = 1.5;
 
 fn symmetrise<const N: usize>(m: &mut SMatrix<f64, N, N>) {
     let t = m.transpose();
@@ -329,6 +360,11 @@ impl PoseFilter {
                 return Err(e);
             }
         };
+        let frame_change = self
+            .state
+            .as_ref()
+            .is_some_and(|s| s.stabilised != clean.stabilised);
+        let scale_before = self.state.as_ref().map(|s| s.noise_scale);
         let latest = self.history.back().map(|e| e.m.stamp_s);
         let result = match latest {
             Some(latest) if clean.stamp_s <= latest + SAME_STAMP_S => {
@@ -350,7 +386,25 @@ impl PoseFilter {
             }
         };
         self.count(&result);
+        if frame_change && matches!(result, Ok(Accepted::Initialised { .. })) {
+            self.counters.frame_changes += 1;
+        }
+        if let (Some(a), Some(b)) = (scale_before, self.state.as_ref().map(|s| s.noise_scale))
+            && a != b
+        {
+            self.counters.noise_scale_changes += 1;
+        }
         result
+    }
+
+    /// The adaptive measurement-covariance scale in use (variance factor; 1 without adaptation).
+    pub fn noise_scale(&self) -> f64 {
+        self.state.as_ref().map_or(1.0, |s| s.noise_scale)
+    }
+
+    /// True when the track is in the platform-stabilised (odom) frame.
+    pub fn is_stabilised(&self) -> bool {
+        self.state.as_ref().is_some_and(|s| s.stabilised)
     }
 
     fn count(&mut self, r: &Result<Accepted, Rejection>) {
@@ -498,41 +552,108 @@ impl PoseFilter {
     ) -> (Option<State>, Result<Accepted, Rejection>) {
         match state {
             None => (
-                Some(self.initialise(m)),
+                Some(self.initialise(m, None)),
                 Ok(Accepted::Initialised {
                     reinitialised: false,
                 }),
             ),
-            Some(s) if m.stamp_s - s.last_accepted_s > self.params.reinit_timeout_s => (
-                Some(self.initialise(m)),
-                Ok(Accepted::Initialised {
-                    reinitialised: true,
-                }),
-            ),
+            Some(s)
+                if m.stamp_s - s.last_accepted_s > self.params.reinit_timeout_s
+                    || s.stabilised != m.stabilised =>
+            {
+                (
+                    Some(self.initialise(m, Some(s))),
+                    Ok(Accepted::Initialised {
+                        reinitialised: true,
+                    }),
+                )
+            }
             Some(s) => {
                 let pred = self.predict(s, m.stamp_s);
                 match self.update(pred, m) {
-                    Ok((next, d2, idx)) => (
-                        Some(next),
-                        Ok(Accepted::Updated {
-                            mahalanobis_d2: d2,
-                            pose_index: idx,
-                            refiltered: false,
-                        }),
-                    ),
-                    Err(e) => (None, Err(e)),
+                    Ok((mut next, d2, idx)) => {
+                        self.adapt(&mut next, d2);
+                        (
+                            Some(next),
+                            Ok(Accepted::Updated {
+                                mahalanobis_d2: d2,
+                                pose_index: idx,
+                                refiltered: false,
+                            }),
+                        )
+                    }
+                    Err(e) => {
+                        // A gated measurement still counts as evidence about the measurement noise:
+                        // a consistently overconfident stream is otherwise all gated and never learnt.
+                        if let Rejection::Gated { mahalanobis_d2, .. } = e {
+                            let mut kept = s.clone();
+                            self.adapt(&mut kept, mahalanobis_d2);
+                            (Some(kept), Err(e))
+                        } else {
+                            (None, Err(e))
+                        }
+                    }
                 }
             }
         }
     }
 
-    fn initialise(&self, m: &Clean) -> State {
+    /// Variance factor applied to the measurement covariance in state `s`.
+    fn r_scale(&self, s: Option<&State>) -> f64 {
+        self.params.measurement_covariance_scale * s.map_or(1.0, |s| s.noise_scale)
+    }
+
+    /// Adaptive measurement noise (robust covariance matching): the squared Mahalanobis distances of the
+    /// last `adaptive_noise_window` measurements (accepted or gated) are collected; when the window is
+    /// full its median is compared with the χ²₆ median, and if it is off by more than [`ADAPT_DEADBAND`]
+    /// the scale is multiplied by the ratio, within `[1, max_adaptive_noise_scale]`. The median ignores
+    /// sporadic outliers (up to half the window), which the gate keeps rejecting, and gross outliers
+    /// (d² beyond the gate even at the largest scale) are not counted at all; the scale never goes
+    /// below 1, so the filter never trusts a measurement more than its sender does. Limitation: moderate
+    /// outliers in more than half of the measurements for a whole window do inflate the scale (the
+    /// median's breakdown point).
+    fn adapt(&self, s: &mut State, d2: f64) {
+        // An innovation too large for any allowed scale to explain (beyond the gate even at
+        // max_adaptive_noise_scale) is a gross outlier — a symmetry flip, a wrong match — and is no
+        // evidence about the noise level: it is left out, so even a stream of mostly such outliers
+        // cannot inflate the covariance.
+        let limit = self.params.mahalanobis_gate_chi2 * self.params.max_adaptive_noise_scale;
+        if !self.params.adaptive_measurement_noise || !d2.is_finite() || d2 * s.noise_scale > limit
+        {
+            return;
+        }
+        s.nis.push(d2);
+        if s.nis.len() < self.params.adaptive_noise_window as usize {
+            return;
+        }
+        let mut v = std::mem::take(&mut s.nis);
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let median = if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        };
+        let ratio = median / CHI2_6_MEDIAN;
+        if !(1.0 / ADAPT_DEADBAND..=ADAPT_DEADBAND).contains(&ratio) {
+            s.noise_scale =
+                (s.noise_scale * ratio).clamp(1.0, self.params.max_adaptive_noise_scale);
+        }
+        // The window starts afresh (its distances were computed with the old scale).
+        s.nis = Vec::with_capacity(v.capacity());
+    }
+
+    /// A fresh state from `m`; the adaptive noise scale learnt by a previous track is kept (it describes
+    /// the sensor, not the track).
+    fn initialise(&self, m: &Clean, previous: Option<&State>) -> State {
         let (pos, att) = m.candidates[0];
         let rel_zero = att.inverse() * self.model.reference_rate();
+        let noise_scale = previous.map_or(1.0, |s| s.noise_scale);
+        let r = m.r * (self.params.measurement_covariance_scale * noise_scale);
         let mut p = Cov12::zeros();
         for (i, a) in [0usize, 1, 2, 6, 7, 8].iter().enumerate() {
             for (j, b) in [0usize, 1, 2, 6, 7, 8].iter().enumerate() {
-                p[(*a, *b)] = m.r[(i, j)];
+                p[(*a, *b)] = r[(i, j)];
             }
         }
         let sv = self.params.initial_velocity_sigma_mps.powi(2);
@@ -552,6 +673,9 @@ impl PoseFilter {
             p,
             last_accepted_s: m.stamp_s,
             accepted_since_init: 1,
+            stabilised: m.stabilised,
+            noise_scale,
+            nis: Vec::new(),
         }
     }
 
@@ -575,6 +699,9 @@ impl PoseFilter {
             p,
             last_accepted_s: s.last_accepted_s,
             accepted_since_init: s.accepted_since_init,
+            stabilised: s.stabilised,
+            noise_scale: s.noise_scale,
+            nis: s.nis.clone(),
         }
     }
 
@@ -589,7 +716,8 @@ impl PoseFilter {
         for (i, r) in IDX.iter().enumerate() {
             hph.set_row(i, &pht.row(*r));
         }
-        let mut sm = hph + m.r;
+        let r_eff = m.r * self.r_scale(Some(&s));
+        let mut sm = hph + r_eff;
         symmetrise(&mut sm);
         let chol = sm.cholesky().ok_or(Rejection::Numerical(
             "innovation covariance not positive definite",
@@ -626,7 +754,7 @@ impl PoseFilter {
                 ikh[(i, *c)] -= k[(i, j)];
             }
         }
-        let mut p = ikh * s.p * ikh.transpose() + k * m.r * k.transpose();
+        let mut p = ikh * s.p * ikh.transpose() + k * r_eff * k.transpose();
         // Inject the error and reset (global attitude error: G = I + [δθ/2]×).
         let dth = Vector3::new(dx[6], dx[7], dx[8]);
         s.x.position_m += Vector3::new(dx[0], dx[1], dx[2]);
@@ -701,10 +829,37 @@ impl PoseFilter {
             r = Matrix6::from_diagonal(&r.diagonal());
             self.counters.repaired_covariances += 1;
         }
+        let stabilised = m.odom_from_reference.is_some();
+        if let Some(t) = &m.odom_from_reference {
+            let finite = t
+                .translation
+                .vector
+                .iter()
+                .chain(t.rotation.coords.iter())
+                .all(|v| v.is_finite());
+            let n = t.rotation.coords.norm();
+            if !finite || (n - 1.0).abs() > 1e-6 {
+                return Err(Rejection::Invalid(format!(
+                    "odom_from_reference is not a finite rigid transform (quaternion norm {n})"
+                )));
+            }
+            // Into odom: p' = t + R p, q' = R q; the rotation error (left, reference axes) rotates by R.
+            for c in &mut candidates {
+                c.0 = (t * nalgebra::Point3::from(c.0)).coords;
+                c.1 = t.rotation * c.1;
+            }
+            let rm: Matrix3<f64> = *t.rotation.to_rotation_matrix().matrix();
+            let mut b = Matrix6::zeros();
+            b.fixed_view_mut::<3, 3>(0, 0).copy_from(&rm);
+            b.fixed_view_mut::<3, 3>(3, 3).copy_from(&rm);
+            r = b * r * b.transpose();
+            symmetrise(&mut r);
+        }
         Ok(Clean {
             stamp_s: m.stamp_s,
             candidates,
             r,
+            stabilised,
         })
     }
 
@@ -736,7 +891,24 @@ impl PoseFilter {
             covariance: pred.p,
             reference_rate_radps: self.model.reference_rate(),
             body_from_reference: self.body_from_reference,
+            stabilised: s.stabilised,
         })
+    }
+
+    /// The estimate predicted to `t_s` and expressed in the reference frame (`scanner_optical_frame`) at
+    /// `t_s`: for a stabilised track `platform` must be the platform's motion at `t_s` (see
+    /// [`PlatformTrack::motion_at`](crate::PlatformTrack::motion_at)), and `None` is returned without it;
+    /// an unstabilised track ignores `platform`. `None` before the first measurement.
+    pub fn estimate_in_reference(
+        &self,
+        t_s: f64,
+        platform: Option<&PlatformMotion>,
+    ) -> Option<Estimate> {
+        let e = self.estimate(t_s)?;
+        if !e.stabilised {
+            return Some(e);
+        }
+        Some(e.to_reference(platform?))
     }
 }
 

@@ -13,8 +13,12 @@
 //! Time is `f64` seconds on any monotonic clock shared by the measurements and the queries (the node uses
 //! header stamps). Pure and deterministic: no I/O, no middleware, no global state.
 //!
-//! Frames: the state lives in the reference frame (default `scanner_optical_frame`, in which all pose
-//! measurements are expressed); the attitude is `scanner_from_target`.
+//! Frames: pose measurements are in the reference frame (default `scanner_optical_frame`). When they carry
+//! `odom_from_reference` (the platform's attitude and the scanner lever arm from TF) the state lives in the
+//! platform-stabilised frame `odom` (non-rotating: the platform's roll, pitch and yaw are not target
+//! motion) and the outputs are brought back into the reference frame at the output time
+//! ([`PoseFilter::estimate_in_reference`], [`platform::PlatformTrack`]); otherwise the state lives in the
+//! reference frame, taken as inertial. The attitude is `filter_frame_from_target`.
 
 #![warn(missing_docs)]
 
@@ -22,12 +26,16 @@ pub mod filter;
 pub mod model;
 pub mod outputs;
 pub mod params;
+pub mod platform;
 pub mod so3;
 
 pub use filter::{Accepted, Counters, Pose, PoseFilter, PoseMeasurement, Rejection, StateBlock};
 pub use model::{Cov12, Model, Nominal};
 pub use outputs::{DockingQuantities, Estimate, Quantity, Status, TABLE1_LEN, table1_values};
 pub use params::{Params, ProcessModel};
+pub use platform::{
+    AttitudeUnavailable, PlatformError, PlatformMotion, PlatformTrack, PlatformTransforms,
+};
 
 /// Errors of the pose_kalman library.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

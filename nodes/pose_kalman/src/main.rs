@@ -37,7 +37,8 @@ use fts_msgs::tf2_msgs::TFMessage;
 use fts_node::{Diagnostics, FtsNode, NodeParams, Qos};
 use nalgebra::{Quaternion, Vector3};
 use pose_kalman::{
-    Accepted, Counters, Error, Estimate, Params, PoseFilter, PoseMeasurement, Rejection,
+    Accepted, AttitudeUnavailable, Counters, Error, Estimate, Params, PlatformTransforms,
+    PoseFilter, PoseMeasurement, Rejection,
 };
 use serde::{Deserialize, Serialize};
 
@@ -73,6 +74,10 @@ impl NodeParams for NodeConfig {
             "reinit_timeout_s",
             "tracking_after_measurements",
             "match_wait_s",
+            "measurement_covariance_scale",
+            "adaptive_measurement_noise",
+            "adaptive_noise_window",
+            "max_adaptive_noise_scale",
         ]
     }
 }
@@ -115,6 +120,23 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
     } else {
         None
     };
+    let stabilise = !params.platform_frame.is_empty();
+    let tf_sub = if stabilise {
+        Some(node.subscription::<TFMessage>("/tf", Qos::State)?)
+    } else {
+        None
+    };
+    let tf_static_sub = if stabilise {
+        Some(node.subscription::<TFMessage>("/tf_static", Qos::Latched)?)
+    } else {
+        None
+    };
+    let mut platform = PlatformTransforms::new(
+        &params.platform_frame,
+        &params.reference_frame,
+        params.history_s + 2.0,
+        params.attitude_max_extrapolation_s,
+    );
     let diag = node.diagnostics();
     // Poses waiting for the match of the same stamp (only with use_equivalent_poses).
     let mut pending: VecDeque<(Instant, PoseMeasurement)> = VecDeque::new();
@@ -127,11 +149,12 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
             _ = tick.tick() => {
                 while pending.front().is_some_and(|(t, _)| t.elapsed() >= wait) {
                     if let Some((_, m)) = pending.pop_front() {
-                        handle(&mut filter, &diag, &mut throttle, "pose", Ok(m));
+                        let m = with_attitude(&params, &filter, &mut platform, &diag, m);
+                        handle(&mut filter, &diag, &mut throttle, "pose", m);
                     }
                 }
                 let now = node.now().as_secs_f64();
-                let est = filter.estimate(now);
+                let est = output_estimate(&filter, &platform, &diag, &mut throttle, now);
                 report(&diag, &filter, est.as_ref());
                 let mut publish_errors = Vec::new();
                 if let Err(e) = dock_pub.publish(docking_message(&params, est.as_ref(), now)) {
@@ -182,11 +205,15 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
                         // Bound the queue whatever the rates (a pose waits at most match_wait_s anyway).
                         while pending.len() > 1000 {
                             if let Some((_, m)) = pending.pop_front() {
-                                handle(&mut filter, &diag, &mut throttle, "pose", Ok(m));
+                                let m = with_attitude(&params, &filter, &mut platform, &diag, m);
+                                handle(&mut filter, &diag, &mut throttle, "pose", m);
                             }
                         }
                     }
-                    meas => handle(&mut filter, &diag, &mut throttle, "pose", meas),
+                    meas => {
+                        let meas = meas.and_then(|m| with_attitude(&params, &filter, &mut platform, &diag, m));
+                        handle(&mut filter, &diag, &mut throttle, "pose", meas)
+                    }
                 }
             }
             m = recv_optional(&match_sub) => {
@@ -202,7 +229,14 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
                     pending.retain(|(_, p)| p.stamp_s != meas.stamp_s);
                     diag.add("measurements.superseded_by_match", (before - pending.len()) as u64);
                 }
+                let meas = meas.and_then(|m| with_attitude(&params, &filter, &mut platform, &diag, m));
                 handle(&mut filter, &diag, &mut throttle, "match", meas);
+            }
+            m = recv_optional(&tf_sub) => {
+                add_tf(&mut platform, &diag, &m, false);
+            }
+            m = recv_optional(&tf_static_sub) => {
+                add_tf(&mut platform, &diag, &m, true);
             }
         }
     }
@@ -228,13 +262,139 @@ async fn recv_optional<M: fts_msgs::RosMessage>(s: &Option<fts_node::Subscriptio
     }
 }
 
-fn check_frame(params: &Params, header: &Header) -> Result<(), String> {
+/// Feeds TF into the platform transforms: static ones always, time-varying ones whose parent is the
+/// platform frame. Invalid transforms are counted.
+fn add_tf(platform: &mut PlatformTransforms, diag: &Diagnostics, m: &TFMessage, is_static: bool) {
+    for t in &m.transforms {
+        let Some(iso) = t.transform.to_isometry() else {
+            diag.warn(
+                "tf.invalid",
+                format!(
+                    "TF {} -> {}: non-finite or zero-quaternion transform",
+                    t.header.frame_id, t.child_frame_id
+                ),
+            );
+            continue;
+        };
+        let r = if is_static {
+            platform
+                .add_static(&t.header.frame_id, &t.child_frame_id, iso)
+                .map(|()| true)
+        } else {
+            platform.add_dynamic(
+                t.header.stamp.as_secs_f64(),
+                &t.header.frame_id,
+                &t.child_frame_id,
+                iso,
+            )
+        };
+        match r {
+            Ok(true) => diag.count(if is_static {
+                "tf.static_received"
+            } else {
+                "tf.platform_received"
+            }),
+            Ok(false) => {}
+            Err(e) => diag.warn(
+                "tf.refused",
+                format!("TF {} -> {}: {e}", t.header.frame_id, t.child_frame_id),
+            ),
+        }
+    }
+}
+
+/// Attaches `odom_from_reference` at the measurement's stamp (policy). Stabilisation off
+/// (`platform_frame` empty): unchanged. Attitude available: attached. No platform TF at all, or none for
+/// longer than `reinit_timeout_s` (the platform TF stopped): used unstabilised (the reference frame taken
+/// as inertial; `attitude.unavailable` counted), unless the track is stabilised, when it is rejected
+/// (`rejected.no_attitude`: a stabilised track must not take an unrotated measurement; it re-initialises
+/// unstabilised once it times out). Platform TF present but not at this stamp (too late, too old, or no
+/// static chain to the reference frame): rejected (`rejected.no_attitude`).
+fn with_attitude(
+    params: &Params,
+    filter: &PoseFilter,
+    platform: &mut PlatformTransforms,
+    diag: &Diagnostics,
+    mut m: PoseMeasurement,
+) -> Result<PoseMeasurement, (&'static str, String)> {
+    if params.platform_frame.is_empty() {
+        return Ok(m);
+    }
+    if platform
+        .newest_s()
+        .is_some_and(|t| m.stamp_s - t > params.reinit_timeout_s)
+    {
+        diag.warn(
+            "attitude.stopped",
+            format!(
+                "no platform TF from '{}' for more than reinit_timeout_s: dropped its history",
+                params.platform_frame
+            ),
+        );
+        platform.clear_dynamic();
+    }
+    match platform.motion_at(m.stamp_s) {
+        Ok(motion) => {
+            if platform.newest_s().is_some_and(|t| m.stamp_s > t + 1e-9) {
+                diag.count("attitude.extrapolated");
+            }
+            m.odom_from_reference = Some(motion.odom_from_reference);
+            Ok(m)
+        }
+        Err(AttitudeUnavailable::NoPlatformTf(f)) if !filter.is_stabilised() => {
+            diag.warn(
+                "attitude.unavailable",
+                format!(
+                    "no TF from '{f}' yet: filtering in {} unstabilised (platform rotation taken as target motion)",
+                    params.reference_frame
+                ),
+            );
+            Ok(m)
+        }
+        Err(e) => Err((
+            "rejected.no_attitude",
+            format!("measurement at {:.3} s: {e}", m.stamp_s),
+        )),
+    }
+}
+
+/// The estimate at `now_s` in the reference frame; for a stabilised track without the platform motion at
+/// `now_s` nothing is published but docking_state (counted `outputs.no_attitude`).
+fn output_estimate(
+    filter: &PoseFilter,
+    platform: &PlatformTransforms,
+    diag: &Diagnostics,
+    throttle: &mut Throttle,
+    now_s: f64,
+) -> Option<Estimate> {
+    if !filter.is_stabilised() {
+        return filter.estimate(now_s);
+    }
+    match platform.motion_at(now_s) {
+        Ok(m) => filter.estimate_in_reference(now_s, Some(&m)),
+        Err(e) => {
+            diag.warn(
+                "outputs.no_attitude",
+                format!("output at {now_s:.3} s: {e}"),
+            );
+            if throttle.ready("outputs.no_attitude") {
+                tracing::warn!("output at {now_s:.3} s skipped: {e}");
+            }
+            None
+        }
+    }
+}
+
+fn check_frame(params: &Params, header: &Header) -> Result<(), (&'static str, String)> {
     if header.frame_id == params.reference_frame {
         Ok(())
     } else {
-        Err(format!(
-            "measurement in frame '{}', expected reference_frame '{}'",
-            header.frame_id, params.reference_frame
+        Err((
+            "rejected.frame",
+            format!(
+                "measurement in frame '{}', expected reference_frame '{}'",
+                header.frame_id, params.reference_frame
+            ),
         ))
     }
 }
@@ -261,6 +421,7 @@ fn measurement(
         pose: to_pose(&pose.pose),
         covariance: pose.covariance,
         equivalent_poses: equivalents.iter().map(to_pose).collect(),
+        odom_from_reference: None,
     }
 }
 
@@ -269,13 +430,13 @@ fn handle(
     diag: &Diagnostics,
     throttle: &mut Throttle,
     source: &'static str,
-    meas: Result<PoseMeasurement, String>,
+    meas: Result<PoseMeasurement, (&'static str, String)>,
 ) {
     let m = match meas {
         Ok(m) => m,
-        Err(e) => {
-            diag.warn("rejected.frame", e.clone());
-            if throttle.ready("frame") {
+        Err((key, e)) => {
+            diag.warn(key, e.clone());
+            if throttle.ready(key) {
                 tracing::warn!("{source}: {e}");
             }
             return;
@@ -357,6 +518,8 @@ fn report(diag: &Diagnostics, filter: &PoseFilter, est: Option<&Estimate>) {
         equivalent_pose_used,
         initialisations,
         reinitialisations,
+        frame_changes,
+        noise_scale_changes,
     } = *filter.counters();
     for (k, v) in [
         ("filter.received", received),
@@ -374,9 +537,13 @@ fn report(diag: &Diagnostics, filter: &PoseFilter, est: Option<&Estimate>) {
         ("filter.equivalent_pose_used", equivalent_pose_used),
         ("filter.initialisations", initialisations),
         ("filter.reinitialisations", reinitialisations),
+        ("filter.frame_changes", frame_changes),
+        ("filter.noise_scale_changes", noise_scale_changes),
     ] {
         diag.set(k, v);
     }
+    diag.set("filter.noise_scale", format!("{:.3}", filter.noise_scale()));
+    diag.set("filter.stabilised", filter.is_stabilised());
     match est {
         Some(e) => {
             diag.set("status", e.status.as_str());
@@ -634,7 +801,8 @@ mod tests {
     fn wrong_frame_is_refused_with_its_name() {
         let mut m = pose_msg(1.0, UnitQuaternion::identity());
         m.header.frame_id = "base_link".into();
-        let e = check_frame(&Params::default(), &m.header).unwrap_err();
+        let (key, e) = check_frame(&Params::default(), &m.header).unwrap_err();
+        assert_eq!(key, "rejected.frame");
         assert!(e.contains("base_link") && e.contains("scanner_optical_frame"));
     }
 }

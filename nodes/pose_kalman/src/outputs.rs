@@ -17,6 +17,7 @@
 use nalgebra::{SMatrix, UnitQuaternion, Vector3};
 
 use crate::model::{Cov12, Nominal};
+use crate::platform::PlatformMotion;
 use crate::so3;
 
 /// Track status, as the strings of DockingState.status.
@@ -144,6 +145,10 @@ pub struct Estimate {
     pub reference_rate_radps: Vector3<f64>,
     /// Rotation from the reference frame to the roll/pitch/yaw body axes.
     pub body_from_reference: UnitQuaternion<f64>,
+    /// True when `state` and `covariance` are in the platform-stabilised frame (odom axes and origin)
+    /// rather than the reference frame: the Table 1 outputs and ROS covariances are then in odom and need
+    /// [`Estimate::to_reference`] first.
+    pub stabilised: bool,
 }
 
 impl Estimate {
@@ -155,6 +160,51 @@ impl Estimate {
     /// Angular velocity of the target relative to the reference frame, target body axes [rad/s].
     pub fn relative_rate_radps(&self) -> Vector3<f64> {
         relative_rate(&self.state, &self.reference_rate_radps)
+    }
+
+    /// The estimate expressed in the reference frame at its time, given the platform's motion then
+    /// (`odom_from_reference` with its angular velocity ω and origin velocity u, odom axes). With
+    /// `p_o = t + R p`: `p = Rᵀ (p_o - t)`, `v = Rᵀ (v_o - u) - (Rᵀω) × p`, attitude `Rᵀ q_o`, body rate
+    /// unchanged (it is w.r.t. inertial space), reference-frame rate `Rᵀ (ω_model + ω)`; the covariance by
+    /// the exact Jacobian of that map (the platform motion is taken as exact: TF carries no covariance).
+    /// An unstabilised estimate is returned unchanged.
+    pub fn to_reference(&self, platform: &PlatformMotion) -> Estimate {
+        if !self.stabilised {
+            return self.clone();
+        }
+        let t = &platform.odom_from_reference;
+        let rt = t.rotation.inverse();
+        let rtm = *rt.to_rotation_matrix().matrix();
+        let w_ref = rt * platform.angular_velocity_radps;
+        let x = &self.state;
+        let p = rt * (x.position_m - t.translation.vector);
+        let v = rt * (x.velocity_mps - platform.linear_velocity_mps) - w_ref.cross(&p);
+        let mut j = Cov12::zeros();
+        j.fixed_view_mut::<3, 3>(0, 0).copy_from(&rtm);
+        j.fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&(-so3::skew(&w_ref) * rtm));
+        j.fixed_view_mut::<3, 3>(3, 3).copy_from(&rtm);
+        j.fixed_view_mut::<3, 3>(6, 6).copy_from(&rtm);
+        j.fixed_view_mut::<3, 3>(9, 9)
+            .copy_from(&nalgebra::Matrix3::identity());
+        let mut cov = j * self.covariance * j.transpose();
+        cov = (cov + cov.transpose()) * 0.5;
+        Estimate {
+            stamp_s: self.stamp_s,
+            status: self.status,
+            time_since_measurement_s: self.time_since_measurement_s,
+            state: Nominal {
+                position_m: p,
+                velocity_mps: v,
+                attitude: rt * x.attitude,
+                inertial_rate_radps: x.inertial_rate_radps,
+            },
+            covariance: cov,
+            reference_rate_radps: rt
+                * (self.reference_rate_radps + platform.angular_velocity_radps),
+            body_from_reference: self.body_from_reference,
+            stabilised: false,
+        }
     }
 
     /// Pose covariance in the ROS PoseWithCovariance layout (row-major 6×6 over x, y, z, rotation about the

@@ -83,6 +83,29 @@ pub struct Params {
     /// Mahalanobis gate: a measurement whose squared Mahalanobis distance to the prediction exceeds this
     /// (chi-square, 6 degrees of freedom) is rejected and counted. Default 22.458 (p = 0.999). Range (0, 1e9].
     pub mahalanobis_gate_chi2: f64,
+    /// Factor on every measurement covariance (variance scale, robot_localization-style): for a sensor
+    /// known to be over- (> 1) or under-confident (< 1). Default 1. Range [1e-3, 1e6].
+    pub measurement_covariance_scale: f64,
+    /// Adaptive measurement noise: the median squared Mahalanobis distance of every
+    /// `adaptive_noise_window` measurements (accepted and gated alike) is compared with the χ²₆ median
+    /// (5.35); when it is off by more than a factor 1.5 the covariance scale is multiplied by the ratio,
+    /// kept in [1, `max_adaptive_noise_scale`]. Makes the filter robust to a consistently overconfident
+    /// sensor (which a fixed gate would otherwise mostly reject) while sporadic outliers stay gated.
+    /// Default true.
+    pub adaptive_measurement_noise: bool,
+    /// Measurements per adaptation step. Default 20 (2 s at 10 Hz). Range [5, 1000].
+    pub adaptive_noise_window: u32,
+    /// Largest adaptive variance scale (100 = σ × 10). Default 100. Range [1, 1e6].
+    pub max_adaptive_noise_scale: f64,
+    /// Non-rotating frame of the chaser (REP-105 `odom`) in which the filter runs when the node has TF
+    /// `platform_frame → reference_frame` (scanner_driver publishes `odom → base_link` per frame and the
+    /// static mount): the platform's roll, pitch and yaw are then not mistaken for target motion. Empty:
+    /// never stabilise (the reference frame is taken as inertial). Default `odom`.
+    pub platform_frame: String,
+    /// How far past the newest platform TF sample the attitude may be extrapolated (quadratic, from the
+    /// last three samples) for a measurement or an output \[s\]; later ones are counted as missing
+    /// attitude. Default 0.3 (three frames at 10 Hz). Range [0, 5].
+    pub attitude_max_extrapolation_s: f64,
     /// Floor for zero/negative position variances in a measurement [m^2]; each floored value is counted.
     /// Default 1e-8 (0.1 mm). Range (0, 1].
     pub min_position_variance_m2: f64,
@@ -126,6 +149,12 @@ impl Default for Params {
             initial_velocity_sigma_mps: 0.5,
             initial_angular_rate_sigma_radps: 0.1,
             mahalanobis_gate_chi2: 22.458,
+            measurement_covariance_scale: 1.0,
+            adaptive_measurement_noise: true,
+            adaptive_noise_window: 20,
+            max_adaptive_noise_scale: 100.0,
+            platform_frame: "odom".into(),
+            attitude_max_extrapolation_s: 0.3,
             min_position_variance_m2: 1e-8,
             min_rotation_variance_rad2: 1e-10,
             history_s: 1.0,
@@ -231,6 +260,42 @@ impl Params {
         )?;
         let v = self.mahalanobis_gate_chi2;
         check("mahalanobis_gate_chi2", v, v > 0.0 && v <= 1e9, "(0, 1e9]")?;
+        let v = self.measurement_covariance_scale;
+        check(
+            "measurement_covariance_scale",
+            v,
+            (1e-3..=1e6).contains(&v),
+            "[1e-3, 1e6]",
+        )?;
+        let k = self.adaptive_noise_window;
+        if !(5..=1000).contains(&k) {
+            return Err(Error::InvalidParameter {
+                name: "adaptive_noise_window",
+                value: k.to_string(),
+                allowed: "[5, 1000]",
+            });
+        }
+        let v = self.max_adaptive_noise_scale;
+        check(
+            "max_adaptive_noise_scale",
+            v,
+            (1.0..=1e6).contains(&v),
+            "[1, 1e6]",
+        )?;
+        let v = self.attitude_max_extrapolation_s;
+        check(
+            "attitude_max_extrapolation_s",
+            v,
+            (0.0..=5.0).contains(&v),
+            "[0, 5]",
+        )?;
+        if self.platform_frame == self.reference_frame || self.platform_frame == self.target_frame {
+            return Err(Error::InvalidParameter {
+                name: "platform_frame",
+                value: format!("{:?}", self.platform_frame),
+                allowed: "empty or a frame id other than reference_frame and target_frame",
+            });
+        }
         let v = self.min_position_variance_m2;
         check("min_position_variance_m2", v, v > 0.0 && v <= 1.0, "(0, 1]")?;
         let v = self.min_rotation_variance_rad2;

@@ -286,7 +286,7 @@ proptest! {
             let outlier = rng.random_range(0..6) == 0;
             let p = p0 + gauss3(&mut rng) * if outlier { 5.0 } else { 0.01 };
             let q = so3::exp(&(gauss3(&mut rng) * if outlier { 1.0 } else { 0.003 })) * q0;
-            let m = PoseMeasurement { stamp_s: t, pose: Pose::new(p, q), covariance: cov, equivalent_poses: vec![] };
+            let m = PoseMeasurement { stamp_s: t, pose: Pose::new(p, q), covariance: cov, equivalent_poses: vec![], odom_from_reference: None };
             let _ = f.process(&m);
             spd_check(&f, t)?;
             spd_check(&f, t + rng.random_range(0.0..20.0))?;

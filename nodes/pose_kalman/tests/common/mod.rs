@@ -94,6 +94,7 @@ impl Noise {
             pose: Pose::new(pm, qm),
             covariance: self.covariance(p),
             equivalent_poses: vec![],
+            odom_from_reference: None,
         }
     }
 }
