@@ -23,7 +23,7 @@ while [ $# -gt 0 ]; do
 done
 fts_parse_args "${ARGS[@]+"${ARGS[@]}"}"
 FTS_DURATION="${FTS_DURATION:-120}"
-SCENARIO="${FTS_SCENARIO:-$FTS_ROOT/config/scenarios/docking_approach.yaml}"
+SCENARIO="${FTS_SCENARIO:-$FTS_ROOT/config/scenarios/docking_demo.yaml}"
 [ -f "$SCENARIO" ] || fts_die "scenario '$SCENARIO' not found"
 FTS_SCENARIO="$SCENARIO"
 export FTS_DDS_LOCALHOST_ONLY="${FTS_DDS_LOCALHOST_ONLY:-1}"
