@@ -571,74 +571,90 @@ impl OccupancyMap {
         let mut rays = std::mem::take(&mut self.rays);
         rays.clear();
         let hit_norm = res / (2.0 * std::f32::consts::PI).sqrt();
-        for row in 0..scan.height {
-            let el = scan.row_elevation_rad[row];
-            let (se, ce) = (el.sin() as f32, el.cos() as f32);
-            let q = rot_base * scan.row_reference_from_scanner[row];
-            let m: Matrix3<f32> = q.to_rotation_matrix().into_inner().cast::<f32>();
-            for col in 0..scan.width {
-                let k = row * scan.width + col;
-                let r = scan.range_m[k];
-                if !(r.is_finite() && r > 0.0) {
-                    st.no_return += 1;
-                    continue;
-                }
-                if r < cfg.min_range_m {
-                    st.below_min_range += 1;
-                    continue;
-                }
-                let sigma = scan.range_sigma_m.map_or(0.0, |s| s[k]);
-                if !(sigma.is_finite() && sigma >= 0.0) || sigma > cfg.max_range_sigma_m {
-                    st.too_noisy += 1;
-                    continue;
-                }
-                let d_opt = Vector3::new(ce * sa[col], -se, ce * ca[col]);
-                let d = m * d_opt;
-                if r > cfg.max_integration_range_m {
-                    st.beyond_range += 1;
-                    rays.push([d.x, d.y, d.z, cfg.max_integration_range_m]);
-                    continue;
-                }
-                let p = origin + d * r;
-                let clear = (r - cfg.clearing_sigma_factor * sigma - 0.5 * res).max(0.0);
-                if filter.contains(&p) {
-                    st.self_filtered += 1;
-                    rays.push([d.x, d.y, d.z, clear]);
-                    continue;
-                }
-                st.hits += 1;
-                let w = if sigma > hit_norm {
-                    hit_norm / sigma
-                } else {
-                    1.0
-                };
-                let v = self.voxel_of(&p);
-                let bk = [
-                    v[0] >> BRICK_SHIFT,
-                    v[1] >> BRICK_SHIFT,
-                    v[2] >> BRICK_SHIFT,
-                ];
-                match self.brick_mut(bk) {
-                    Some(b) => {
-                        let l_new;
-                        {
-                            let c = self.cells[b as usize * BRICK_CELLS + local(v)];
-                            if c.t == now {
-                                rays.push([d.x, d.y, d.z, clear]);
-                                continue;
-                            }
-                            l_new =
-                                (self.decayed(&c, now) + w * cfg.l_hit).clamp(cfg.l_min, cfg.l_max);
+        let rows: Vec<(f32, f32, Matrix3<f32>)> = (0..scan.height)
+            .map(|row| {
+                let el = scan.row_elevation_rad[row];
+                let q = rot_base * scan.row_reference_from_scanner[row];
+                (
+                    el.sin() as f32,
+                    el.cos() as f32,
+                    q.to_rotation_matrix().into_inner().cast::<f32>(),
+                )
+            })
+            .collect();
+        // Pixels in 16 x 16 tiles: the rays of a tile form a thin cone whose cells stay in cache
+        // while its neighbours re-traverse them (row order would cycle through a whole fan).
+        const TILE: usize = 16;
+        for tr in (0..scan.height).step_by(TILE) {
+            for tc in (0..scan.width).step_by(TILE) {
+                for row in tr..(tr + TILE).min(scan.height) {
+                    let (se, ce, m) = rows[row];
+                    for col in tc..(tc + TILE).min(scan.width) {
+                        let k = row * scan.width + col;
+                        let r = scan.range_m[k];
+                        if !(r.is_finite() && r > 0.0) {
+                            st.no_return += 1;
+                            continue;
                         }
-                        self.cells[b as usize * BRICK_CELLS + local(v)] = Cell { l: l_new, t: now };
-                        let br = &mut self.bricks[b as usize];
-                        br.last_seen = now;
-                        br.last_hit = now;
-                        st.occupied_updates += 1;
+                        if r < cfg.min_range_m {
+                            st.below_min_range += 1;
+                            continue;
+                        }
+                        let sigma = scan.range_sigma_m.map_or(0.0, |s| s[k]);
+                        if !(sigma.is_finite() && sigma >= 0.0) || sigma > cfg.max_range_sigma_m {
+                            st.too_noisy += 1;
+                            continue;
+                        }
+                        let d_opt = Vector3::new(ce * sa[col], -se, ce * ca[col]);
+                        let d = m * d_opt;
+                        if r > cfg.max_integration_range_m {
+                            st.beyond_range += 1;
+                            rays.push([d.x, d.y, d.z, cfg.max_integration_range_m]);
+                            continue;
+                        }
+                        let p = origin + d * r;
+                        let clear = (r - cfg.clearing_sigma_factor * sigma - 0.5 * res).max(0.0);
+                        if filter.contains(&p) {
+                            st.self_filtered += 1;
+                            rays.push([d.x, d.y, d.z, clear]);
+                            continue;
+                        }
+                        st.hits += 1;
+                        let w = if sigma > hit_norm {
+                            hit_norm / sigma
+                        } else {
+                            1.0
+                        };
+                        let v = self.voxel_of(&p);
+                        let bk = [
+                            v[0] >> BRICK_SHIFT,
+                            v[1] >> BRICK_SHIFT,
+                            v[2] >> BRICK_SHIFT,
+                        ];
+                        match self.brick_mut(bk) {
+                            Some(b) => {
+                                let l_new;
+                                {
+                                    let c = self.cells[b as usize * BRICK_CELLS + local(v)];
+                                    if c.t == now {
+                                        rays.push([d.x, d.y, d.z, clear]);
+                                        continue;
+                                    }
+                                    l_new = (self.decayed(&c, now) + w * cfg.l_hit)
+                                        .clamp(cfg.l_min, cfg.l_max);
+                                }
+                                self.cells[b as usize * BRICK_CELLS + local(v)] =
+                                    Cell { l: l_new, t: now };
+                                let br = &mut self.bricks[b as usize];
+                                br.last_seen = now;
+                                br.last_hit = now;
+                                st.occupied_updates += 1;
+                            }
+                            None => st.capacity_dropped += 1,
+                        }
+                        rays.push([d.x, d.y, d.z, clear]);
                     }
-                    None => st.capacity_dropped += 1,
                 }
-                rays.push([d.x, d.y, d.z, clear]);
             }
         }
         let o = [
@@ -800,13 +816,10 @@ impl OccupancyMap {
                 }
                 None => st.capacity_dropped += 1,
             }
-            let a = if tmax[0] < tmax[1] {
-                if tmax[0] < tmax[2] { 0 } else { 2 }
-            } else if tmax[1] < tmax[2] {
-                1
-            } else {
-                2
-            };
+            // Axis of the nearest boundary, selected without branches (the choice is data
+            // dependent and would mispredict about half of the time).
+            let a01 = usize::from(tmax[1] < tmax[0]);
+            let a = if tmax[2] < tmax[a01] { 2 } else { a01 };
             if tmax[a] >= len {
                 break;
             }
