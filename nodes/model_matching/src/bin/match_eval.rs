@@ -168,6 +168,25 @@ fn main() -> anyhow::Result<()> {
             set.len() - ok - wrong
         );
     }
+    for truth in &truth_models {
+        let set: Vec<&Trial> = all
+            .iter()
+            .filter(|t| t.truth_model == truth.id && t.visible_faces >= 3)
+            .collect();
+        if set.is_empty() {
+            continue;
+        }
+        let ok = set
+            .iter()
+            .filter(|t| t.identified.as_deref() == Some(t.truth_model.as_str()))
+            .count();
+        println!(
+            "  {}: {ok}/{} correct with >= 3 visible faces ({:.1}%)",
+            truth.id,
+            set.len(),
+            100.0 * ok as f64 / set.len() as f64
+        );
+    }
     if std::env::var_os("MATCH_EVAL_VERBOSE").is_some() {
         for t in all.iter().filter(|t| {
             t.visible_faces >= 3 && t.identified.as_deref() != Some(t.truth_model.as_str())
