@@ -133,13 +133,20 @@ impl Monitor {
         self.report.estimates.last()
     }
 
-    /// An obstacle report.
+    /// An obstacle report: the clearance to range-derived occupancy (the links' distances to
+    /// occupied, or unknown-treated-as-occupied, space; self-collision distances are not obstacle
+    /// clearance and are left out).
     pub fn on_obstacles(&mut self, r: &ObstacleReport) {
         let t = self.rel_t(r.header.stamp.as_secs_f64());
+        let closest = r
+            .links
+            .iter()
+            .filter(|l| !l.self_collision)
+            .min_by(|a, b| a.distance_m.total_cmp(&b.distance_m));
         let c = ClearanceRecord {
             t_s: t,
-            min_clearance_m: r.min_clearance_m,
-            closest_link: r.closest_link.clone(),
+            min_clearance_m: closest.map(|l| l.distance_m).unwrap_or(f64::INFINITY),
+            closest_link: closest.map(|l| l.link_name.clone()).unwrap_or_default(),
             stop: r.stop,
         };
         self.last_clearance = Some(c.clone());

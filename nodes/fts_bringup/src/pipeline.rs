@@ -16,7 +16,7 @@ use model_matching::convert::{
 };
 use model_matching::{Matcher, Prediction};
 use nalgebra::{Quaternion, Vector3};
-use pose_kalman::{PoseFilter, PoseMeasurement};
+use pose_kalman::{PlatformTransforms, PoseFilter, PoseMeasurement};
 use scanner_driver::messages::frame_messages;
 use scanner_driver::params::FrameParams;
 use scanner_driver::scenario::Scenario;
@@ -167,6 +167,7 @@ impl PipelineResult {
 fn measurement(
     m: &fts_msgs::geometry_msgs::PoseWithCovarianceStamped,
     equivalents: &[fts_msgs::geometry_msgs::Pose],
+    odom_from_reference: Option<nalgebra::Isometry3<f64>>,
 ) -> PoseMeasurement {
     let to_pose = |p: &fts_msgs::geometry_msgs::Pose| pose_kalman::Pose {
         position_m: Vector3::new(p.position.x, p.position.y, p.position.z),
@@ -182,6 +183,22 @@ fn measurement(
         pose: to_pose(&m.pose.pose),
         covariance: m.pose.covariance,
         equivalent_poses: equivalents.iter().map(to_pose).collect(),
+        odom_from_reference,
+    }
+}
+
+/// What the pose_kalman node takes from `/tf`: the per-frame `odom → base_link` (and anything else whose
+/// parent is the platform frame).
+fn add_platform_tf(platform: &mut PlatformTransforms, tf: &fts_msgs::tf2_msgs::TFMessage) {
+    for t in &tf.transforms {
+        if let Some(iso) = t.transform.to_isometry() {
+            let _ = platform.add_dynamic(
+                t.header.stamp.as_secs_f64(),
+                &t.header.frame_id,
+                &t.child_frame_id,
+                iso,
+            );
+        }
     }
 }
 
@@ -228,7 +245,34 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
         .map_err(|e| anyhow::anyhow!("loading the model library {}: {e}", model_dir.display()))?;
     let models = model_matching::prepare_library(&library, &cfg.matching.model_ids)?;
     let matcher = Matcher::new(cfg.matching.clone(), models)?;
+    // TEMP-TUNING (not to be committed)
+    let mut fp = cfg.filter.clone();
+    if let Ok(v) = std::env::var("PK_QL") {
+        fp.linear_accel_noise_mps2_per_sqrt_hz = v.parse()?;
+    }
+    if let Ok(v) = std::env::var("PK_QA") {
+        fp.angular_accel_noise_radps2_per_sqrt_hz = v.parse()?;
+    }
+    if let Ok(v) = std::env::var("PK_ADAPT") {
+        fp.adaptive_measurement_noise = v == "1";
+    }
+    if let Ok(v) = std::env::var("PK_PLATFORM") {
+        fp.platform_frame = v;
+    }
+    let cfg = &PipelineConfig {
+        filter: fp,
+        ..cfg.clone()
+    };
     let mut filter = PoseFilter::new(&cfg.filter)?;
+    // The platform attitude as the pose_kalman node gets it: /tf (odom -> base_link per frame) and the
+    // static mount base_link -> scanner_optical_frame (/tf_static; one composed transform here).
+    let mut platform = PlatformTransforms::new(
+        &cfg.filter.platform_frame,
+        &cfg.filter.reference_frame,
+        cfg.filter.history_s + 2.0,
+        cfg.filter.attitude_max_extrapolation_s,
+    );
+    let stabilise = !cfg.filter.platform_frame.is_empty();
     let frame_params = FrameParams::default();
     let period = 1.0 / scanner_params.frame_rate_hz;
     let mut out = PipelineResult {
@@ -244,6 +288,17 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
         let frame = sim.generate(k as f64 * period);
         let stamp = Time::from_secs_f64(frame.stamp_s);
         let msgs = frame_messages(&frame, stamp, &frame_params, false);
+        if stabilise {
+            if k == 0 {
+                let _ = platform.add_static(
+                    &frame_params.base_link,
+                    &cfg.filter.reference_frame,
+                    frame.base_link_from_optical,
+                );
+            }
+            add_platform_tf(&mut platform, &msgs.tf);
+        }
+        let motion = platform.motion_at(frame.stamp_s).ok();
         let t_scan = Instant::now();
         out.latency.scan.push((t_scan - t0).as_secs_f64());
 
@@ -277,7 +332,7 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
         let map = seg.to_feature_map();
         let t_map = Instant::now();
         let prediction = tracked.as_ref().and_then(|id| {
-            let e = filter.estimate(frame.stamp_s)?;
+            let e = filter.estimate_in_reference(frame.stamp_s, motion.as_ref())?;
             (e.status == pose_kalman::Status::Tracking).then(|| Prediction {
                 model_id: id.clone(),
                 scanner_from_target: nalgebra::Isometry3::from_parts(
@@ -322,14 +377,18 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
                     out.measurement_errors.push((dp.norm(), dth.norm()));
                 }
                 if filter
-                    .process(&measurement(&pm, &mm.equivalent_poses))
+                    .process(&measurement(
+                        &pm,
+                        &mm.equivalent_poses,
+                        motion.map(|m| m.odom_from_reference),
+                    ))
                     .is_err()
                 {
                     out.rejected_measurements += 1;
                 }
             }
         }
-        let est = filter.estimate(frame.stamp_s);
+        let est = filter.estimate_in_reference(frame.stamp_s, motion.as_ref());
         let t_filter = Instant::now();
         out.latency.filter.push((t_filter - t_match).as_secs_f64());
         out.latency

@@ -490,7 +490,9 @@ fn build_node<P: NodeParams>(
             return Err(format!("parameter '{pname}' cannot be undeclared"));
         }
         if pname == "use_sim_time" {
-            return Ok(());
+            return Err("parameter 'use_sim_time' is read-only while the node runs (the /clock \
+                 subscription is made at start-up); restart with -p use_sim_time:=true"
+                .to_string());
         }
         if !dynamic.contains(&pname) {
             return Err(format!(
@@ -610,15 +612,19 @@ where
             }
         });
         // ros2-client's own /clock reader uses the type builtin_interfaces/Time, which does not
-        // match rosgraph_msgs/Clock publishers: keep our own simulated clock.
-        let clock = node.subscription::<fts_msgs::rosgraph_msgs::Clock>("/clock", Qos::Sensor)?;
-        let sim_time = Arc::clone(&node.sim_time_ns);
-        tokio::spawn(async move {
-            loop {
-                let c = clock.recv().await;
-                sim_time.store(c.clock.as_nanos(), std::sync::atomic::Ordering::SeqCst);
-            }
-        });
+        // match rosgraph_msgs/Clock publishers: keep our own simulated clock. Only with
+        // use_sim_time (fixed at start-up), since the two readers' types conflict in discovery.
+        if node.use_sim_time() {
+            let clock =
+                node.subscription::<fts_msgs::rosgraph_msgs::Clock>("/clock", Qos::Sensor)?;
+            let sim_time = Arc::clone(&node.sim_time_ns);
+            tokio::spawn(async move {
+                loop {
+                    let c = clock.recv().await;
+                    sim_time.store(c.clock.as_nanos(), std::sync::atomic::Ordering::SeqCst);
+                }
+            });
+        }
         let diag_pub = node.publisher::<DiagnosticArray>("/diagnostics", Qos::State)?;
         let diagnostics = node.diagnostics();
         let fqn = node.fully_qualified_name();
