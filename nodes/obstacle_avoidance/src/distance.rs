@@ -331,15 +331,20 @@ impl ObstacleIndex {
         }
         let c = link.center;
         let r = link.radius;
-        let mut order: Vec<(f32, u32)> = Vec::new();
-        for (i, b) in self.bricks.iter().enumerate() {
-            let q = c.coords.sup(&b.min.coords).inf(&b.max.coords);
-            let lb = (c.coords - q).norm() - r;
-            if lb < max_dist {
-                order.push((lb, i as u32));
-            }
-        }
-        order.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        // Best-first over bricks: a min-heap keyed by the lower bound (non-negative f32 bit
+        // patterns order like the floats), built in O(n); only the bricks visited are popped.
+        let r2 = (max_dist + r).max(0.0).powi(2);
+        let mut heap: std::collections::BinaryHeap<std::cmp::Reverse<(u32, u32)>> = self
+            .bricks
+            .iter()
+            .enumerate()
+            .filter_map(|(i, b)| {
+                let q = c.coords.sup(&b.min.coords).inf(&b.max.coords);
+                let d2 = (c.coords - q).norm_squared();
+                (d2 < r2).then(|| std::cmp::Reverse(((d2.sqrt() - r).max(0.0).to_bits(), i as u32)))
+            })
+            .collect::<Vec<_>>()
+            .into();
 
         // Best exact result so far: (distance, obstacle cube/box centre, half extents, unknown, shape).
         let mut best: Option<BestBox> = None;
@@ -347,8 +352,8 @@ impl ObstacleIndex {
         let mut cand: Vec<(f32, u32)> = Vec::new();
         let hd = self.half_diag;
         let half = Vector3::repeat(self.half);
-        for &(lb, bi) in &order {
-            if lb >= ub {
+        while let Some(std::cmp::Reverse((lb_bits, bi))) = heap.pop() {
+            if f32::from_bits(lb_bits) >= ub {
                 break;
             }
             let b = &self.bricks[bi as usize];
@@ -383,7 +388,7 @@ impl ObstacleIndex {
                 }
             }
         }
-        cand.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        cand.sort_unstable_by_key(|c| c.0.max(0.0).to_bits());
         for &(lbc, k) in &cand {
             let bd = best.map_or(f32::INFINITY, |x| x.0);
             if lbc >= bd || lbc >= ub {
