@@ -193,6 +193,9 @@ pub struct Counters {
     /// Re-initialisations because a measurement with `odom_from_reference` followed one without, or the
     /// reverse (the filter frame changed).
     pub frame_changes: u64,
+    /// Re-initialisations of a track that was still initialising when the adaptive noise scale went up
+    /// (its velocity and rate came from overconfident measurements; also in `reinitialisations`).
+    pub unconfirmed_reinitialisations: u64,
     /// Changes of the adaptive measurement-covariance scale (see [`Params::adaptive_measurement_noise`]).
     pub noise_scale_changes: u64,
 }
@@ -365,6 +368,10 @@ impl PoseFilter {
             .as_ref()
             .is_some_and(|s| s.stabilised != clean.stabilised);
         let scale_before = self.state.as_ref().map(|s| s.noise_scale);
+        let unconfirmed = self.state.as_ref().is_some_and(|s| {
+            s.accepted_since_init < self.params.tracking_after_measurements
+                && clean.stamp_s - s.last_accepted_s <= self.params.reinit_timeout_s
+        });
         let latest = self.history.back().map(|e| e.m.stamp_s);
         let result = match latest {
             Some(latest) if clean.stamp_s <= latest + SAME_STAMP_S => {
@@ -386,8 +393,12 @@ impl PoseFilter {
             }
         };
         self.count(&result);
-        if frame_change && matches!(result, Ok(Accepted::Initialised { .. })) {
-            self.counters.frame_changes += 1;
+        if matches!(result, Ok(Accepted::Initialised { .. })) {
+            if frame_change {
+                self.counters.frame_changes += 1;
+            } else if unconfirmed {
+                self.counters.unconfirmed_reinitialisations += 1;
+            }
         }
         if let (Some(a), Some(b)) = (scale_before, self.state.as_ref().map(|s| s.noise_scale))
             && a != b
@@ -588,6 +599,21 @@ impl PoseFilter {
                         if let Rejection::Gated { mahalanobis_d2, .. } = e {
                             let mut kept = s.clone();
                             self.adapt(&mut kept, mahalanobis_d2);
+                            // A track still initialising whose velocity and rate came from two or three
+                            // measurements weighted with a covariance now known to be too small (the
+                            // adaptive scale just went up) is started again from this measurement,
+                            // rather than coasting on a wrong rate until reinit_timeout_s. Gross outliers
+                            // (symmetry flips) never raise the scale, so they cannot cause this.
+                            if kept.accepted_since_init < self.params.tracking_after_measurements
+                                && kept.noise_scale > s.noise_scale
+                            {
+                                return (
+                                    Some(self.initialise(m, Some(&kept))),
+                                    Ok(Accepted::Initialised {
+                                        reinitialised: true,
+                                    }),
+                                );
+                            }
                             (Some(kept), Err(e))
                         } else {
                             (None, Err(e))
@@ -649,6 +675,7 @@ impl PoseFilter {
         let (pos, att) = m.candidates[0];
         let rel_zero = att.inverse() * self.model.reference_rate();
         let noise_scale = previous.map_or(1.0, |s| s.noise_scale);
+        let nis = previous.map_or_else(Vec::new, |s| s.nis.clone());
         let r = m.r * (self.params.measurement_covariance_scale * noise_scale);
         let mut p = Cov12::zeros();
         for (i, a) in [0usize, 1, 2, 6, 7, 8].iter().enumerate() {
@@ -675,7 +702,7 @@ impl PoseFilter {
             accepted_since_init: 1,
             stabilised: m.stabilised,
             noise_scale,
-            nis: Vec::new(),
+            nis,
         }
     }
 

@@ -519,6 +519,7 @@ fn report(diag: &Diagnostics, filter: &PoseFilter, est: Option<&Estimate>) {
         initialisations,
         reinitialisations,
         frame_changes,
+        unconfirmed_reinitialisations,
         noise_scale_changes,
     } = *filter.counters();
     for (k, v) in [
@@ -538,6 +539,10 @@ fn report(diag: &Diagnostics, filter: &PoseFilter, est: Option<&Estimate>) {
         ("filter.initialisations", initialisations),
         ("filter.reinitialisations", reinitialisations),
         ("filter.frame_changes", frame_changes),
+        (
+            "filter.unconfirmed_reinitialisations",
+            unconfirmed_reinitialisations,
+        ),
         ("filter.noise_scale_changes", noise_scale_changes),
     ] {
         diag.set(k, v);
@@ -795,6 +800,89 @@ mod tests {
         assert!((d.range_m - (0.5f64 * 0.5 + 0.04 + 144.0).sqrt()).abs() < 1e-12);
         let none = docking_message(&params, None, 1.0);
         assert!(!none.valid && none.range_m.is_nan());
+    }
+
+    fn tf(stamp_s: f64, parent: &str, child: &str, iso: nalgebra::Isometry3<f64>) -> TFMessage {
+        TFMessage {
+            transforms: vec![TransformStamped {
+                header: Header::new(Time::from_secs_f64(stamp_s), parent),
+                child_frame_id: child.into(),
+                transform: Transform::from(iso),
+            }],
+        }
+    }
+
+    /// The attitude policy: no platform TF → unstabilised; TF → attached (the static chain composed);
+    /// a stabilised track never takes a measurement without attitude; outputs need the attitude too.
+    #[test]
+    fn attitude_policy_from_tf() {
+        let params = Params::default();
+        let diag = Diagnostics::new("pose_kalman");
+        let mut throttle = Throttle(Default::default());
+        let mut filter = PoseFilter::new(&params).unwrap();
+        let mut platform = PlatformTransforms::new("odom", "scanner_optical_frame", 3.0, 0.3);
+        let meas = |t: f64| {
+            let m = pose_msg(t, UnitQuaternion::identity());
+            measurement(&m.header, &m.pose, &[])
+        };
+        // No TF at all: used unstabilised, counted.
+        let m = with_attitude(&params, &filter, &mut platform, &diag, meas(1.0)).unwrap();
+        assert!(m.odom_from_reference.is_none());
+        assert_eq!(diag.counter("attitude.unavailable"), 1);
+        // TF arrives: odom -> base_link per frame, static base_link -> scanner_optical_frame.
+        let yaw = |t: f64| {
+            nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::identity(),
+                UnitQuaternion::from_euler_angles(0.0, 0.0, 0.01 * t),
+            )
+        };
+        let mount = nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(0.6, 0.0, 0.45),
+            UnitQuaternion::from_euler_angles(
+                -std::f64::consts::FRAC_PI_2,
+                0.0,
+                -std::f64::consts::FRAC_PI_2,
+            ),
+        );
+        add_tf(
+            &mut platform,
+            &diag,
+            &tf(0.0, "base_link", "scanner_optical_frame", mount),
+            true,
+        );
+        for k in 0..=10 {
+            let t = 1.0 + 0.1 * k as f64;
+            add_tf(
+                &mut platform,
+                &diag,
+                &tf(t, "odom", "base_link", yaw(t)),
+                false,
+            );
+        }
+        assert_eq!(diag.counter("tf.platform_received"), 11);
+        let m = with_attitude(&params, &filter, &mut platform, &diag, meas(1.5)).unwrap();
+        let t = m.odom_from_reference.unwrap();
+        assert!((t.translation.vector - (yaw(1.5) * mount).translation.vector).norm() < 1e-9);
+        filter.process(&m).unwrap();
+        assert!(filter.is_stabilised());
+        // Too far past the newest TF: rejected, named.
+        let (key, e) =
+            with_attitude(&params, &filter, &mut platform, &diag, meas(2.5)).unwrap_err();
+        assert_eq!(key, "rejected.no_attitude");
+        assert!(e.contains("not available"), "{e}");
+        // Outputs at a time with attitude are in the reference frame; without, none.
+        let out = output_estimate(&filter, &platform, &diag, &mut throttle, 1.6).unwrap();
+        assert!(!out.stabilised);
+        assert!((out.state.position_m - Vector3::new(0.5, -0.2, 12.0)).norm() < 0.05);
+        assert!(output_estimate(&filter, &platform, &diag, &mut throttle, 9.0).is_none());
+        assert_eq!(diag.counter("outputs.no_attitude"), 1);
+        // Stabilisation switched off: never attached.
+        let off = Params {
+            platform_frame: String::new(),
+            ..Params::default()
+        };
+        let m = with_attitude(&off, &filter, &mut platform, &diag, meas(1.5)).unwrap();
+        assert!(m.odom_from_reference.is_none());
     }
 
     #[test]

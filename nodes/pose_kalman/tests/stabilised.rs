@@ -359,3 +359,63 @@ fn adaptive_noise_learns_a_consistent_overconfidence_and_leaves_honest_streams_a
     println!("fixed filter on the overconfident stream: gated fraction {fixed_gated:.3}");
     assert!(fixed_gated > 0.5, "fixed gated {fixed_gated}");
 }
+
+/// A tentative track initialised from overconfident measurements restarts once the adaptive scale
+/// learns the overconfidence: a target tumbling at 6 °/s (the fast-tumble scenario) measured with a
+/// covariance 50× too small gets a rate from its first two measurements that is wrong by far more than
+/// the filter believes, and every later measurement is gated. When the first adaptation window (20
+/// measurements, gated ones included) raises the scale, the track restarts with the learnt scale and is
+/// tracking within a second — instead of coasting on the wrong rate until `reinit_timeout_s` (5 s).
+#[test]
+fn unconfirmed_track_restarts_when_the_noise_scale_is_learnt() {
+    let params = Params::default();
+    let mut f = PoseFilter::new(&params).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let reported = Noise {
+        pos_base_m: 0.0005,
+        pos_frac: 0.0,
+        rot_sigma_rad: 0.0001,
+    };
+    let factor: f64 = 50.0;
+    let truth_noise = Noise {
+        pos_base_m: reported.pos_base_m * factor.sqrt(),
+        pos_frac: 0.0,
+        rot_sigma_rad: reported.rot_sigma_rad * factor.sqrt(),
+    };
+    let mut x = Truth {
+        p: Vector3::new(0.3, 0.2, 30.0),
+        v: Vector3::zeros(),
+        q: UnitQuaternion::from_euler_angles(0.2, -0.3, 2.9),
+        w: Vector3::new(0.0314, 0.0524, 0.0838),
+    };
+    let mut tracking_from = None;
+    for k in 0..60 {
+        let t = k as f64 * DT;
+        if k > 0 {
+            propagate_truth(&mut rng, &mut x, DT, 0.0, 0.0, 10);
+        }
+        let mut m = truth_noise.measure(&mut rng, t, &x.p, &x.q);
+        m.covariance = reported.covariance(&x.p);
+        let _ = f.process(&m);
+        let e = f.estimate(t).unwrap();
+        if e.status == pose_kalman::Status::Tracking && tracking_from.is_none() {
+            tracking_from = Some(t);
+        }
+    }
+    let c = f.counters();
+    println!(
+        "{c:?}, tracking from {tracking_from:?}, scale {}",
+        f.noise_scale()
+    );
+    assert!(c.unconfirmed_reinitialisations >= 1, "{c:?}");
+    assert_eq!(c.reinitialisations, c.unconfirmed_reinitialisations);
+    assert!(f.noise_scale() > 50.0 / 1.5 - 1.0, "{}", f.noise_scale());
+    let e = f.estimate(5.9).unwrap();
+    assert_eq!(e.status, pose_kalman::Status::Tracking);
+    let err = error12(&e, &x);
+    assert!(
+        err.fixed_rows::<3>(9).norm() < 0.002,
+        "rate error {} rad/s",
+        err.fixed_rows::<3>(9).norm()
+    );
+}
