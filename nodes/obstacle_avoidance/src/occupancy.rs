@@ -587,8 +587,7 @@ impl OccupancyMap {
         const TILE: usize = 16;
         for tr in (0..scan.height).step_by(TILE) {
             for tc in (0..scan.width).step_by(TILE) {
-                for row in tr..(tr + TILE).min(scan.height) {
-                    let (se, ce, m) = rows[row];
+                for (row, &(se, ce, m)) in rows.iter().enumerate().skip(tr).take(TILE) {
                     for col in tc..(tc + TILE).min(scan.width) {
                         let k = row * scan.width + col;
                         let r = scan.range_m[k];

@@ -44,7 +44,8 @@ fn bad_parameters_are_named() {
         "{e}"
     );
     assert_eq!(e.to_string(), "voxel_size_m = 2: must be 0.01..=0.5 m");
-    let cases: Vec<(&str, Box<dyn Fn(&mut Params)>)> = vec![
+    type Mutator = Box<dyn Fn(&mut Params)>;
+    let cases: Vec<(&str, Mutator)> = vec![
         ("stop_margin_m", Box::new(|p| p.stop_margin_m = f64::NAN)),
         ("warning_margin_m", Box::new(|p| p.warning_margin_m = 0.05)),
         ("hit_probability", Box::new(|p| p.hit_probability = 0.4)),
