@@ -35,6 +35,9 @@ fn main() -> anyhow::Result<()> {
     let mut models_dir = "config/models".to_string();
     let mut learnt: Option<String> = None;
     let mut replaces = "box_satellite".to_string();
+    let mut scenario: Option<String> = None;
+    let mut frames = 60usize;
+    let mut frame_dt_s = 1.0f64;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut val = || args.next().with_context(|| format!("{a} needs a value"));
@@ -51,6 +54,9 @@ fn main() -> anyhow::Result<()> {
             "--models" => models_dir = val()?,
             "--learnt" => learnt = Some(val()?),
             "--replaces" => replaces = val()?,
+            "--scenario" => scenario = Some(val()?),
+            "--frames" => frames = val()?.parse()?,
+            "--frame-dt" => frame_dt_s = val()?.parse()?,
             "-h" | "--help" => {
                 println!(
                     "match_eval [--trials N] [--ranges a,b,c] [--source segmented|ideal] [--seed S] [--models DIR] [--learnt FILE --replaces ID]"
@@ -60,8 +66,12 @@ fn main() -> anyhow::Result<()> {
             other => bail!("unknown argument `{other}`"),
         }
     }
+    if source == "scanner" {
+        let path = scenario.context("--source scanner needs --scenario FILE")?;
+        return scanner_eval(&path, &models_dir, frames, frame_dt_s);
+    }
     if source != "segmented" && source != "ideal" {
-        bail!("--source must be `segmented` or `ideal`");
+        bail!("--source must be `segmented`, `ideal` or `scanner`");
     }
     let library = fts_models::ModelLibrary::load_dir(&models_dir)?;
     let truth_models: Vec<MatchModel> = library
@@ -246,5 +256,101 @@ fn main() -> anyhow::Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+/// Frames of a scenario from the scanner simulator (AMCW physics, reflectance gating, platform
+/// motion) -> segmentation library -> matcher, scored against the simulator's truth.
+fn scanner_eval(path: &str, models_dir: &str, frames: usize, dt: f64) -> anyhow::Result<()> {
+    let library = fts_models::ModelLibrary::load_dir(models_dir)?;
+    let models: Vec<MatchModel> = library
+        .models
+        .iter()
+        .map(MatchModel::new)
+        .collect::<Result<_, _>>()?;
+    let matcher = Matcher::new(MatchParams::default(), models)?;
+    let scenario = scanner_driver::scenario::Scenario::load(path)?;
+    let mut sim =
+        scanner_driver::Simulator::new(scanner_driver::ScannerParams::default(), scenario)?;
+    let fp = scanner_driver::params::FrameParams::default();
+    let seg = segmentation::SegmentationParams::default();
+    println!("# match_eval --source scanner: {path}, {frames} frames every {dt} s");
+    println!(
+        "| t s | range m | faces | identified | score | attitude err deg | position err m | 1-sigma att deg | ms |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    let (mut ok, mut n3, mut ok3) = (0, 0, 0);
+    let mut att_all = Vec::new();
+    for k in 0..frames {
+        let t = k as f64 * dt;
+        let frame = sim.generate(t);
+        let stamp = fts_msgs::builtin_interfaces::Time {
+            sec: t.floor() as i32,
+            nanosec: ((t - t.floor()) * 1e9) as u32,
+        };
+        let m = scanner_driver::messages::frame_messages(&frame, stamp, &fp, false);
+        let seg_frame = segmentation::RangeFrame::from_messages(
+            &m.range,
+            &m.range_sigma,
+            &m.reflectance,
+            &m.scan_info,
+        )
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let map = segmentation::segment(&seg_frame, &seg)
+            .map_err(|e| anyhow::anyhow!("{e}"))?
+            .to_feature_map();
+        let (scene, _) = model_matching::convert::scene_from_feature_map(&map)?;
+        let range = model_matching::convert::range_frame_from_msgs(&m.range, &m.scan_info)?;
+        let truth = &frame.truth;
+        let faces = model_matching::evaluation::visible_faces(
+            &frame.labels,
+            seg.min_surface_pixels as usize,
+        );
+        let t0 = std::time::Instant::now();
+        let out = matcher.match_frame(&scene, Some(&range), None);
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        let id = out
+            .best
+            .as_ref()
+            .filter(|_| out.matched)
+            .map(|b| b.model_id.clone());
+        let correct = id.as_deref() == Some(truth.model_id.as_str());
+        ok += usize::from(correct);
+        if faces >= 3 {
+            n3 += 1;
+            ok3 += usize::from(correct);
+        }
+        let (mut ae, mut pe, mut sg, mut sc) = (f64::NAN, f64::NAN, f64::NAN, 0.0);
+        if let (true, Some(b)) = (correct, &out.best) {
+            let (a, p) = model_matching::evaluation::pose_error(
+                &b.equivalent_poses,
+                &truth.optical_from_target,
+            );
+            ae = a.to_degrees();
+            pe = p;
+            sc = b.score;
+            sg = b
+                .covariance
+                .fixed_view::<3, 3>(3, 3)
+                .symmetric_eigen()
+                .eigenvalues
+                .max()
+                .max(0.0)
+                .sqrt()
+                .to_degrees();
+            att_all.push(ae);
+        }
+        println!(
+            "| {t:.1} | {:.1} | {faces} | {} | {sc:.3} | {ae:.3} | {pe:.4} | {sg:.3} | {ms:.1} |",
+            truth.optical_from_target.translation.vector.norm(),
+            id.unwrap_or_else(|| format!("none ({})", out.reason))
+        );
+    }
+    att_all.sort_by(f64::total_cmp);
+    println!(
+        "\ncorrect: {ok}/{frames}; with >= 3 visible faces {ok3}/{n3}; attitude error median {:.3} deg, p95 {:.3} deg",
+        percentile(&mut att_all.clone(), 0.5),
+        percentile(&mut att_all, 0.95)
+    );
     Ok(())
 }
