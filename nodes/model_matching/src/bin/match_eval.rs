@@ -296,9 +296,10 @@ fn scanner_eval(path: &str, models_dir: &str, frames: usize, dt: f64) -> anyhow:
             &m.scan_info,
         )
         .map_err(|e| anyhow::anyhow!("{e}"))?;
+        // A frame without any return (target beyond range) segments to nothing: an empty feature map.
         let map = segmentation::segment(&seg_frame, &seg)
-            .map_err(|e| anyhow::anyhow!("{e}"))?
-            .to_feature_map();
+            .map(|s| s.to_feature_map())
+            .unwrap_or_default();
         let (scene, _) = model_matching::convert::scene_from_feature_map(&map)?;
         let range = model_matching::convert::range_frame_from_msgs(&m.range, &m.scan_info)?;
         let truth = &frame.truth;
