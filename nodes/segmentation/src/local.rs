@@ -18,8 +18,10 @@ pub const STATE_INVALID: u8 = 0;
 pub const STATE_FLAT: u8 = 1;
 /// State code of a roof (orientation) discontinuity (mono8 value 2).
 pub const STATE_ROOF: u8 = 2;
-/// State code of a step (range) discontinuity, including the silhouette against "no return"
-/// (mono8 value 3).
+/// State code of a step (range) discontinuity (mono8 value 3): the window's plane fit fails and
+/// the window holds a range jump (a jump to "no return" counts). A valid pixel whose window has
+/// fewer than `min_window_points` returns is a step too. Silhouette pixels whose valid
+/// neighbours do fit a plane are flat.
 pub const STATE_STEP: u8 = 3;
 
 const CH: usize = 12;
