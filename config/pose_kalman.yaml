@@ -27,10 +27,14 @@ pose_kalman:
     # Rotation from the reference frame to the roll/pitch/yaw body axes (x forward, y left, z up), URDF
     # rpy [rad]. Default [-pi/2, 0, -pi/2] (optical frame -> scanner_link).
     body_from_reference_rpy_rad: [-1.5707963267948966, 0.0, -1.5707963267948966]
-    # Unmodelled relative acceleration, white, isotropic [m/s^2/sqrt(Hz)]. Default 0.002. Range (0, 10].
+    # Unmodelled relative acceleration, white, isotropic, filter frame [m/s^2/sqrt(Hz)]. Default 0.002
+    # (glideslope braking 0.015 m/s^2 at 100 m: ~5 mm/s range-rate lag; lateral velocity noise ~1.5 mm/s).
+    # Range (0, 10].
     linear_accel_noise_mps2_per_sqrt_hz: 0.002
-    # Unmodelled angular acceleration, white, isotropic [rad/s^2/sqrt(Hz)]. Default 0.001. Range (0, 10].
-    angular_accel_noise_radps2_per_sqrt_hz: 0.001
+    # Unmodelled angular acceleration, white, isotropic [rad/s^2/sqrt(Hz)]. Default 1e-4 (torque-free
+    # target: only the precession of unequal inertias; Table 1's 0.01 deg/s attitude rate with ~0.04 deg
+    # single-frame attitude noise needs <= 1.3e-4). Range (0, 10].
+    angular_accel_noise_radps2_per_sqrt_hz: 1.0e-4
     # Initial 1-sigma of the relative velocity per axis [m/s]. Default 0.5. Range (0, 100].
     initial_velocity_sigma_mps: 0.5
     # Initial 1-sigma of the angular rate per axis [rad/s]. Default 0.1. Range (0, 10].

@@ -602,8 +602,7 @@ impl PoseFilter {
                             // A track still initialising whose velocity and rate came from two or three
                             // measurements weighted with a covariance now known to be too small (the
                             // adaptive scale just went up) is started again from this measurement,
-                            // rather than coasting on a wrong rate until reinit_timeout_s. Gross outliers
-                            // (symmetry flips) never raise the scale, so they cannot cause this.
+                            // rather than coasting on a wrong rate until reinit_timeout_s.
                             if kept.accepted_since_init < self.params.tracking_after_measurements
                                 && kept.noise_scale > s.noise_scale
                             {
@@ -643,8 +642,13 @@ impl PoseFilter {
         // max_adaptive_noise_scale) is a gross outlier — a symmetry flip, a wrong match — and is no
         // evidence about the noise level: it is left out, so even a stream of mostly such outliers
         // cannot inflate the covariance.
+        // While the track is still initialising it is itself unconfirmed (its velocity and rate may
+        // be the cause of the large innovations), so every distance counts then.
         let limit = self.params.mahalanobis_gate_chi2 * self.params.max_adaptive_noise_scale;
-        if !self.params.adaptive_measurement_noise || !d2.is_finite() || d2 * s.noise_scale > limit
+        let initialising = s.accepted_since_init < self.params.tracking_after_measurements;
+        if !self.params.adaptive_measurement_noise
+            || !d2.is_finite()
+            || (!initialising && d2 * s.noise_scale > limit)
         {
             return;
         }

@@ -333,11 +333,15 @@ mod tests {
         let m = Model::new(&Params::default());
         let dt = 0.7;
         let q = m.process_noise(dt, &UnitQuaternion::identity(), &Vector3::zeros());
-        let s = 0.002f64.powi(2);
+        let s = Params::default()
+            .linear_accel_noise_mps2_per_sqrt_hz
+            .powi(2);
         assert_relative_eq!(q[(0, 0)], s * dt.powi(3) / 3.0, max_relative = 1e-12);
         assert_relative_eq!(q[(0, 3)], s * dt.powi(2) / 2.0, max_relative = 1e-12);
         assert_relative_eq!(q[(3, 3)], s * dt, max_relative = 1e-12);
-        let s = 0.001f64.powi(2);
+        let s = Params::default()
+            .angular_accel_noise_radps2_per_sqrt_hz
+            .powi(2);
         assert_relative_eq!(q[(6, 6)], s * dt.powi(3) / 3.0, max_relative = 1e-12);
         assert_relative_eq!(q[(9, 9)], s * dt, max_relative = 1e-12);
     }

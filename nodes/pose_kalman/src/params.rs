@@ -69,10 +69,18 @@ pub struct Params {
     pub body_from_reference_rpy_rad: [f64; 3],
 
     /// Amplitude spectral density of the unmodelled relative acceleration, white, isotropic, in the
-    /// reference frame [m/s^2/sqrt(Hz)] (process noise PSD is its square). Default 0.002. Range (0, 10].
+    /// filter frame [m/s^2/sqrt(Hz)] (process noise PSD is its square). Default 0.002: covers the
+    /// chaser's glideslope braking (0.015 m/s² at 100 m decaying with its 80 s time constant: a steady
+    /// range-rate lag of ~5 mm/s, inside Table 1's 14 mm/s there) while the lateral velocity noise stays
+    /// ~1.5 mm/s with ~1 mm single-frame position noise; in the platform-stabilised frame the platform's
+    /// roll/pitch/yaw need none of it. Range (0, 10].
     pub linear_accel_noise_mps2_per_sqrt_hz: f64,
     /// Amplitude spectral density of the unmodelled angular acceleration of the target, white, isotropic
-    /// [rad/s^2/sqrt(Hz)]. Default 0.001. Range (0, 10].
+    /// [rad/s^2/sqrt(Hz)]. Default 1e-4: a torque-free target's rate is constant but for the precession of
+    /// an unequal-inertia body, and Table 1's attitude-rate accuracy (0.01 °/s = 1.75e-4 rad/s) with the
+    /// matcher's ~0.04° single-frame attitude noise at 10 Hz needs an ASD ≤ 1.3e-4 (steady-state rate σ
+    /// ≈ 1.19 q^(3/4) (σ_θ² T)^(1/8)); raise it for targets with large angular accelerations (a fast
+    /// tumbler of very unequal inertias: up to ~ω²). Range (0, 10].
     pub angular_accel_noise_radps2_per_sqrt_hz: f64,
     /// 1-sigma of the initial relative velocity, per axis [m/s]. Default 0.5. Range (0, 100].
     pub initial_velocity_sigma_mps: f64,
@@ -145,7 +153,7 @@ impl Default for Params {
                 -std::f64::consts::FRAC_PI_2,
             ],
             linear_accel_noise_mps2_per_sqrt_hz: 0.002,
-            angular_accel_noise_radps2_per_sqrt_hz: 0.001,
+            angular_accel_noise_radps2_per_sqrt_hz: 1e-4,
             initial_velocity_sigma_mps: 0.5,
             initial_angular_rate_sigma_radps: 0.1,
             mahalanobis_gate_chi2: 22.458,

@@ -3,6 +3,10 @@
 
 mod common;
 
+/// Truth drawn from the default process model.
+const LIN_ASD: f64 = 0.002;
+const ANG_ASD: f64 = 1e-4;
+
 use common::{Noise, Truth, error12, propagate_truth};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use pose_kalman::{Accepted, Params, Pose, PoseFilter, PoseMeasurement, Rejection, Status, so3};
@@ -37,7 +41,7 @@ fn dropout_coasts_with_growing_covariance_then_reconverges() {
     for k in 0..150 {
         let t = k as f64 * 0.1;
         if k > 0 {
-            propagate_truth(&mut rng, &mut x, 0.1, 0.002, 0.001, 10);
+            propagate_truth(&mut rng, &mut x, 0.1, LIN_ASD, ANG_ASD, 10);
         }
         let in_gap = (5.0..7.0).contains(&t);
         if !in_gap {
@@ -93,7 +97,7 @@ fn outliers_are_rejected_and_counted() {
     for k in 0..400 {
         let t = k as f64 * 0.1;
         if k > 0 {
-            propagate_truth(&mut rng, &mut x, 0.1, 0.002, 0.001, 10);
+            propagate_truth(&mut rng, &mut x, 0.1, LIN_ASD, ANG_ASD, 10);
         }
         let mut m = noise.measure(&mut rng, t, &x.p, &x.q);
         if k > 10 && rng.random_range(0..20) == 0 {
@@ -140,7 +144,7 @@ fn symmetric_model_never_flips() {
         for k in 0..200 {
             let t = k as f64 * 0.1;
             if k > 0 {
-                propagate_truth(&mut rng, &mut x, 0.1, 0.002, 0.001, 10);
+                propagate_truth(&mut rng, &mut x, 0.1, LIN_ASD, ANG_ASD, 10);
             }
             let mut m = noise.measure(&mut rng, t, &x.p, &x.q);
             let q = UnitQuaternion::new_normalize(m.pose.orientation);
@@ -254,7 +258,7 @@ fn out_of_order_measurements_are_refiltered_to_the_in_order_result() {
     let mut ms = vec![];
     for k in 0..60 {
         if k > 0 {
-            propagate_truth(&mut rng, &mut x, 0.1, 0.002, 0.001, 10);
+            propagate_truth(&mut rng, &mut x, 0.1, LIN_ASD, ANG_ASD, 10);
         }
         ms.push(noise.measure(&mut rng, k as f64 * 0.1, &x.p, &x.q));
     }
@@ -357,7 +361,7 @@ proptest::proptest! {
         let mut ms = vec![];
         for k in 0..40 {
             if k > 0 {
-                propagate_truth(&mut rng, &mut x, 0.1, 0.002, 0.001, 5);
+                propagate_truth(&mut rng, &mut x, 0.1, LIN_ASD, ANG_ASD, 5);
             }
             ms.push(noise.measure(&mut rng, k as f64 * 0.1, &x.p, &x.q));
         }
