@@ -60,6 +60,22 @@ while kill -0 "$MONITOR" 2>/dev/null; do
 done
 wait "$MONITOR" 2>/dev/null || status=1
 trap - INT TERM
+# CPU of each node over the run (user + system time from /proc, as % of one core).
+{
+  hz=$(getconf CLK_TCK); total=0
+  for i in "${!FTS_PIDS[@]}"; do
+    pid=${FTS_PIDS[$i]}
+    if [ -r "/proc/$pid/stat" ]; then
+      read -r -a st < <(sed 's/^.*) //' "/proc/$pid/stat")
+      ticks=$(( st[11] + st[12] )); start=${st[19]}
+      up=$(awk '{print $1}' /proc/uptime)
+      pct=$(awk -v t="$ticks" -v hz="$hz" -v s="$start" -v up="$up" 'BEGIN{el=up-s/hz; if(el<=0)el=1; printf "%.1f", 100*t/hz/el}')
+      total=$(awk -v a="$total" -v b="$pct" 'BEGIN{printf "%.1f", a+b}')
+      printf 'cpu %-20s %6s %% of one core\n' "${FTS_NAMES[$i]}" "$pct"
+    fi
+  done
+  printf 'cpu %-20s %6s %% of one core\n' "whole suite" "$total"
+} | tee -a "$REPORT/table1.txt" 2>/dev/null || true
 fts_stop_all
 if [ -f "$REPORT/table1.txt" ]; then
   echo "report: $REPORT (table1.txt, estimates.csv, report.json, *.png)" >&2

@@ -8,8 +8,9 @@
 
 use fts_bringup::monitor::Monitor;
 use fts_bringup::report::FrameImages;
+use fts_msgs::geometry_msgs::PoseWithCovarianceStamped;
 use fts_msgs::image::pixels_from_image;
-use fts_msgs::msg::{DockingState, ObstacleReport};
+use fts_msgs::msg::{DockingState, ObstacleReport, ScanInfo};
 use fts_msgs::nav_msgs::Odometry;
 use fts_msgs::sensor_msgs::Image;
 use fts_node::{NodeParams, Qos};
@@ -74,6 +75,13 @@ fn main() -> ExitCode {
         let odom = node.subscription::<Odometry>("target/odometry", Qos::State)?;
         let docking = node.subscription::<DockingState>("target/docking_state", Qos::State)?;
         let truth = node.subscription::<Odometry>("sim/target_truth", Qos::State)?;
+        // Latency of the pipeline over DDS: from the end of a scan (its mid-scan stamp plus half the
+        // scan duration) to the arrival here of the pose measurement made from it.
+        let measurement =
+            node.subscription::<PoseWithCovarianceStamped>("matching/pose", Qos::State)?;
+        let scan_info = node.subscription::<ScanInfo>("scanner/scan_info", Qos::State)?;
+        let mut half_scan_s = 0.0f64;
+        let mut latency_s: Vec<f64> = Vec::new();
         let obstacles = node.subscription::<ObstacleReport>("obstacles/report", Qos::State)?;
         let range = node.subscription::<Image>("scanner/range", Qos::Sensor)?;
         let refl = node.subscription::<Image>("scanner/reflectance", Qos::Sensor)?;
@@ -99,6 +107,17 @@ fn main() -> ExitCode {
                 m = odom.recv() => monitor.on_estimate(&m),
                 m = docking.recv() => monitor.on_docking_state(&m),
                 m = truth.recv() => { monitor.on_truth(&m); }
+                m = scan_info.recv() => half_scan_s = 0.5 * m.scan_duration_s,
+                m = measurement.recv() => {
+                    let now = std::time::SystemTime::now()
+                        .duration_since(std::time::UNIX_EPOCH)
+                        .map(|d| d.as_secs_f64())
+                        .unwrap_or(0.0);
+                    let l = now - (m.header.stamp.as_secs_f64() + half_scan_s);
+                    if l.is_finite() && l > -1.0 && l < 10.0 {
+                        latency_s.push(l);
+                    }
+                }
                 m = obstacles.recv() => monitor.on_obstacles(&m),
                 m = range.recv() => last_range = Some(m),
                 m = refl.recv() => last_refl = Some(m),
@@ -119,6 +138,13 @@ fn main() -> ExitCode {
             }
         }
         monitor.report.frame = frame;
+        let (med, p99) = fts_bringup::pipeline::median_p99(&latency_s);
+        monitor.report.notes.push(format!(
+            "latency over DDS, end of scan -> pose measurement received: median {:.1} ms, p99 {:.1} ms ({} measurements)",
+            med * 1e3,
+            p99 * 1e3,
+            latency_s.len()
+        ));
         monitor.report.notes.push(format!(
             "run length: {:.1} s wall clock",
             started.elapsed().as_secs_f64()
@@ -137,6 +163,9 @@ fn main() -> ExitCode {
             monitor.report.estimates.len(),
             monitor.report.table1().render()
         );
+        for n in &monitor.report.notes {
+            println!("{n}");
+        }
         monitor.report.write(&dir)?;
         println!("report written to {}", dir.display());
         Ok(())
