@@ -281,7 +281,7 @@ impl Table1Accumulator {
         let mut out = String::new();
         let _ = writeln!(
             out,
-            "{:<20} {:<28} {:>8} {:>12} {:>12} {:>12} {:>8}  {}",
+            "{:<20} {:<28} {:>8} {:>12} {:>12} {:>12} {:>8}  result",
             "quantity",
             "requirement (Table 1)",
             "samples",
@@ -289,7 +289,6 @@ impl Table1Accumulator {
             "RMS error",
             "max error",
             "within",
-            "result"
         );
         for (q, s) in self.stats() {
             let (unit, k) = q.display_unit();
