@@ -245,24 +245,6 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
         .map_err(|e| anyhow::anyhow!("loading the model library {}: {e}", model_dir.display()))?;
     let models = model_matching::prepare_library(&library, &cfg.matching.model_ids)?;
     let matcher = Matcher::new(cfg.matching.clone(), models)?;
-    // TEMP-TUNING (not to be committed)
-    let mut fp = cfg.filter.clone();
-    if let Ok(v) = std::env::var("PK_QL") {
-        fp.linear_accel_noise_mps2_per_sqrt_hz = v.parse()?;
-    }
-    if let Ok(v) = std::env::var("PK_QA") {
-        fp.angular_accel_noise_radps2_per_sqrt_hz = v.parse()?;
-    }
-    if let Ok(v) = std::env::var("PK_ADAPT") {
-        fp.adaptive_measurement_noise = v == "1";
-    }
-    if let Ok(v) = std::env::var("PK_PLATFORM") {
-        fp.platform_frame = v;
-    }
-    let cfg = &PipelineConfig {
-        filter: fp,
-        ..cfg.clone()
-    };
     let mut filter = PoseFilter::new(&cfg.filter)?;
     // The platform attitude as the pose_kalman node gets it: /tf (odom -> base_link per frame) and the
     // static mount base_link -> scanner_optical_frame (/tf_static; one composed transform here).
