@@ -193,9 +193,8 @@ pub struct Counters {
     /// Re-initialisations because a measurement with `odom_from_reference` followed one without, or the
     /// reverse (the filter frame changed).
     pub frame_changes: u64,
-    /// Re-initialisations of a track that was still initialising or coasting when the adaptive noise
-    /// scale went up (its velocity and rate came from overconfident measurements; also in
-    /// `reinitialisations`).
+    /// Re-initialisations of a track that was still initialising when the adaptive noise scale went up
+    /// (its velocity and rate came from overconfident measurements; also in `reinitialisations`).
     pub unconfirmed_reinitialisations: u64,
     /// Changes of the adaptive measurement-covariance scale (see [`Params::adaptive_measurement_noise`]).
     pub noise_scale_changes: u64,
@@ -584,7 +583,7 @@ impl PoseFilter {
                 let pred = self.predict(s, m.stamp_s);
                 match self.update(pred, m) {
                     Ok((mut next, d2, idx)) => {
-                        self.adapt(&mut next, d2, m.stamp_s);
+                        self.adapt(&mut next, d2);
                         (
                             Some(next),
                             Ok(Accepted::Updated {
@@ -599,13 +598,12 @@ impl PoseFilter {
                         // a consistently overconfident stream is otherwise all gated and never learnt.
                         if let Rejection::Gated { mahalanobis_d2, .. } = e {
                             let mut kept = s.clone();
-                            self.adapt(&mut kept, mahalanobis_d2, m.stamp_s);
-                            // A track still initialising or coasting whose velocity and rate came from
+                            self.adapt(&mut kept, mahalanobis_d2);
+                            // A track still initialising whose velocity and rate came from two or three
                             // measurements weighted with a covariance now known to be too small (the
                             // adaptive scale just went up) is started again from this measurement,
                             // rather than coasting on a wrong rate until reinit_timeout_s.
-                            if (kept.accepted_since_init < self.params.tracking_after_measurements
-                                || m.stamp_s - kept.last_accepted_s > self.params.coasting_after_s)
+                            if kept.accepted_since_init < self.params.tracking_after_measurements
                                 && kept.noise_scale > s.noise_scale
                             {
                                 return (
@@ -639,20 +637,18 @@ impl PoseFilter {
     /// below 1, so the filter never trusts a measurement more than its sender does. Limitation: moderate
     /// outliers in more than half of the measurements for a whole window do inflate the scale (the
     /// median's breakdown point).
-    fn adapt(&self, s: &mut State, d2: f64, stamp_s: f64) {
+    fn adapt(&self, s: &mut State, d2: f64) {
         // An innovation too large for any allowed scale to explain (beyond the gate even at
         // max_adaptive_noise_scale) is a gross outlier — a symmetry flip, a wrong match — and is no
         // evidence about the noise level: it is left out, so even a stream of mostly such outliers
         // cannot inflate the covariance.
-        // While the track is unconfirmed (still initialising, or coasting: no measurement accepted for
-        // coasting_after_s) its own velocity and rate may be the cause of the large innovations, so
-        // every distance counts then.
+        // While the track is still initialising it is itself unconfirmed (its velocity and rate may
+        // be the cause of the large innovations), so every distance counts then.
         let limit = self.params.mahalanobis_gate_chi2 * self.params.max_adaptive_noise_scale;
-        let unconfirmed = s.accepted_since_init < self.params.tracking_after_measurements
-            || stamp_s - s.last_accepted_s > self.params.coasting_after_s;
+        let initialising = s.accepted_since_init < self.params.tracking_after_measurements;
         if !self.params.adaptive_measurement_noise
             || !d2.is_finite()
-            || (!unconfirmed && d2 * s.noise_scale > limit)
+            || (!initialising && d2 * s.noise_scale > limit)
         {
             return;
         }
