@@ -8,8 +8,10 @@
 //!
 //! # Layout
 //! Cells are grouped in bricks of 8×8×8 voxels (40 cm at the default 5 cm) stored densely; bricks are
-//! kept in a hash map keyed by brick coordinates (sparse: only observed space is stored). A DDA step is
-//! an array access inside the current brick; the hash is consulted only when a ray enters a new brick.
+//! kept in a hash map keyed by brick coordinates (sparse: only observed space is stored). A DDA step
+//! sets a bit in a local copy of the current brick's 512-bit "crossed this scan" mask; the hash is
+//! consulted only when a ray enters a new brick. After all rays, each marked cell gets its one miss
+//! update in a pass over the marked bricks (cells are read once per scan, not once per ray).
 //!
 //! # Update model (per scan, as OctoMap's `insertPointCloud`)
 //! - Each cell is updated at most once per scan; occupied wins over free within a scan.
@@ -378,6 +380,12 @@ pub struct OccupancyMap {
     /// removed): neighbouring rays cross the same bricks, so most lookups hit it.
     cache_keys: Vec<u64>,
     cache_vals: Vec<u32>,
+    /// Per brick slot: cells a ray of the current scan crossed (bit `i` is cell `i`), all zero
+    /// between scans. Marking a 64-byte mask instead of reading 4 KiB of cells keeps the DDA in L1;
+    /// the miss updates are applied afterwards, brick by brick ([`OccupancyMap::apply_free`]).
+    touched: Vec<[u64; 8]>,
+    /// Slots with a non-zero `touched` mask.
+    touched_slots: Vec<u32>,
 }
 
 const CACHE_SIZE: usize = 4096;
@@ -404,6 +412,8 @@ impl OccupancyMap {
             rays: Vec::new(),
             cache_keys: vec![EMPTY_KEY; CACHE_SIZE],
             cache_vals: vec![0; CACHE_SIZE],
+            touched: Vec::new(),
+            touched_slots: Vec::new(),
         }
     }
 
@@ -532,6 +542,7 @@ impl OccupancyMap {
             }
             None => {
                 self.bricks.push(brick);
+                self.touched.push([0; 8]);
                 self.cells
                     .resize(self.bricks.len() * BRICK_CELLS, Cell::default());
                 (self.bricks.len() - 1) as u32
@@ -661,17 +672,16 @@ impl OccupancyMap {
             origin.y * self.inv_res,
             origin.z * self.inv_res,
         ];
-        let mut decay = (f32::NAN, 1.0);
         for ray in &rays {
             self.clear_ray(
                 o,
                 [ray[0], ray[1], ray[2]],
                 ray[3] * self.inv_res,
                 now,
-                &mut decay,
                 &mut st,
             );
         }
+        self.apply_free(now, &mut st);
         self.rays = rays;
         self.maintain(&mut st);
         Ok(st)
@@ -733,34 +743,27 @@ impl OccupancyMap {
             origin.y * self.inv_res,
             origin.z * self.inv_res,
         ];
-        let mut decay = (f32::NAN, 1.0);
         for ray in &rays {
             self.clear_ray(
                 o,
                 [ray[0], ray[1], ray[2]],
                 ray[3] * self.inv_res,
                 now,
-                &mut decay,
                 &mut st,
             );
         }
+        self.apply_free(now, &mut st);
         self.maintain(&mut st);
         st
     }
 
-    /// Amanatides–Woo traversal in voxel units from `o` along unit `d` for `len` voxels. The cell
-    /// index inside the current brick is stepped incrementally; the brick is looked up only when the
-    /// ray leaves it.
+    /// Amanatides–Woo traversal in voxel units from `o` along unit `d` for `len` voxels, marking
+    /// every crossed cell in the per-scan `touched` masks (the log-odds update is applied once per
+    /// cell by [`OccupancyMap::apply_free`]). The cell index inside the current brick is stepped
+    /// incrementally and the brick's mask is held in a local copy; the brick is looked up only
+    /// when the ray leaves it.
     #[inline]
-    fn clear_ray(
-        &mut self,
-        o: [f32; 3],
-        d: [f32; 3],
-        len: f32,
-        now: f32,
-        decay: &mut (f32, f32),
-        st: &mut InsertStats,
-    ) {
+    fn clear_ray(&mut self, o: [f32; 3], d: [f32; 3], len: f32, now: f32, st: &mut InsertStats) {
         if len <= 0.0 {
             return;
         }
@@ -784,36 +787,16 @@ impl OccupancyMap {
             }
         }
         const STRIDE: [i32; 3] = [1, 8, 64];
-        let cfg = self.cfg;
-        let tau = cfg.decay_time_constant_s;
         let mut lc = [ix[0] & 7, ix[1] & 7, ix[2] & 7];
         let mut li = (lc[0] | (lc[1] << 3) | (lc[2] << 6)) as usize;
-        let mut base: Option<usize> = self.enter_brick(ix, now);
+        let mut slot: Option<usize> = self.enter_brick(ix, now);
+        let mut mask = [0u64; 8];
+        let mut dropped = 0u64;
         loop {
-            match base {
-                Some(b0) => {
-                    let c = &mut self.cells[b0 + li];
-                    if c.t != now {
-                        let l0 = if c.t == 0.0 {
-                            0.0
-                        } else {
-                            if c.t != decay.0 {
-                                let dt = now - c.t;
-                                let f = if dt <= 0.0 || !tau.is_finite() {
-                                    1.0
-                                } else {
-                                    (-dt / tau).exp()
-                                };
-                                *decay = (c.t, f);
-                            }
-                            c.l * decay.1
-                        };
-                        c.l = (l0 + cfg.l_miss).clamp(cfg.l_min, cfg.l_max);
-                        c.t = now;
-                        st.free_updates += 1;
-                    }
-                }
-                None => st.capacity_dropped += 1,
+            if slot.is_some() {
+                mask[li >> 6] |= 1u64 << (li & 63);
+            } else {
+                dropped += 1;
             }
             // Axis of the nearest boundary, selected without branches (the choice is data
             // dependent and would mispredict about half of the time).
@@ -831,9 +814,76 @@ impl OccupancyMap {
             } else {
                 lc[a] = nl & 7;
                 li = (lc[0] | (lc[1] << 3) | (lc[2] << 6)) as usize;
-                base = self.enter_brick(ix, now);
+                if let Some(s) = slot {
+                    self.flush_mask(s, &mut mask);
+                }
+                slot = self.enter_brick(ix, now);
             }
         }
+        if let Some(s) = slot {
+            self.flush_mask(s, &mut mask);
+        }
+        st.capacity_dropped += dropped;
+    }
+
+    /// ORs a ray's marks in brick slot `s` into the scan's mask (and clears `mask`).
+    #[inline]
+    fn flush_mask(&mut self, s: usize, mask: &mut [u64; 8]) {
+        let t = &mut self.touched[s];
+        if *t == [0; 8] {
+            self.touched_slots.push(s as u32);
+        }
+        for (w, m) in t.iter_mut().zip(mask.iter_mut()) {
+            *w |= std::mem::take(m);
+        }
+    }
+
+    /// Applies one miss update to every cell marked in this scan that no hit of this scan updated
+    /// (occupied wins), brick by brick in slot order, and clears the marks.
+    fn apply_free(&mut self, now: f32, st: &mut InsertStats) {
+        let mut slots = std::mem::take(&mut self.touched_slots);
+        slots.sort_unstable();
+        let cfg = self.cfg;
+        let tau = cfg.decay_time_constant_s;
+        // (t, exp(-(now - t) / tau)) of the last decayed cell: most cells were last updated by the
+        // same earlier scan.
+        let mut decay = (f32::NAN, 1.0f32);
+        let mut updates = 0u64;
+        for &s in &slots {
+            let s = s as usize;
+            let marks = std::mem::take(&mut self.touched[s]);
+            let cells = &mut self.cells[s * BRICK_CELLS..(s + 1) * BRICK_CELLS];
+            for (w, mut bits) in marks.into_iter().enumerate() {
+                while bits != 0 {
+                    let i = (w << 6) | bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let c = &mut cells[i];
+                    if c.t == now {
+                        continue;
+                    }
+                    let l0 = if c.t == 0.0 {
+                        0.0
+                    } else {
+                        if c.t != decay.0 {
+                            let dt = now - c.t;
+                            let f = if dt <= 0.0 || !tau.is_finite() {
+                                1.0
+                            } else {
+                                (-dt / tau).exp()
+                            };
+                            decay = (c.t, f);
+                        }
+                        c.l * decay.1
+                    };
+                    c.l = (l0 + cfg.l_miss).clamp(cfg.l_min, cfg.l_max);
+                    c.t = now;
+                    updates += 1;
+                }
+            }
+        }
+        st.free_updates += updates;
+        slots.clear();
+        self.touched_slots = slots;
     }
 
     #[inline]
@@ -844,7 +894,7 @@ impl OccupancyMap {
             ix[2] >> BRICK_SHIFT,
         ])?;
         self.bricks[b as usize].last_seen = now;
-        Some(b as usize * BRICK_CELLS)
+        Some(b as usize)
     }
 
     /// Forgets fully decayed bricks and evicts the least recently observed ones above 90 % of
