@@ -9,7 +9,7 @@ use crate::fit::{SurfaceFit, SurfaceModel};
 use crate::frame::{Cloud, RangeFrame};
 use crate::grow::{Contact, Grouping, contact_is_jump, contacts};
 use nalgebra::{Matrix3, Vector3};
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 
 /// Kind of an edge (the codes of `Edge.msg`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -420,6 +420,7 @@ pub(crate) fn build(
     // Vertices: image windows where three surfaces meet, all three pairs joined by roof edges.
     let rad = params.vertex_window_px as i64;
     let mut junctions: BTreeMap<[u32; 3], Vec<usize>> = BTreeMap::new();
+    let mut v: Vec<u32> = Vec::new();
     for i in 0..h {
         for j in 0..w {
             let p = i * w + j;
@@ -440,22 +441,23 @@ pub(crate) fn build(
             if !boundary {
                 continue;
             }
-            let mut set = BTreeSet::new();
+            // Distinct labels of the window, ascending (a window holds only a few).
+            v.clear();
             for di in -rad..=rad {
                 for dj in -rad..=rad {
                     let (r, c) = (i as i64 + di, j as i64 + dj);
                     if r >= 0 && c >= 0 && (r as usize) < h && (c as usize) < w {
                         let q = labels[r as usize * w + c as usize];
-                        if q != 0 {
-                            set.insert(q);
+                        if q != 0 && !v.contains(&q) {
+                            v.push(q);
                         }
                     }
                 }
             }
-            if set.len() < 3 {
+            if v.len() < 3 {
                 continue;
             }
-            let v: Vec<u32> = set.into_iter().collect();
+            v.sort_unstable();
             for a in 0..v.len() {
                 for b in a + 1..v.len() {
                     for c in b + 1..v.len() {

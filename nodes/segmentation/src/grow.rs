@@ -64,10 +64,18 @@ pub fn contacts(
     max_gap: usize,
 ) -> BTreeMap<(u32, u32), Vec<Contact>> {
     let mut out: BTreeMap<(u32, u32), Vec<Contact>> = BTreeMap::new();
-    let mut scan = |idx: &mut dyn Iterator<Item = usize>, horizontal: bool| {
+    // One scan line (a row or a column): `start + k * stride` for k in 0..len. A plain index
+    // loop (not a boxed iterator) so the compiler sees the strides.
+    // Consecutive contacts are mostly of one pair: they are collected in a run and moved into
+    // the map when the pair changes (per-pair order is unchanged), instead of one map look-up
+    // per contact.
+    let mut run_key = (0u32, 0u32);
+    let mut run: Vec<Contact> = Vec::new();
+    let mut scan = |start: usize, stride: usize, len: usize, horizontal: bool| {
         let mut last: Option<usize> = None;
         let mut gap = 0usize;
-        for p in idx {
+        for k in 0..len {
+            let p = start + k * stride;
             if !valid[p] {
                 last = None;
                 continue;
@@ -88,12 +96,19 @@ pub fn contacts(
                     } else {
                         ((l, lq), p, q)
                     };
-                    out.entry(key).or_default().push(Contact {
+                    let c = Contact {
                         a: a as u32,
                         b: b as u32,
                         gap: gap as u32,
                         horizontal,
-                    });
+                    };
+                    if key != run_key {
+                        if !run.is_empty() {
+                            out.entry(run_key).or_default().append(&mut run);
+                        }
+                        run_key = key;
+                    }
+                    run.push(c);
                 }
             }
             last = Some(p);
@@ -101,10 +116,13 @@ pub fn contacts(
         }
     };
     for i in 0..h {
-        scan(&mut (i * w..(i + 1) * w), true);
+        scan(i * w, 1, w, true);
     }
     for j in 0..w {
-        scan(&mut (0..h).map(|i| i * w + j), false);
+        scan(j, w, h, false);
+    }
+    if !run.is_empty() {
+        out.entry(run_key).or_default().append(&mut run);
     }
     out
 }
@@ -321,12 +339,19 @@ impl Ctx<'_> {
 
 /// Plane-seeded region growing inside `pixels` (a smooth component no single model fits).
 fn split_planes(ctx: &Ctx, pixels: &[u32], member: &mut [u32], tag: u32) -> Vec<Vec<u32>> {
-    let mut order: Vec<u32> = pixels.to_vec();
-    order.sort_by(|&a, &b| {
-        let ra = ctx.local.residual_m2[a as usize] / ctx.local.expected_m2[a as usize];
-        let rb = ctx.local.residual_m2[b as usize] / ctx.local.expected_m2[b as usize];
-        ra.total_cmp(&rb).then(a.cmp(&b))
-    });
+    // Seeds by increasing normalised residual, ties by pixel index: a strict total order, so
+    // the unstable sort of precomputed keys gives exactly the order of a stable sort.
+    let mut keyed: Vec<(f64, u32)> = pixels
+        .iter()
+        .map(|&a| {
+            (
+                ctx.local.residual_m2[a as usize] / ctx.local.expected_m2[a as usize],
+                a,
+            )
+        })
+        .collect();
+    keyed.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+    let order: Vec<u32> = keyed.into_iter().map(|(_, a)| a).collect();
     let cos_tau = ctx.params.grow_normal_angle_rad.cos();
     let k = ctx.params.grow_distance_sigma_factor;
     let mut pieces = Vec::new();
