@@ -57,3 +57,10 @@ model_matching:
     duplicate_pose_distance_m: 0.1
     # Minimum angle of a feature-point triangle in the three-point construction [rad].
     min_triangle_angle_rad: 0.05
+    # Honest pose covariance: the point-fit information counts N / point_fit_correlation_samples
+    # independent range samples (errors are correlated over patches), plus a model-error floor added per
+    # axis: position pose_position_floor_m + pose_position_floor_fraction * range [m], attitude [rad].
+    point_fit_correlation_samples: 2.0
+    pose_position_floor_m: 0.001
+    pose_position_floor_fraction: 0.0
+    pose_attitude_floor_rad: 0.0003

@@ -562,7 +562,8 @@ impl Matcher {
                                         + (refined.translation.vector - pose.translation.vector)
                                             .norm();
                                     pose = refined;
-                                    cov = c;
+                                    // N_eff = N / k independent samples: the information scales by 1/k.
+                                    cov = c * p.point_fit_correlation_samples;
                                     v = v2;
                                     if moved < 1e-6 {
                                         break;
@@ -603,7 +604,7 @@ impl Matcher {
                     model_id: model.id.clone(),
                     score,
                     pose,
-                    covariance: cov,
+                    covariance: honest_covariance(&cov, &pose, p),
                     equivalent_poses: model.equivalent_poses(&pose),
                     correspondences,
                     feature_points: model
@@ -731,4 +732,25 @@ pub fn same_pose(
         .equivalent_poses(b)
         .iter()
         .any(|e| a.rotation.angle_to(&e.rotation) < p.duplicate_pose_angle_rad)
+}
+
+/// The reported covariance: the fit covariance plus the model-error floor
+/// `diag(σp² I₃, σa² I₃)` with `σp = pose_position_floor_m + pose_position_floor_fraction · range`
+/// and `σa = pose_attitude_floor_rad` (errors that do not average out over the samples: mesh chord
+/// error, model mismatch, scan-motion distortion). Independent of the fit, so the sum is a valid
+/// covariance of the total error.
+pub fn honest_covariance(
+    fit: &Matrix6<f64>,
+    pose: &Isometry3<f64>,
+    p: &MatchParams,
+) -> Matrix6<f64> {
+    let range = pose.translation.vector.norm();
+    let sp = p.pose_position_floor_m + p.pose_position_floor_fraction * range;
+    let sa = p.pose_attitude_floor_rad;
+    let mut cov = *fit;
+    for i in 0..3 {
+        cov[(i, i)] += sp * sp;
+        cov[(i + 3, i + 3)] += sa * sa;
+    }
+    cov
 }

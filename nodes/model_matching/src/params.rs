@@ -76,6 +76,22 @@ pub struct MatchParams {
     /// Minimum angle between the edges of a feature-point triangle (three-point construction) [rad].
     /// Default 0.05.
     pub min_triangle_angle_rad: f64,
+    /// Honest covariance: number of verification samples whose range errors are correlated (segmentation
+    /// boundaries, scan-motion distortion, mesh chord error, model mismatch act on patches, not on single
+    /// pixels). The point-to-plane information is divided by it, i.e. the fit counts
+    /// `N_eff = N / point_fit_correlation_samples` independent samples [-, >= 1]. Default 2
+    /// (calibrated with fts_eval together with the floors below, see the README).
+    pub point_fit_correlation_samples: f64,
+    /// Honest covariance: 1-sigma model-error floor on each position axis, added to the fit covariance
+    /// (mesh/model mismatch that no number of samples averages away) [m]. Default 0.001.
+    pub pose_position_floor_m: f64,
+    /// Range-proportional part of the position floor: `pose_position_floor_m +
+    /// pose_position_floor_fraction * range` (scan-motion distortion, beam footprint) [-]. Default 0
+    /// (the simulated scenarios at 5-40 m show no range trend beyond the absolute floor).
+    pub pose_position_floor_fraction: f64,
+    /// Honest covariance: 1-sigma model-error floor on each rotation axis, added to the fit covariance
+    /// [rad]. Default 0.0003 (0.017 deg).
+    pub pose_attitude_floor_rad: f64,
 }
 
 impl Default for MatchParams {
@@ -111,6 +127,10 @@ impl Default for MatchParams {
             duplicate_pose_angle_rad: 0.05,
             duplicate_pose_distance_m: 0.1,
             min_triangle_angle_rad: 0.05,
+            point_fit_correlation_samples: 2.0,
+            pose_position_floor_m: 0.001,
+            pose_position_floor_fraction: 0.0,
+            pose_attitude_floor_rad: 0.0003,
         }
     }
 }
@@ -271,6 +291,21 @@ impl MatchParams {
         pos("duplicate_pose_angle_rad", self.duplicate_pose_angle_rad)?;
         pos("duplicate_pose_distance_m", self.duplicate_pose_distance_m)?;
         pos("min_triangle_angle_rad", self.min_triangle_angle_rad)?;
+        if !(self.point_fit_correlation_samples >= 1.0
+            && self.point_fit_correlation_samples.is_finite())
+        {
+            return Err(ParamError {
+                name: "point_fit_correlation_samples",
+                value: self.point_fit_correlation_samples.to_string(),
+                allowed: ">= 1 and finite",
+            });
+        }
+        nonneg("pose_position_floor_m", self.pose_position_floor_m)?;
+        nonneg(
+            "pose_position_floor_fraction",
+            self.pose_position_floor_fraction,
+        )?;
+        nonneg("pose_attitude_floor_rad", self.pose_attitude_floor_rad)?;
         Ok(())
     }
 
