@@ -8,7 +8,7 @@
 //! simulator's truth. Stage latencies are wall-clock times of each call.
 
 use crate::report::{EstimateRecord, FrameImages, RunReport};
-use crate::table1::{RelativeState, errors};
+use crate::table1::{RelativeState, errors_symmetric, symmetry_group};
 use anyhow::Context as _;
 use fts_msgs::builtin_interfaces::Time;
 use model_matching::convert::{
@@ -244,6 +244,12 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
     let library = fts_models::ModelLibrary::load_dir(model_dir)
         .map_err(|e| anyhow::anyhow!("loading the model library {}: {e}", model_dir.display()))?;
     let models = model_matching::prepare_library(&library, &cfg.matching.model_ids)?;
+    let symmetry = symmetry_group(
+        library
+            .get(&true_model)
+            .map(|m| m.symmetry.as_slice())
+            .unwrap_or(&[]),
+    );
     let matcher = Matcher::new(cfg.matching.clone(), models)?;
     let mut filter = PoseFilter::new(&cfg.filter)?;
     // The platform attitude as the pose_kalman node gets it: /tf (odom -> base_link per frame) and the
@@ -382,7 +388,7 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
         }
         let ts = truth_state(&frame.truth);
         let es = estimate_state(&e);
-        let (range, err) = errors(&es, &ts);
+        let (range, err) = errors_symmetric(&es, &ts, &symmetry);
         let d = e.docking();
         let att_cov = e.pose_covariance();
         let rate_sigma = d

@@ -29,6 +29,13 @@ pub struct EstimateRecord {
     pub truth: [f64; 9],
 }
 
+impl EstimateRecord {
+    /// Whether the filter had converged (status neither `initialising` nor `lost`).
+    pub fn converged(&self) -> bool {
+        !matches!(self.status.as_str(), "initialising" | "lost" | "unknown")
+    }
+}
+
 /// One obstacle-clearance sample.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct ClearanceRecord {
@@ -83,10 +90,15 @@ impl RunReport {
     /// The Table 1 accumulation of the estimates.
     pub fn table1(&self) -> Table1Accumulator {
         let mut acc = Table1Accumulator::new();
-        for e in &self.estimates {
+        for e in self.estimates.iter().filter(|e| e.converged()) {
             acc.add(e.true_range_m, &e.errors);
         }
         acc
+    }
+
+    /// Estimates left out of the statistics because the filter had not converged.
+    pub fn unconverged(&self) -> usize {
+        self.estimates.iter().filter(|e| !e.converged()).count()
     }
 
     /// Writes the report folder: `estimates.csv`, `report.json`, `table1.txt`, `clearance.csv`
@@ -135,7 +147,13 @@ impl RunReport {
         }
         c.flush()?;
         let table = self.table1();
-        let mut text = format!("scenario: {}\n\n{}", self.scenario, table.render());
+        let mut text = format!(
+            "scenario: {}\n{} estimates, {} before convergence left out\n\n{}",
+            self.scenario,
+            self.estimates.len(),
+            self.unconverged(),
+            table.render()
+        );
         for n in &self.notes {
             text.push_str(n);
             text.push('\n');

@@ -16,6 +16,11 @@
 //! differences of Euler angles they stay meaningful at every attitude (±180 deg in every axis,
 //! through pitch ±90 deg). Attitude-rate error is the norm of the body-rate error vector.
 //!
+//! Estimates are evaluated once the filter has converged: samples whose status is
+//! `initialising` or `lost` are recorded in the report but left out of the statistics (their
+//! number is reported). For a symmetric target the truth is the equivalent pose nearest the
+//! estimate ([`errors_symmetric`]).
+//!
 //! A quantity passes when the RMS of error / requirement over its evaluated samples is ≤ 1 (its
 //! RMS error meets the requirement); the report also gives RMS and max errors, the 95th
 //! percentile and the fraction of samples within the requirement.
@@ -168,6 +173,53 @@ pub fn bearing_values(s: &RelativeState) -> [f64; 6] {
         0.0
     };
     [r, rr, az, el, az_rate, el_rate]
+}
+
+/// Closes a set of body-frame symmetry rotations under composition (with the identity), so that
+/// every pose equivalent to the truth is considered; at most 64 elements.
+pub fn symmetry_group(generators: &[UnitQuaternion<f64>]) -> Vec<UnitQuaternion<f64>> {
+    let mut group = vec![UnitQuaternion::identity()];
+    let same = |a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>| a.angle_to(b) < 1e-6;
+    let mut grew = true;
+    while grew && group.len() < 64 {
+        grew = false;
+        let snapshot = group.clone();
+        for a in &snapshot {
+            for g in generators {
+                let c = a * g;
+                if !group.iter().any(|x| same(x, &c)) {
+                    group.push(c);
+                    grew = true;
+                }
+            }
+        }
+    }
+    group
+}
+
+/// Like [`errors`], against the truth pose nearest the estimate among those equivalent under the
+/// target model's symmetry (`truth · S` for S in `symmetry`, e.g. a strut turned end for end):
+/// a symmetric object's pose is only defined up to its symmetry.
+pub fn errors_symmetric(
+    estimate: &RelativeState,
+    truth: &RelativeState,
+    symmetry: &[UnitQuaternion<f64>],
+) -> (f64, [f64; 10]) {
+    let best = symmetry
+        .iter()
+        .map(|s| RelativeState {
+            attitude: truth.attitude * s,
+            body_rate_radps: s.inverse() * truth.body_rate_radps,
+            ..*truth
+        })
+        .min_by(|a, b| {
+            estimate
+                .attitude
+                .angle_to(&a.attitude)
+                .total_cmp(&estimate.attitude.angle_to(&b.attitude))
+        })
+        .unwrap_or(*truth);
+    errors(estimate, &best)
 }
 
 /// The Table 1 errors of `estimate` against `truth`, and the true range they are judged at.
@@ -357,6 +409,26 @@ mod tests {
         let (_, e) = errors(&s(est_q), &s(truth_q));
         assert_relative_eq!(e[6], 0.1f64.to_radians(), epsilon = 1e-12);
         assert!(e[7].abs() < 1e-12 && e[8].abs() < 1e-12);
+    }
+
+    #[test]
+    fn symmetric_truth_is_the_nearest_equivalent() {
+        let flip = UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0);
+        let group = symmetry_group(&[flip]);
+        assert_eq!(group.len(), 2);
+        let s = |q| RelativeState {
+            position_m: Vector3::new(0.0, 0.0, 10.0),
+            velocity_mps: Vector3::zeros(),
+            attitude: q,
+            body_rate_radps: Vector3::new(0.1, 0.0, 0.0),
+        };
+        let truth = s(UnitQuaternion::identity());
+        let mut est = s(flip);
+        est.body_rate_radps = flip.inverse() * truth.body_rate_radps;
+        let (_, e) = errors_symmetric(&est, &truth, &group);
+        assert!(e[6].abs() < 1e-12 && e[9] < 1e-12, "{e:?}");
+        let (_, plain) = errors(&est, &truth);
+        assert!((plain[6].abs() - std::f64::consts::PI).abs() < 1e-9);
     }
 
     #[test]
