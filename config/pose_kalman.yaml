@@ -35,8 +35,9 @@ pose_kalman:
     # target: only the precession of unequal inertias; Table 1's 0.01 deg/s attitude rate with ~0.04 deg
     # single-frame attitude noise needs <= 1.3e-4). Range (0, 10].
     angular_accel_noise_radps2_per_sqrt_hz: 1.0e-4
-    # Initial 1-sigma of the relative velocity per axis [m/s]. Default 0.5. Range (0, 100].
-    initial_velocity_sigma_mps: 0.5
+    # Initial 1-sigma of the relative velocity per axis [m/s]. Default 3 (Table 1 range rate up to
+    # +/-20 ft/s = 6.1 m/s at 2 sigma: a fast first approach is not gated away). Range (0, 100].
+    initial_velocity_sigma_mps: 3.0
     # Initial 1-sigma of the angular rate per axis [rad/s]. Default 0.1. Range (0, 10].
     initial_angular_rate_sigma_radps: 0.1
     # Mahalanobis gate (squared distance, chi-square 6 dof); 22.458 is p = 0.999. Range (0, 1e9].

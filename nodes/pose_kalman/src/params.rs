@@ -82,7 +82,8 @@ pub struct Params {
     /// ≈ 1.19 q^(3/4) (σ_θ² T)^(1/8)); raise it for targets with large angular accelerations (a fast
     /// tumbler of very unequal inertias: up to ~ω²). Range (0, 10].
     pub angular_accel_noise_radps2_per_sqrt_hz: f64,
-    /// 1-sigma of the initial relative velocity, per axis [m/s]. Default 0.5. Range (0, 100].
+    /// 1-sigma of the initial relative velocity, per axis [m/s]. Default 3 (Table 1 range rate up to
+    /// ±20 ft/s = 6.1 m/s at 2σ). Range (0, 100].
     pub initial_velocity_sigma_mps: f64,
     /// 1-sigma of the initial angular rate, per axis [rad/s]. Default 0.1 (~6 deg/s, Table 1's attitude-rate
     /// range). Range (0, 10].
@@ -154,7 +155,7 @@ impl Default for Params {
             ],
             linear_accel_noise_mps2_per_sqrt_hz: 0.002,
             angular_accel_noise_radps2_per_sqrt_hz: 1e-4,
-            initial_velocity_sigma_mps: 0.5,
+            initial_velocity_sigma_mps: 3.0,
             initial_angular_rate_sigma_radps: 0.1,
             mahalanobis_gate_chi2: 22.458,
             measurement_covariance_scale: 1.0,
