@@ -356,7 +356,12 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
                 if let Some(iso) = pm.pose.pose.to_isometry() {
                     let truth = &frame.truth.optical_from_target;
                     let dp = iso.translation.vector - truth.translation.vector;
-                    let dth = (iso.rotation * truth.rotation.inverse()).scaled_axis();
+                    // Against the nearest pose equivalent under the target's symmetry.
+                    let dth = symmetry
+                        .iter()
+                        .map(|s| (iso.rotation * (truth.rotation * s).inverse()).scaled_axis())
+                        .min_by(|a, b| a.norm().total_cmp(&b.norm()))
+                        .unwrap_or_else(|| (iso.rotation * truth.rotation.inverse()).scaled_axis());
                     let e = nalgebra::Vector6::new(dp.x, dp.y, dp.z, dth.x, dth.y, dth.z);
                     let cov = nalgebra::Matrix6::from_row_slice(&pm.pose.covariance);
                     if let Some(inv) = cov.try_inverse() {
