@@ -153,26 +153,15 @@ pub struct RelativeState {
 /// `[range, range rate, azimuth, elevation, azimuth rate, elevation rate]` of a state, with the
 /// bearing convention of `DockingState.msg` (azimuth = atan2(x, z), elevation = atan2(-y, √(x²+z²))).
 pub fn bearing_values(s: &RelativeState) -> [f64; 6] {
-    let p = s.position_m;
-    let v = s.velocity_mps;
-    let r = p.norm();
-    let rr = if r > 0.0 { p.dot(&v) / r } else { 0.0 };
-    let h2 = p.x * p.x + p.z * p.z;
-    let h = h2.sqrt();
-    let az = p.x.atan2(p.z);
-    let el = (-p.y).atan2(h);
-    let az_rate = if h2 > 0.0 {
-        (p.z * v.x - p.x * v.z) / h2
-    } else {
-        0.0
-    };
-    let el_rate = if h > 0.0 && r > 0.0 {
-        let hdot = (p.x * v.x + p.z * v.z) / h;
-        (-h * v.y + p.y * hdot) / (r * r)
-    } else {
-        0.0
-    };
-    [r, rr, az, el, az_rate, el_rate]
+    // The filter's own Table 1 formulas (one definition for estimate and truth alike).
+    let v = pose_kalman::table1_values(
+        &s.position_m,
+        &s.velocity_mps,
+        &s.attitude,
+        &s.body_rate_radps,
+        &UnitQuaternion::identity(),
+    );
+    [v[0], v[1], v[2], v[3], v[4], v[5]]
 }
 
 /// Closes a set of body-frame symmetry rotations under composition (with the identity), so that
