@@ -221,12 +221,20 @@ impl<P: NodeParams> FtsNode<P> {
         resolved
     }
 
+    /// Resolves `name`, applies the QoS overrides for `endpoint` and creates the DDS topic.
     fn topic<M: RosMessage>(
         &mut self,
         name: &str,
-        profile: &ros2_client::QosProfile,
-    ) -> anyhow::Result<(ros2_client::dds::rustdds::Topic, String)> {
+        preset: Qos,
+        endpoint: Endpoint,
+    ) -> anyhow::Result<(
+        ros2_client::dds::rustdds::Topic,
+        ros2_client::QosProfile,
+        String,
+    )> {
         let resolved = self.resolve(name);
+        let profile =
+            qos::apply_overrides(preset.profile(), &resolved, endpoint, &self.qos_overrides);
         let ros_name = Name::parse(&resolved)
             .map_err(|e| anyhow::anyhow!("invalid topic name '{resolved}': {e:?}"))?;
         let topic = self
@@ -234,10 +242,10 @@ impl<P: NodeParams> FtsNode<P> {
             .create_topic(
                 &ros_name,
                 MessageTypeName::new(M::PACKAGE, M::NAME),
-                profile,
+                &profile,
             )
             .with_context(|| format!("creating topic {resolved}"))?;
-        Ok((topic, resolved))
+        Ok((topic, profile, resolved))
     }
 
     /// Creates a publisher on `name` (resolved and remapped) with a QoS preset, overridable by
@@ -247,14 +255,7 @@ impl<P: NodeParams> FtsNode<P> {
         name: &str,
         preset: Qos,
     ) -> anyhow::Result<Publisher<M>> {
-        let resolved = self.resolve(name);
-        let profile = qos::apply_overrides(
-            preset.profile(),
-            &resolved,
-            Endpoint::Publisher,
-            &self.qos_overrides,
-        );
-        let (topic, resolved) = self.topic::<M>(name, &profile)?;
+        let (topic, profile, resolved) = self.topic::<M>(name, preset, Endpoint::Publisher)?;
         let inner = self
             .node
             .create_publisher::<M>(&topic, Some(profile))
@@ -273,14 +274,7 @@ impl<P: NodeParams> FtsNode<P> {
         name: &str,
         preset: Qos,
     ) -> anyhow::Result<Subscription<M>> {
-        let resolved = self.resolve(name);
-        let profile = qos::apply_overrides(
-            preset.profile(),
-            &resolved,
-            Endpoint::Subscription,
-            &self.qos_overrides,
-        );
-        let (topic, resolved) = self.topic::<M>(name, &profile)?;
+        let (topic, profile, resolved) = self.topic::<M>(name, preset, Endpoint::Subscription)?;
         let inner = self
             .node
             .create_subscription::<M>(&topic, Some(profile))
