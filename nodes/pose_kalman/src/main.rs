@@ -12,7 +12,8 @@
 //! Both inputs use the SENSOR preset (best effort), which matches reliable and best-effort publishers alike
 //! (robot_localization's choice); `qos_overrides.<topic>.subscription.reliability` changes it.
 //!
-//! Publishes at `publish_rate_hz` (default 50 Hz) the filter's prediction to the current ROS time:
+//! Publishes at `publish_rate_hz` (default 50 Hz), and at once after every accepted measurement, the
+//! filter's prediction to the current ROS time:
 //! `target/pose` (PoseWithCovarianceStamped), `target/odometry` (nav_msgs/Odometry: pose in
 //! `reference_frame`, twist in `target_frame` axes, the angular part relative to the reference frame), TF
 //! `reference_frame -> target_frame`, and `target/docking_state` (fts_msgs/DockingState, Table 1 with 1σ),
@@ -144,7 +145,38 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
     let mut throttle = Throttle(Default::default());
     let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / params.publish_rate_hz));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    // Outputs go out at publish_rate_hz and also at once after every accepted measurement, so a
+    // new scan's information reaches the users without waiting for the next tick (latency).
+    let mut publish_now = false;
     loop {
+        if std::mem::take(&mut publish_now) {
+            let now = node.now().as_secs_f64();
+            let est = output_estimate(&filter, &platform, &diag, &mut throttle, now);
+            report(&diag, &filter, est.as_ref());
+            let mut publish_errors = Vec::new();
+            if let Err(e) = dock_pub.publish(docking_message(&params, est.as_ref(), now)) {
+                publish_errors.push(e);
+            }
+            if let Some(e) = est.as_ref().filter(|e| e.is_valid()) {
+                if let Err(err) = pose_pub.publish(pose_message(&params, e)) {
+                    publish_errors.push(err);
+                }
+                if let Err(err) = odom_pub.publish(odometry_message(&params, e)) {
+                    publish_errors.push(err);
+                }
+                if let Some(tf) = &tf_pub
+                    && let Err(err) = tf.publish(tf_message(&params, e))
+                {
+                    publish_errors.push(err);
+                }
+            }
+            for e in publish_errors {
+                if throttle.ready("publish") {
+                    tracing::warn!("{e:#}");
+                }
+            }
+            diag.tick("published");
+        }
         tokio::select! {
             _ = tick.tick() => {
                 while pending.front().is_some_and(|(t, _)| t.elapsed() >= wait) {
@@ -153,32 +185,7 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
                         handle(&mut filter, &diag, &mut throttle, "pose", m);
                     }
                 }
-                let now = node.now().as_secs_f64();
-                let est = output_estimate(&filter, &platform, &diag, &mut throttle, now);
-                report(&diag, &filter, est.as_ref());
-                let mut publish_errors = Vec::new();
-                if let Err(e) = dock_pub.publish(docking_message(&params, est.as_ref(), now)) {
-                    publish_errors.push(e);
-                }
-                if let Some(e) = est.as_ref().filter(|e| e.is_valid()) {
-                    if let Err(err) = pose_pub.publish(pose_message(&params, e)) {
-                        publish_errors.push(err);
-                    }
-                    if let Err(err) = odom_pub.publish(odometry_message(&params, e)) {
-                        publish_errors.push(err);
-                    }
-                    if let Some(tf) = &tf_pub
-                        && let Err(err) = tf.publish(tf_message(&params, e))
-                    {
-                        publish_errors.push(err);
-                    }
-                }
-                for e in publish_errors {
-                    if throttle.ready("publish") {
-                        tracing::warn!("{e:#}");
-                    }
-                }
-                diag.tick("published");
+                publish_now = true;
             }
             changed = param_changed(&mut updates) => {
                 let Some(next) = changed else {
@@ -206,13 +213,13 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
                         while pending.len() > 1000 {
                             if let Some((_, m)) = pending.pop_front() {
                                 let m = with_attitude(&params, &filter, &mut platform, &diag, m);
-                                handle(&mut filter, &diag, &mut throttle, "pose", m);
+                                publish_now |= handle(&mut filter, &diag, &mut throttle, "pose", m);
                             }
                         }
                     }
                     meas => {
                         let meas = meas.and_then(|m| with_attitude(&params, &filter, &mut platform, &diag, m));
-                        handle(&mut filter, &diag, &mut throttle, "pose", meas)
+                        publish_now |= handle(&mut filter, &diag, &mut throttle, "pose", meas);
                     }
                 }
             }
@@ -230,7 +237,7 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
                     diag.add("measurements.superseded_by_match", (before - pending.len()) as u64);
                 }
                 let meas = meas.and_then(|m| with_attitude(&params, &filter, &mut platform, &diag, m));
-                handle(&mut filter, &diag, &mut throttle, "match", meas);
+                publish_now |= handle(&mut filter, &diag, &mut throttle, "match", meas);
             }
             m = recv_optional(&tf_sub) => {
                 add_tf(&mut platform, &diag, &m, false);
@@ -431,7 +438,7 @@ fn handle(
     throttle: &mut Throttle,
     source: &'static str,
     meas: Result<PoseMeasurement, (&'static str, String)>,
-) {
+) -> bool {
     let m = match meas {
         Ok(m) => m,
         Err((key, e)) => {
@@ -439,7 +446,7 @@ fn handle(
             if throttle.ready(key) {
                 tracing::warn!("{source}: {e}");
             }
-            return;
+            return false;
         }
     };
     let before = *filter.counters();
@@ -483,9 +490,16 @@ fn handle(
                 },
                 m.stamp_s
             );
+            true
         }
-        Ok(Accepted::Updated { .. }) => diag.tick("measurements.accepted"),
-        Err(Rejection::Duplicate { .. }) => diag.count("measurements.duplicate_stamp"),
+        Ok(Accepted::Updated { .. }) => {
+            diag.tick("measurements.accepted");
+            true
+        }
+        Err(Rejection::Duplicate { .. }) => {
+            diag.count("measurements.duplicate_stamp");
+            false
+        }
         Err(e) => {
             let key = match e {
                 Rejection::Invalid(_) => "rejected.invalid",
@@ -497,6 +511,7 @@ fn handle(
             if throttle.ready(key) {
                 tracing::warn!("{source} at t = {:.3} s: {e}", m.stamp_s);
             }
+            false
         }
     }
 }
