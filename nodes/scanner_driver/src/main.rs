@@ -140,33 +140,51 @@ fn main() -> ExitCode {
             ))?;
         }
         let period = Duration::from_secs_f64(1.0 / p.frame_rate_hz);
-        // A frame is published when its scan has finished: the first at start + scan duration.
+        // Frame k's scan starts at k / frame_rate_hz on the simulator clock and is published when
+        // it has finished: the first at start + scan duration.
         let mut tick = tokio::time::interval_at(
             tokio::time::Instant::now() + Duration::from_secs_f64(scan_duration),
             period,
         );
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-        let mut last_start: Option<f64> = None;
+        // A real scanner's image is complete the moment its scan ends (rows stream out as they are
+        // measured). The simulator renders a whole frame at once, so when the platform attitude
+        // comes from the scenario (not from an Imu still to arrive) it renders frame k + 1 right
+        // after publishing frame k and holds it until its scan has ended: the render time is not
+        // added to the pipeline's latency. With `attitude_source: imu` the frame is rendered after
+        // its scan, once the attitude samples covering it have arrived.
+        let render_ahead = p.attitude_source == "profile";
+        let mut ready: Option<(u64, scanner_driver::sim::Frame)> = None;
+        let mut last_k: Option<u64> = None;
         loop {
             tokio::select! {
                 _ = tick.tick() => {
-                    let t_start = start.elapsed().as_secs_f64() - scan_duration;
-                    if let Some(prev) = last_start {
-                        let skipped = ((t_start - prev) * p.frame_rate_hz).round() as i64 - 1;
-                        if skipped > 0 {
-                            diagnostics.add("frames.skipped_overrun", skipped as u64);
-                        }
-                    }
-                    last_start = Some(t_start);
-                    let t0 = Instant::now();
-                    let frame = match tokio::task::block_in_place(|| backend.acquire(t_start)) {
-                        Ok(f) => f,
-                        Err(e) => {
-                            diagnostics.error("backend", e.to_string());
+                    let scan_end_s = start.elapsed().as_secs_f64();
+                    let k = ((scan_end_s - scan_duration) * p.frame_rate_hz).round().max(0.0) as u64;
+                    if let Some(prev) = last_k {
+                        if k <= prev {
                             continue;
                         }
+                        if k > prev + 1 {
+                            diagnostics.add("frames.skipped_overrun", k - prev - 1);
+                        }
+                    }
+                    last_k = Some(k);
+                    let t_start = k as f64 / p.frame_rate_hz;
+                    let t0 = Instant::now();
+                    let frame = match ready.take() {
+                        Some((kk, f)) if kk == k => f,
+                        _ => match tokio::task::block_in_place(|| backend.acquire(t_start)) {
+                            Ok(f) => {
+                                diagnostics.set("frame_generation_ms", format!("{:.1}", t0.elapsed().as_secs_f64() * 1e3));
+                                f
+                            }
+                            Err(e) => {
+                                diagnostics.error("backend", e.to_string());
+                                continue;
+                            }
+                        },
                     };
-                    diagnostics.set("frame_generation_ms", format!("{:.1}", t0.elapsed().as_secs_f64() * 1e3));
                     let stamp = add(start_ros, frame.stamp_s);
                     let msgs = frame_messages(&frame, stamp, &p.frames, points_pub.is_some());
                     let mut results = vec![
@@ -201,6 +219,15 @@ fn main() -> ExitCode {
                     if !s.attitude_available {
                         diagnostics.warn("attitude.waiting_for_imu", format!("no Imu on {} yet: frames use identity platform attitude", p.imu_topic));
                         diagnostics.count("frames.without_attitude");
+                    }
+                    if render_ahead {
+                        let t0 = Instant::now();
+                        let next = k + 1;
+                        match tokio::task::block_in_place(|| backend.acquire(next as f64 / p.frame_rate_hz)) {
+                            Ok(f) => ready = Some((next, f)),
+                            Err(e) => diagnostics.error("backend", e.to_string()),
+                        }
+                        diagnostics.set("frame_generation_ms", format!("{:.1}", t0.elapsed().as_secs_f64() * 1e3));
                     }
                 }
                 m = async {
