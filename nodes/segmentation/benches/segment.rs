@@ -1,14 +1,19 @@
-//! Segmentation speed: full phases 1 and 2 (states, grouping, fits, feature map) on seeded
-//! synthetic frames of a box in front of a wall plus a strut, at 256x256 and 640x480; and
-//! phase 1 alone at both sizes.
+//! Segmentation speed: full phases 1 and 2 (states, grouping, fits, feature map) and phase 1
+//! alone, on
+//! - a seeded synthetic frame (a box in front of a wall plus a strut) at 256x256 and 640x480;
+//! - a realistic scanner_driver frame (scenario `docking_approach` at t = 300 s: the satellite
+//!   fills most of the view, AMCW noise, platform motion during the scan) at the scanner's
+//!   default 256x256 and at 640x480 over the same field of view.
 #![allow(missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use scanner_driver::scenario::Scenario;
+use scanner_driver::{ScannerParams, Simulator};
 use segmentation::synthetic::{Camera, Primitive, Scene, render};
-use segmentation::{SegmentationParams, frame, local, segment};
+use segmentation::{RangeFrame, SegmentationParams, eval_scanner, frame, local, segment};
 use std::hint::black_box;
 
 fn scene() -> Scene {
@@ -23,24 +28,51 @@ fn scene() -> Scene {
     s
 }
 
+fn synthetic_frame(w: usize, h: usize) -> RangeFrame {
+    let cam = Camera {
+        width: w,
+        height: h,
+        fov_az_rad: 0.7 * w as f64 / h as f64,
+        fov_el_rad: 0.7,
+        ..Camera::default()
+    };
+    render(&scene(), &cam, &mut ChaCha8Rng::seed_from_u64(1)).frame
+}
+
+fn scanner_frame(w: u32, h: u32) -> Option<RangeFrame> {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/scenarios/docking_approach.yaml"
+    );
+    let scenario = Scenario::load(path).ok()?;
+    let sp = ScannerParams {
+        width: w,
+        height: h,
+        ..ScannerParams::default()
+    };
+    let mut sim = Simulator::new(sp, scenario).ok()?;
+    let f = sim.generate(300.0);
+    eval_scanner::range_frame_of(&f).ok().map(|(rf, _)| rf)
+}
+
 fn bench(c: &mut Criterion) {
     let params = SegmentationParams::default();
+    let mut frames: Vec<(String, RangeFrame)> = Vec::new();
     for (w, h) in [(256usize, 256usize), (640, 480)] {
-        let cam = Camera {
-            width: w,
-            height: h,
-            fov_az_rad: 0.7 * w as f64 / h as f64,
-            fov_el_rad: 0.7,
-            ..Camera::default()
-        };
-        let frame_data = render(&scene(), &cam, &mut ChaCha8Rng::seed_from_u64(1)).frame;
-        c.bench_function(&format!("segment_{w}x{h}"), |b| {
-            b.iter(|| segment(black_box(&frame_data), black_box(&params)).map(|s| s.surfaces.len()))
+        frames.push((format!("{w}x{h}"), synthetic_frame(w, h)));
+        match scanner_frame(w as u32, h as u32) {
+            Some(f) => frames.push((format!("scanner_{w}x{h}"), f)),
+            None => eprintln!("scanner frame {w}x{h} could not be rendered; skipped"),
+        }
+    }
+    for (name, frame_data) in &frames {
+        c.bench_function(&format!("segment_{name}"), |b| {
+            b.iter(|| segment(black_box(frame_data), black_box(&params)).map(|s| s.surfaces.len()))
         });
-        c.bench_function(&format!("states_{w}x{h}"), |b| {
+        c.bench_function(&format!("states_{name}"), |b| {
             b.iter(|| {
-                let cloud = frame::back_project(black_box(&frame_data));
-                local::local_fits(&frame_data, &cloud, &params).states.len()
+                let cloud = frame::back_project(black_box(frame_data));
+                local::local_fits(frame_data, &cloud, &params).states.len()
             })
         });
     }

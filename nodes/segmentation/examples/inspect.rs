@@ -1,5 +1,6 @@
 //! Development aid: prints ground truth and segmentation of one scanner_driver frame as ASCII.
-//! `cargo run -p segmentation --example inspect -- SCENARIO TIME`
+//! `cargo run -p segmentation --example inspect -- SCENARIO TIME [LABEL]`; the resolution comes
+//! from the environment (`INSPECT_WIDTH`, `INSPECT_HEIGHT`, default the scanner's).
 use scanner_driver::scenario::Scenario;
 use scanner_driver::{ScannerParams, Simulator};
 use segmentation::SegmentationParams;
@@ -19,7 +20,11 @@ fn main() {
     let Ok(sc) = Scenario::load(&path) else {
         return;
     };
-    let Ok(mut sim) = Simulator::new(ScannerParams::default(), sc) else {
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<u32>().ok());
+    let mut sp = ScannerParams::default();
+    sp.width = env("INSPECT_WIDTH").unwrap_or(sp.width);
+    sp.height = env("INSPECT_HEIGHT").unwrap_or(sp.height);
+    let Ok(mut sim) = Simulator::new(sp, sc) else {
         return;
     };
     for t0 in [150.0, 300.0, 450.0] {

@@ -60,6 +60,20 @@ pub fn truth_plane_normals(frame: &Frame) -> BTreeMap<u16, Vector3<f64>> {
         .collect()
 }
 
+/// Converts a simulated `frame` to the scanner's messages and back into a [`RangeFrame`]
+/// (exactly what the node receives), with the ground-truth labels of `/fts/sim/labels`.
+///
+/// # Errors
+/// Whatever [`RangeFrame::from_messages`] or [`msgs::labels_from_image`] reject.
+pub fn range_frame_of(frame: &Frame) -> Result<(RangeFrame, Vec<u16>), SegmentationError> {
+    let stamp = Time::from_secs_f64(1000.0 + frame.stamp_s);
+    let m = frame_messages(frame, stamp, &FrameParams::default(), false);
+    let range_frame =
+        RangeFrame::from_messages(&m.range, &m.range_sigma, &m.reflectance, &m.scan_info)?;
+    let truth_labels = msgs::labels_from_image(&m.labels, m.range.width, m.range.height)?;
+    Ok((range_frame, truth_labels))
+}
+
 /// Renders nothing itself: converts a simulated `frame` to the scanner's messages, segments it
 /// and scores it at tolerance `t` (faces above `min_fraction` of the image count as large).
 pub fn evaluate_frame(
@@ -68,11 +82,7 @@ pub fn evaluate_frame(
     t: f64,
     min_fraction: f64,
 ) -> Result<EvaluatedFrame, SegmentationError> {
-    let stamp = Time::from_secs_f64(1000.0 + frame.stamp_s);
-    let m = frame_messages(frame, stamp, &FrameParams::default(), false);
-    let range_frame =
-        RangeFrame::from_messages(&m.range, &m.range_sigma, &m.reflectance, &m.scan_info)?;
-    let truth_labels = msgs::labels_from_image(&m.labels, m.range.width, m.range.height)?;
+    let (range_frame, truth_labels) = range_frame_of(frame)?;
     let segmentation = segment(&range_frame, params)?;
     let truth_normals = truth_plane_normals(frame);
     let seg_normals: BTreeMap<u16, Vector3<f64>> = segmentation
