@@ -2,10 +2,16 @@
 //! and prints the paper's Table 1 with achieved errors, stage latencies and per-stage CPU.
 //!
 //! ```text
-//! fts_eval [SCENARIO.yaml ...] [--all] [--duration S] [--seed N] [--report DIR]
+//! fts_eval [SCENARIO.yaml ...] [--all] [--duration S] [--seed N] [--report DIR] [--dds]
 //! ```
 //! Without a scenario it runs `config/scenarios/docking_approach.yaml`; `--all` runs every file
 //! in `config/scenarios/`. `--report DIR` writes one report folder per scenario under DIR.
+//!
+//! `--dds` runs each scenario over DDS instead, to measure the transport too: the node binaries
+//! as separate processes, started by `launch_scripts/demo.sh` (the demo's own launch, with its
+//! `fts_monitor`, private `ROS_DOMAIN_ID` and DDS kept on 127.0.0.1), which prints the same
+//! Table 1, the latency from the end of each scan to each stage's output as received over DDS
+//! (median and p99), and the CPU of every node process. Not deterministic (wall-clock timing).
 
 use anyhow::{Context as _, bail};
 use fts_bringup::pipeline::{PipelineConfig, median_p99, run};
@@ -17,6 +23,7 @@ struct Args {
     duration_s: f64,
     seed: Option<u64>,
     report: Option<PathBuf>,
+    dds: bool,
 }
 
 fn parse() -> anyhow::Result<Args> {
@@ -25,12 +32,14 @@ fn parse() -> anyhow::Result<Args> {
         duration_s: 60.0,
         seed: None,
         report: None,
+        dds: false,
     };
     let mut it = std::env::args().skip(1);
     let mut all = false;
     while let Some(x) = it.next() {
         match x.as_str() {
             "--all" => all = true,
+            "--dds" => a.dds = true,
             "--duration" => {
                 let v = it.next().context("--duration needs seconds")?;
                 a.duration_s = v
@@ -51,7 +60,7 @@ fn parse() -> anyhow::Result<Args> {
             }
             "-h" | "--help" => {
                 println!(
-                    "usage: fts_eval [SCENARIO.yaml ...] [--all] [--duration S] [--seed N] [--report DIR]"
+                    "usage: fts_eval [SCENARIO.yaml ...] [--all] [--duration S] [--seed N] [--report DIR] [--dds]"
                 );
                 std::process::exit(0);
             }
@@ -83,6 +92,16 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    if args.dds {
+        return match run_dds(&args) {
+            Ok(true) => ExitCode::SUCCESS,
+            Ok(false) => ExitCode::FAILURE,
+            Err(e) => {
+                eprintln!("fts_eval: error: {e:#}");
+                ExitCode::from(2)
+            }
+        };
+    }
     let mut failed = false;
     for path in &args.scenarios {
         let mut cfg = PipelineConfig::new(path, 0);
@@ -147,4 +166,57 @@ fn main() -> ExitCode {
     } else {
         ExitCode::SUCCESS
     }
+}
+
+/// `--dds`: every scenario through `launch_scripts/demo.sh` (separate node processes over DDS).
+/// Returns whether every run succeeded.
+fn run_dds(args: &Args) -> anyhow::Result<bool> {
+    if args.seed.is_some() {
+        bail!("--seed applies to the in-process mode; over DDS set scanner_driver's seed in a params file");
+    }
+    let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
+    let script = root.join("launch_scripts/demo.sh");
+    if !script.is_file() {
+        bail!("{} not found", script.display());
+    }
+    // The node binaries beside this one (same profile), built beforehand by the caller or here.
+    let exe = std::env::current_exe().context("locating fts_eval")?;
+    let profile = if exe.components().any(|c| c.as_os_str() == "release") {
+        "release"
+    } else {
+        "debug"
+    };
+    let mut ok = true;
+    for path in &args.scenarios {
+        let scenario = std::fs::canonicalize(path)
+            .with_context(|| format!("scenario {}", path.display()))?;
+        let mut cmd = std::process::Command::new("bash");
+        cmd.arg(&script)
+            .arg("--scenario")
+            .arg(&scenario)
+            .arg("--duration")
+            .arg(format!("{}", args.duration_s))
+            .arg("--profile")
+            .arg(profile);
+        if let Some(dir) = &args.report {
+            let name = path
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("scenario");
+            cmd.arg("--report").arg(dir.join(format!("{name}-dds")));
+        }
+        println!("=== {} over DDS ({} s) ===", path.display(), args.duration_s);
+        let status = cmd
+            .status()
+            .with_context(|| format!("running {}", script.display()))?;
+        if !status.success() {
+            eprintln!(
+                "fts_eval: error: {} over DDS: demo.sh exited with {status}",
+                path.display()
+            );
+            ok = false;
+        }
+        println!();
+    }
+    Ok(ok)
 }

@@ -2,7 +2,8 @@
 //!
 //! Subscribes to the pipeline's outputs and the simulation truth (which only this evaluation
 //! node reads): `/fts/target/odometry`, `/fts/target/docking_state`, `/fts/sim/target_truth`,
-//! `/fts/obstacles/report`, and one frame of `/fts/scanner/range`, `/fts/scanner/reflectance`
+//! `/fts/obstacles/report`, `/fts/segmentation/features` and `/fts/matching/pose` (latency per
+//! stage, from the end of each scan), and one frame of `/fts/scanner/range`, `/fts/scanner/reflectance`
 //! and `/fts/segmentation/labels`. Prints a progress line every `progress_period_s`; after
 //! `duration_s` (or on SIGINT/SIGTERM) prints the Table 1 table and writes the report folder.
 
@@ -10,7 +11,7 @@ use fts_bringup::monitor::Monitor;
 use fts_bringup::report::FrameImages;
 use fts_msgs::geometry_msgs::PoseWithCovarianceStamped;
 use fts_msgs::image::pixels_from_image;
-use fts_msgs::msg::{DockingState, ObstacleReport, ScanInfo};
+use fts_msgs::msg::{DockingState, FeatureMap, ObstacleReport, ScanInfo};
 use fts_msgs::nav_msgs::Odometry;
 use fts_msgs::sensor_msgs::Image;
 use fts_node::{NodeParams, Qos};
@@ -80,8 +81,21 @@ fn main() -> ExitCode {
         let measurement =
             node.subscription::<PoseWithCovarianceStamped>("matching/pose", Qos::State)?;
         let scan_info = node.subscription::<ScanInfo>("scanner/scan_info", Qos::State)?;
+        let features = node.subscription::<FeatureMap>("segmentation/features", Qos::State)?;
         let mut half_scan_s = 0.0f64;
+        // Per stage: end of scan -> feature map, -> pose measurement, -> filtered output that
+        // includes that measurement (docking_state's stamp minus its time since measurement).
+        let mut latency_seg_s: Vec<f64> = Vec::new();
         let mut latency_s: Vec<f64> = Vec::new();
+        let mut latency_filter_s: Vec<f64> = Vec::new();
+        let mut last_filtered_meas_s = f64::NEG_INFINITY;
+        let wall_now = || {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_secs_f64())
+                .unwrap_or(0.0)
+        };
+        let plausible = |l: f64| l.is_finite() && l > -1.0 && l < 10.0;
         let obstacles = node.subscription::<ObstacleReport>("obstacles/report", Qos::State)?;
         let range = node.subscription::<Image>("scanner/range", Qos::Sensor)?;
         let refl = node.subscription::<Image>("scanner/reflectance", Qos::Sensor)?;
@@ -105,16 +119,30 @@ fn main() -> ExitCode {
                 _ = &mut end => break,
                 _ = shutdown.changed() => break,
                 m = odom.recv() => monitor.on_estimate(&m),
-                m = docking.recv() => monitor.on_docking_state(&m),
+                m = docking.recv() => {
+                    if m.valid && m.time_since_measurement_s.is_finite() {
+                        let meas_s = m.header.stamp.as_secs_f64() - m.time_since_measurement_s;
+                        if meas_s > last_filtered_meas_s + 1e-3 {
+                            last_filtered_meas_s = meas_s;
+                            let l = wall_now() - (meas_s + half_scan_s);
+                            if plausible(l) {
+                                latency_filter_s.push(l);
+                            }
+                        }
+                    }
+                    monitor.on_docking_state(&m)
+                }
+                m = features.recv() => {
+                    let l = wall_now() - (m.header.stamp.as_secs_f64() + half_scan_s);
+                    if plausible(l) {
+                        latency_seg_s.push(l);
+                    }
+                }
                 m = truth.recv() => { monitor.on_truth(&m); }
                 m = scan_info.recv() => half_scan_s = 0.5 * m.scan_duration_s,
                 m = measurement.recv() => {
-                    let now = std::time::SystemTime::now()
-                        .duration_since(std::time::UNIX_EPOCH)
-                        .map(|d| d.as_secs_f64())
-                        .unwrap_or(0.0);
-                    let l = now - (m.header.stamp.as_secs_f64() + half_scan_s);
-                    if l.is_finite() && l > -1.0 && l < 10.0 {
+                    let l = wall_now() - (m.header.stamp.as_secs_f64() + half_scan_s);
+                    if plausible(l) {
                         latency_s.push(l);
                     }
                 }
@@ -138,13 +166,19 @@ fn main() -> ExitCode {
             }
         }
         monitor.report.frame = frame;
-        let (med, p99) = fts_bringup::pipeline::median_p99(&latency_s);
-        monitor.report.notes.push(format!(
-            "latency over DDS, end of scan -> pose measurement received: median {:.1} ms, p99 {:.1} ms ({} measurements)",
-            med * 1e3,
-            p99 * 1e3,
-            latency_s.len()
-        ));
+        for (what, v) in [
+            ("feature map (segmentation)", &latency_seg_s),
+            ("pose measurement (model_matching)", &latency_s),
+            ("filtered pose (pose_kalman)", &latency_filter_s),
+        ] {
+            let (med, p99) = fts_bringup::pipeline::median_p99(v);
+            monitor.report.notes.push(format!(
+                "latency over DDS, end of scan -> {what} received: median {:.1} ms, p99 {:.1} ms ({} messages)",
+                med * 1e3,
+                p99 * 1e3,
+                v.len()
+            ));
+        }
         monitor.report.notes.push(format!(
             "run length: {:.1} s wall clock",
             started.elapsed().as_secs_f64()
