@@ -172,7 +172,9 @@ fn main() -> ExitCode {
 /// Returns whether every run succeeded.
 fn run_dds(args: &Args) -> anyhow::Result<bool> {
     if args.seed.is_some() {
-        bail!("--seed applies to the in-process mode; over DDS set scanner_driver's seed in a params file");
+        bail!(
+            "--seed applies to the in-process mode; over DDS set scanner_driver's seed in a params file"
+        );
     }
     let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
     let script = root.join("launch_scripts/demo.sh");
@@ -188,8 +190,8 @@ fn run_dds(args: &Args) -> anyhow::Result<bool> {
     };
     let mut ok = true;
     for path in &args.scenarios {
-        let scenario = std::fs::canonicalize(path)
-            .with_context(|| format!("scenario {}", path.display()))?;
+        let scenario =
+            std::fs::canonicalize(path).with_context(|| format!("scenario {}", path.display()))?;
         let mut cmd = std::process::Command::new("bash");
         cmd.arg(&script)
             .arg("--scenario")
@@ -205,7 +207,11 @@ fn run_dds(args: &Args) -> anyhow::Result<bool> {
                 .unwrap_or("scenario");
             cmd.arg("--report").arg(dir.join(format!("{name}-dds")));
         }
-        println!("=== {} over DDS ({} s) ===", path.display(), args.duration_s);
+        println!(
+            "=== {} over DDS ({} s) ===",
+            path.display(),
+            args.duration_s
+        );
         let status = cmd
             .status()
             .with_context(|| format!("running {}", script.display()))?;
