@@ -6,7 +6,8 @@
 #   --domain ID         ROS_DOMAIN_ID (default: the environment's, else 0)
 #   --params FILE       extra params file for every node (YAML keyed node_name: ros__parameters:,
 #                       or /**:), applied after config/<node>.yaml
-#   --scenario FILE     scenario of scanner_driver (default: its built-in docking approach)
+#   --scenario FILE     scenario of scanner_driver (default: its built-in docking approach); a
+#                       <scenario>.params.yaml beside it is applied to every node (before --params)
 #   --logs DIR          log folder (default logs/<script>-<date>)
 #   --profile P         cargo profile of the binaries: release (default) or debug
 #   --no-build          do not build; fail if a binary is missing
@@ -20,7 +21,7 @@ set -euo pipefail
 FTS_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
 fts_usage() {
-  sed -n '3,17p' "$FTS_ROOT/launch_scripts/lib.sh" | sed 's/^# \{0,1\}//'
+  sed -n '3,18p' "$FTS_ROOT/launch_scripts/lib.sh" | sed 's/^# \{0,1\}//'
 }
 
 fts_die() { echo "$(basename "$0"): error: $*" >&2; exit 2; }
@@ -78,6 +79,8 @@ fts_start() {
   local node="$1"; shift
   local args=(--ros-args -r "__ns:=$FTS_NS")
   [ -f "$FTS_ROOT/config/$node.yaml" ] && args+=(--params-file "$FTS_ROOT/config/$node.yaml")
+  local sp; sp="$(fts_scenario_params)"
+  [ -n "$sp" ] && args+=(--params-file "$sp")
   [ -n "$FTS_PARAMS" ] && args+=(--params-file "$FTS_PARAMS")
   args+=("$@" "${FTS_EXTRA[@]}")
   mkdir -p "$FTS_LOGS"
@@ -124,6 +127,13 @@ fts_supervise() {
     [ "${FTS_FAILED_RC:-1}" = 0 ] || return 1
   fi
   return 0
+}
+
+# The scenario's own params file (<dir>/<stem>.params.yaml), if any.
+fts_scenario_params() {
+  [ -n "$FTS_SCENARIO" ] || return 0
+  local f="${FTS_SCENARIO%.yaml}.params.yaml"
+  if [ -f "$f" ]; then echo "$f"; fi
 }
 
 fts_scenario_args() {

@@ -8,15 +8,20 @@
 # angle = offset + rate t + amplitude sin(2 pi f t + phase) per roll/pitch/yaw.
 # duration_s: scenario time wraps to 0 after it. sun_direction_odom: towards the sun (normalised).
 #
-# hemisphere_sweep: obstacle-avoidance view over a whole hemisphere (the paper asks for bearing close
-# to +-90 deg). Run the node with a hemispherical raster, e.g.
-#   scanner_driver --ros-args -p scenario_file:=config/scenarios/hemisphere_sweep.yaml #     -p fov_azimuth_rad:=3.14159 -p fov_elevation_rad:=3.14159 -p width:=512 -p height:=256
-# Objects all around the front hemisphere: the box satellite off to the left, the strut to the right,
-# the CubeSat overhead, the hex satellite below.
-description: Four objects spread over the front hemisphere of the scanner (run with a +-90 deg raster).
+# hemisphere_sweep: obstacle avoidance over a whole hemisphere (the paper asks for bearing close to
+# +-90 deg). hemisphere_sweep.params.yaml beside this file gives scanner_driver a hemispherical raster
+# (pi x pi rad, 512 x 256); fts_eval and the launch scripts (--scenario) apply it to every node.
+# The target (objects[0], the box satellite) sits 10.6 m off to the left (azimuth -41 deg): Table 1 at a
+# large bearing. A truss strut drifts in from the right at 0.10 m/s towards the right arm, a 3U CubeSat
+# sinks from overhead onto the left forearm at 0.06 m/s, and the hex satellite is far below: the
+# obstacle check must report each approach and raise stop before contact.
+description: Hemispheric raster; the target off to the left; a strut and a CubeSat close on the arms from the right and from above.
 models_dir: ../models
 duration_s: 300
 sun_direction_odom: [0.3, -0.8, 0.5]
+platform:
+  amplitude_rpy_rad: [0.002, 0.002, 0.002]
+  frequency_hz: [0.05, 0.07, 0.03]
 objects:
   - name: box_satellite_left
     model: box_satellite
@@ -30,16 +35,17 @@ objects:
     model: truss_strut
     translation:
       linear:
-        position_m: [3.0, -5.0, 1.5]
-        velocity_m_s: [0.0, 0.01, 0.0]
+        position_m: [1.4, -3.2, 0.1]
+        velocity_m_s: [0.0, 0.10, 0.0]
     attitude:
-      rpy_rad: [0.4, 1.2, 0.0]
-      angular_velocity_rad_s: [0.01, 0.02, 0.0]
+      rpy_rad: [0.0, 0.0, 0.3]
+      angular_velocity_rad_s: [0.0, 0.0, 0.0]
   - name: cubesat_overhead
     model: cubesat_3u
     translation:
       linear:
-        position_m: [1.6, 0.3, 3.5]
+        position_m: [1.3, 0.3, 1.9]
+        velocity_m_s: [0.0, 0.0, -0.06]
     attitude:
       angular_velocity_rad_s: [0.05, 0.0, 0.02]
   - name: hex_satellite_below

@@ -6,6 +6,8 @@
 #![warn(missing_docs)]
 
 pub mod monitor;
+pub mod node_params;
+pub mod obstacle_eval;
 pub mod pipeline;
 pub mod report;
 pub mod table1;

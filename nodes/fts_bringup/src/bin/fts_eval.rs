@@ -2,10 +2,21 @@
 //! and prints the paper's Table 1 with achieved errors, stage latencies and per-stage CPU.
 //!
 //! ```text
-//! fts_eval [SCENARIO.yaml ...] [--all] [--duration S] [--seed N] [--report DIR] [--dds]
+//! fts_eval [SCENARIO.yaml ...] [--all] [--duration S] [--seed N] [--report DIR]
+//!          [--params FILE]... [--obstacles] [--dds]
 //! ```
 //! Without a scenario it runs `config/scenarios/docking_approach.yaml`; `--all` runs every file
 //! in `config/scenarios/`. `--report DIR` writes one report folder per scenario under DIR.
+//!
+//! Each stage runs with the parameters its node would get from the launch scripts: its
+//! `config/<node>.yaml`, then the scenario's `<scenario>.params.yaml` when there is one (e.g.
+//! `hemisphere_sweep.params.yaml`: a hemispheric raster), then every `--params FILE` (ROS 2
+//! params files, `node_name: ros__parameters:` or `/**:`).
+//!
+//! Scenarios with objects besides the target (and every scenario with `--obstacles`) also run
+//! the obstacle evaluation ([`fts_bringup::obstacle_eval`]): the obstacle_avoidance library on
+//! the same frames, its reported clearance against the exact clearance of the arm to the
+//! scenario's objects, stop before contact, false and missed stops, insertion and check times.
 //!
 //! `--dds` runs each scenario over DDS instead, to measure the transport too: the node binaries
 //! as separate processes, started by `launch_scripts/demo.sh` (the demo's own launch, with its
@@ -14,6 +25,8 @@
 //! (median and p99), and the CPU of every node process. Not deterministic (wall-clock timing).
 
 use anyhow::{Context as _, bail};
+use fts_bringup::node_params::{self, ParamsFiles};
+use fts_bringup::obstacle_eval;
 use fts_bringup::pipeline::{PipelineConfig, median_p99, run};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -24,6 +37,8 @@ struct Args {
     seed: Option<u64>,
     report: Option<PathBuf>,
     dds: bool,
+    params: Vec<PathBuf>,
+    obstacles: bool,
 }
 
 fn parse() -> anyhow::Result<Args> {
@@ -33,6 +48,8 @@ fn parse() -> anyhow::Result<Args> {
         seed: None,
         report: None,
         dds: false,
+        params: Vec::new(),
+        obstacles: false,
     };
     let mut it = std::env::args().skip(1);
     let mut all = false;
@@ -40,6 +57,14 @@ fn parse() -> anyhow::Result<Args> {
         match x.as_str() {
             "--all" => all = true,
             "--dds" => a.dds = true,
+            "--obstacles" => a.obstacles = true,
+            "--params" => {
+                let f = PathBuf::from(it.next().context("--params needs a file")?);
+                if !f.is_file() {
+                    bail!("--params {}: no such file", f.display());
+                }
+                a.params.push(f);
+            }
             "--duration" => {
                 let v = it.next().context("--duration needs seconds")?;
                 a.duration_s = v
@@ -60,7 +85,7 @@ fn parse() -> anyhow::Result<Args> {
             }
             "-h" | "--help" => {
                 println!(
-                    "usage: fts_eval [SCENARIO.yaml ...] [--all] [--duration S] [--seed N] [--report DIR] [--dds]"
+                    "usage: fts_eval [SCENARIO.yaml ...] [--all] [--duration S] [--seed N] [--report DIR] [--params FILE]... [--obstacles] [--dds]"
                 );
                 std::process::exit(0);
             }
@@ -72,7 +97,10 @@ fn parse() -> anyhow::Result<Args> {
         let mut v: Vec<PathBuf> = std::fs::read_dir("config/scenarios")
             .context("reading config/scenarios (run from the repository root)")?
             .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|x| x == "yaml"))
+            .filter(|p| {
+                p.extension().is_some_and(|x| x == "yaml")
+                    && !p.to_string_lossy().ends_with(".params.yaml")
+            })
             .collect();
         v.sort();
         a.scenarios.extend(v);
@@ -105,6 +133,18 @@ fn main() -> ExitCode {
     let mut failed = false;
     for path in &args.scenarios {
         let mut cfg = PipelineConfig::new(path, 0);
+        let files = ParamsFiles::for_scenario(&root(), path, &args.params);
+        let loaded = (|| -> anyhow::Result<()> {
+            cfg.scanner = node_params::load(&files, "scanner_driver")?;
+            cfg.segmentation = node_params::load(&files, "segmentation")?;
+            cfg.matching = node_params::load(&files, "model_matching")?;
+            cfg.filter = node_params::load(&files, "pose_kalman")?;
+            Ok(())
+        })();
+        if let Err(e) = loaded {
+            eprintln!("fts_eval: error: {}: {e:#}", path.display());
+            return ExitCode::from(2);
+        }
         if let Some(s) = args.seed {
             cfg.scanner.seed = s;
         }
@@ -112,7 +152,7 @@ fn main() -> ExitCode {
         cfg.capture_frame = cfg.frames / 2;
         let t0 = std::time::Instant::now();
         match run(&cfg) {
-            Ok(r) => {
+            Ok(mut r) => {
                 let wall = t0.elapsed().as_secs_f64();
                 println!(
                     "=== {} ({} frames, {:.1} s simulated, {:.1} s wall) ===",
@@ -139,6 +179,39 @@ fn main() -> ExitCode {
                         100.0 * cpu / sim_s,
                         median_p99(v).0 * 1e3
                     );
+                }
+                match obstacle_eval::has_obstacles(path) {
+                    Ok(has) if has || args.obstacles => {
+                        let ocfg = node_params::load(&files, "obstacle_avoidance").map(|o| {
+                            obstacle_eval::ObstacleEvalConfig {
+                                scenario: path.clone(),
+                                frames: cfg.frames,
+                                scanner: cfg.scanner.clone(),
+                                obstacles: o,
+                                root: root(),
+                            }
+                        });
+                        match ocfg
+                            .map_err(anyhow::Error::from)
+                            .and_then(|c| obstacle_eval::run_obstacles(&c))
+                        {
+                            Ok(o) => {
+                                for l in o.lines() {
+                                    println!("{l}");
+                                }
+                                r.report.notes.extend(o.lines());
+                            }
+                            Err(e) => {
+                                eprintln!("fts_eval: error: {} (obstacles): {e:#}", path.display());
+                                failed = true;
+                            }
+                        }
+                    }
+                    Ok(_) => {}
+                    Err(e) => {
+                        eprintln!("fts_eval: error: {e:#}");
+                        failed = true;
+                    }
                 }
                 if let Some(dir) = &args.report {
                     let name = path
@@ -176,8 +249,7 @@ fn run_dds(args: &Args) -> anyhow::Result<bool> {
             "--seed applies to the in-process mode; over DDS set scanner_driver's seed in a params file"
         );
     }
-    let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
-    let script = root.join("launch_scripts/demo.sh");
+    let script = root().join("launch_scripts/demo.sh");
     if !script.is_file() {
         bail!("{} not found", script.display());
     }
@@ -207,6 +279,13 @@ fn run_dds(args: &Args) -> anyhow::Result<bool> {
                 .unwrap_or("scenario");
             cmd.arg("--report").arg(dir.join(format!("{name}-dds")));
         }
+        match args.params.as_slice() {
+            [] => {}
+            [one] => {
+                cmd.arg("--params").arg(one);
+            }
+            _ => bail!("--dds takes at most one --params file (the launch scripts' --params)"),
+        }
         println!(
             "=== {} over DDS ({} s) ===",
             path.display(),
@@ -225,4 +304,9 @@ fn run_dds(args: &Args) -> anyhow::Result<bool> {
         println!();
     }
     Ok(ok)
+}
+
+/// The repository root (holds `config/` and `launch_scripts/`).
+fn root() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
 }
