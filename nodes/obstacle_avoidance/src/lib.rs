@@ -77,6 +77,8 @@ fn add(a: &mut InsertStats, b: &InsertStats) {
     a.occupied_updates += b.occupied_updates;
     a.free_updates += b.free_updates;
     a.capacity_dropped += b.capacity_dropped;
+    a.cells_walked += b.cells_walked;
+    a.bricks_skipped += b.bricks_skipped;
     a.bricks_evicted += b.bricks_evicted;
     a.bricks_forgotten += b.bricks_forgotten;
 }

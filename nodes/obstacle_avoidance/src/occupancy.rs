@@ -42,6 +42,11 @@ use crate::robot::{Iso32, RobotModel};
 pub const BRICK: i32 = 8;
 const BRICK_SHIFT: i32 = 3;
 const BRICK_CELLS: usize = 512;
+/// Fixed-point scale of the ray parameter in the traversal (voxels × 2^32): integer additions
+/// are exact, so a face's crossing computed as `t + k·Δt` equals the one reached by k steps.
+const T_SCALE: f64 = 4_294_967_296.0;
+/// A boundary that is never reached (rays are capped at half of it).
+const T_NEVER: u64 = 1 << 62;
 
 /// Occupancy update parameters (log-odds form). Build with [`OccupancyConfig::from_probabilities`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -287,6 +292,10 @@ pub struct InsertStats {
     pub free_updates: u64,
     /// Cell updates lost because the map was full.
     pub capacity_dropped: u64,
+    /// Cells walked by the voxel traversal (one per ray and crossed cell, outside skipped bricks).
+    pub cells_walked: u64,
+    /// Bricks a ray crossed without walking them (every cell already marked in this scan).
+    pub bricks_skipped: u64,
     /// Bricks evicted after the scan to respect `max_bricks`.
     pub bricks_evicted: u64,
     /// Bricks forgotten by decay after the scan.
@@ -386,6 +395,8 @@ pub struct OccupancyMap {
     touched: Vec<[u64; 8]>,
     /// Slots with a non-zero `touched` mask.
     touched_slots: Vec<u32>,
+    /// Skip bricks whose `touched` mask is full (always on; off only to test that it is exact).
+    skip_full_bricks: bool,
 }
 
 const CACHE_SIZE: usize = 4096;
@@ -414,6 +425,7 @@ impl OccupancyMap {
             cache_vals: vec![0; CACHE_SIZE],
             touched: Vec::new(),
             touched_slots: Vec::new(),
+            skip_full_bricks: true,
         }
     }
 
@@ -579,8 +591,10 @@ impl OccupancyMap {
             .iter()
             .map(|a| (a.sin() as f32, a.cos() as f32))
             .unzip();
+        // One ray per pixel (length 0: nothing to clear), cleared in coarse-to-fine order below.
         let mut rays = std::mem::take(&mut self.rays);
         rays.clear();
+        rays.resize(scan.width * scan.height, [0.0; 4]);
         let hit_norm = res / (2.0 * std::f32::consts::PI).sqrt();
         let rows: Vec<(f32, f32, Matrix3<f32>)> = (0..scan.height)
             .map(|row| {
@@ -619,14 +633,14 @@ impl OccupancyMap {
                         let d = m * d_opt;
                         if r > cfg.max_integration_range_m {
                             st.beyond_range += 1;
-                            rays.push([d.x, d.y, d.z, cfg.max_integration_range_m]);
+                            rays[k] = [d.x, d.y, d.z, cfg.max_integration_range_m];
                             continue;
                         }
                         let p = origin + d * r;
                         let clear = (r - cfg.clearing_sigma_factor * sigma - 0.5 * res).max(0.0);
                         if filter.contains(&p) {
                             st.self_filtered += 1;
-                            rays.push([d.x, d.y, d.z, clear]);
+                            rays[k] = [d.x, d.y, d.z, clear];
                             continue;
                         }
                         st.hits += 1;
@@ -647,7 +661,7 @@ impl OccupancyMap {
                                 {
                                     let c = self.cells[b as usize * BRICK_CELLS + local(v)];
                                     if c.t == now {
-                                        rays.push([d.x, d.y, d.z, clear]);
+                                        rays[k] = [d.x, d.y, d.z, clear];
                                         continue;
                                     }
                                     l_new = (self.decayed(&c, now) + w * cfg.l_hit)
@@ -662,7 +676,7 @@ impl OccupancyMap {
                             }
                             None => st.capacity_dropped += 1,
                         }
-                        rays.push([d.x, d.y, d.z, clear]);
+                        rays[k] = [d.x, d.y, d.z, clear];
                     }
                 }
             }
@@ -672,14 +686,31 @@ impl OccupancyMap {
             origin.y * self.inv_res,
             origin.z * self.inv_res,
         ];
-        for ray in &rays {
-            self.clear_ray(
-                o,
-                [ray[0], ray[1], ray[2]],
-                ray[3] * self.inv_res,
-                now,
-                &mut st,
-            );
+        // Coarse to fine (every 8th pixel of every 8th row first, then 4th, 2nd, all): the sparse
+        // early rays mark most cells of the bricks they share with their neighbours, so the later
+        // (dense) rays find those bricks full and skip them. The union, hence the map, does not
+        // depend on the order.
+        for stride in [8, 4, 2, 1] {
+            for tr in (0..scan.height).step_by(TILE) {
+                for tc in (0..scan.width).step_by(TILE) {
+                    for row in (tr..(tr + TILE).min(scan.height)).step_by(stride) {
+                        let coarser_row = row % (2 * stride) == 0;
+                        for col in (tc..(tc + TILE).min(scan.width)).step_by(stride) {
+                            if stride < 8 && coarser_row && col % (2 * stride) == 0 {
+                                continue;
+                            }
+                            let ray = rays[row * scan.width + col];
+                            self.clear_ray(
+                                o,
+                                [ray[0], ray[1], ray[2]],
+                                ray[3] * self.inv_res,
+                                now,
+                                &mut st,
+                            );
+                        }
+                    }
+                }
+            }
         }
         self.apply_free(now, &mut st);
         self.rays = rays;
@@ -758,83 +789,186 @@ impl OccupancyMap {
     }
 
     /// Amanatides–Woo traversal in voxel units from `o` along unit `d` for `len` voxels, marking
-    /// every crossed cell in the per-scan `touched` masks (the log-odds update is applied once per
-    /// cell by [`OccupancyMap::apply_free`]). The cell index inside the current brick is stepped
-    /// incrementally and the brick's mask is held in a local copy; the brick is looked up only
-    /// when the ray leaves it.
+    /// every crossed cell (every cell whose entry parameter is below `len`) in the per-scan
+    /// `touched` masks; the log-odds update is applied once per cell by
+    /// [`OccupancyMap::apply_free`].
+    ///
+    /// # Performance
+    /// - The ray parameter is fixed point ([`T_SCALE`]): the loop-carried state is three integer
+    ///   boundary times and the cell's index inside its brick, all in registers; the axis is
+    ///   selected without branches (the choice is data dependent and would mispredict).
+    /// - The inner loop runs to the earlier of the ray's end and the brick's exit (the first face
+    ///   crossing, `tb`); the brick lookup, the mask flush and the exit times are updated only
+    ///   when the ray leaves a brick.
+    /// - A brick whose per-scan mask is already full (every one of its 512 cells crossed by an
+    ///   earlier ray of this scan) is skipped: the state at its exit face is computed directly
+    ///   (at most 7 crossings per axis). Exact: the cells it would have marked are marked.
     #[inline]
     fn clear_ray(&mut self, o: [f32; 3], d: [f32; 3], len: f32, now: f32, st: &mut InsertStats) {
-        if len <= 0.0 {
+        if len.is_nan() || len <= 0.0 {
             return;
         }
-        let mut ix = [
-            o[0].floor() as i32,
-            o[1].floor() as i32,
-            o[2].floor() as i32,
-        ];
-        let mut step = [0i32; 3];
-        let mut tmax = [f32::INFINITY; 3];
-        let mut tdelta = [f32::INFINITY; 3];
+        let len_t = (f64::from(len) * T_SCALE).min((T_NEVER / 2) as f64) as u64;
+        let mut bk = [0i32; 3];
+        let mut l = [0i32; 3];
+        // Next boundary crossing, crossing spacing and crossing of the brick's exit face per axis.
+        let mut t = [T_NEVER; 3];
+        let mut dt = [T_NEVER; 3];
+        let mut tb = [T_NEVER; 3];
+        let mut s = [0i32; 3];
         for a in 0..3 {
-            if d[a] > 1e-9 {
-                step[a] = 1;
-                tdelta[a] = 1.0 / d[a];
-                tmax[a] = ((ix[a] + 1) as f32 - o[a]) / d[a];
-            } else if d[a] < -1e-9 {
-                step[a] = -1;
-                tdelta[a] = -1.0 / d[a];
-                tmax[a] = (ix[a] as f32 - o[a]) / d[a];
+            let oa = f64::from(o[a]);
+            let ix = oa.floor() as i32;
+            bk[a] = ix >> BRICK_SHIFT;
+            l[a] = ix & (BRICK - 1);
+            let da = f64::from(d[a]);
+            if da.abs() > 1e-9 {
+                let inv = T_SCALE / da.abs();
+                let (frac, to_face) = if da > 0.0 {
+                    (f64::from(ix + 1) - oa, BRICK - 1 - l[a])
+                } else {
+                    (oa - f64::from(ix), l[a])
+                };
+                s[a] = if da > 0.0 { 1 } else { -1 };
+                dt[a] = inv.min(T_NEVER as f64) as u64;
+                t[a] = (frac * inv).min(T_NEVER as f64) as u64;
+                tb[a] = t[a]
+                    .saturating_add(dt[a].saturating_mul(to_face as u64))
+                    .min(T_NEVER);
             }
         }
-        const STRIDE: [i32; 3] = [1, 8, 64];
-        let mut lc = [ix[0] & 7, ix[1] & 7, ix[2] & 7];
-        let mut li = (lc[0] | (lc[1] << 3) | (lc[2] << 6)) as usize;
-        let mut slot: Option<usize> = self.enter_brick(ix, now);
+        let stride = [s[0], s[1] * BRICK, s[2] * BRICK * BRICK];
+        let mut li = l[0] | (l[1] << BRICK_SHIFT) | (l[2] << (2 * BRICK_SHIFT));
+        let mut slot = self.enter_brick(bk, now);
         let mut mask = [0u64; 8];
+        let mut steps = 0u64;
+        let mut walked = 0u64;
+        let mut skipped = 0u64;
         let mut dropped = 0u64;
-        loop {
-            if slot.is_some() {
-                mask[li >> 6] |= 1u64 << (li & 63);
-            } else {
-                dropped += 1;
-            }
-            // Axis of the nearest boundary, selected without branches (the choice is data
-            // dependent and would mispredict about half of the time).
-            let a01 = usize::from(tmax[1] < tmax[0]);
-            let a = if tmax[2] < tmax[a01] { 2 } else { a01 };
-            if tmax[a] >= len {
-                break;
-            }
-            ix[a] += step[a];
-            tmax[a] += tdelta[a];
-            let nl = lc[a] + step[a];
-            if (0..BRICK).contains(&nl) {
-                lc[a] = nl;
-                li = (li as i32 + step[a] * STRIDE[a]) as usize;
-            } else {
-                lc[a] = nl & 7;
-                li = (lc[0] | (lc[1] << 3) | (lc[2] << 6)) as usize;
-                if let Some(s) = slot {
-                    self.flush_mask(s, &mut mask);
+        'ray: loop {
+            let texit = tb[0].min(tb[1]).min(tb[2]);
+            if self.skip_full_bricks
+                && slot.is_some_and(|sl| self.touched[sl].iter().all(|&w| w == u64::MAX))
+            {
+                skipped += 1;
+                if texit >= len_t {
+                    break 'ray;
                 }
-                slot = self.enter_brick(ix, now);
+                // Leave through face `a` (the lowest axis on a tie, as the DDA steps it first);
+                // other axes take their crossings before the exit (at the exit too if lower).
+                let a = if tb[0] == texit {
+                    0
+                } else if tb[1] == texit {
+                    1
+                } else {
+                    2
+                };
+                for b in 0..3 {
+                    if b == a {
+                        continue;
+                    }
+                    while t[b] < texit || (b < a && t[b] == texit) {
+                        t[b] += dt[b];
+                        li += stride[b];
+                    }
+                }
+                // The face crossing is the last of axis `a` in the brick (`tb` was computed as
+                // `t + k·Δt`, exactly what k steps give).
+                t[a] = texit + dt[a];
+                li = with_local(li, a, if s[a] > 0 { 0 } else { BRICK - 1 });
+                bk[a] += s[a];
+                tb[a] = tb[a]
+                    .saturating_add(dt[a].saturating_mul(BRICK as u64))
+                    .min(T_NEVER);
+                slot = self.enter_brick(bk, now);
+                continue 'ray;
             }
+            let tend = texit.min(len_t);
+            let [mut tx, mut ty, mut tz] = t;
+            let [dx, dy, dz] = dt;
+            let mut n = 0u64;
+            loop {
+                mask[(li >> 6) as usize & 7] |= 1u64 << (li & 63);
+                n += 1;
+                let cx = tx <= ty && tx <= tz;
+                let cy = !cx && ty <= tz;
+                let tmin = if cx {
+                    tx
+                } else if cy {
+                    ty
+                } else {
+                    tz
+                };
+                if tmin >= tend {
+                    break;
+                }
+                let (mx, my) = (u64::from(cx).wrapping_neg(), u64::from(cy).wrapping_neg());
+                let mz = !(mx | my);
+                tx += dx & mx;
+                ty += dy & my;
+                tz += dz & mz;
+                li += (stride[0] & mx as i32) + (stride[1] & my as i32) + (stride[2] & mz as i32);
+            }
+            steps += n;
+            t = [tx, ty, tz];
+            let a = if tx <= ty && tx <= tz {
+                0
+            } else if ty <= tz {
+                1
+            } else {
+                2
+            };
+            if t[a] >= len_t {
+                break 'ray;
+            }
+            t[a] += dt[a];
+            let la = ((li >> (BRICK_SHIFT * a as i32)) & (BRICK - 1)) + s[a];
+            if (0..BRICK).contains(&la) {
+                // A step inside the brick at the exit time of another axis (a tie).
+                li += stride[a];
+                continue 'ray;
+            }
+            self.flush_mask(slot, &mut mask, steps, &mut walked, &mut dropped);
+            steps = 0;
+            li = with_local(li, a, la & (BRICK - 1));
+            bk[a] += s[a];
+            tb[a] = tb[a]
+                .saturating_add(dt[a].saturating_mul(BRICK as u64))
+                .min(T_NEVER);
+            slot = self.enter_brick(bk, now);
         }
-        if let Some(s) = slot {
-            self.flush_mask(s, &mut mask);
-        }
+        self.flush_mask(slot, &mut mask, steps, &mut walked, &mut dropped);
+        st.cells_walked += walked;
+        st.bricks_skipped += skipped;
         st.capacity_dropped += dropped;
     }
 
-    /// ORs a ray's marks in brick slot `s` into the scan's mask (and clears `mask`).
+    /// ORs a ray's marks in brick slot `slot` into the scan's mask and clears `mask`; `steps`
+    /// cells were walked in the brick (lost if the brick could not be stored).
     #[inline]
-    fn flush_mask(&mut self, s: usize, mask: &mut [u64; 8]) {
-        let t = &mut self.touched[s];
-        if *t == [0; 8] {
-            self.touched_slots.push(s as u32);
-        }
-        for (w, m) in t.iter_mut().zip(mask.iter_mut()) {
-            *w |= std::mem::take(m);
+    fn flush_mask(
+        &mut self,
+        slot: Option<usize>,
+        mask: &mut [u64; 8],
+        steps: u64,
+        walked: &mut u64,
+        dropped: &mut u64,
+    ) {
+        *walked += steps;
+        match slot {
+            Some(s) => {
+                let t = &mut self.touched[s];
+                if t.iter().all(|&w| w == 0) && steps > 0 {
+                    self.touched_slots.push(s as u32);
+                }
+                for (w, m) in t.iter_mut().zip(mask.iter_mut()) {
+                    *w |= std::mem::take(m);
+                }
+            }
+            None => {
+                *dropped += steps;
+                *mask = [0; 8];
+            }
         }
     }
 
@@ -887,12 +1021,8 @@ impl OccupancyMap {
     }
 
     #[inline]
-    fn enter_brick(&mut self, ix: [i32; 3], now: f32) -> Option<usize> {
-        let b = self.brick_mut([
-            ix[0] >> BRICK_SHIFT,
-            ix[1] >> BRICK_SHIFT,
-            ix[2] >> BRICK_SHIFT,
-        ])?;
+    fn enter_brick(&mut self, bk: [i32; 3], now: f32) -> Option<usize> {
+        let b = self.brick_mut(bk)?;
         self.bricks[b as usize].last_seen = now;
         Some(b as usize)
     }
@@ -1068,7 +1198,74 @@ impl BrickView<'_> {
     }
 }
 
+/// Brick-local cell index `li` with its coordinate along axis `a` replaced by `c`.
+#[inline]
+fn with_local(li: i32, a: usize, c: i32) -> i32 {
+    let sh = BRICK_SHIFT * a as i32;
+    (li & !((BRICK - 1) << sh)) | (c << sh)
+}
+
 #[inline]
 fn local(v: [i32; 3]) -> usize {
     ((v[0] & 7) | ((v[1] & 7) << 3) | ((v[2] & 7) << 6)) as usize
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Skipping full bricks is exact: a dense fan of rays (which fills bricks, so later rays skip
+    /// them) leaves the same cells in the same state as the plain voxel walk.
+    #[test]
+    fn skipping_full_bricks_is_exact() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut skipping_trials = 0;
+        for trial in 0..20 {
+            let o = Point3::new(
+                rng.random_range(-1.0f32..1.0),
+                rng.random_range(-1.0f32..1.0),
+                rng.random_range(-1.0f32..1.0),
+            );
+            let axis = Vector3::new(
+                rng.random_range(-1.0f32..1.0),
+                rng.random_range(-1.0f32..1.0),
+                rng.random_range(-1.0f32..1.0),
+            )
+            .normalize();
+            let pts: Vec<Point3<f32>> = (0..4000)
+                .map(|_| {
+                    let d = (axis
+                        + Vector3::new(
+                            rng.random_range(-0.5f32..0.5),
+                            rng.random_range(-0.5f32..0.5),
+                            rng.random_range(-0.5f32..0.5),
+                        ))
+                    .normalize();
+                    o + d * rng.random_range(0.2f32..3.0)
+                })
+                .collect();
+            let mut a = OccupancyMap::new(OccupancyConfig::default());
+            let mut b = OccupancyMap::new(OccupancyConfig::default());
+            b.skip_full_bricks = false;
+            let sa = a.insert_points(&o, &pts, 1.0);
+            let sb = b.insert_points(&o, &pts, 1.0);
+            if sa.bricks_skipped > 0 {
+                skipping_trials += 1;
+                assert!(sa.cells_walked < sb.cells_walked);
+            }
+            assert_eq!(sa.free_updates, sb.free_updates, "trial {trial}");
+            let mut cells = Vec::new();
+            b.for_each_brick(|bv| cells.extend(bv.cells()));
+            for (v, state) in cells {
+                assert_eq!(a.state(v), state, "trial {trial}: cell {v:?}");
+            }
+        }
+        assert!(
+            skipping_trials >= 10,
+            "only {skipping_trials} trials skipped bricks"
+        );
+    }
 }
