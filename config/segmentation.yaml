@@ -8,8 +8,14 @@ segmentation:
     # --- Phase 1: local plane estimates and states ---------------------------------------------
     # Half size of the local plane-fit window [px]; the window is (2h+1) x (2h+1). 1..7. Default 2.
     window_radius_px: 2
-    # Fewest valid points in a window for a local plane; a valid pixel with fewer is a step
-    # (its range jumps to "no return"). 4..(2h+1)^2. Default 9.
+    # Angular half size of the window [rad]: per axis the radius is
+    # max(window_radius_px, round(this / pixel pitch)), at most 7 px, so the window covers the same
+    # metric footprint at any resolution (5x5 at 256x256 over 20 deg, 11x9 at 640x480).
+    # 0 disables. 0..0.1. Default 0.0027.
+    window_half_angle_rad: 0.0027
+    # Fewest valid points in a (2h+1)^2 window for a local plane; a valid pixel with fewer is a step
+    # (its range jumps to "no return"); an enlarged window needs proportionally more.
+    # 4..(2h+1)^2. Default 9.
     min_window_points: 9
     # Flat when the window's mean squared plane residual <= this x the predicted variance. >= 1. Default 3.0.
     flat_residual_factor: 3.0
@@ -41,7 +47,8 @@ segmentation:
     max_curved_radius_m: 50.0
     # Smallest surface [px]; smaller regions are reported as noise. 3..1000000. Default 30.
     min_surface_pixels: 30
-    # Pixels surfaces grow back into their boundary (non-flat) pixels. 0..16. Default 3.
+    # Pixels surfaces grow back into their boundary (non-flat) pixels with the window_radius_px
+    # window; an enlarged window widens it by the same number of pixels. 0..16. Default 3.
     boundary_growth_px: 3
     # A boundary pixel joins a surface when within this many sigmas of its fit. >= 1. Default 4.0.
     boundary_sigma_factor: 4.0

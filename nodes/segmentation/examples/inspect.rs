@@ -97,6 +97,24 @@ fn main() {
             .collect();
         println!("errors vs sigma {tr:?}");
     }
+    if let Some(row) = env("INSPECT_ROW") {
+        let cloud = segmentation::frame::back_project(&e.range_frame);
+        let lf =
+            segmentation::local::local_fits(&e.range_frame, &cloud, &SegmentationParams::default());
+        println!("window {:?}", lf.window);
+        for j in 0..w {
+            let k = row as usize * w + j;
+            if lf.states[k] != 0 {
+                println!(
+                    "col {j} state {} res/exp {:.2} nvar {:.2e} exp {:.2e}",
+                    lf.states[k],
+                    lf.residual_m2[k] / lf.expected_m2[k],
+                    lf.normal_var_rad2[k],
+                    lf.expected_m2[k]
+                );
+            }
+        }
+    }
     let ch = |l: u16| {
         if l == 0 {
             ' '
@@ -129,3 +147,7 @@ fn main() {
         println!("{a} | {b}");
     }
 }
+
+/// Development aid: phase-1 statistics along image row `INSPECT_ROW` of the frame.
+#[allow(dead_code)]
+fn row_stats() {}

@@ -352,7 +352,8 @@ fn split_planes(ctx: &Ctx, pixels: &[u32], member: &mut [u32], tag: u32) -> Vec<
         .collect();
     keyed.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
     let order: Vec<u32> = keyed.into_iter().map(|(_, a)| a).collect();
-    let cos_tau = ctx.params.grow_normal_angle_rad.cos();
+    let tau0 = ctx.params.grow_normal_angle_rad;
+    let cos_tau = tau0.cos();
     let k = ctx.params.grow_distance_sigma_factor;
     let mut pieces = Vec::new();
     let mut stack = Vec::new();
@@ -383,10 +384,17 @@ fn split_planes(ctx: &Ctx, pixels: &[u32], member: &mut [u32], tag: u32) -> Vec<
                     continue;
                 }
                 let dist = n.dot(&ctx.cloud.points[q]) - d;
-                if dist * dist > k * k * ctx.var_perp(q, &n)
-                    || ctx.local.normals[q].dot(&n) < cos_tau
-                {
+                if dist * dist > k * k * ctx.var_perp(q, &n) {
                     continue;
+                }
+                let dot = ctx.local.normals[q].dot(&n);
+                if dot < cos_tau {
+                    // As in `smooth`: allow for the noise of the local normal (3 sigma per
+                    // axis); the piece's plane is fitted to many points, its noise is small.
+                    let tau = tau0 + 3.0 * ctx.local.normal_var_rad2[q].sqrt();
+                    if dot < tau.min(std::f64::consts::FRAC_PI_2).cos() {
+                        continue;
+                    }
                 }
                 member[q] = 0;
                 piece.push(q as u32);
@@ -527,7 +535,8 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
     //    of one curved surface).
     let cos_merge = p.merge_normal_angle_rad.cos();
     // Before boundary pixels are reclaimed, cores are separated by the discontinuity band too.
-    let core_gap = p.adjacency_max_gap_px as usize + 2 * p.window_radius_px as usize + 1;
+    let win = ctx.local.window;
+    let core_gap = p.adjacency_max_gap_px as usize + 2 * win.hx.max(win.hy) + 1;
     let mut failed: std::collections::BTreeSet<(u32, usize, u32, usize)> = Default::default();
     loop {
         let labels = label_of(&regions, n);
@@ -697,7 +706,7 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
         }
     }
     let mut in_frontier = vec![false; n];
-    for _ in 0..p.boundary_growth_px {
+    for _ in 0..p.boundary_growth_px as usize + win.extra_px {
         let mut claims: Vec<(usize, u32)> = Vec::new();
         for &q in &frontier {
             let x = ctx.cloud.points[q];

@@ -26,9 +26,58 @@ pub const STATE_STEP: u8 = 3;
 
 const CH: usize = 12;
 
+/// Largest window radius per axis [px] (the limit of `window_radius_px`).
+pub const MAX_WINDOW_RADIUS_PX: usize = 7;
+
+/// The local plane-fit window of one frame: (2 hx + 1) columns by (2 hy + 1) rows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Window {
+    /// Half width [px].
+    pub hx: usize,
+    /// Half height [px].
+    pub hy: usize,
+    /// Fewest valid points for a fit (`min_window_points` scaled by the window's area).
+    pub min_points: usize,
+    /// Pixels the window grew beyond `window_radius_px` (the larger of the two axes).
+    pub extra_px: usize,
+}
+
+impl Window {
+    /// The window of `frame`: per axis `max(window_radius_px, round(window_half_angle_rad /
+    /// mean pitch))`, at most [`MAX_WINDOW_RADIUS_PX`].
+    pub fn of(frame: &RangeFrame, params: &SegmentationParams) -> Window {
+        let h0 = params.window_radius_px as usize;
+        let mean_pitch = |v: &[f64]| {
+            if v.len() < 2 {
+                return f64::INFINITY;
+            }
+            ((v[v.len() - 1] - v[0]) / (v.len() - 1) as f64).abs()
+        };
+        let radius = |pitch: f64| {
+            let r = params.window_half_angle_rad / pitch;
+            if r.is_finite() && r > h0 as f64 {
+                (r.round() as usize).clamp(h0, MAX_WINDOW_RADIUS_PX.max(h0))
+            } else {
+                h0
+            }
+        };
+        let hx = radius(mean_pitch(&frame.column_azimuth_rad));
+        let hy = radius(mean_pitch(&frame.row_elevation_rad));
+        let area = ((2 * hx + 1) * (2 * hy + 1)) as f64 / ((2 * h0 + 1) * (2 * h0 + 1)) as f64;
+        Window {
+            hx,
+            hy,
+            min_points: (params.min_window_points as f64 * area).ceil() as usize,
+            extra_px: hx.max(hy) - h0,
+        }
+    }
+}
+
 /// Per-pixel result of phase 1.
 #[derive(Clone, Debug)]
 pub struct LocalFits {
+    /// The window used.
+    pub window: Window,
     /// State of every pixel (`STATE_*`).
     pub states: Vec<u8>,
     /// Unit normal of the local plane, towards the sensor (zero where no fit).
@@ -195,7 +244,10 @@ pub fn smallest_eigen(
 pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams) -> LocalFits {
     let (w, h) = (frame.width, frame.height);
     let n = w * h;
-    let hr = params.window_radius_px as usize;
+    let window = Window::of(frame, params);
+    let (hx, hr) = (window.hx, window.hy);
+    let h0 = params.window_radius_px as f64;
+    let support1 = (2.0 * h0 + 1.0).powi(2) / ((2 * hx + 1) * (2 * hr + 1)) as f64;
     let floor2 = params.residual_floor_m * params.residual_floor_m;
 
     let tan_max = params.max_incidence_angle_rad.tan();
@@ -291,8 +343,8 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
             }
         }
         for j in 0..w {
-            let lo = j.saturating_sub(hr);
-            let hi = (j + hr + 1).min(w);
+            let lo = j.saturating_sub(hx);
+            let hi = (j + hx + 1).min(w);
             for c in 0..CH {
                 out[j * CH + c] = prefix[hi * CH + c] - prefix[lo * CH + c];
             }
@@ -337,7 +389,7 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
             }
             let s = &sums[j * CH..(j + 1) * CH];
             let cnt = s[0];
-            if cnt < params.min_window_points as f64 {
+            if cnt < window.min_points as f64 {
                 states[p] = STATE_STEP;
                 continue;
             }
@@ -364,8 +416,10 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
             residual_m2[p] = l3;
             expected_m2[p] = expected;
             normal_var_rad2[p] = expected / (cnt * l2.max(1e-300));
-            // A window whose points are (nearly) collinear has no plane.
-            let planar_support = l2 > 2.0 * l3 && l2 > expected;
+            // A window whose points are (nearly) collinear has no plane: its in-plane spread
+            // must exceed the noise, as much as a full `window_radius_px` window's would (an
+            // enlarged window of N points determines its normal as well with N0/N of that).
+            let planar_support = l2 > support1 * (2.0 * l3).max(expected);
             if planar_support && l3 <= params.flat_residual_factor * expected {
                 states[p] = STATE_FLAT;
             } else if s[11] > 0.5 {
@@ -378,12 +432,16 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
     // Second scale: a step pixel's (2h+1)^2 window straddles a range jump, but the pixel itself
     // may lie on a surface (next to an occluding edge, or on a thin strut a few pixels across).
     // Roof pixels may be on a strongly curved surface (a strut a few pixels across). Refit those
-    // pixels with their 3x3 window; they are flat if that window holds no range jump and fits a
+    // pixels with a window of half the radius (3x3 with the 5x5 window); they are flat if that
+    // window holds no range jump and fits a
     // plane within noise: step pixels with the usual factor, roof pixels only with a mean squared
     // residual no larger than the predicted variance (at pixel scale a crease can look nearly
     // flat, and must stay a roof).
-    if hr > 1 {
-        let min_pts = (params.min_window_points as usize).min(6);
+    if hx.min(hr) > 1 {
+        let (sx, sy) = (hx.div_ceil(2).min(hx - 1), hr.div_ceil(2).min(hr - 1));
+        let area2 = (2 * sx + 1) * (2 * sy + 1);
+        let min_pts = window.min_points.min((2 * area2).div_ceil(3));
+        let support2 = 9.0 / area2 as f64;
         for i in 0..h {
             for j in 0..w {
                 let p = i * w + j;
@@ -394,15 +452,15 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
                 };
                 let mut m = [0.0f64; 11];
                 let mut jump = false;
-                for r in i.saturating_sub(1)..(i + 2).min(h) {
-                    for c in j.saturating_sub(1)..(j + 2).min(w) {
+                for r in i.saturating_sub(sy)..(i + sy + 1).min(h) {
+                    for c in j.saturating_sub(sx)..(j + sx + 1).min(w) {
                         let q = r * w + c;
                         if !cloud.valid[q] {
                             continue;
                         }
                         // Jumps between pixels of this window.
-                        if (c + 1 < w && c < j + 1 && jump_right[q])
-                            || (r + 1 < h && r < i + 1 && jump_down[q])
+                        if (c + 1 < w && c < j + sx && jump_right[q])
+                            || (r + 1 < h && r < i + sy && jump_down[q])
                         {
                             jump = true;
                         }
@@ -447,7 +505,7 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
                 }
                 let cosi = nrm.dot(&ray);
                 let expected = m[10] * inv * cosi * cosi + floor2;
-                if l2 > 2.0 * l3 && l2 > expected && l3 <= factor * expected {
+                if l2 > support2 * (2.0 * l3).max(expected) && l3 <= factor * expected {
                     states[p] = STATE_FLAT;
                     normals[p] = nrm;
                     residual_m2[p] = l3;
@@ -458,6 +516,7 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
         }
     }
     LocalFits {
+        window,
         states,
         normals,
         residual_m2,

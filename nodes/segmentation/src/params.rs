@@ -10,8 +10,16 @@ use serde::{Deserialize, Serialize};
 pub struct SegmentationParams {
     /// Half size of the local plane-fit window [px]: the window is (2h+1)x(2h+1). Default 2.
     pub window_radius_px: u32,
-    /// Fewest valid points in a window for a local plane estimate; a valid pixel with fewer is a
-    /// step (its range jumps to "no return"). Default 9.
+    /// Angular half size of the local plane-fit window [rad]: the window spans at least this
+    /// angle either side of the pixel, so that it covers the same metric footprint whatever the
+    /// resolution (at 640x480 over the scanner's 20 deg field the noise would otherwise swamp a
+    /// 5x5 window). Per axis the radius is `max(window_radius_px, round(this / pixel pitch))`,
+    /// at most 7 px. 0 disables the scaling. Default 0.0027 (2 px at the default scanner's
+    /// 1.36 mrad pitch).
+    pub window_half_angle_rad: f64,
+    /// Fewest valid points in a (2h+1)^2 window for a local plane estimate; a valid pixel with
+    /// fewer is a step (its range jumps to "no return"). A window enlarged by
+    /// `window_half_angle_rad` needs proportionally more. Default 9.
     pub min_window_points: u32,
     /// A pixel is flat when the mean squared residual of its window's plane fit is at most this
     /// multiple of the variance the range-noise model predicts along the normal. Default 3.0.
@@ -50,7 +58,9 @@ pub struct SegmentationParams {
     pub max_curved_radius_m: f64,
     /// Smallest number of pixels of a surface; smaller regions are reported as noise. Default 30.
     pub min_surface_pixels: u32,
-    /// How many pixels surfaces grow back into their boundary (non-flat) pixels. Default 3.
+    /// How many pixels surfaces grow back into their boundary (non-flat) pixels, with the
+    /// `window_radius_px` window; a window enlarged by `window_half_angle_rad` widens the
+    /// discontinuity band, and the growth with it. Default 3.
     pub boundary_growth_px: u32,
     /// A boundary pixel joins a surface when within this many predicted sigmas of its fit.
     /// Default 4.0.
@@ -75,6 +85,7 @@ impl Default for SegmentationParams {
     fn default() -> Self {
         Self {
             window_radius_px: 2,
+            window_half_angle_rad: 0.0027,
             min_window_points: 9,
             flat_residual_factor: 3.0,
             residual_floor_m: 0.001,
@@ -149,6 +160,12 @@ impl SegmentationParams {
             });
         }
         let p = self;
+        check_f(
+            "window_half_angle_rad",
+            p.window_half_angle_rad,
+            (0.0..=0.1).contains(&p.window_half_angle_rad),
+            "0..=0.1 rad",
+        )?;
         check_f(
             "flat_residual_factor",
             p.flat_residual_factor,

@@ -205,3 +205,42 @@ fn no_return_is_invalid_and_a_plate_is_one_surface() {
         seg.surfaces[0].area_m2
     );
 }
+
+#[test]
+fn window_keeps_its_angular_footprint_at_finer_pitch() {
+    // The window spans at least window_half_angle_rad either side: at a coarse pitch it is the
+    // window_radius_px window, at 2.5x the default scanner's resolution it grows per axis.
+    let p = SegmentationParams::default();
+    let frame = |w: usize, h: usize, fov_az: f64, fov_el: f64| {
+        let c = Camera {
+            width: w,
+            height: h,
+            fov_az_rad: fov_az,
+            fov_el_rad: fov_el,
+            ..Camera::default()
+        };
+        let scene = Scene {
+            primitives: vec![quad(
+                [-20.0, -20.0, 5.0],
+                [40.0, 0.0, 0.0],
+                [0.0, 40.0, 0.0],
+                1,
+            )],
+        };
+        render(&scene, &c, &mut ChaCha8Rng::seed_from_u64(1)).frame
+    };
+    let coarse = segmentation::local::Window::of(&frame(96, 64, 0.6, 0.4), &p);
+    assert_eq!((coarse.hx, coarse.hy, coarse.extra_px), (2, 2, 0));
+    assert_eq!(coarse.min_points, p.min_window_points as usize);
+    let fov = 20f64.to_radians();
+    let fine = segmentation::local::Window::of(&frame(640, 480, fov, fov), &p);
+    // Pitches 0.545 and 0.728 mrad: 2.7 mrad is 4.95 and 3.71 pixels.
+    assert_eq!((fine.hx, fine.hy, fine.extra_px), (5, 4, 3));
+    assert_eq!(fine.min_points, (9.0f64 * 99.0 / 25.0).ceil() as usize);
+    let off = SegmentationParams {
+        window_half_angle_rad: 0.0,
+        ..p
+    };
+    let fixed = segmentation::local::Window::of(&frame(640, 480, fov, fov), &off);
+    assert_eq!((fixed.hx, fixed.hy), (2, 2));
+}
