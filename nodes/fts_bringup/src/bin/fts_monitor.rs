@@ -97,9 +97,11 @@ fn main() -> ExitCode {
         };
         let plausible = |l: f64| l.is_finite() && l > -1.0 && l < 10.0;
         let obstacles = node.subscription::<ObstacleReport>("obstacles/report", Qos::State)?;
-        let range = node.subscription::<Image>("scanner/range", Qos::Sensor)?;
-        let refl = node.subscription::<Image>("scanner/reflectance", Qos::Sensor)?;
-        let labels = node.subscription::<Image>("segmentation/labels", Qos::Sensor)?;
+        // The images are wanted for one frame of the report only: subscribed shortly before the
+        // capture time and dropped once a frame is captured, so that the scanner does not send
+        // three more 256x256 images per frame to this node for the whole run (their transport
+        // would add to the latency the monitor measures).
+        let mut images: Option<[fts_node::Subscription<Image>; 3]> = None;
         let diagnostics = node.diagnostics();
         let mut monitor = Monitor::new(&p.scenario);
         let started = Instant::now();
@@ -147,9 +149,9 @@ fn main() -> ExitCode {
                     }
                 }
                 m = obstacles.recv() => monitor.on_obstacles(&m),
-                m = range.recv() => last_range = Some(m),
-                m = refl.recv() => last_refl = Some(m),
-                m = labels.recv() => {
+                m = recv_image(&images, 0) => last_range = Some(m),
+                m = recv_image(&images, 1) => last_refl = Some(m),
+                m = recv_image(&images, 2) => {
                     if frame.is_none() && started.elapsed().as_secs_f64() >= p.capture_frame_at_s {
                         let same = |i: &Option<Image>| i.as_ref().filter(|i| i.header.stamp == m.header.stamp).cloned();
                         if let (Some(r), Some(f)) = (same(&last_range), same(&last_refl)) {
@@ -162,7 +164,19 @@ fn main() -> ExitCode {
                         }
                     }
                 }
-                _ = progress.tick() => println!("{}", monitor.progress_line()),
+                _ = progress.tick() => {
+                    println!("{}", monitor.progress_line());
+                    let t = started.elapsed().as_secs_f64();
+                    if frame.is_some() {
+                        images = None;
+                    } else if images.is_none() && t + p.progress_period_s + 0.5 >= p.capture_frame_at_s {
+                        images = Some([
+                            node.subscription::<Image>("scanner/range", Qos::Sensor)?,
+                            node.subscription::<Image>("scanner/reflectance", Qos::Sensor)?,
+                            node.subscription::<Image>("segmentation/labels", Qos::Sensor)?,
+                        ]);
+                    }
+                }
             }
         }
         monitor.report.frame = frame;
@@ -204,4 +218,12 @@ fn main() -> ExitCode {
         println!("report written to {}", dir.display());
         Ok(())
     })
+}
+
+/// The next message of image subscription `i`, or never while the images are not subscribed.
+async fn recv_image(images: &Option<[fts_node::Subscription<Image>; 3]>, i: usize) -> Image {
+    match images {
+        Some(s) => s[i].recv().await,
+        None => std::future::pending().await,
+    }
 }
