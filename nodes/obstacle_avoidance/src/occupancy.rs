@@ -520,7 +520,7 @@ impl OccupancyMap {
         self.now
     }
 
-    #[inline]
+    #[inline(always)]
     fn brick_mut(&mut self, bk: [i32; 3]) -> Option<u32> {
         let key = pack(bk);
         let slot = cache_slot(key);
@@ -533,6 +533,7 @@ impl OccupancyMap {
         Some(b)
     }
 
+    #[inline(never)]
     fn brick_lookup_or_create(&mut self, bk: [i32; 3], key: u64) -> Option<u32> {
         if let Some(&b) = self.index.get(&key) {
             return Some(b);
@@ -704,7 +705,6 @@ impl OccupancyMap {
                                 o,
                                 [ray[0], ray[1], ray[2]],
                                 ray[3] * self.inv_res,
-                                now,
                                 &mut st,
                             );
                         }
@@ -775,13 +775,7 @@ impl OccupancyMap {
             origin.z * self.inv_res,
         ];
         for ray in &rays {
-            self.clear_ray(
-                o,
-                [ray[0], ray[1], ray[2]],
-                ray[3] * self.inv_res,
-                now,
-                &mut st,
-            );
+            self.clear_ray(o, [ray[0], ray[1], ray[2]], ray[3] * self.inv_res, &mut st);
         }
         self.apply_free(now, &mut st);
         self.maintain(&mut st);
@@ -804,7 +798,7 @@ impl OccupancyMap {
     ///   earlier ray of this scan) is skipped: the state at its exit face is computed directly
     ///   (at most 7 crossings per axis). Exact: the cells it would have marked are marked.
     #[inline]
-    fn clear_ray(&mut self, o: [f32; 3], d: [f32; 3], len: f32, now: f32, st: &mut InsertStats) {
+    fn clear_ray(&mut self, o: [f32; 3], d: [f32; 3], len: f32, st: &mut InsertStats) {
         if len.is_nan() || len <= 0.0 {
             return;
         }
@@ -839,7 +833,7 @@ impl OccupancyMap {
         }
         let stride = [s[0], s[1] * BRICK, s[2] * BRICK * BRICK];
         let mut li = l[0] | (l[1] << BRICK_SHIFT) | (l[2] << (2 * BRICK_SHIFT));
-        let mut slot = self.enter_brick(bk, now);
+        let mut slot = self.enter_brick(bk);
         let mut mask = [0u64; 8];
         let mut steps = 0u64;
         let mut walked = 0u64;
@@ -880,7 +874,7 @@ impl OccupancyMap {
                 tb[a] = tb[a]
                     .saturating_add(dt[a].saturating_mul(BRICK as u64))
                     .min(T_NEVER);
-                slot = self.enter_brick(bk, now);
+                slot = self.enter_brick(bk);
                 continue 'ray;
             }
             let tend = texit.min(len_t);
@@ -890,8 +884,9 @@ impl OccupancyMap {
             loop {
                 mask[(li >> 6) as usize & 7] |= 1u64 << (li & 63);
                 n += 1;
+                // x on ties with y or z, y on ties with z (both tests independent of each other).
                 let cx = tx <= ty && tx <= tz;
-                let cy = !cx && ty <= tz;
+                let cy = ty < tx && ty <= tz;
                 let tmin = if cx {
                     tx
                 } else if cy {
@@ -935,7 +930,7 @@ impl OccupancyMap {
             tb[a] = tb[a]
                 .saturating_add(dt[a].saturating_mul(BRICK as u64))
                 .min(T_NEVER);
-            slot = self.enter_brick(bk, now);
+            slot = self.enter_brick(bk);
         }
         self.flush_mask(slot, &mut mask, steps, &mut walked, &mut dropped);
         st.cells_walked += walked;
@@ -945,7 +940,7 @@ impl OccupancyMap {
 
     /// ORs a ray's marks in brick slot `slot` into the scan's mask and clears `mask`; `steps`
     /// cells were walked in the brick (lost if the brick could not be stored).
-    #[inline]
+    #[inline(always)]
     fn flush_mask(
         &mut self,
         slot: Option<usize>,
@@ -986,6 +981,7 @@ impl OccupancyMap {
         for &s in &slots {
             let s = s as usize;
             let marks = std::mem::take(&mut self.touched[s]);
+            self.bricks[s].last_seen = now;
             let cells = &mut self.cells[s * BRICK_CELLS..(s + 1) * BRICK_CELLS];
             for (w, mut bits) in marks.into_iter().enumerate() {
                 while bits != 0 {
@@ -1020,11 +1016,11 @@ impl OccupancyMap {
         self.touched_slots = slots;
     }
 
-    #[inline]
-    fn enter_brick(&mut self, bk: [i32; 3], now: f32) -> Option<usize> {
-        let b = self.brick_mut(bk)?;
-        self.bricks[b as usize].last_seen = now;
-        Some(b as usize)
+    /// The slot of brick `bk` for a ray entering it (`last_seen` is set for every marked brick by
+    /// [`OccupancyMap::apply_free`]: a ray marks at least the cell it enters a brick by).
+    #[inline(always)]
+    fn enter_brick(&mut self, bk: [i32; 3]) -> Option<usize> {
+        self.brick_mut(bk).map(|b| b as usize)
     }
 
     /// Forgets fully decayed bricks and evicts the least recently observed ones above 90 % of
