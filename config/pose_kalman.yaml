@@ -27,10 +27,10 @@ pose_kalman:
     # Rotation from the reference frame to the roll/pitch/yaw body axes (x forward, y left, z up), URDF
     # rpy [rad]. Default [-pi/2, 0, -pi/2] (optical frame -> scanner_link).
     body_from_reference_rpy_rad: [-1.5707963267948966, 0.0, -1.5707963267948966]
-    # Unmodelled relative acceleration, white, isotropic, filter frame [m/s^2/sqrt(Hz)]. Default 0.002
-    # (glideslope braking 0.015 m/s^2 at 100 m: ~5 mm/s range-rate lag; lateral velocity noise ~1.5 mm/s).
-    # Range (0, 10].
-    linear_accel_noise_mps2_per_sqrt_hz: 0.002
+    # Unmodelled relative acceleration, white, isotropic, filter frame [m/s^2/sqrt(Hz)]. Default 0.02
+    # (glideslope braking up to the docking demo's 0.107 m/s^2 at 100 m without a range-rate lag beyond
+    # Table 1; lateral velocity noise ~3 mm/s). Range (0, 10].
+    linear_accel_noise_mps2_per_sqrt_hz: 0.02
     # Unmodelled angular acceleration, white, isotropic [rad/s^2/sqrt(Hz)]. Default 1e-4 (torque-free
     # target: only the precession of unequal inertias; Table 1's 0.01 deg/s attitude rate with ~0.04 deg
     # single-frame attitude noise needs <= 1.3e-4). Range (0, 10].
@@ -77,3 +77,16 @@ pose_kalman:
     # Status "initialising" until this many measurements were accepted since (re)initialisation.
     # Default 3. Range [1, 1000].
     tracking_after_measurements: 3
+    # Convergence: status stays initialising until, after tracking_after_measurements, the filter's 1-sigma
+    # of the relative velocity is at most this on every axis [m/s] (the data, not the prior, determine it).
+    # Default 0.06 (2% of initial_velocity_sigma_mps). Range (0, 100].
+    converged_velocity_sigma_mps: 0.06
+    # ... and, once the attitude is measured, the 1-sigma of the body rate on every axis [rad/s]. Default 5e-3
+    # (0.29 deg/s, 5% of initial_angular_rate_sigma_radps). Range (0, 10].
+    converged_angular_rate_sigma_radps: 5.0e-3
+    # Re-acquisition after this many consecutive gated measurements: a fresh track started from them
+    # replaces the current one when it accepts all of them. 0 disables. Default 5. Range 0 or [2, 1000].
+    reacquire_after_gated: 5
+    # Gate of position-only (centroid, rotation variance >= 1e3 rad^2) measurements, chi-square 3 dof;
+    # 16.266 is p = 0.999. Range (0, 1e9].
+    position_only_gate_chi2: 16.266

@@ -198,7 +198,23 @@ pub struct Counters {
     pub unconfirmed_reinitialisations: u64,
     /// Changes of the adaptive measurement-covariance scale (see [`Params::adaptive_measurement_noise`]).
     pub noise_scale_changes: u64,
+    /// Re-acquisitions: a fresh track started from `reacquire_after_gated` consecutive gated measurements
+    /// replaced the current one (also in `reinitialisations`).
+    pub reacquisitions: u64,
+    /// Position-only updates from centroid measurements (rotation variance ≥
+    /// [`UNMEASURED_ROTATION_VARIANCE_RAD2`]).
+    pub position_only_updates: u64,
+    /// Attitude initialisations: the first full pose measurement of a track that had only centroid
+    /// measurements until then.
+    pub attitude_initialisations: u64,
 }
+
+/// A measurement whose rotation variances are all at least this \[rad²\] does not measure the attitude
+/// (the coarse centroid contract of `docs/architecture.md`: model_matching sends 1e6): it updates the
+/// position only, with the 3-dof gate [`Params::position_only_gate_chi2`], and never sets the attitude.
+pub const UNMEASURED_ROTATION_VARIANCE_RAD2: f64 = 1e3;
+/// Attitude variance per axis of a track that has had no attitude measurement yet \[rad²\] (π²: unknown).
+const UNKNOWN_ATTITUDE_VARIANCE_RAD2: f64 = std::f64::consts::PI * std::f64::consts::PI;
 
 /// Sanitised measurement.
 #[derive(Debug, Clone)]
@@ -210,6 +226,8 @@ struct Clean {
     r: Matrix6<f64>,
     /// True when the measurement was brought into the platform-stabilised (odom) frame.
     stabilised: bool,
+    /// True when it measures the position only (rotation variances ≥ [`UNMEASURED_ROTATION_VARIANCE_RAD2`]).
+    position_only: bool,
 }
 
 /// Filter state at a time.
@@ -226,6 +244,12 @@ struct State {
     noise_scale: f64,
     /// Squared Mahalanobis distances since the last adaptation step.
     nis: Vec<f64>,
+    /// The attitude has been measured (false while the track has had centroid measurements only).
+    attitude_measured: bool,
+    /// Gated measurements since the last accepted one.
+    consecutive_gated: u32,
+    /// The convergence criteria were met (latched until re-initialisation; see [`PoseFilter::estimate`]).
+    converged: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -368,6 +392,8 @@ impl PoseFilter {
             .as_ref()
             .is_some_and(|s| s.stabilised != clean.stabilised);
         let scale_before = self.state.as_ref().map(|s| s.noise_scale);
+        let position_only = clean.position_only;
+        let had_attitude = self.state.as_ref().map(|s| s.attitude_measured);
         let unconfirmed = self.state.as_ref().is_some_and(|s| {
             s.accepted_since_init < self.params.tracking_after_measurements
                 && clean.stamp_s - s.last_accepted_s <= self.params.reinit_timeout_s
@@ -379,7 +405,8 @@ impl PoseFilter {
             }
             _ => {
                 let before = self.state.clone();
-                let (state, result) = self.step(before.as_ref(), &clean);
+                let recent = self.recent_rejected(self.history.len());
+                let (state, result) = self.step(before.as_ref(), &clean, &recent);
                 if let Some(s) = state {
                     self.state = Some(s);
                 }
@@ -393,8 +420,23 @@ impl PoseFilter {
             }
         };
         self.count(&result);
+        if position_only && matches!(result, Ok(Accepted::Updated { .. })) {
+            self.counters.position_only_updates += 1;
+        }
+        if had_attitude == Some(false)
+            && matches!(result, Ok(Accepted::Updated { .. }))
+            && self.state.as_ref().is_some_and(|s| s.attitude_measured)
+        {
+            self.counters.attitude_initialisations += 1;
+        }
         if matches!(result, Ok(Accepted::Initialised { .. })) {
-            if frame_change {
+            if self
+                .state
+                .as_ref()
+                .is_some_and(|s| s.accepted_since_init > 1)
+            {
+                self.counters.reacquisitions += 1;
+            } else if frame_change {
                 self.counters.frame_changes += 1;
             } else if unconfirmed {
                 self.counters.unconfirmed_reinitialisations += 1;
@@ -453,6 +495,25 @@ impl PoseFilter {
         }
     }
 
+    /// The measurements rejected in a row just before history entry `end` (oldest first), at most
+    /// `reacquire_after_gated` of them.
+    fn recent_rejected(&self, end: usize) -> Vec<Clean> {
+        let n = self.params.reacquire_after_gated as usize;
+        if n < 2 {
+            return Vec::new();
+        }
+        let mut v: Vec<Clean> = self
+            .history
+            .range(..end.min(self.history.len()))
+            .rev()
+            .take_while(|e| !e.accepted)
+            .take(n)
+            .map(|e| e.m.clone())
+            .collect();
+        v.reverse();
+        v
+    }
+
     fn prune(&mut self) {
         let Some(latest) = self.history.back().map(|e| e.m.stamp_s) else {
             return;
@@ -476,7 +537,7 @@ impl PoseFilter {
             let had = self.state.is_some();
             self.state = None;
             self.history.clear();
-            let (state, result) = self.step(None, &clean);
+            let (state, result) = self.step(None, &clean, &[]);
             self.state = state;
             self.history.push_back(Entry {
                 m: clean,
@@ -529,7 +590,8 @@ impl PoseFilter {
         let mut own: Option<Result<Accepted, Rejection>> = None;
         for i in k..self.history.len() {
             self.history[i].before = state.clone();
-            let (next, r) = self.step(state.as_ref(), &self.history[i].m);
+            let recent = self.recent_rejected(i);
+            let (next, r) = self.step(state.as_ref(), &self.history[i].m, &recent);
             self.history[i].accepted = r.is_ok();
             if next.is_some() {
                 state = next;
@@ -556,10 +618,12 @@ impl PoseFilter {
     }
 
     /// One filter step from `state` (pure): initialise, re-initialise or predict + update.
+    /// `recent`: the measurements rejected since the last accepted one, oldest first (for re-acquisition).
     fn step(
         &self,
         state: Option<&State>,
         m: &Clean,
+        recent: &[Clean],
     ) -> (Option<State>, Result<Accepted, Rejection>) {
         match state {
             None => (
@@ -583,7 +647,11 @@ impl PoseFilter {
                 let pred = self.predict(s, m.stamp_s);
                 match self.update(pred, m) {
                     Ok((mut next, d2, idx)) => {
-                        self.adapt(&mut next, d2);
+                        if !m.position_only {
+                            self.adapt(&mut next, d2);
+                        }
+                        next.consecutive_gated = 0;
+                        next.converged = next.converged || self.is_converged(&next);
                         (
                             Some(next),
                             Ok(Accepted::Updated {
@@ -598,7 +666,18 @@ impl PoseFilter {
                         // a consistently overconfident stream is otherwise all gated and never learnt.
                         if let Rejection::Gated { mahalanobis_d2, .. } = e {
                             let mut kept = s.clone();
-                            self.adapt(&mut kept, mahalanobis_d2);
+                            if !m.position_only {
+                                self.adapt(&mut kept, mahalanobis_d2);
+                            }
+                            kept.consecutive_gated = kept.consecutive_gated.saturating_add(1);
+                            if let Some(fresh) = self.reacquire(&kept, recent, m) {
+                                return (
+                                    Some(fresh),
+                                    Ok(Accepted::Initialised {
+                                        reinitialised: true,
+                                    }),
+                                );
+                            }
                             // A track still initialising whose velocity and rate came from two or three
                             // measurements weighted with a covariance now known to be too small (the
                             // adaptive scale just went up) is started again from this measurement,
@@ -621,6 +700,26 @@ impl PoseFilter {
                 }
             }
         }
+    }
+
+    /// Re-acquisition (see [`Params::reacquire_after_gated`]): once `kept` has gated that many measurements in
+    /// a row, a fresh track is initialised on the first of them (`recent` holds the earlier ones) and
+    /// updated with the rest; it is returned when it accepts every one. Two-point (and more) initialisation:
+    /// the fresh track's velocity and rate come from the agreeing measurements themselves.
+    fn reacquire(&self, kept: &State, recent: &[Clean], m: &Clean) -> Option<State> {
+        let n = self.params.reacquire_after_gated as usize;
+        if n < 2 || (kept.consecutive_gated as usize) < n || recent.len() + 1 < n {
+            return None;
+        }
+        let window = &recent[recent.len() + 1 - n..];
+        let mut fresh = self.initialise(&window[0], Some(kept));
+        for c in window[1..].iter().chain(std::iter::once(m)) {
+            let pred = self.predict(&fresh, c.stamp_s);
+            let (next, _, _) = self.update(pred, c).ok()?;
+            fresh = next;
+        }
+        fresh.converged = self.is_converged(&fresh);
+        Some(fresh)
     }
 
     /// Variance factor applied to the measurement covariance in state `s`.
@@ -687,6 +786,13 @@ impl PoseFilter {
                 p[(*a, *b)] = r[(i, j)];
             }
         }
+        if m.position_only {
+            // The attitude is unknown: no correlation with the position, π² per axis.
+            p.fixed_view_mut::<3, 3>(6, 0).fill(0.0);
+            p.fixed_view_mut::<3, 3>(0, 6).fill(0.0);
+            p.fixed_view_mut::<3, 3>(6, 6)
+                .copy_from(&(Matrix3::identity() * UNKNOWN_ATTITUDE_VARIANCE_RAD2));
+        }
         let sv = self.params.initial_velocity_sigma_mps.powi(2);
         let sw = self.params.initial_angular_rate_sigma_radps.powi(2);
         for i in 0..3 {
@@ -707,7 +813,45 @@ impl PoseFilter {
             stabilised: m.stabilised,
             noise_scale,
             nis,
+            attitude_measured: !m.position_only,
+            consecutive_gated: 0,
+            converged: false,
         }
+    }
+
+    /// The convergence criteria (status `initialising` until they are met once): at least
+    /// `tracking_after_measurements` accepted, the velocity 1σ at most `converged_velocity_sigma_mps` on every
+    /// axis and, once the attitude is measured, the body-rate 1σ at most `converged_angular_rate_sigma_radps`.
+    fn is_converged(&self, s: &State) -> bool {
+        let sv = self.params.converged_velocity_sigma_mps.powi(2);
+        let sw = self.params.converged_angular_rate_sigma_radps.powi(2);
+        s.accepted_since_init >= self.params.tracking_after_measurements
+            && (3..6).all(|i| s.p[(i, i)] <= sv)
+            && (!s.attitude_measured || (9..12).all(|i| s.p[(i, i)] <= sw))
+    }
+
+    /// First attitude of a track that had centroid measurements only: the attitude (and a zero relative rate)
+    /// from the full measurement `m`, with its rotation covariance and the initial rate sigma, uncorrelated
+    /// with position and velocity, which are kept. The position part of `m` then updates the position.
+    fn initialise_attitude(&self, s: &mut State, m: &Clean) {
+        let (_, att) = m.candidates[0];
+        s.x.attitude = att;
+        s.x.inertial_rate_radps = att.inverse() * self.model.reference_rate();
+        let r = m.r * self.r_scale(Some(s));
+        for i in 6..12 {
+            for j in 0..12 {
+                s.p[(i, j)] = 0.0;
+                s.p[(j, i)] = 0.0;
+            }
+        }
+        s.p.fixed_view_mut::<3, 3>(6, 6)
+            .copy_from(&r.fixed_view::<3, 3>(3, 3));
+        let sw = self.params.initial_angular_rate_sigma_radps.powi(2);
+        for i in 9..12 {
+            s.p[(i, i)] = sw;
+        }
+        s.attitude_measured = true;
+        s.converged = false;
     }
 
     fn predict(&self, s: &State, t_s: f64) -> State {
@@ -733,10 +877,60 @@ impl PoseFilter {
             stabilised: s.stabilised,
             noise_scale: s.noise_scale,
             nis: s.nis.clone(),
+            attitude_measured: s.attitude_measured,
+            consecutive_gated: s.consecutive_gated,
+            converged: s.converged,
         }
     }
 
+    /// Position-only update (a centroid measurement, or the position part of the first full measurement
+    /// of a track without attitude): H selects the position, 3-dof gate.
+    fn update_position(&self, mut s: State, m: &Clean) -> Result<(State, f64, usize), Rejection> {
+        let mut pht = SMatrix::<f64, 12, 3>::zeros();
+        for j in 0..3 {
+            pht.set_column(j, &s.p.column(j));
+        }
+        let hph: Matrix3<f64> = pht.fixed_view::<3, 3>(0, 0).into_owned();
+        let r_eff: Matrix3<f64> = m.r.fixed_view::<3, 3>(0, 0) * self.r_scale(Some(&s));
+        let mut sm = hph + r_eff;
+        symmetrise(&mut sm);
+        let chol = sm.cholesky().ok_or(Rejection::Numerical(
+            "innovation covariance not positive definite",
+        ))?;
+        let r = m.candidates[0].0 - s.x.position_m;
+        let d2 = r.dot(&chol.solve(&r));
+        if !d2.is_finite() {
+            return Err(Rejection::Numerical("non-finite Mahalanobis distance"));
+        }
+        if d2 > self.params.position_only_gate_chi2 {
+            return Err(Rejection::Gated {
+                mahalanobis_d2: d2,
+                gate: self.params.position_only_gate_chi2,
+            });
+        }
+        let k: SMatrix<f64, 12, 3> = chol.solve(&pht.transpose()).transpose();
+        let dx = k * r;
+        let mut ikh = Cov12::identity();
+        for c in 0..3 {
+            for i in 0..12 {
+                ikh[(i, c)] -= k[(i, c)];
+            }
+        }
+        let p = ikh * s.p * ikh.transpose() + k * r_eff * k.transpose();
+        inject(&mut s, &dx, p)?;
+        s.last_accepted_s = m.stamp_s;
+        s.accepted_since_init = s.accepted_since_init.saturating_add(1);
+        Ok((s, d2, 0))
+    }
+
     fn update(&self, mut s: State, m: &Clean) -> Result<(State, f64, usize), Rejection> {
+        if m.position_only {
+            return self.update_position(s, m);
+        }
+        if !s.attitude_measured {
+            self.initialise_attitude(&mut s, m);
+            return self.update_position(s, m);
+        }
         const IDX: [usize; 6] = [0, 1, 2, 6, 7, 8];
         // P Hᵀ (12×6) and H P Hᵀ (6×6): H selects position and attitude.
         let mut pht = SMatrix::<f64, 12, 6>::zeros();
@@ -785,24 +979,8 @@ impl PoseFilter {
                 ikh[(i, *c)] -= k[(i, j)];
             }
         }
-        let mut p = ikh * s.p * ikh.transpose() + k * r_eff * k.transpose();
-        // Inject the error and reset (global attitude error: G = I + [δθ/2]×).
-        let dth = Vector3::new(dx[6], dx[7], dx[8]);
-        s.x.position_m += Vector3::new(dx[0], dx[1], dx[2]);
-        s.x.velocity_mps += Vector3::new(dx[3], dx[4], dx[5]);
-        s.x.attitude = UnitQuaternion::new_normalize((so3::exp(&dth) * s.x.attitude).into_inner());
-        s.x.inertial_rate_radps += Vector3::new(dx[9], dx[10], dx[11]);
-        let mut g = Cov12::identity();
-        g.fixed_view_mut::<3, 3>(6, 6)
-            .copy_from(&(nalgebra::Matrix3::identity() + so3::skew(&(dth * 0.5))));
-        p = g * p * g.transpose();
-        symmetrise(&mut p);
-        if p.iter().any(|v| !v.is_finite()) || (0..12).any(|i| p[(i, i)] <= 0.0) {
-            return Err(Rejection::Numerical(
-                "updated covariance not positive definite",
-            ));
-        }
-        s.p = p;
+        let p = ikh * s.p * ikh.transpose() + k * r_eff * k.transpose();
+        inject(&mut s, &dx, p)?;
         s.last_accepted_s = m.stamp_s;
         s.accepted_since_init = s.accepted_since_init.saturating_add(1);
         Ok((s, d2, idx))
@@ -856,6 +1034,17 @@ impl PoseFilter {
                 self.counters.floored_variances += 1;
             }
         }
+        let position_only = (3..6).all(|i| r[(i, i)] >= UNMEASURED_ROTATION_VARIANCE_RAD2);
+        if position_only {
+            // The attitude is not measured: its orientation, equivalents and correlations mean nothing.
+            candidates.truncate(1);
+            for i in 0..3 {
+                for j in 3..6 {
+                    r[(i, j)] = 0.0;
+                    r[(j, i)] = 0.0;
+                }
+            }
+        }
         if r.cholesky().is_none() {
             r = Matrix6::from_diagonal(&r.diagonal());
             self.counters.repaired_covariances += 1;
@@ -891,6 +1080,7 @@ impl PoseFilter {
             candidates,
             r,
             stabilised,
+            position_only,
         })
     }
 
@@ -907,7 +1097,7 @@ impl PoseFilter {
         let since = t - s.last_accepted_s;
         let status = if since > self.params.reinit_timeout_s {
             Status::Lost
-        } else if s.accepted_since_init < self.params.tracking_after_measurements {
+        } else if !s.converged {
             Status::Initialising
         } else if since > self.params.coasting_after_s {
             Status::Coasting
@@ -923,6 +1113,7 @@ impl PoseFilter {
             reference_rate_radps: self.model.reference_rate(),
             body_from_reference: self.body_from_reference,
             stabilised: s.stabilised,
+            attitude_valid: s.attitude_measured,
         })
     }
 
@@ -941,6 +1132,29 @@ impl PoseFilter {
         }
         Some(e.to_reference(platform?))
     }
+}
+
+/// Injects the error-state correction `dx` into the nominal state and resets the covariance `p` (global
+/// attitude error: `G = I + [δθ/2]×`), symmetrised; fails when `p` is not finite and positive on the
+/// diagonal.
+fn inject(s: &mut State, dx: &nalgebra::SVector<f64, 12>, mut p: Cov12) -> Result<(), Rejection> {
+    let dth = Vector3::new(dx[6], dx[7], dx[8]);
+    s.x.position_m += Vector3::new(dx[0], dx[1], dx[2]);
+    s.x.velocity_mps += Vector3::new(dx[3], dx[4], dx[5]);
+    s.x.attitude = UnitQuaternion::new_normalize((so3::exp(&dth) * s.x.attitude).into_inner());
+    s.x.inertial_rate_radps += Vector3::new(dx[9], dx[10], dx[11]);
+    let mut g = Cov12::identity();
+    g.fixed_view_mut::<3, 3>(6, 6)
+        .copy_from(&(Matrix3::identity() + so3::skew(&(dth * 0.5))));
+    p = g * p * g.transpose();
+    symmetrise(&mut p);
+    if p.iter().any(|v| !v.is_finite()) || (0..12).any(|i| p[(i, i)] <= 0.0) {
+        return Err(Rejection::Numerical(
+            "updated covariance not positive definite",
+        ));
+    }
+    s.p = p;
+    Ok(())
 }
 
 /// Checks a pose: finite, non-degenerate quaternion. Returns the unit quaternion and whether it was

@@ -7,7 +7,11 @@
 //!   waits up to `match_wait_s` for its match and is then dropped in its favour (`measurements.superseded_by_match`);
 //!   a pose whose match does not come in time is used alone (the filter re-filters the late arrival, so the
 //!   wait costs no accuracy), and a match arriving after its pose was used is counted as
-//!   `measurements.duplicate_stamp`. Matches with `matched = false` are counted (`matches.no_match`).
+//!   `measurements.duplicate_stamp`. Matches with `matched = false` are counted (`matches.no_match`),
+//!   except coarse centroids (`mode = "centroid"`, counted `matches.centroid`), whose position-only pose
+//!   (rotation variance 1e6 rad²) is used like a match's: the filter updates the position only and reports
+//!   the attitude as unavailable (NaN in docking_state, rotation variance 1e6 in pose and odometry) until a
+//!   full pose arrives.
 //!
 //! Both inputs use the SENSOR preset (best effort), which matches reliable and best-effort publishers alike
 //! (robot_localization's choice); `qos_overrides.<topic>.subscription.reliability` changes it.
@@ -74,6 +78,10 @@ impl NodeParams for NodeConfig {
             "coasting_after_s",
             "reinit_timeout_s",
             "tracking_after_measurements",
+            "converged_velocity_sigma_mps",
+            "converged_angular_rate_sigma_radps",
+            "reacquire_after_gated",
+            "position_only_gate_chi2",
             "match_wait_s",
             "measurement_covariance_scale",
             "adaptive_measurement_noise",
@@ -225,9 +233,14 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
             }
             m = recv_optional(&match_sub) => {
                 diag.tick("received.match");
-                if !m.matched {
+                // A coarse centroid (matched = false, mode "centroid") carries a position-only pose, which
+                // is used like a match's (docs/architecture.md); other no-matches carry nothing.
+                if !m.matched && m.mode != "centroid" {
                     diag.count("matches.no_match");
                     continue;
+                }
+                if !m.matched {
+                    diag.count("matches.centroid");
                 }
                 let meas = check_frame(&params, &m.header)
                     .map(|()| measurement(&m.header, &m.pose, &m.equivalent_poses));
@@ -536,6 +549,9 @@ fn report(diag: &Diagnostics, filter: &PoseFilter, est: Option<&Estimate>) {
         frame_changes,
         unconfirmed_reinitialisations,
         noise_scale_changes,
+        reacquisitions,
+        position_only_updates,
+        attitude_initialisations,
     } = *filter.counters();
     for (k, v) in [
         ("filter.received", received),
@@ -559,6 +575,9 @@ fn report(diag: &Diagnostics, filter: &PoseFilter, est: Option<&Estimate>) {
             unconfirmed_reinitialisations,
         ),
         ("filter.noise_scale_changes", noise_scale_changes),
+        ("filter.reacquisitions", reacquisitions),
+        ("filter.position_only_updates", position_only_updates),
+        ("filter.attitude_initialisations", attitude_initialisations),
     ] {
         diag.set(k, v);
     }

@@ -23,7 +23,9 @@ use crate::so3;
 /// Track status, as the strings of DockingState.status.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Status {
-    /// Fewer than `tracking_after_measurements` measurements since (re)initialisation.
+    /// Not yet converged since (re)initialisation: fewer than `tracking_after_measurements` measurements, or
+    /// the velocity (or, with the attitude measured, body-rate) 1σ still above `converged_velocity_sigma_mps`
+    /// (`converged_angular_rate_sigma_radps`). Latched: once converged a track does not return to it.
     Initialising,
     /// Measurements arriving.
     Tracking,
@@ -149,6 +151,10 @@ pub struct Estimate {
     /// rather than the reference frame: the Table 1 outputs and ROS covariances are then in odom and need
     /// [`Estimate::to_reference`] first.
     pub stabilised: bool,
+    /// False while the track has had only position (centroid) measurements: the attitude, body rate and
+    /// their covariance are then placeholders, and [`Estimate::docking`] reports roll, pitch, yaw and the
+    /// attitude rates as NaN (unavailable).
+    pub attitude_valid: bool,
 }
 
 impl Estimate {
@@ -204,6 +210,7 @@ impl Estimate {
                 * (self.reference_rate_radps + platform.angular_velocity_radps),
             body_from_reference: self.body_from_reference,
             stabilised: false,
+            attitude_valid: self.attitude_valid,
         }
     }
 
@@ -216,6 +223,9 @@ impl Estimate {
             for (j, b) in IDX.iter().enumerate() {
                 out[6 * i + j] = self.covariance[(*a, *b)];
             }
+        }
+        if !self.attitude_valid {
+            mark_rotation_unmeasured(&mut out);
         }
         out
     }
@@ -238,6 +248,9 @@ impl Estimate {
                 out[6 * i + j] = cov[(i, j)];
             }
         }
+        if !self.attitude_valid {
+            mark_rotation_unmeasured(&mut out);
+        }
         (
             Vector3::new(y[0], y[1], y[2]),
             Vector3::new(y[3], y[4], y[5]),
@@ -245,7 +258,8 @@ impl Estimate {
         )
     }
 
-    /// The Table 1 quantities with their 1σ.
+    /// The Table 1 quantities with their 1σ; without an attitude measurement yet (`attitude_valid` false)
+    /// roll, pitch, yaw and the attitude rates are NaN, value and σ.
     pub fn docking(&self) -> DockingQuantities {
         let omega = self.reference_rate_radps;
         let b = self.body_from_reference;
@@ -260,9 +274,18 @@ impl Estimate {
         };
         let y = f(&self.state);
         let cov = propagate::<TABLE1_LEN>(&self.state, &self.covariance, &f, &ANGLE_OUTPUTS);
-        let q = |i: usize| Quantity {
-            value: y[i],
-            sigma: cov[(i, i)].max(0.0).sqrt(),
+        let valid = self.attitude_valid;
+        let q = |i: usize| {
+            if !valid && i >= 6 {
+                return Quantity {
+                    value: f64::NAN,
+                    sigma: f64::NAN,
+                };
+            }
+            Quantity {
+                value: y[i],
+                sigma: cov[(i, i)].max(0.0).sqrt(),
+            }
         };
         DockingQuantities {
             range_m: q(0),
@@ -276,6 +299,22 @@ impl Estimate {
             yaw_rad: q(8),
             attitude_rate_radps: [q(9), q(10), q(11)],
         }
+    }
+}
+
+/// Variance [rad², (rad/s)²] written for the angular block of a 6×6 ROS covariance while the attitude has
+/// not been measured: the coarse-centroid contract's "not measured" (`docs/architecture.md`).
+pub const UNMEASURED_ANGULAR_VARIANCE: f64 = 1e6;
+
+/// Angular rows and columns of a row-major 6×6 (linear, angular) covariance set to "not measured":
+/// diagonal [`UNMEASURED_ANGULAR_VARIANCE`], no correlation.
+fn mark_rotation_unmeasured(c: &mut [f64; 36]) {
+    for i in 3..6 {
+        for j in 0..6 {
+            c[6 * i + j] = 0.0;
+            c[6 * j + i] = 0.0;
+        }
+        c[7 * i] = UNMEASURED_ANGULAR_VARIANCE;
     }
 }
 

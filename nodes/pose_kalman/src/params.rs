@@ -69,11 +69,12 @@ pub struct Params {
     pub body_from_reference_rpy_rad: [f64; 3],
 
     /// Amplitude spectral density of the unmodelled relative acceleration, white, isotropic, in the
-    /// filter frame [m/s^2/sqrt(Hz)] (process noise PSD is its square). Default 0.002: covers the
-    /// chaser's glideslope braking (0.015 m/s² at 100 m decaying with its 80 s time constant: a steady
-    /// range-rate lag of ~5 mm/s, inside Table 1's 14 mm/s there) while the lateral velocity noise stays
-    /// ~1.5 mm/s with ~1 mm single-frame position noise; in the platform-stabilised frame the platform's
-    /// roll/pitch/yaw need none of it. Range (0, 10].
+    /// filter frame [m/s^2/sqrt(Hz)] (process noise PSD is its square). Default 0.02: covers the
+    /// chaser's glideslope braking up to the docking demo's 0.107 m/s² (3.2 m/s at 100 m, 30 s time
+    /// constant: fts_eval range-rate RMS 10 mm/s against 12 mm/s required; at 0.002 the constant-velocity
+    /// model lags by 20–90 mm/s there, the gate rejects the measurements and the track restarts) while the
+    /// lateral velocity noise stays ~3 mm/s with ~1 mm single-frame position noise; in the
+    /// platform-stabilised frame the platform's roll/pitch/yaw need none of it. Range (0, 10].
     pub linear_accel_noise_mps2_per_sqrt_hz: f64,
     /// Amplitude spectral density of the unmodelled angular acceleration of the target, white, isotropic
     /// [rad/s^2/sqrt(Hz)]. Default 1e-4: a torque-free target's rate is constant but for the precession of
@@ -134,6 +135,26 @@ pub struct Params {
     /// Status stays `initialising` until this many measurements were accepted since (re)initialisation
     /// (velocity and rate need at least two). Default 3. Range [1, 1000].
     pub tracking_after_measurements: u32,
+    /// Convergence, velocity: the track stays `initialising` until, after at least
+    /// `tracking_after_measurements` accepted measurements, the filter's own 1σ of the relative velocity is
+    /// at most this on every axis [m/s] — the velocity is then determined by the measurements, not by the
+    /// prior. Default 0.06 (2 % of the default initial sigma 3 m/s; 1 % of Table 1's ±20 ft/s span). Range
+    /// (0, 100].
+    pub converged_velocity_sigma_mps: f64,
+    /// Convergence, angular rate: as `converged_velocity_sigma_mps` for the 1σ of the body rate on every
+    /// axis [rad/s], once the attitude is measured (a track of attitude-less centroid measurements converges
+    /// on velocity alone). Default 5e-3 (0.29 deg/s: 5 % of the default initial sigma 0.1 rad/s and of
+    /// Table 1's ±6 deg/s span). Range (0, 10].
+    pub converged_angular_rate_sigma_radps: f64,
+    /// Re-acquisition: after this many consecutive gated measurements, a fresh track is started from them
+    /// (initialised on the first, updated by the others) and replaces the current one if it accepts every
+    /// one of them — the measurements agree among themselves and the track does not. Avoids coasting until
+    /// `reinit_timeout_s` on a velocity or rate learnt from biased start-up measurements. 0 disables. Default
+    /// 5 (0.5 s at 10 Hz). Range [0, 1000] (1 is not allowed: one measurement is no evidence).
+    pub reacquire_after_gated: u32,
+    /// Mahalanobis gate of a position-only (centroid) measurement, squared distance, chi-square 3 dof;
+    /// 16.266 is p = 0.999 (the same probability as the default 6-dof gate). Range (0, 1e9].
+    pub position_only_gate_chi2: f64,
 }
 
 impl Default for Params {
@@ -153,7 +174,7 @@ impl Default for Params {
                 0.0,
                 -std::f64::consts::FRAC_PI_2,
             ],
-            linear_accel_noise_mps2_per_sqrt_hz: 0.002,
+            linear_accel_noise_mps2_per_sqrt_hz: 0.02,
             angular_accel_noise_radps2_per_sqrt_hz: 1e-4,
             initial_velocity_sigma_mps: 3.0,
             initial_angular_rate_sigma_radps: 0.1,
@@ -170,6 +191,10 @@ impl Default for Params {
             coasting_after_s: 0.5,
             reinit_timeout_s: 5.0,
             tracking_after_measurements: 3,
+            converged_velocity_sigma_mps: 0.06,
+            converged_angular_rate_sigma_radps: 5e-3,
+            reacquire_after_gated: 5,
+            position_only_gate_chi2: 16.266,
         }
     }
 }
@@ -333,6 +358,35 @@ impl Params {
                 allowed: "[1, 1000]",
             });
         }
+        let v = self.converged_velocity_sigma_mps;
+        check(
+            "converged_velocity_sigma_mps",
+            v,
+            v > 0.0 && v <= 100.0,
+            "(0, 100]",
+        )?;
+        let v = self.converged_angular_rate_sigma_radps;
+        check(
+            "converged_angular_rate_sigma_radps",
+            v,
+            v > 0.0 && v <= 10.0,
+            "(0, 10]",
+        )?;
+        let k = self.reacquire_after_gated;
+        if k == 1 || k > 1000 {
+            return Err(Error::InvalidParameter {
+                name: "reacquire_after_gated",
+                value: k.to_string(),
+                allowed: "0 (off) or [2, 1000]",
+            });
+        }
+        let v = self.position_only_gate_chi2;
+        check(
+            "position_only_gate_chi2",
+            v,
+            v > 0.0 && v <= 1e9,
+            "(0, 1e9]",
+        )?;
         Ok(())
     }
 }

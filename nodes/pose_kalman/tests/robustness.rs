@@ -3,7 +3,7 @@
 
 mod common;
 
-/// Truth drawn from the default process model.
+/// Process noise of the simulated truth (a quiet target; the filter default is 0.02 m/s²/√Hz).
 const LIN_ASD: f64 = 0.002;
 const ANG_ASD: f64 = 1e-4;
 
@@ -89,7 +89,12 @@ fn dropout_coasts_with_growing_covariance_then_reconverges() {
 #[test]
 fn outliers_are_rejected_and_counted() {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
-    let mut f = PoseFilter::new(&Params::default()).unwrap();
+    // The filter's process noise is that of the simulated truth.
+    let mut f = PoseFilter::new(&Params {
+        linear_accel_noise_mps2_per_sqrt_hz: LIN_ASD,
+        ..Params::default()
+    })
+    .unwrap();
     let noise = Noise::matcher();
     let mut x = truth0();
     let mut injected = 0;
@@ -138,7 +143,14 @@ fn symmetric_model_never_flips() {
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let noise = Noise::matcher();
     for with_equivalents in [true, false] {
-        let mut f = PoseFilter::new(&Params::default()).unwrap();
+        // Without the equivalents, five flipped poses in a row (p = 1/32 per window here) agree among
+        // themselves and would re-acquire the track on the flipped attitude, which is what
+        // re-acquisition is for (see reacquires_after_consistent_gated_run); this case checks the gate.
+        let params = Params {
+            reacquire_after_gated: if with_equivalents { 5 } else { 0 },
+            ..Params::default()
+        };
+        let mut f = PoseFilter::new(&params).unwrap();
         let mut x = truth0();
         let mut flipped = 0;
         for k in 0..200 {
@@ -318,7 +330,12 @@ fn out_of_order_measurements_are_refiltered_to_the_in_order_result() {
 /// re-initialises it (even at a pose the gate would reject), and a clock jump back does too.
 #[test]
 fn reinitialises_after_timeout_and_clock_jump() {
-    let params = Params::default();
+    // Status by measurement count only (the covariance convergence criteria are tested elsewhere).
+    let params = Params {
+        converged_velocity_sigma_mps: 100.0,
+        converged_angular_rate_sigma_radps: 10.0,
+        ..Params::default()
+    };
     let mut f = PoseFilter::new(&params).unwrap();
     for k in 0..10 {
         f.process(&good(k as f64 * 0.1)).unwrap();
@@ -437,4 +454,73 @@ fn gated_pose_is_superseded_by_the_match_of_the_same_stamp() {
         f.process(&flipped),
         Err(Rejection::Duplicate { .. })
     ));
+}
+
+/// Centroid (position-only) measurements — rotation variance 1e6 rad², the coarse contract of
+/// docs/architecture.md: they update position and velocity only, never set the attitude, and the Table 1
+/// attitude outputs stay unavailable (NaN) until the first full pose measurement initialises the attitude.
+#[test]
+fn position_only_measurements_never_set_the_attitude() {
+    let mut f = PoseFilter::new(&Params::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    let v = Vector3::new(0.0, 0.0, -3.0);
+    let q_true = UnitQuaternion::from_euler_angles(0.4, -0.2, 1.0);
+    let centroid = |rng: &mut ChaCha8Rng, t: f64| {
+        let p = Vector3::new(2.0, -1.0, 500.0) + v * t;
+        let mut cov = [0.0; 36];
+        for i in 0..3 {
+            cov[i * 7] = 0.25;
+            cov[(i + 3) * 7] = 1e6;
+        }
+        PoseMeasurement {
+            stamp_s: t,
+            // A deliberately wrong orientation: it must be ignored.
+            pose: Pose::new(
+                p + common::gauss3(rng) * 0.5,
+                UnitQuaternion::from_euler_angles(3.0, 1.0, -2.0),
+            ),
+            covariance: cov,
+            equivalent_poses: vec![],
+            odom_from_reference: None,
+        }
+    };
+    for k in 0..100 {
+        f.process(&centroid(&mut rng, k as f64 * 0.1)).unwrap();
+    }
+    let e = f.estimate(9.9).unwrap();
+    assert!(!e.attitude_valid);
+    let d = e.docking();
+    assert!(d.roll_rad.value.is_nan() && d.yaw_rad.sigma.is_nan());
+    assert!(d.attitude_rate_radps.iter().all(|q| q.value.is_nan()));
+    assert_eq!(e.pose_covariance()[21], 1e6);
+    assert!(
+        (d.range_rate_mps.value + 3.0).abs() < 0.1,
+        "{:?}",
+        d.range_rate_mps
+    );
+    assert!(
+        (e.state.position_m - (Vector3::new(2.0, -1.0, 500.0) + v * 9.9)).norm() < 0.5,
+        "{:?}",
+        e.state.position_m
+    );
+    // Converged on velocity alone (tracking), position-only updates counted.
+    assert_eq!(e.status, Status::Tracking);
+    assert_eq!(f.counters().position_only_updates, 99);
+    assert_eq!(f.counters().accepted, 100);
+    // The first full measurement initialises the attitude (and keeps the position track).
+    let t = 10.0;
+    let p = Vector3::new(2.0, -1.0, 500.0) + v * t;
+    let mut m = Noise::matcher().measure(&mut rng, t, &p, &q_true);
+    m.covariance[0] = 0.25;
+    m.covariance[7] = 0.25;
+    m.covariance[14] = 0.25;
+    assert!(matches!(f.process(&m), Ok(Accepted::Updated { .. })));
+    let e = f.estimate(t).unwrap();
+    assert!(e.attitude_valid);
+    assert_eq!(f.counters().attitude_initialisations, 1);
+    assert!(e.state.attitude.angle_to(&q_true) < 0.01);
+    assert!(!e.docking().roll_rad.value.is_nan());
+    // The rate is not yet known: initialising again until it converges.
+    assert_eq!(e.status, Status::Initialising);
+    assert!((e.docking().range_rate_mps.value + 3.0).abs() < 0.1);
 }

@@ -83,7 +83,12 @@ struct RunStats {
 /// `estimate_in_reference`.
 fn run(seed: u64, compensate: bool) -> RunStats {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let params = Params::default();
+    // A quiet target (process noise 0.002 m/s²/√Hz, a tenth of the default): the platform's motion,
+    // not the target's, is what the unstabilised filter must mistake for target motion.
+    let params = Params {
+        linear_accel_noise_mps2_per_sqrt_hz: 0.002,
+        ..Params::default()
+    };
     let mut f = PoseFilter::new(&params).unwrap();
     let noise = Noise::matcher();
     let mut track = PlatformTrack::new(2.0, 0.3);
@@ -368,7 +373,13 @@ fn adaptive_noise_learns_a_consistent_overconfidence_and_leaves_honest_streams_a
 /// tracking within a second — instead of coasting on the wrong rate until `reinit_timeout_s` (5 s).
 #[test]
 fn unconfirmed_track_restarts_when_the_noise_scale_is_learnt() {
-    let params = Params::default();
+    // Re-acquisition (five consecutive gated measurements) would restart the track first; this checks the
+    // adaptive-scale restart on its own.
+    let params = Params {
+        reacquire_after_gated: 0,
+        linear_accel_noise_mps2_per_sqrt_hz: 0.002,
+        ..Params::default()
+    };
     let mut f = PoseFilter::new(&params).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let reported = Noise {
@@ -418,4 +429,66 @@ fn unconfirmed_track_restarts_when_the_noise_scale_is_learnt() {
         "rate error {} rad/s",
         err.fixed_rows::<3>(9).norm()
     );
+}
+
+/// Re-acquisition (the fast-tumble start-up coast, fts_eval 6 deg/s at 30 m: frames 2–13 there carried a
+/// 15–30 mm bias, the still-free velocity of the two-measurement track took the first jump as 0.22 m/s,
+/// and every later measurement was gated until `reinit_timeout_s`). Here the first five measurements are
+/// off by 0.3 m (a track started on biased measurements) and the rest are right: without re-acquisition
+/// the track coasts, gating everything, for seconds; with it, the fifth consecutive gated
+/// measurement starts a fresh track from the five, which takes over at once and converges.
+#[test]
+fn reacquires_after_consistent_gated_run() {
+    let mut results = Vec::new();
+    for reacquire in [0u32, 5] {
+        let params = Params {
+            reacquire_after_gated: reacquire,
+            ..Params::default()
+        };
+        let mut f = PoseFilter::new(&params).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let noise = Noise {
+            pos_base_m: 0.002,
+            pos_frac: 0.0,
+            rot_sigma_rad: 0.03f64.to_radians(),
+        };
+        let mut x = Truth {
+            p: Vector3::new(0.0, 0.0, 30.0),
+            v: Vector3::zeros(),
+            q: UnitQuaternion::from_euler_angles(0.2, -0.3, 2.9),
+            w: Vector3::new(0.0314, 0.0524, 0.0838),
+        };
+        let mut first_accepted_after = None;
+        let mut max_err_late: f64 = 0.0;
+        for k in 0..60 {
+            let t = k as f64 * DT;
+            if k > 0 {
+                propagate_truth(&mut rng, &mut x, DT, 0.0, 0.0, 10);
+            }
+            let mut m = noise.measure(&mut rng, t, &x.p, &x.q);
+            if k < 5 {
+                m.pose.position_m.x -= 0.3;
+            }
+            let r = f.process(&m);
+            if k >= 5 && r.is_ok() && first_accepted_after.is_none() {
+                first_accepted_after = Some(t);
+            }
+            if k >= 30 && f.estimate(t).unwrap().status != pose_kalman::Status::Lost {
+                let e = f.estimate(t).unwrap();
+                max_err_late = max_err_late.max((e.state.position_m - x.p).norm());
+            }
+        }
+        results.push((first_accepted_after, max_err_late, *f.counters()));
+    }
+    println!("{results:?}");
+    let (off, on) = (&results[0], &results[1]);
+    assert_eq!(off.2.reacquisitions, 0);
+    assert_eq!(on.2.reacquisitions, 1, "{:?}", on.2);
+    // Off: everything gated for seconds (until the adaptive noise scale, learning from the gated
+    // distances, has inflated the measurement covariance enough), and the track is still off then.
+    assert!(off.0.is_none_or(|t| t > 3.0), "{off:?}");
+    assert!(off.1 > 0.05, "{off:?}");
+    // On: the fifth consecutive gated measurement (t = 0.9 s) re-acquires; accurate afterwards.
+    assert!(on.0.is_some_and(|t| t < 0.95), "{on:?}");
+    assert!(on.1 < 0.01, "{on:?}");
 }
