@@ -23,10 +23,14 @@ model_matching:
     # A scene roof edge must be a model edge of the same convexity.
     use_edge_constraints: true
     # Complete interpretations evaluated per model.
-    max_hypotheses_per_model: 128
+    max_hypotheses_per_model: 512
     # Interpretation-tree nodes expanded per model (worst-case guard).
     max_tree_nodes_per_model: 20000
-    # Hypotheses per model verified against the range points.
+    # Hypotheses per model screened by a quick verification of screening_samples pixels (best feature
+    # rank first); the screening picks which are verified in full.
+    screened_hypotheses_per_model: 48
+    screening_samples: 160
+    # Hypotheses per model verified in full against the range points.
     verified_hypotheses_per_model: 8
     # Gauss-Newton iterations of the feature-level pose refinement.
     refinement_iterations: 10

@@ -17,7 +17,7 @@ pub struct EvalFrame {
     pub scene: Scene,
     /// Range frame for verification.
     pub range: Option<RangeFrame>,
-    /// Number of distinct model faces with at least `min_region_pixels` pixels (truth labels).
+    /// Number of visible model faces by the truth labels ([`Visibility`], the same for every source).
     pub visible_faces: usize,
     /// Fraction of the model's pixels hidden by occluders (0 for unoccluded views).
     pub occluded_fraction: f64,
@@ -187,16 +187,12 @@ pub fn synthetic_source<'a, R: Rng>(
     move |pose, rng| {
         let frame = scanner.render(model, pose, rng);
         let map = scanner.feature_map(model, pose, &frame, rng);
-        let mut counts: BTreeMap<u16, usize> = BTreeMap::new();
-        for l in &frame.labels {
-            if *l != 0 {
-                *counts.entry(*l).or_default() += 1;
-            }
-        }
-        let visible_faces = counts
-            .values()
-            .filter(|c| **c >= scanner.min_region_pixels)
-            .count();
+        let visible_faces = visible_faces(
+            &frame.labels,
+            scanner.width,
+            scanner.height,
+            &Visibility::default(),
+        );
         let scene = crate::convert::scene_from_feature_map(&map)
             .map(|s| s.0)
             .unwrap_or_default();
@@ -219,6 +215,18 @@ pub fn segment_synthetic(
     frame: &crate::synthetic::SyntheticFrame,
     params: &segmentation::SegmentationParams,
 ) -> Result<fts_msgs::msg::FeatureMap, String> {
+    segment_synthetic_full(scanner, frame, params).map(|s| s.to_feature_map())
+}
+
+/// [`segment_synthetic`], returning the whole segmentation (label image, surfaces, edges).
+///
+/// # Errors
+/// The segmentation library's error, as text.
+pub fn segment_synthetic_full(
+    scanner: &crate::synthetic::SyntheticScanner,
+    frame: &crate::synthetic::SyntheticFrame,
+    params: &segmentation::SegmentationParams,
+) -> Result<segmentation::Segmentation, String> {
     let r = &frame.range;
     let sigma: Vec<f32> = r
         .range_m
@@ -249,20 +257,113 @@ pub fn segment_synthetic(
         "scanner_optical_frame".into(),
     )
     .map_err(|e| e.to_string())?;
-    segmentation::segment(&seg_frame, params)
-        .map(|s| s.to_feature_map())
-        .map_err(|e| e.to_string())
+    segmentation::segment(&seg_frame, params).map_err(|e| e.to_string())
 }
 
-/// Distinct model faces with at least `min_pixels` pixels in a truth label image.
-pub fn visible_faces(labels: &[u16], min_pixels: usize) -> usize {
-    let mut counts: BTreeMap<u16, usize> = BTreeMap::new();
-    for l in labels {
-        if *l != 0 {
-            *counts.entry(*l).or_default() += 1;
+/// When a model face counts as visible in a truth label image (the "≥ 3 visible faces" condition of
+/// the identification target): at least `min_pixels` of its pixels lie in a `(2h+1)²` window whose
+/// returns all come from that face and number at least `min_window_points` (see
+/// [`face_pixel_counts`]). The same criterion judges every frame source (ideal segmentation,
+/// segmentation library, scanner simulator); it depends on the truth labels only, never on what a
+/// segmentation made of them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Visibility {
+    /// Half size of the window [px].
+    pub window_radius_px: usize,
+    /// Fewest returns of the face in a window.
+    pub min_window_points: usize,
+    /// Fewest segmentable pixels of a visible face.
+    pub min_pixels: usize,
+}
+
+impl Default for Visibility {
+    /// The segmentation library's defaults: 5×5 local fit windows of at least 9 returns, surfaces of at
+    /// least 30 pixels.
+    fn default() -> Self {
+        let p = segmentation::SegmentationParams::default();
+        Self {
+            window_radius_px: p.window_radius_px as usize,
+            min_window_points: p.min_window_points as usize,
+            min_pixels: p.min_surface_pixels as usize,
         }
     }
-    counts.values().filter(|c| **c >= min_pixels).count()
+}
+
+/// Distinct model faces visible in a truth label image (`width × height`, 0 = no return) by the
+/// criterion `v`.
+pub fn visible_faces(labels: &[u16], width: usize, height: usize, v: &Visibility) -> usize {
+    face_pixel_counts(
+        labels,
+        width,
+        height,
+        v.window_radius_px,
+        v.min_window_points,
+    )
+    .iter()
+    .filter(|f| f.2 >= v.min_pixels)
+    .count()
+}
+
+/// Pixels of each model face (truth labels, 0 = no return) that lie in at least one `(2h+1)²` window
+/// (`h = window_radius_px`) whose returns all come from that face and number at least
+/// `min_window_points`: the pixels where a windowed local surface fit (the segmentation's first step,
+/// which needs `min_window_points` returns and sees another face in its window as a crease or step)
+/// can see the face's interior. A face region thinner than the window (seen edge-on, or a few pixels
+/// across at long range) has none, whatever its pixel count; returns of the background do not spoil a
+/// window (there are none in space). Returns `(face_id, pixels, segmentable pixels)`.
+pub fn face_pixel_counts(
+    labels: &[u16],
+    width: usize,
+    height: usize,
+    window_radius_px: usize,
+    min_window_points: usize,
+) -> Vec<(u16, usize, usize)> {
+    let h = window_radius_px;
+    let mut counts: BTreeMap<u16, (usize, usize)> = BTreeMap::new();
+    for l in labels.iter().filter(|l| **l != 0) {
+        counts.entry(*l).or_default().0 += 1;
+    }
+    if labels.len() != width * height {
+        return counts.into_iter().map(|(k, v)| (k, v.0, 0)).collect();
+    }
+    // Window centres whose returns are all one face, then every pixel of that face in such a window.
+    let mut covered = vec![false; labels.len()];
+    for r in 0..height {
+        for c in 0..width {
+            let l = labels[r * width + c];
+            if l == 0 {
+                continue;
+            }
+            let rows = r.saturating_sub(h)..=(r + h).min(height - 1);
+            let cols = c.saturating_sub(h)..=(c + h).min(width - 1);
+            let mut n = 0;
+            let mut uniform = true;
+            for rr in rows.clone() {
+                for cc in cols.clone() {
+                    match labels[rr * width + cc] {
+                        0 => {}
+                        x if x == l => n += 1,
+                        _ => uniform = false,
+                    }
+                }
+            }
+            if uniform && n >= min_window_points {
+                for rr in rows.clone() {
+                    for cc in cols.clone() {
+                        if labels[rr * width + cc] == l {
+                            covered[rr * width + cc] = true;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    for (i, l) in labels.iter().enumerate() {
+        if covered[i] {
+            counts.entry(*l).or_default().1 += 1;
+        }
+    }
+    counts.into_iter().map(|(k, v)| (k, v.0, v.1)).collect()
 }
 
 /// Frame source: synthetic render of `truth_model` -> segmentation library -> FeatureMap -> Scene.
@@ -281,7 +382,12 @@ pub fn segmented_source<'a, R: Rng>(
         EvalFrame {
             scene,
             range: Some(frame.range.clone()),
-            visible_faces: visible_faces(&frame.labels, params.min_surface_pixels as usize),
+            visible_faces: visible_faces(
+                &frame.labels,
+                scanner.width,
+                scanner.height,
+                &Visibility::default(),
+            ),
             occluded_fraction: 0.0,
         }
     }

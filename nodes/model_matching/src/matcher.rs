@@ -144,7 +144,9 @@ fn surface_direction(s: &SceneSurface) -> Option<(nalgebra::Vector3<f64>, bool)>
 }
 
 fn unary_ok(s: &SceneSurface, f: &crate::model::ModelFace, p: &MatchParams) -> bool {
-    let area_ok = s.area_m2 <= f.area_m2 * p.area_tolerance_factor + 0.02;
+    // Visible area at most the face's (with its coplanar neighbours, which a segmentation may merge
+    // into one surface) plus spill-over at the boundary; partial views and split faces are smaller.
+    let area_ok = s.area_m2 <= f.coplanar_area_m2 * p.area_tolerance_factor + 0.02;
     match (&s.kind, &f.kind) {
         (SurfaceKind::Plane { .. }, ModelFaceKind::Plane { .. }) => area_ok,
         (
@@ -198,20 +200,30 @@ fn tracking_ok(
 
 impl Ctx<'_> {
     fn binary_ok(&self, i: usize, a: usize, j: usize, b: usize) -> bool {
+        self.binary_check(i, a, j, b).is_none()
+    }
+
+    /// The first binary constraint that scene surfaces `i`, `j` assigned to oriented faces `a`, `b`
+    /// violate (`None`: consistent).
+    fn binary_check(&self, i: usize, a: usize, j: usize, b: usize) -> Option<&'static str> {
         let (si, sj) = (self.surfaces[i], self.surfaces[j]);
         let (fa, fb) = (&self.model.faces[a], &self.model.faces[b]);
         let p = self.params;
         let ang_tol = |extra: f64| p.normal_angle_tolerance_rad + 3.0 * extra;
         let sig = si.normal_sigma_rad + sj.normal_sigma_rad;
-        if fa.face_id == fb.face_id {
+        if fa.parts.len() > 1 || fb.parts.len() > 1 {
+            if fa.parts.iter().any(|x| fb.parts.contains(x)) {
+                return Some("a rounded edge and one of its faces");
+            }
+        } else if fa.face_id == fb.face_id {
             if a != b {
-                return false; // both sides of one plate
+                return Some("both sides of one plate");
             }
             // One face seen in two pieces: coplanar pieces, not joined by a roof edge.
             if self.scene.roof_edge(si.id, sj.id).is_some() {
-                return false;
+                return Some("one face in two pieces joined by a roof edge");
             }
-            return match (&si.kind, &sj.kind) {
+            let ok = match (&si.kind, &sj.kind) {
                 (
                     SurfaceKind::Plane { normal: ni, .. },
                     SurfaceKind::Plane {
@@ -227,6 +239,7 @@ impl Ctx<'_> {
                         <= self.model.pair(a, b).max_distance_m + p.distance_tolerance_m
                 }
             };
+            return (!ok).then_some("one face in two pieces that are not coplanar");
         }
         let pair = self.model.pair(a, b);
         if let (Some((di, ci)), Some((dj, cj))) = (surface_direction(si), surface_direction(sj)) {
@@ -236,7 +249,7 @@ impl Ctx<'_> {
                 angle(&di, &dj)
             };
             if pair.angle_rad.is_finite() && (measured - pair.angle_rad).abs() > ang_tol(sig) {
-                return false;
+                return Some("angle between normals/axes");
             }
         }
         let tol_d = p.distance_tolerance_m;
@@ -244,18 +257,18 @@ impl Ctx<'_> {
             let d = normal.dot(&si.centroid.coords) - offset_m;
             let [lo, hi] = pair.distance_to_plane_m;
             if lo.is_finite() && (d < lo - tol_d || d > hi + tol_d) {
-                return false;
+                return Some("distance of the first centroid to the second plane");
             }
         }
         if let SurfaceKind::Plane { normal, offset_m } = &si.kind {
             let d = normal.dot(&sj.centroid.coords) - offset_m;
             let [lo, hi] = self.model.pair(b, a).distance_to_plane_m;
             if lo.is_finite() && (d < lo - tol_d || d > hi + tol_d) {
-                return false;
+                return Some("distance of the second centroid to the first plane");
             }
         }
         if (si.centroid - sj.centroid).norm() > pair.max_distance_m + tol_d {
-            return false;
+            return Some("centroid distance");
         }
         if p.use_edge_constraints
             && let Some(t) = self.scene.roof_edge(si.id, sj.id)
@@ -264,11 +277,14 @@ impl Ctx<'_> {
                 EdgeType::ConvexRoof => Convexity::Convex,
                 _ => Convexity::Concave,
             };
-            if pair.edge != Some(want) {
-                return false;
+            // A model edge of the other convexity contradicts the scene; faces without a common model
+            // edge may still look joined (a face merged with a coplanar neighbour, a plate next to a
+            // body face in the image), so they are left to the geometric tests.
+            if pair.edge.is_some_and(|e| e != want) {
+                return Some("roof edge convexity");
             }
         }
-        true
+        None
     }
 
     fn search(&mut self, level: usize, assign: &mut Vec<Option<usize>>, matched: usize) {
@@ -343,6 +359,65 @@ impl Matcher {
     /// Library models.
     pub fn models(&self) -> &[MatchModel] {
         &self.models
+    }
+
+    /// Diagnostics: the unary and binary constraints that the interpretation `assignment` (scene
+    /// surface id, index into the model's oriented faces) of model `model_id` violates, as text (empty:
+    /// the tree accepts it). Used to find out why a known-correct interpretation is pruned.
+    pub fn explain_interpretation(
+        &self,
+        scene: &Scene,
+        model_id: &str,
+        assignment: &[(u32, usize)],
+    ) -> Vec<String> {
+        let Some(model) = self.models.iter().find(|m| m.id == model_id) else {
+            return vec![format!("no model `{model_id}`")];
+        };
+        let mut out = Vec::new();
+        let mut surfaces = Vec::new();
+        let mut faces = Vec::new();
+        for &(id, face) in assignment {
+            let Some(s) = scene.surfaces.iter().find(|s| s.id == id) else {
+                out.push(format!("no scene surface {id}"));
+                continue;
+            };
+            let Some(f) = model.faces.get(face) else {
+                out.push(format!("no oriented face {face}"));
+                continue;
+            };
+            if !unary_ok(s, f, &self.params) {
+                out.push(format!(
+                    "unary: surface {id} ({:.3} m²) vs face {} ({:.3} m²)",
+                    s.area_m2, f.name, f.area_m2
+                ));
+            }
+            surfaces.push(s);
+            faces.push(face);
+        }
+        let ctx = Ctx {
+            scene,
+            surfaces,
+            model,
+            params: &self.params,
+            candidates: Vec::new(),
+            nodes: 0,
+            leaves: Vec::new(),
+            best_count: 0,
+        };
+        for i in 0..faces.len() {
+            for j in 0..i {
+                if let Some(why) = ctx.binary_check(i, faces[i], j, faces[j]) {
+                    out.push(format!(
+                        "binary: surfaces {} / {} as {} / {}: {why}",
+                        ctx.surfaces[i].id,
+                        ctx.surfaces[j].id,
+                        model.faces[faces[i]].name,
+                        model.faces[faces[j]].name
+                    ));
+                }
+            }
+        }
+        out
     }
 
     /// Match one frame. With a fresh `prediction` of a library model the search is seeded (tracking);
@@ -420,6 +495,13 @@ impl Matcher {
             range_tolerance_m: p.range_tolerance_m,
             range_tolerance_fraction: p.range_tolerance_fraction,
             missing_return_weight: p.missing_return_weight,
+        };
+        let quick_returns = range
+            .map(|f| FrameSamples::new(f, p.screening_samples))
+            .unwrap_or_default();
+        let qs = VerifySettings {
+            samples: p.screening_samples,
+            ..vs
         };
         let sigmas = FitSigmas {
             min_normal_sigma_rad: p.min_normal_sigma_rad,
@@ -527,14 +609,30 @@ impl Matcher {
             scored.sort_by(|a, b| b.feature_score.total_cmp(&a.feature_score));
             let mut best: Option<ModelHypothesis> = None;
             // Stage 1: verify the top hypotheses as fitted; stage 2: refine the best few on the points.
-            let mut order: Vec<usize> =
-                (0..scored.len().min(p.verified_hypotheses_per_model)).collect();
+            let mut order: Vec<usize> = (0..scored.len()).collect();
             if let Some(frame) = range {
-                let pre: Vec<f64> = order
+                // Stage 0: quick screening of the best-ranked hypotheses on a sparse sample.
+                order.truncate(p.screened_hypotheses_per_model);
+                let quick: Vec<f64> = order
                     .iter()
-                    .map(|&i| verify(model, &scored[i].fit.pose, frame, &returns, &vs).score)
+                    .map(|&i| verify(model, &scored[i].fit.pose, frame, &quick_returns, &qs).score)
                     .collect();
-                order.sort_by(|a, b| pre[*b].total_cmp(&pre[*a]));
+                // `order` is 0..n here, so `quick` is indexed by hypothesis.
+                order.sort_by(|a, b| quick[*b].total_cmp(&quick[*a]).then(a.cmp(b)));
+            }
+            order.truncate(p.verified_hypotheses_per_model);
+            if let Some(frame) = range {
+                let mut pre: Vec<(usize, f64)> = order
+                    .iter()
+                    .map(|&i| {
+                        (
+                            i,
+                            verify(model, &scored[i].fit.pose, frame, &returns, &vs).score,
+                        )
+                    })
+                    .collect();
+                pre.sort_by(|a, b| b.1.total_cmp(&a.1));
+                order = pre.into_iter().map(|e| e.0).collect();
                 // Tracking: the gates leave one pose family; refine only the best.
                 order.truncate(if seed.is_some() {
                     1

@@ -55,6 +55,12 @@ pub struct ModelFace {
     pub samples: Vec<Point3<f64>>,
     /// RMS distance of the face's points from its centroid [m] (a size for weak priors).
     pub radius_of_gyration_m: f64,
+    /// Model faces this oriented face stands for: `[face_id]`, or for a rounded edge (see
+    /// [`MatchModel::new`]) the two planar faces it merges.
+    pub parts: Vec<u16>,
+    /// Area of this face and every coplanar oriented face of the model [m²]: a segmentation may
+    /// report coplanar neighbours (a deployed panel flush with a bus face) as one surface.
+    pub coplanar_area_m2: f64,
 }
 
 /// Pairwise relation of two oriented faces, precomputed.
@@ -155,6 +161,8 @@ impl MatchModel {
                         centroid,
                         samples: polygon.clone(),
                         radius_of_gyration_m: rg,
+                        parts: vec![f.face_id],
+                        coplanar_area_m2: f.area_m2,
                     });
                     if f.two_sided {
                         faces.push(ModelFace {
@@ -168,6 +176,8 @@ impl MatchModel {
                             centroid,
                             samples: polygon.clone(),
                             radius_of_gyration_m: rg,
+                            parts: vec![f.face_id],
+                            coplanar_area_m2: f.area_m2,
                         });
                     }
                 }
@@ -204,6 +214,8 @@ impl MatchModel {
                         centroid: *center,
                         samples,
                         radius_of_gyration_m: rg,
+                        parts: vec![f.face_id],
+                        coplanar_area_m2: f.area_m2,
                     });
                 }
                 FaceKind::Sphere { center, radius_m } => {
@@ -223,6 +235,8 @@ impl MatchModel {
                         centroid: *center,
                         samples,
                         radius_of_gyration_m: *radius_m,
+                        parts: vec![f.face_id],
+                        coplanar_area_m2: f.area_m2,
                     });
                 }
             }
@@ -230,11 +244,42 @@ impl MatchModel {
         if faces.is_empty() {
             return Err(ModelPrepError::NoFaces(model.id.clone()));
         }
+        faces.extend(rounded_edges(model, &faces));
+        // Coplanar groups: a segmentation may merge coplanar faces into one surface, so a face's area
+        // bound and its distance tables cover every face in its plane.
+        let groups: Vec<Vec<usize>> = (0..faces.len())
+            .map(|a| {
+                (0..faces.len())
+                    .filter(|&b| {
+                        a == b
+                            || (coplanar(&faces[a].kind, &faces[b].kind)
+                                && boundary_gap(&faces[a], &faces[b]) <= COPLANAR_MERGE_GAP_M)
+                    })
+                    .collect()
+            })
+            .collect();
+        for (a, g) in groups.iter().enumerate() {
+            if g.len() > 1 {
+                faces[a].coplanar_area_m2 = g.iter().map(|&b| faces[b].area_m2).sum();
+            }
+        }
+        let group_samples: Vec<Vec<Point3<f64>>> = groups
+            .iter()
+            .enumerate()
+            .map(|(a, g)| {
+                if g.len() > 1 {
+                    g.iter().flat_map(|&b| faces[b].samples.clone()).collect()
+                } else {
+                    faces[a].samples.clone()
+                }
+            })
+            .collect();
         let n = faces.len();
         let mut pairs = Vec::with_capacity(n * n);
-        for a in &faces {
-            for b in &faces {
-                let edge = if a.face_id == b.face_id {
+        for (ia, a) in faces.iter().enumerate() {
+            for (ib, b) in faces.iter().enumerate() {
+                let (sa, sb) = (&group_samples[ia], &group_samples[ib]);
+                let edge = if a.parts.len() > 1 || b.parts.len() > 1 || a.face_id == b.face_id {
                     None
                 } else {
                     model
@@ -249,7 +294,7 @@ impl MatchModel {
                         ModelFaceKind::Plane { normal, offset_m } => {
                             let mut lo = f64::INFINITY;
                             let mut hi = f64::NEG_INFINITY;
-                            for p in &a.samples {
+                            for p in sa {
                                 let d = normal.dot(&p.coords) - offset_m;
                                 lo = lo.min(d);
                                 hi = hi.max(d);
@@ -258,10 +303,9 @@ impl MatchModel {
                         }
                         _ => [f64::NAN, f64::NAN],
                     },
-                    max_distance_m: a
-                        .samples
+                    max_distance_m: sa
                         .iter()
-                        .flat_map(|p| b.samples.iter().map(move |q| (p - q).norm()))
+                        .flat_map(|p| sb.iter().map(move |q| (p - q).norm()))
                         .fold(0.0, f64::max),
                     edge,
                 });
@@ -332,6 +376,147 @@ impl MatchModel {
             })
             .collect()
     }
+}
+
+/// Coplanar faces whose boundaries come this close can be merged by a segmentation (touching or
+/// nearly touching; coplanar faces far apart, such as the end fittings of a strut, cannot) [m].
+const COPLANAR_MERGE_GAP_M: f64 = 0.05;
+
+/// Smallest distance between the boundaries of two faces (polygon edges sampled at quarter steps).
+fn boundary_gap(a: &ModelFace, b: &ModelFace) -> f64 {
+    let dense = |f: &ModelFace| -> Vec<Point3<f64>> {
+        let n = f.samples.len();
+        (0..n)
+            .flat_map(|i| {
+                let (p, q) = (f.samples[i], f.samples[(i + 1) % n]);
+                (0..4).map(move |k| p + (q - p) * (f64::from(k) / 4.0))
+            })
+            .collect()
+    };
+    let (sa, sb) = (dense(a), dense(b));
+    sa.iter()
+        .flat_map(|p| sb.iter().map(move |q| (p - q).norm()))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Two oriented planes within 2° and 1 cm of each other (the same plane, same side).
+fn coplanar(a: &ModelFaceKind, b: &ModelFaceKind) -> bool {
+    match (a, b) {
+        (
+            ModelFaceKind::Plane {
+                normal: na,
+                offset_m: da,
+            },
+            ModelFaceKind::Plane {
+                normal: nb,
+                offset_m: db,
+            },
+        ) => angle(na, nb) < 2f64.to_radians() && (da - db).abs() < 0.01,
+        _ => false,
+    }
+}
+
+/// Smallest and largest angle between the normals of two faces meeting at a convex edge for the edge
+/// to be offered as a rounded surface [rad].
+const ROUNDED_EDGE_ANGLE_RAD: [f64; 2] = [0.5, 1.75];
+
+/// Rounded edges: two planar faces meeting at a convex edge, as a cylinder. A range segmentation sees
+/// a convex edge of narrow faces (a few pixels across: a prism's facets at long range, a small box
+/// seen edge-on) as one smooth region and fits it with a cylinder whose axis is parallel to the edge
+/// and whose radius lies between the distance of the face centroids from the prism axis and that of
+/// the edge. The cylinder of faces `a`, `b`: axis `n_a × n_b`, through the point where the inward
+/// normals through the two centroids meet, radius the mean of those two distances, length the
+/// overlap of the faces along the axis. Its `parts` are the two faces.
+fn rounded_edges(model: &ObjectModel, faces: &[ModelFace]) -> Vec<ModelFace> {
+    let mut out = Vec::new();
+    for (ia, a) in faces.iter().enumerate() {
+        for b in &faces[ia + 1..] {
+            let (
+                ModelFaceKind::Plane {
+                    normal: na,
+                    offset_m: da,
+                },
+                ModelFaceKind::Plane {
+                    normal: nb,
+                    offset_m: db,
+                },
+            ) = (&a.kind, &b.kind)
+            else {
+                continue;
+            };
+            let convex = model
+                .relations
+                .edge_between(a.face_id, b.face_id)
+                .is_some_and(|e| e.convexity == Convexity::Convex);
+            let ang = angle(na, nb);
+            if !convex
+                || a.face_id == b.face_id
+                || !(ROUNDED_EDGE_ANGLE_RAD[0]..=ROUNDED_EDGE_ANGLE_RAD[1]).contains(&ang)
+            {
+                continue;
+            }
+            let Some(axis) = na.cross(nb).try_normalize(1e-9) else {
+                continue;
+            };
+            // c_a - t n_a = c_b - s n_b in the plane normal to the axis (least squares).
+            let m = nalgebra::Matrix3x2::from_columns(&[-na, *nb]);
+            let rhs = b.centroid - a.centroid;
+            let Some(ts) = (m.transpose() * m)
+                .try_inverse()
+                .map(|inv| inv * m.transpose() * rhs)
+            else {
+                continue;
+            };
+            let on_axis = a.centroid - na * ts[0];
+            // The edge line: the point of both planes nearest the axis point.
+            let g = nalgebra::Matrix2::new(1.0, na.dot(nb), na.dot(nb), 1.0);
+            let Some(ab) = g.try_inverse().map(|inv| {
+                inv * nalgebra::Vector2::new(
+                    da - na.dot(&on_axis.coords),
+                    db - nb.dot(&on_axis.coords),
+                )
+            }) else {
+                continue;
+            };
+            let edge_distance = (na * ab[0] + nb * ab[1]).norm();
+            let centroid_distance = 0.5 * (ts[0].abs() + ts[1].abs());
+            let radius_m = 0.5 * (edge_distance + centroid_distance);
+            let extent = |f: &ModelFace| {
+                f.samples
+                    .iter()
+                    .fold([f64::INFINITY, f64::NEG_INFINITY], |e, p| {
+                        let x = axis.dot(&(p - on_axis));
+                        [e[0].min(x), e[1].max(x)]
+                    })
+            };
+            let (ea, eb) = (extent(a), extent(b));
+            let (lo, hi) = (ea[0].max(eb[0]), ea[1].min(eb[1]));
+            if !(hi - lo > 1e-3 && radius_m > 1e-3) {
+                continue;
+            }
+            let center = on_axis + axis * (0.5 * (lo + hi));
+            let length_m = hi - lo;
+            let mut samples = a.samples.clone();
+            samples.extend(b.samples.iter().copied());
+            out.push(ModelFace {
+                face_id: a.face_id,
+                name: format!("{}+{}", a.name, b.name),
+                kind: ModelFaceKind::Cylinder {
+                    axis,
+                    center,
+                    radius_m,
+                    length_m,
+                },
+                area_m2: a.area_m2 + b.area_m2,
+                centroid: center,
+                samples,
+                radius_of_gyration_m: (radius_m * radius_m + length_m * length_m / 12.0).sqrt(),
+                parts: vec![a.face_id, b.face_id],
+                coplanar_area_m2: a.area_m2 + b.area_m2,
+            });
+        }
+    }
+    out
 }
 
 /// Gap within which two planar faces without any exact edge (learnt models, whose polygons do not

@@ -30,11 +30,18 @@ pub struct MatchParams {
     /// Whether a roof edge of the scene must be a model edge of the same convexity. Default true.
     pub use_edge_constraints: bool,
     /// Cap on complete interpretations evaluated per model (the tree is depth first, best-first
-    /// ordered). Default 128.
+    /// ordered). Default 512.
     pub max_hypotheses_per_model: usize,
     /// Cap on interpretation-tree nodes expanded per model (guards the worst case). Default 20000.
     pub max_tree_nodes_per_model: usize,
-    /// Hypotheses per model verified against the range points (after the feature-level ranking).
+    /// Hypotheses per model screened by a quick verification (`screening_samples` pixels) against the
+    /// range points, best feature-level rank first; the screening decides which are verified in full
+    /// (feature-level ranks are ties whenever several interpretations explain the same surfaces).
+    /// Default 48.
+    pub screened_hypotheses_per_model: usize,
+    /// Pixels sampled by the quick screening verification. Default 160.
+    pub screening_samples: usize,
+    /// Hypotheses per model verified against the range points in full (after the screening).
     /// Default 8.
     pub verified_hypotheses_per_model: usize,
     /// Gauss-Newton iterations of the pose refinement. Default 10.
@@ -107,8 +114,10 @@ impl Default for MatchParams {
             area_tolerance_factor: 1.3,
             radius_tolerance_factor: 0.25,
             use_edge_constraints: true,
-            max_hypotheses_per_model: 128,
+            max_hypotheses_per_model: 512,
             max_tree_nodes_per_model: 20_000,
+            screened_hypotheses_per_model: 48,
+            screening_samples: 160,
             verified_hypotheses_per_model: 8,
             refinement_iterations: 10,
             min_normal_sigma_rad: 0.002,
@@ -257,6 +266,13 @@ impl MatchParams {
             1,
             ">= 1",
         )?;
+        at_least(
+            "screened_hypotheses_per_model",
+            self.screened_hypotheses_per_model,
+            1,
+            ">= 1",
+        )?;
+        at_least("screening_samples", self.screening_samples, 16, ">= 16")?;
         at_least(
             "verified_hypotheses_per_model",
             self.verified_hypotheses_per_model,

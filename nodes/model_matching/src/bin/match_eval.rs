@@ -305,7 +305,9 @@ fn scanner_eval(path: &str, models_dir: &str, frames: usize, dt: f64) -> anyhow:
         let truth = &frame.truth;
         let faces = model_matching::evaluation::visible_faces(
             &frame.labels,
-            seg.min_surface_pixels as usize,
+            m.range.width as usize,
+            m.range.height as usize,
+            &model_matching::evaluation::Visibility::default(),
         );
         let t0 = std::time::Instant::now();
         let out = matcher.match_frame(&scene, Some(&range), None);
