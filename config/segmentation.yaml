@@ -13,6 +13,10 @@ segmentation:
     # metric footprint at any resolution (5x5 at 256x256 over 20 deg, 11x9 at 640x480).
     # 0 disables. 0..0.1. Default 0.0027.
     window_half_angle_rad: 0.0027
+    # Cells of the fast path [px]: a cell whose block (cell grown by the window radius) is all
+    # valid, jump-free and one plane within noise has all its pixels flat with that plane, without
+    # a fit per pixel (CAPE-style); other cells are fitted per pixel. 0 = per pixel. 0..64. Default 8.
+    cell_size_px: 8
     # Fewest valid points in a (2h+1)^2 window for a local plane; a valid pixel with fewer is a step
     # (its range jumps to "no return"); an enlarged window needs proportionally more.
     # 4..(2h+1)^2. Default 9.

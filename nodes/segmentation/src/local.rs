@@ -239,6 +239,302 @@ pub fn smallest_eigen(
     (l3.max(0.0), l2.max(0.0), v)
 }
 
+/// A cell's block (the cell grown by the window radius) must fit its plane with a mean squared
+/// residual within this multiple of the predicted variance (or `flat_residual_factor` if lower)
+/// for all the cell's pixels to be flat without a fit each. With the hundreds of points of a
+/// block, noise alone stays below it by more than four standard deviations of the chi-square,
+/// while a crease, a curved surface or a step anywhere in the block exceeds it (its residual
+/// grows with the block's extent), and the block's pixels are then fitted one by one.
+pub const CELL_RESIDUAL_FACTOR: f64 = 1.5;
+
+/// Per-pixel outputs of phase 1 while they are filled in.
+struct Outputs {
+    states: Vec<u8>,
+    normals: Vec<Vector3<f64>>,
+    residual_m2: Vec<f64>,
+    expected_m2: Vec<f64>,
+    normal_var_rad2: Vec<f64>,
+}
+
+/// Reusable buffers of [`PixelFits::fit_region`].
+#[derive(Default)]
+struct Scratch {
+    prefix: Vec<f64>,
+    ring: Vec<f64>,
+    sums: Vec<f64>,
+}
+
+/// What the per-pixel window fits need.
+struct PixelFits<'a> {
+    w: usize,
+    h: usize,
+    hx: usize,
+    hy: usize,
+    min_points: f64,
+    floor2: f64,
+    support1: f64,
+    flat_factor: f64,
+    cloud: &'a Cloud,
+    jump_any: &'a [f64],
+}
+
+impl PixelFits<'_> {
+    /// The channels of one pixel: 1, x, y, z, the six products, sigma^2, jump flag.
+    #[inline(always)]
+    fn channels(&self, q: usize, o: &Vector3<f64>) -> [f64; CH] {
+        let x = self.cloud.points[q] - o;
+        let s = self.cloud.sigma[q];
+        [
+            1.0,
+            x.x,
+            x.y,
+            x.z,
+            x.x * x.x,
+            x.x * x.y,
+            x.x * x.z,
+            x.y * x.y,
+            x.y * x.z,
+            x.z * x.z,
+            s * s,
+            self.jump_any[q],
+        ]
+    }
+
+    /// Fast path of a cell (rows r0..r1, columns c0..c1): if its block (grown by the window
+    /// radius) is all valid, holds no range jump and fits one plane within
+    /// `factor` x the predicted variance, every pixel of the cell is flat with the block's
+    /// plane. Returns false (and writes nothing) otherwise.
+    #[allow(clippy::too_many_arguments)]
+    fn fit_cell(
+        &self,
+        r0: usize,
+        r1: usize,
+        c0: usize,
+        c1: usize,
+        factor: f64,
+        out: &mut Outputs,
+    ) -> bool {
+        let (w, cloud) = (self.w, self.cloud);
+        let (br0, br1) = (r0.saturating_sub(self.hy), (r1 + self.hy).min(self.h));
+        let (bc0, bc1) = (c0.saturating_sub(self.hx), (c1 + self.hx).min(w));
+        let centre = (r0 + r1) / 2 * w + (c0 + c1) / 2;
+        if !cloud.valid[centre] {
+            return false;
+        }
+        let o = cloud.points[centre];
+        let mut m = [0.0f64; CH];
+        for r in br0..br1 {
+            let row = r * w;
+            for q in row + bc0..row + bc1 {
+                if !cloud.valid[q] || self.jump_any[q] > 0.5 {
+                    return false;
+                }
+                let v = self.channels(q, &o);
+                for c in 0..CH - 1 {
+                    m[c] += v[c];
+                }
+            }
+        }
+        let cnt = m[0];
+        let inv = 1.0 / cnt;
+        let mean = Vector3::new(m[1] * inv, m[2] * inv, m[3] * inv);
+        let ray = cloud.rays[centre];
+        let Some((l3, l2, mut nrm)) = smallest_eigen_fast(
+            m[4] * inv - mean.x * mean.x,
+            m[5] * inv - mean.x * mean.y,
+            m[6] * inv - mean.x * mean.z,
+            m[7] * inv - mean.y * mean.y,
+            m[8] * inv - mean.y * mean.z,
+            m[9] * inv - mean.z * mean.z,
+            &ray,
+        ) else {
+            return false;
+        };
+        if nrm.dot(&ray) > 0.0 {
+            nrm = -nrm;
+        }
+        let s2 = m[10] * inv;
+        let cosi = nrm.dot(&ray);
+        let expected = s2 * cosi * cosi + self.floor2;
+        // As for one window: the block's in-plane spread must determine its normal as well as
+        // a full window's would.
+        let support = self.support1 * ((2 * self.hx + 1) * (2 * self.hy + 1)) as f64 / cnt;
+        if !(l2 > support * (2.0 * l3).max(expected) && l3 <= factor * expected) {
+            return false;
+        }
+        let nvar = expected / (cnt * l2.max(1e-300));
+        for r in r0..r1 {
+            for p in r * w + c0..r * w + c1 {
+                let c = nrm.dot(&cloud.rays[p]);
+                let e = s2 * c * c + self.floor2;
+                out.states[p] = STATE_FLAT;
+                out.normals[p] = nrm;
+                out.residual_m2[p] = l3;
+                out.expected_m2[p] = e;
+                out.normal_var_rad2[p] = nvar;
+            }
+        }
+        true
+    }
+
+    /// [`PixelFits::fit_region`] about the point of the region's centre pixel (or `fallback`
+    /// if that has no return).
+    #[allow(clippy::too_many_arguments)]
+    fn fit_run(
+        &self,
+        r0: usize,
+        r1: usize,
+        c0: usize,
+        c1: usize,
+        fallback: &Vector3<f64>,
+        scratch: &mut Scratch,
+        out: &mut Outputs,
+    ) {
+        let centre = (r0 + r1) / 2 * self.w + (c0 + c1) / 2;
+        let o = if self.cloud.valid[centre] {
+            self.cloud.points[centre]
+        } else {
+            *fallback
+        };
+        self.fit_region(r0, r1, c0, c1, &o, scratch, out);
+    }
+
+    /// Window sums of one image row for the columns c0..c1 (window clipped by the image).
+    fn row_sums(
+        &self,
+        i: usize,
+        c0: usize,
+        c1: usize,
+        o: &Vector3<f64>,
+        prefix: &mut Vec<f64>,
+        dst: &mut [f64],
+    ) {
+        let w = self.w;
+        let s0 = c0.saturating_sub(self.hx);
+        let s1 = (c1 + self.hx).min(w);
+        prefix.clear();
+        prefix.resize((s1 - s0 + 1) * CH, 0.0);
+        for j in s0..s1 {
+            let p = i * w + j;
+            let k = j - s0;
+            let (src, rest) = prefix.split_at_mut((k + 1) * CH);
+            let prev = &src[k * CH..];
+            let cur = &mut rest[..CH];
+            if self.cloud.valid[p] {
+                let v = self.channels(p, o);
+                for c in 0..CH {
+                    cur[c] = prev[c] + v[c];
+                }
+            } else {
+                cur.copy_from_slice(prev);
+            }
+        }
+        for j in c0..c1 {
+            let lo = j.saturating_sub(self.hx) - s0;
+            let hi = (j + self.hx + 1).min(w) - s0;
+            let d = &mut dst[(j - c0) * CH..(j - c0 + 1) * CH];
+            for c in 0..CH {
+                d[c] = prefix[hi * CH + c] - prefix[lo * CH + c];
+            }
+        }
+    }
+
+    /// Per-pixel window fits of the pixels in rows r0..r1, columns c0..c1, from box sums of
+    /// moments about `o`: a row prefix sum, then a ring of 2h+1 row sums kept incrementally.
+    #[allow(clippy::too_many_arguments)]
+    fn fit_region(
+        &self,
+        r0: usize,
+        r1: usize,
+        c0: usize,
+        c1: usize,
+        o: &Vector3<f64>,
+        scratch: &mut Scratch,
+        out: &mut Outputs,
+    ) {
+        let (w, h, hy) = (self.w, self.h, self.hy);
+        let cw = c1 - c0;
+        let ring_len = 2 * hy + 1;
+        let Scratch { prefix, ring, sums } = scratch;
+        ring.clear();
+        ring.resize(ring_len * cw * CH, 0.0);
+        sums.clear();
+        sums.resize(cw * CH, 0.0);
+        let (mut lo, mut hi) = (r0.saturating_sub(hy), r0.saturating_sub(hy));
+        for i in r0..r1 {
+            let (want_lo, want_hi) = (i.saturating_sub(hy), (i + hy + 1).min(h));
+            while lo < want_lo {
+                let a = lo % ring_len * cw * CH;
+                for (s, v) in sums.iter_mut().zip(&ring[a..a + cw * CH]) {
+                    *s -= *v;
+                }
+                lo += 1;
+            }
+            while hi < want_hi {
+                let a = hi % ring_len * cw * CH;
+                let slot = &mut ring[a..a + cw * CH];
+                self.row_sums(hi, c0, c1, o, prefix, slot);
+                for (s, v) in sums.iter_mut().zip(slot.iter()) {
+                    *s += *v;
+                }
+                hi += 1;
+            }
+            for j in c0..c1 {
+                let p = i * w + j;
+                if !self.cloud.valid[p] {
+                    continue;
+                }
+                let s = &sums[(j - c0) * CH..(j - c0 + 1) * CH];
+                self.decide(p, s, out);
+            }
+        }
+    }
+
+    /// The state of valid pixel `p` from its window sums `s`.
+    #[inline]
+    fn decide(&self, p: usize, s: &[f64], out: &mut Outputs) {
+        let cnt = s[0];
+        if cnt < self.min_points {
+            out.states[p] = STATE_STEP;
+            return;
+        }
+        let inv = 1.0 / cnt;
+        let m = Vector3::new(s[1] * inv, s[2] * inv, s[3] * inv);
+        let cxx = s[4] * inv - m.x * m.x;
+        let cxy = s[5] * inv - m.x * m.y;
+        let cxz = s[6] * inv - m.x * m.z;
+        let cyy = s[7] * inv - m.y * m.y;
+        let cyz = s[8] * inv - m.y * m.z;
+        let czz = s[9] * inv - m.z * m.z;
+        let ray = self.cloud.rays[p];
+        let Some((l3, l2, mut nrm)) = smallest_eigen_fast(cxx, cxy, cxz, cyy, cyz, czz, &ray)
+        else {
+            out.states[p] = if s[11] > 0.5 { STATE_STEP } else { STATE_ROOF };
+            return;
+        };
+        if nrm.dot(&ray) > 0.0 {
+            nrm = -nrm;
+        }
+        let cosi = nrm.dot(&ray).abs();
+        let expected = s[10] * inv * cosi * cosi + self.floor2;
+        out.normals[p] = nrm;
+        out.residual_m2[p] = l3;
+        out.expected_m2[p] = expected;
+        out.normal_var_rad2[p] = expected / (cnt * l2.max(1e-300));
+        // A window whose points are (nearly) collinear has no plane: its in-plane spread
+        // must exceed the noise, as much as a full `window_radius_px` window's would (an
+        // enlarged window of N points determines its normal as well with N0/N of that).
+        let planar_support = l2 > self.support1 * (2.0 * l3).max(expected);
+        out.states[p] = if planar_support && l3 <= self.flat_factor * expected {
+            STATE_FLAT
+        } else if s[11] > 0.5 {
+            STATE_STEP
+        } else {
+            STATE_ROOF
+        };
+    }
+}
+
 /// Phase 1: local plane fits and the state image.
 #[allow(clippy::needless_range_loop)]
 pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams) -> LocalFits {
@@ -304,131 +600,67 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
         }
     }
 
-    // Reference point for numerical conditioning of the moments.
+    // Reference point for numerical conditioning of the moments (of the second scale; each
+    // region of the first uses a point of its own).
     let origin = cloud.origin;
-
-    // Horizontal window sums of each row, kept in a ring of 2h+1 rows.
-    let ring_len = 2 * hr + 1;
-    let mut ring = vec![0.0f64; ring_len * w * CH];
-    let mut prefix = vec![0.0f64; (w + 1) * CH];
-    let row_sums = |i: usize, out: &mut [f64], prefix: &mut [f64]| {
-        prefix[..CH].iter_mut().for_each(|v| *v = 0.0);
-        for j in 0..w {
-            let p = i * w + j;
-            let (src, dst) = prefix.split_at_mut((j + 1) * CH);
-            let prev = &src[j * CH..];
-            let cur = &mut dst[..CH];
-            if cloud.valid[p] {
-                let x = cloud.points[p] - origin;
-                let s = sig[p];
-                let v = [
-                    1.0,
-                    x.x,
-                    x.y,
-                    x.z,
-                    x.x * x.x,
-                    x.x * x.y,
-                    x.x * x.z,
-                    x.y * x.y,
-                    x.y * x.z,
-                    x.z * x.z,
-                    s * s,
-                    jump_any[p],
-                ];
-                for c in 0..CH {
-                    cur[c] = prev[c] + v[c];
-                }
-            } else {
-                cur.copy_from_slice(&prev[..CH]);
-            }
-        }
-        for j in 0..w {
-            let lo = j.saturating_sub(hx);
-            let hi = (j + hx + 1).min(w);
-            for c in 0..CH {
-                out[j * CH + c] = prefix[hi * CH + c] - prefix[lo * CH + c];
-            }
-        }
+    let mut out = Outputs {
+        states: vec![STATE_INVALID; n],
+        normals: vec![Vector3::zeros(); n],
+        residual_m2: vec![f64::INFINITY; n],
+        expected_m2: vec![floor2; n],
+        normal_var_rad2: vec![f64::INFINITY; n],
     };
-
-    let mut states = vec![STATE_INVALID; n];
-    let mut normals = vec![Vector3::zeros(); n];
-    let mut residual_m2 = vec![f64::INFINITY; n];
-    let mut expected_m2 = vec![floor2; n];
-    let mut normal_var_rad2 = vec![f64::INFINITY; n];
-    // Vertical window sums, kept incrementally: add the row entering the window, subtract the
-    // row leaving it (its ring slot is the one the entering row overwrites).
-    let mut sums = vec![0.0f64; w * CH];
-    for i in 0..hr.min(h) {
-        let (a, b) = (i % ring_len * w * CH, (i % ring_len + 1) * w * CH);
-        row_sums(i, &mut ring[a..b], &mut prefix);
-        for (s, v) in sums.iter_mut().zip(&ring[a..b]) {
-            *s += *v;
-        }
-    }
-    for i in 0..h {
-        if i > hr {
-            let leaving = i - hr - 1;
-            let a = leaving % ring_len * w * CH;
-            for (s, v) in sums.iter_mut().zip(&ring[a..a + w * CH]) {
-                *s -= *v;
+    let pf = PixelFits {
+        w,
+        h,
+        hx,
+        hy: hr,
+        min_points: window.min_points as f64,
+        floor2,
+        support1,
+        flat_factor: params.flat_residual_factor,
+        cloud,
+        jump_any: &jump_any,
+    };
+    let mut scratch = Scratch::default();
+    let cell = params.cell_size_px as usize;
+    if cell == 0 {
+        pf.fit_region(0, h, 0, w, &origin, &mut scratch, &mut out);
+    } else {
+        let cell_factor = params.flat_residual_factor.min(CELL_RESIDUAL_FACTOR);
+        for r0 in (0..h).step_by(cell) {
+            let r1 = (r0 + cell).min(h);
+            // Consecutive cells of this row that need per-pixel fits are fitted as one region
+            // (the window's margin is then paid once per run, not once per cell).
+            let mut run_start: Option<usize> = None;
+            let mut c0 = 0;
+            while c0 < w {
+                let c1 = (c0 + cell).min(w);
+                let any_valid =
+                    (r0..r1).any(|r| cloud.valid[r * w + c0..r * w + c1].contains(&true));
+                let done = !any_valid || pf.fit_cell(r0, r1, c0, c1, cell_factor, &mut out);
+                match (done, run_start) {
+                    (false, None) => run_start = Some(c0),
+                    (true, Some(a)) => {
+                        pf.fit_run(r0, r1, a, c0, &origin, &mut scratch, &mut out);
+                        run_start = None;
+                    }
+                    _ => {}
+                }
+                c0 = c1;
             }
-        }
-        let next = i + hr;
-        if next < h {
-            let (a, b) = (next % ring_len * w * CH, (next % ring_len + 1) * w * CH);
-            row_sums(next, &mut ring[a..b], &mut prefix);
-            for (s, v) in sums.iter_mut().zip(&ring[a..b]) {
-                *s += *v;
-            }
-        }
-        for j in 0..w {
-            let p = i * w + j;
-            if !cloud.valid[p] {
-                continue;
-            }
-            let s = &sums[j * CH..(j + 1) * CH];
-            let cnt = s[0];
-            if cnt < window.min_points as f64 {
-                states[p] = STATE_STEP;
-                continue;
-            }
-            let inv = 1.0 / cnt;
-            let m = Vector3::new(s[1] * inv, s[2] * inv, s[3] * inv);
-            let cxx = s[4] * inv - m.x * m.x;
-            let cxy = s[5] * inv - m.x * m.y;
-            let cxz = s[6] * inv - m.x * m.z;
-            let cyy = s[7] * inv - m.y * m.y;
-            let cyz = s[8] * inv - m.y * m.z;
-            let czz = s[9] * inv - m.z * m.z;
-            let ray = cloud.rays[p];
-            let Some((l3, l2, mut nrm)) = smallest_eigen_fast(cxx, cxy, cxz, cyy, cyz, czz, &ray)
-            else {
-                states[p] = if s[11] > 0.5 { STATE_STEP } else { STATE_ROOF };
-                continue;
-            };
-            if nrm.dot(&ray) > 0.0 {
-                nrm = -nrm;
-            }
-            let cosi = nrm.dot(&ray).abs();
-            let expected = s[10] * inv * cosi * cosi + floor2;
-            normals[p] = nrm;
-            residual_m2[p] = l3;
-            expected_m2[p] = expected;
-            normal_var_rad2[p] = expected / (cnt * l2.max(1e-300));
-            // A window whose points are (nearly) collinear has no plane: its in-plane spread
-            // must exceed the noise, as much as a full `window_radius_px` window's would (an
-            // enlarged window of N points determines its normal as well with N0/N of that).
-            let planar_support = l2 > support1 * (2.0 * l3).max(expected);
-            if planar_support && l3 <= params.flat_residual_factor * expected {
-                states[p] = STATE_FLAT;
-            } else if s[11] > 0.5 {
-                states[p] = STATE_STEP;
-            } else {
-                states[p] = STATE_ROOF;
+            if let Some(a) = run_start {
+                pf.fit_run(r0, r1, a, w, &origin, &mut scratch, &mut out);
             }
         }
     }
+    let Outputs {
+        mut states,
+        mut normals,
+        mut residual_m2,
+        mut expected_m2,
+        mut normal_var_rad2,
+    } = out;
     // Second scale: a step pixel's (2h+1)^2 window straddles a range jump, but the pixel itself
     // may lie on a surface (next to an occluding edge, or on a thin strut a few pixels across).
     // Roof pixels may be on a strongly curved surface (a strut a few pixels across). Refit those

@@ -17,6 +17,11 @@ pub struct SegmentationParams {
     /// at most 7 px. 0 disables the scaling. Default 0.0027 (2 px at the default scanner's
     /// 1.36 mrad pitch).
     pub window_half_angle_rad: f64,
+    /// Side of the cells of phase 1's fast path [px]: a cell whose block (the cell grown by
+    /// the window radius) is all valid, jump-free and one plane within noise has all its pixels
+    /// flat with that plane, without a fit per pixel (CAPE-style); the other cells' pixels are
+    /// fitted one by one. 0 fits every pixel. Default 8.
+    pub cell_size_px: u32,
     /// Fewest valid points in a (2h+1)^2 window for a local plane estimate; a valid pixel with
     /// fewer is a step (its range jumps to "no return"). A window enlarged by
     /// `window_half_angle_rad` needs proportionally more. Default 9.
@@ -86,6 +91,7 @@ impl Default for SegmentationParams {
         Self {
             window_radius_px: 2,
             window_half_angle_rad: 0.0027,
+            cell_size_px: 8,
             min_window_points: 9,
             flat_residual_factor: 3.0,
             residual_floor_m: 0.001,
@@ -160,6 +166,7 @@ impl SegmentationParams {
             });
         }
         let p = self;
+        check_u("cell_size_px", p.cell_size_px, 0, 64, "0..=64")?;
         check_f(
             "window_half_angle_rad",
             p.window_half_angle_rad,

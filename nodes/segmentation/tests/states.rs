@@ -244,3 +244,52 @@ fn window_keeps_its_angular_footprint_at_finer_pitch() {
     let fixed = segmentation::local::Window::of(&frame(640, 480, fov, fov), &off);
     assert_eq!((fixed.hx, fixed.hy), (2, 2));
 }
+
+#[test]
+fn cell_fast_path_agrees_with_per_pixel_fits() {
+    // Brute-force reference: every pixel fitted (cell_size_px = 0). The fast path may only
+    // differ next to a discontinuity, where a cell's block straddles it and the per-pixel
+    // decision near the threshold can go either way; flat pixels of both share the plane.
+    let scene = Scene::box_on_wall();
+    let c = Camera {
+        width: 160,
+        height: 120,
+        ..Camera::default()
+    };
+    let fast = SegmentationParams::default();
+    let slow = SegmentationParams {
+        cell_size_px: 0,
+        ..fast.clone()
+    };
+    for seed in 0..3 {
+        let r = render(&scene, &c, &mut ChaCha8Rng::seed_from_u64(seed));
+        let a = segment(&r.frame, &fast).unwrap();
+        let b = segment(&r.frame, &slow).unwrap();
+        let (w, h) = (c.width, c.height);
+        let near_edge = |k: usize| {
+            let (i, j) = ((k / w) as i64, (k % w) as i64);
+            (-3i64..=3).any(|di| {
+                (-3i64..=3).any(|dj| {
+                    let (y, x) = (i + di, j + dj);
+                    y >= 0
+                        && x >= 0
+                        && (y as usize) < h
+                        && (x as usize) < w
+                        && b.states[y as usize * w + x as usize] != STATE_FLAT
+                })
+            })
+        };
+        let mut differ = 0;
+        for k in 0..w * h {
+            if a.states[k] != b.states[k] {
+                differ += 1;
+                assert!(
+                    near_edge(k),
+                    "seed {seed}: pixel {k} differs away from any edge"
+                );
+            }
+        }
+        assert!(differ * 100 <= w * h, "seed {seed}: {differ} pixels differ");
+        assert_eq!(a.surfaces.len(), b.surfaces.len(), "seed {seed}");
+    }
+}
