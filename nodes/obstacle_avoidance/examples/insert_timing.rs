@@ -69,6 +69,24 @@ fn main() -> Result<()> {
         if let Some(st) = last {
             println!("  {st:?}");
         }
+        // Cells the approximation leaves uncleared: the first scan into an empty map, exact vs
+        // discretized (the discretized free cells are a subset of the exact ones).
+        let first = |discretize| -> Result<u64> {
+            let cfg = OccupancyConfig {
+                discretize,
+                ..OccupancyConfig::default()
+            };
+            let mut m = OccupancyMap::new(cfg);
+            Ok(
+                m.insert_scan(&setup.scan(ranges, 1.0), &setup.opt, &setup.filter)?
+                    .free_updates,
+            )
+        };
+        let (exact, approx) = (first(false)?, first(true)?);
+        println!(
+            "  discretize: {approx} of {exact} free cells ({:.3} % missed)",
+            100.0 * (exact - approx) as f64 / exact as f64
+        );
     }
     Ok(())
 }

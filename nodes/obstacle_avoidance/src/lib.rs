@@ -77,6 +77,7 @@ fn add(a: &mut InsertStats, b: &InsertStats) {
     a.occupied_updates += b.occupied_updates;
     a.free_updates += b.free_updates;
     a.capacity_dropped += b.capacity_dropped;
+    a.rays_merged += b.rays_merged;
     a.cells_walked += b.cells_walked;
     a.bricks_skipped += b.bricks_skipped;
     a.bricks_evicted += b.bricks_evicted;

@@ -77,6 +77,12 @@ pub struct OccupancyConfig {
     pub decay_time_constant_s: f32,
     /// Maximum number of bricks kept.
     pub max_bricks: usize,
+    /// One clearing ray per end voxel and scan (OctoMap's `discretize`): a return that ends in a
+    /// voxel an earlier return of the same scan already hit adds no ray of its own (its hit is
+    /// merged as before). A standard approximation: cells only such a return would have crossed
+    /// stay as they were (bounded in the tests; the README gives the measured fraction). Default
+    /// true.
+    pub discretize: bool,
 }
 
 fn logit(p: f64) -> f32 {
@@ -118,6 +124,7 @@ impl OccupancyConfig {
                 f32::INFINITY
             },
             max_bricks,
+            discretize: true,
         }
     }
 }
@@ -292,6 +299,9 @@ pub struct InsertStats {
     pub free_updates: u64,
     /// Cell updates lost because the map was full.
     pub capacity_dropped: u64,
+    /// Returns whose clearing was merged into an earlier ray ending in the same voxel
+    /// ([`OccupancyConfig::discretize`]; counted among `hits`).
+    pub rays_merged: u64,
     /// Cells walked by the voxel traversal (one per ray and crossed cell, outside skipped bricks).
     pub cells_walked: u64,
     /// Bricks a ray crossed without walking them (every cell already marked in this scan).
@@ -662,7 +672,17 @@ impl OccupancyMap {
                                 {
                                     let c = self.cells[b as usize * BRICK_CELLS + local(v)];
                                     if c.t == now {
-                                        rays[k] = [d.x, d.y, d.z, clear];
+                                        // The image border keeps its rays: their cells at the
+                                        // edge of the field of view have no outer neighbours.
+                                        let border = row == 0
+                                            || col == 0
+                                            || row + 1 == scan.height
+                                            || col + 1 == scan.width;
+                                        if cfg.discretize && !border {
+                                            st.rays_merged += 1;
+                                        } else {
+                                            rays[k] = [d.x, d.y, d.z, clear];
+                                        }
                                         continue;
                                     }
                                     l_new = (self.decayed(&c, now) + w * cfg.l_hit)
@@ -763,6 +783,9 @@ impl OccupancyMap {
                     br.last_seen = now;
                     br.last_hit = now;
                     st.occupied_updates += 1;
+                } else if cfg.discretize {
+                    st.rays_merged += 1;
+                    continue;
                 }
             } else {
                 st.capacity_dropped += 1;

@@ -307,3 +307,63 @@ fn invalid_scans_are_rejected() {
     assert_eq!(st.no_return, 64);
     assert_eq!(m.brick_count(), 0);
 }
+
+/// `discretize` (one clearing ray per end voxel, OctoMap's option) only drops rays: every cell it
+/// clears the exact insertion clears too, hits are identical, and the cells it leaves uncleared
+/// (those only a merged ray crossed: at the lateral edge of a bundle of returns, e.g. along a
+/// silhouette, and near the surface where the merged rays diverge by up to a voxel) are a small,
+/// measured fraction: 56 of 4155 (1.3 %) here, bound 2 %.
+#[test]
+fn discretize_is_a_bounded_subset_of_exact_clearing() {
+    let model = common::telerobot();
+    let poses = model.forward_kinematics(&model.default_positions());
+    let opt = poses[model.link_index("scanner_optical_frame").unwrap()];
+    let scene = common::Scene {
+        spheres: vec![(Point3::new(2.8, 0.2, 0.4), 0.6)],
+        robot: vec![],
+    };
+    // 0.29 deg pixels: ~1.1 cm at 2.2 m, about 20 returns per 5 cm end voxel.
+    let s = common::scan(&scene, &opt, 160, 120, 0.4, 0.3, &|_| 0.0, 0.01, 1.0);
+    let insert = |discretize| {
+        let mut m = OccupancyMap::new(OccupancyConfig {
+            discretize,
+            ..cfg()
+        });
+        let st = m.insert_scan(&s.view(), &opt, &SelfFilter::none()).unwrap();
+        (m, st)
+    };
+    let (exact, se) = insert(false);
+    let (approx, sa) = insert(true);
+    assert_eq!(se.rays_merged, 0);
+    assert!(sa.rays_merged > 5_000, "{sa:?}");
+    assert!(sa.cells_walked * 5 < se.cells_walked, "{sa:?} vs {se:?}");
+    assert_eq!(approx.occupied_voxels(), exact.occupied_voxels());
+    // Every cell within 3.6 m of the scanner (per axis): approx free => exact free.
+    let o = Point3::from(opt.translation.vector.cast::<f32>());
+    let lo = exact.voxel_of(&(o - Vector3::repeat(3.6)));
+    let hi = exact.voxel_of(&(o + Vector3::repeat(3.6)));
+    let mut missed = 0u64;
+    for x in lo[0]..=hi[0] {
+        for y in lo[1]..=hi[1] {
+            for z in lo[2]..=hi[2] {
+                let v = [x, y, z];
+                let (e, a) = (exact.state(v), approx.state(v));
+                if a == CellState::Free {
+                    assert_eq!(
+                        e,
+                        CellState::Free,
+                        "cell {v:?} cleared only by the approximation"
+                    );
+                } else if e == CellState::Free {
+                    missed += 1;
+                }
+            }
+        }
+    }
+    assert_eq!(sa.free_updates + missed, se.free_updates);
+    assert!(
+        missed * 50 < se.free_updates,
+        "missed {missed} of {} free cells",
+        se.free_updates
+    );
+}
