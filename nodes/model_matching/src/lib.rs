@@ -17,8 +17,10 @@
 //! | [`verify`] | verification against the range points, point-to-plane refinement | — |
 //! | [`learn`] | models learnt from range data taken at known poses | section 4 ("in the future") |
 //! | [`synthetic`] | ideal feature maps and range frames of a model (tests, benches) | — |
+//! | [`coarse`] | centroid of a distant, unresolved target (position only: long-range acquisition) | section 3, Table 1 |
 #![warn(missing_docs)]
 
+pub mod coarse;
 pub mod convert;
 pub mod evaluation;
 pub mod fit;

@@ -5,13 +5,18 @@
 //! verification against the raw range points (matched by stamp), and `target/odometry`
 //! (nav_msgs/Odometry, STATE) for tracking. Publishes `matching/match` (fts_msgs/ModelMatch, STATE) for
 //! every feature map — an explicit no-match with its reason when nothing is identified — and
-//! `matching/pose` (geometry_msgs/PoseWithCovarianceStamped, STATE) when a model is matched.
+//! `matching/pose` (geometry_msgs/PoseWithCovarianceStamped, STATE) when a model is matched. When no model
+//! matches but the range frame holds a compact target blob (a distant, unresolved target), the coarse
+//! centroid ([`model_matching::coarse`]) is published instead: the match with `matched = false`,
+//! `mode = "centroid"` and the reason, and the pose with orientation identity and rotation variance 1e6 rad²
+//! ("attitude not measured").
 
 use fts_msgs::geometry_msgs::PoseWithCovarianceStamped;
 use fts_msgs::msg::{FeatureMap, ModelMatch, ScanInfo};
 use fts_msgs::nav_msgs::Odometry;
 use fts_msgs::sensor_msgs::Image;
 use fts_node::{NodeParams, Qos};
+use model_matching::coarse::{CoarseParams, coarse_centroid, coarse_match_msg, coarse_pose};
 use model_matching::convert::{
     RangeBuffer, model_match_msg, pose_msg, prediction_from_odometry, scene_from_feature_map,
     seconds,
@@ -122,6 +127,24 @@ fn main() -> ExitCode {
                         diagnostics.count("no_match");
                         diagnostics.set("no_match.last_reason", &outcome.reason);
                         tracked_model = None;
+                    }
+                    // No model match: a coarse centroid (position only) of a compact blob in the range
+                    // frame, published in place of the no-match (docs/architecture.md, coarse contract).
+                    let coarse = match (&frame, outcome.matched) {
+                        (Some(f), false) => match coarse_centroid(f, None, &CoarseParams::default()) {
+                            Ok(c) => Some(c),
+                            Err(e) => {
+                                diagnostics.set("coarse.last_reason", e.to_string());
+                                None
+                            }
+                        },
+                        _ => None,
+                    };
+                    if let Some(c) = coarse {
+                        diagnostics.count("coarse.centroid");
+                        match_pub.publish(coarse_match_msg(&c, header.clone(), &outcome.reason, dt))?;
+                        pose_pub.publish(PoseWithCovarianceStamped { header, pose: coarse_pose(&c) })?;
+                        continue;
                     }
                     match_pub.publish(model_match_msg(&outcome, header.clone(), dt))?;
                     if let Some(p) = pose_msg(&outcome, header) {
