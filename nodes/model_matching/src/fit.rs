@@ -152,6 +152,25 @@ pub fn initial_pose(
             _ => {}
         }
     }
+    // Two planar strips of one tube: the cross product of their normals lies along its axis.
+    for (x, p) in pairings.iter().enumerate() {
+        for q in &pairings[x + 1..] {
+            if let (
+                SurfaceKind::Plane { normal: n1, .. },
+                SurfaceKind::Plane { normal: n2, .. },
+                ModelFaceKind::Cylinder { axis: am, .. },
+            ) = (
+                &scene[p.scene].kind,
+                &scene[q.scene].kind,
+                &model.faces[p.face].kind,
+            ) && p.face == q.face
+                && let Some(axis) = n1.cross(n2).try_normalize(0.3)
+            {
+                b += axis * am.transpose() * 0.5;
+                dirs += 1;
+            }
+        }
+    }
     for (x, p) in pairings.iter().enumerate() {
         for q in &pairings[x + 1..] {
             let ds = scene[p.scene].centroid - scene[q.scene].centroid;
@@ -202,6 +221,23 @@ fn translation_lsq(
                 let w = 1.0e4;
                 a += p_perp * w;
                 rhs += p_perp * (point.coords - (rot * center).coords) * w;
+            }
+            (
+                SurfaceKind::Plane { normal, .. },
+                ModelFaceKind::Cylinder {
+                    axis: am,
+                    center,
+                    radius_m,
+                    ..
+                },
+            ) => {
+                // A planar strip of a tube: the axis lies `radius` behind the strip's centroid.
+                let ax = rot * am;
+                let p_perp = Matrix3::identity() - ax * ax.transpose();
+                let w = 1.0e3;
+                a += p_perp * w;
+                rhs +=
+                    p_perp * (s.centroid.coords - normal * *radius_m - (rot * center).coords) * w;
             }
             (SurfaceKind::Sphere { center: cs, .. }, ModelFaceKind::Sphere { center, .. }) => {
                 let w = 1.0e4;
@@ -268,6 +304,28 @@ pub fn residuals(
                 let d = point - (pose * center);
                 let perp = d - a_pred * a_pred.dot(&d);
                 out.extend_from_slice(&[perp.x / sd, perp.y / sd, perp.z / sd]);
+                let along = a_pred.dot(&(s.centroid - cen));
+                out.push(along / (length_m / 12f64.sqrt()).max(0.05));
+            }
+            (
+                SurfaceKind::Plane { normal, .. },
+                ModelFaceKind::Cylinder {
+                    axis: am,
+                    center,
+                    radius_m,
+                    length_m,
+                },
+            ) => {
+                // A planar strip of a tube: its normal is perpendicular to the axis, and the axis lies
+                // `radius` behind its centroid (a chord plane lies inside the tube by the sagitta,
+                // hence the looser sigma).
+                let a_pred = r * am;
+                out.push(normal.dot(&a_pred) / sn);
+                let q = s.centroid - normal * *radius_m;
+                let d = q - pose * center;
+                let perp = d - a_pred * a_pred.dot(&d);
+                let sc = sd.max(0.1 * radius_m);
+                out.extend_from_slice(&[perp.x / sc, perp.y / sc, perp.z / sc]);
                 let along = a_pred.dot(&(s.centroid - cen));
                 out.push(along / (length_m / 12f64.sqrt()).max(0.05));
             }

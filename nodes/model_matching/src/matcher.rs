@@ -143,6 +143,19 @@ fn surface_direction(s: &SceneSurface) -> Option<(nalgebra::Vector3<f64>, bool)>
     }
 }
 
+/// A long cylinder (length at least this many radii) may be seen as planar strips: a segmentation
+/// of a tube a few pixels across fits its flanks with narrow planes.
+pub const STRIP_MIN_ASPECT: f64 = 10.0;
+
+/// Whether scene surface `s` is a planar strip of model face `f` (a long cylinder).
+fn is_strip(s: &SceneSurface, f: &crate::model::ModelFace) -> bool {
+    matches!(
+        (&s.kind, &f.kind),
+        (SurfaceKind::Plane { .. }, ModelFaceKind::Cylinder { radius_m, length_m, .. })
+            if f.parts.len() == 1 && *length_m >= STRIP_MIN_ASPECT * radius_m
+    )
+}
+
 fn unary_ok(s: &SceneSurface, f: &crate::model::ModelFace, p: &MatchParams) -> bool {
     // Visible area at most the face's (with its coplanar neighbours, which a segmentation may merge
     // into one surface) plus spill-over at the boundary; partial views and split faces are smaller.
@@ -155,6 +168,16 @@ fn unary_ok(s: &SceneSurface, f: &crate::model::ModelFace, p: &MatchParams) -> b
         )
         | (SurfaceKind::Sphere { radius_m: rs, .. }, ModelFaceKind::Sphere { radius_m: rm, .. }) => {
             area_ok && (rs - rm).abs() <= p.radius_tolerance_factor * rm + 0.02
+        }
+        (
+            SurfaceKind::Plane { .. },
+            ModelFaceKind::Cylinder {
+                radius_m, length_m, ..
+            },
+        ) => {
+            // A strip is narrower than the visible half of the tube.
+            is_strip(s, f)
+                && s.area_m2 <= 2.0 * radius_m * length_m * p.area_tolerance_factor + 0.02
         }
         _ => false,
     }
@@ -219,6 +242,12 @@ impl Ctx<'_> {
             if a != b {
                 return Some("both sides of one plate");
             }
+            if let ModelFaceKind::Cylinder { .. } = fa.kind {
+                // Strips (or pieces) of one tube: creases between them are facets of the fit.
+                let ok = (si.centroid - sj.centroid).norm()
+                    <= self.model.pair(a, b).max_distance_m + p.distance_tolerance_m;
+                return (!ok).then_some("pieces of one cylinder too far apart");
+            }
             // One face seen in two pieces: coplanar pieces, not joined by a roof edge.
             if self.scene.roof_edge(si.id, sj.id).is_some() {
                 return Some("one face in two pieces joined by a roof edge");
@@ -242,7 +271,21 @@ impl Ctx<'_> {
             return (!ok).then_some("one face in two pieces that are not coplanar");
         }
         let pair = self.model.pair(a, b);
-        if let (Some((di, ci)), Some((dj, cj))) = (surface_direction(si), surface_direction(sj)) {
+        let (strip_i, strip_j) = (is_strip(si, fa), is_strip(sj, fb));
+        if strip_i || strip_j {
+            // A strip's normal is perpendicular to its tube's axis: against a direction at the model
+            // angle beta from that axis, the cosine is at most sin(beta).
+            if !(strip_i && strip_j)
+                && let (Some((di, _)), Some((dj, _))) =
+                    (surface_direction(si), surface_direction(sj))
+                && pair.angle_rad.is_finite()
+                && di.dot(&dj).abs() > pair.angle_rad.sin() + ang_tol(sig).sin()
+            {
+                return Some("strip normal against the tube axis");
+            }
+        } else if let (Some((di, ci)), Some((dj, cj))) =
+            (surface_direction(si), surface_direction(sj))
+        {
             let measured = if ci || cj {
                 folded_angle(&di, &dj)
             } else {
@@ -797,6 +840,10 @@ fn explained(s: &SceneSurface, model: &MatchModel, pose: &Isometry3<f64>, p: &Ma
             (SurfaceKind::Plane { .. }, ModelFaceKind::Plane { normal, offset_m }) => {
                 angle(&n_local, normal) <= 2.0 * p.normal_angle_tolerance_rad
                     && (normal.dot(&local.coords) - offset_m).abs() <= p.distance_tolerance_m
+            }
+            (SurfaceKind::Plane { .. }, ModelFaceKind::Cylinder { axis, .. }) => {
+                is_strip(s, f)
+                    && n_local.dot(axis).abs() <= (2.0 * p.normal_angle_tolerance_rad).sin()
             }
             (SurfaceKind::Cylinder { .. }, ModelFaceKind::Cylinder { .. })
             | (SurfaceKind::Sphere { .. }, ModelFaceKind::Sphere { .. }) => true,
