@@ -256,6 +256,16 @@ pub(crate) fn build(
 ) -> (Vec<SurfaceFeature>, Vec<EdgeFeature>, Vec<VertexFeature>) {
     let (w, h) = (frame.width, frame.height);
     let labels = &grouping.labels;
+    // Per-row and per-column factors of `pixel_area_m2` (no trigonometry per pixel).
+    let row_factor: Vec<f64> = (0..h)
+        .map(|i| frame.pixel_pitch_rad(i, 0).1 * frame.row_elevation_rad[i].cos())
+        .collect();
+    let col_pitch: Vec<f64> = (0..w).map(|j| frame.pixel_pitch_rad(0, j).0).collect();
+    let area_of = |p: usize, n: &Vector3<f64>| {
+        let r = frame.range_m[p] as f64;
+        let cos_inc = n.dot(&cloud.rays[p]).abs().max(0.05);
+        r * r * col_pitch[p % w] * row_factor[p / w] / cos_inc
+    };
     let mut surfaces: Vec<SurfaceFeature> = grouping
         .regions
         .iter()
@@ -268,7 +278,7 @@ pub(crate) fn build(
             for &q in &r.pixels {
                 let q = q as usize;
                 let x = model.project(&cloud.points[q]);
-                let a = pixel_area_m2(frame, cloud, q, &model.normal_at(&x));
+                let a = area_of(q, &model.normal_at(&x));
                 area += a;
                 cw += x * a;
                 let rf = frame.reflectance[q];

@@ -333,6 +333,16 @@ struct Cyl {
     a: Vector3<f64>,
     p: Vector3<f64>,
     r: f64,
+    /// `basis(a)`, kept with the axis (not recomputed per point).
+    b1: Vector3<f64>,
+    b2: Vector3<f64>,
+}
+
+impl Cyl {
+    fn new(a: Vector3<f64>, p: Vector3<f64>, r: f64) -> Cyl {
+        let (b1, b2) = basis(&a);
+        Cyl { a, p, r, b1, b2 }
+    }
 }
 
 /// Cylinder fit: axis from the local normals (the normals of a cylinder are perpendicular to
@@ -379,11 +389,7 @@ pub fn fit_cylinder(
         return None;
     }
     let p0 = c + b1 * cu + b2 * cv;
-    let init = Cyl {
-        a: a0,
-        p: p0,
-        r: r2.sqrt(),
-    };
+    let init = Cyl::new(a0, p0, r2.sqrt());
     let recentre = |cy: Cyl| Cyl {
         p: cy.p + cy.a * (c - cy.p).dot(&cy.a),
         ..cy
@@ -393,7 +399,7 @@ pub fn fit_cylinder(
         recentre(init),
         iterations,
         |cy, x, i| {
-            let (b1, b2) = basis(&cy.a);
+            let (b1, b2) = (cy.b1, cy.b2);
             let w = x - cy.p;
             let t = w.dot(&cy.a);
             let q = w - cy.a * t;
@@ -409,16 +415,10 @@ pub fn fit_cylinder(
             (rho - cy.r, j, 1.0 / data.var_perp(i, &nq))
         },
         |cy, s| {
-            let (b1, b2) = basis(&cy.a);
+            let (b1, b2) = (cy.b1, cy.b2);
             let a = (cy.a + b1 * s[0] + b2 * s[1]).try_normalize(1e-12)?;
             let r = cy.r + s[4];
-            (r > 0.0).then(|| {
-                recentre(Cyl {
-                    a,
-                    p: cy.p + b1 * s[2] + b2 * s[3],
-                    r,
-                })
-            })
+            (r > 0.0).then(|| recentre(Cyl::new(a, cy.p + b1 * s[2] + b2 * s[3], r)))
         },
     )?;
     if !(cyl.r.is_finite() && cyl.r <= max_radius_m) {

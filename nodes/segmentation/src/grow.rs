@@ -154,7 +154,7 @@ pub(crate) struct Ctx<'a> {
 
 /// Most points handed to a curved-surface fit while deciding the model; the accepted model is
 /// then refitted on all points.
-const CURVED_SAMPLE: usize = 1500;
+const CURVED_SAMPLE: usize = 600;
 
 /// A region while grouping: pixels, core moments, current model.
 #[derive(Clone, Debug)]
@@ -340,18 +340,25 @@ impl Ctx<'_> {
 /// Plane-seeded region growing inside `pixels` (a smooth component no single model fits).
 fn split_planes(ctx: &Ctx, pixels: &[u32], member: &mut [u32], tag: u32) -> Vec<Vec<u32>> {
     // Seeds by increasing normalised residual, ties by pixel index: a strict total order, so
-    // the unstable sort of precomputed keys gives exactly the order of a stable sort.
-    let mut keyed: Vec<(f64, u32)> = pixels
+    // the unstable sort gives exactly the order of a stable sort.
+    // The key is the ratio rounded to f32, whose bits order like the (non-negative) values,
+    // above the pixel index: one integer sort.
+    let mut keyed: Vec<u64> = pixels
         .iter()
         .map(|&a| {
-            (
-                ctx.local.residual_m2[a as usize] / ctx.local.expected_m2[a as usize],
-                a,
-            )
+            let r = ctx.local.residual_m2[a as usize] / ctx.local.expected_m2[a as usize];
+            let bits = if r.is_finite() && r > 0.0 {
+                (r as f32).to_bits()
+            } else if r.is_finite() {
+                0
+            } else {
+                u32::MAX
+            };
+            (u64::from(bits) << 32) | u64::from(a)
         })
         .collect();
-    keyed.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
-    let order: Vec<u32> = keyed.into_iter().map(|(_, a)| a).collect();
+    keyed.sort_unstable();
+    let order: Vec<u32> = keyed.into_iter().map(|k| k as u32).collect();
     let tau0 = ctx.params.grow_normal_angle_rad;
     let cos_tau = tau0.cos();
     let k = ctx.params.grow_distance_sigma_factor;
