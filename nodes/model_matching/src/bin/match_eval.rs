@@ -209,9 +209,9 @@ fn main() -> anyhow::Result<()> {
     }
     println!("\n## Single-frame pose error of correct identifications (>= 3 visible faces)");
     println!(
-        "| model | range m | n | attitude median deg | attitude p95 deg | attitude max deg | position median % | position p95 % | reported 1-sigma median deg | time median ms |"
+        "| model | range m | n | attitude median deg | attitude p95 deg | attitude max deg | flips > 90 deg | position median % | position p95 % | reported 1-sigma median deg | time median ms |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for truth in &truth_models {
         for &r in &ranges {
             let rows: Vec<&Trial> = all
@@ -242,8 +242,9 @@ fn main() -> anyhow::Result<()> {
                 .map(f64::to_degrees)
                 .collect();
             let mut time: Vec<f64> = rows.iter().map(|t| t.processing_time_s * 1e3).collect();
+            let flips = att.iter().filter(|a| **a > 90.0).count();
             println!(
-                "| {} | {r} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} |",
+                "| {} | {r} | {} | {:.3} | {:.3} | {:.3} | {flips} | {:.3} | {:.3} | {:.3} | {:.1} |",
                 truth.id,
                 rows.len(),
                 percentile(&mut att, 0.5),
