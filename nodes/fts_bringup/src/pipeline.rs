@@ -11,6 +11,7 @@ use crate::report::{EstimateRecord, FrameImages, RunReport};
 use crate::table1::{RelativeState, errors_symmetric, symmetry_group};
 use anyhow::Context as _;
 use fts_msgs::builtin_interfaces::Time;
+use model_matching::coarse::{CoarseParams, coarse_centroid, coarse_pose};
 use model_matching::convert::{
     model_match_msg, pose_msg, range_frame_from_msgs, scene_from_feature_map,
 };
@@ -106,6 +107,12 @@ pub struct PipelineResult {
     pub measurement_nees: Vec<f64>,
     /// Single-frame measurement errors against truth: (position [m], attitude [rad]).
     pub measurement_errors: Vec<(f64, f64)>,
+    /// Frames measured by the coarse centroid (no model match; position only).
+    pub coarse_measurements: usize,
+    /// NEES (3 dof: about 3 when honest) of each coarse centroid against the true target origin.
+    pub coarse_nees: Vec<f64>,
+    /// Position error of each coarse centroid [m].
+    pub coarse_errors: Vec<f64>,
 }
 
 impl PipelineResult {
@@ -146,6 +153,14 @@ impl PipelineResult {
             mean_nees,
             nees_med
         ));
+        if self.coarse_measurements > 0 {
+            let (nees_med, _) = median_p99(&self.coarse_nees);
+            let (err_med, err_p99) = median_p99(&self.coarse_errors);
+            out.push(format!(
+                "coarse centroid measurements {} (no model match, position only): error median {:.3} m (p99 {:.3}), NEES median {:.2} (3 dof, honest: 2.37)",
+                self.coarse_measurements, err_med, err_p99, nees_med
+            ));
+        }
         for (name, v) in [
             ("scan (simulation + messages)", &l.scan),
             ("segmentation", &l.segmentation),
@@ -302,13 +317,15 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
             .segmentation
             .push((t_seg - t_scan).as_secs_f64());
         let seg = match seg {
-            Ok(s) => s,
+            Ok(s) => Some(s),
             Err(_) => {
                 out.segmentation_failures += 1;
-                continue;
+                None
             }
         };
-        if k == cfg.capture_frame {
+        if k == cfg.capture_frame
+            && let Some(seg) = &seg
+        {
             out.report.frame = Some(FrameImages {
                 width: frame.raster.width,
                 height: frame.raster.height,
@@ -317,11 +334,11 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
                 labels: seg.labels.clone(),
             });
         }
-        let map = seg.to_feature_map();
+        let map = seg.as_ref().map(|s| s.to_feature_map());
         let t_map = Instant::now();
         let prediction = tracked.as_ref().and_then(|id| {
             let e = filter.estimate_in_reference(frame.stamp_s, motion.as_ref())?;
-            (e.status == pose_kalman::Status::Tracking).then(|| Prediction {
+            (e.status == pose_kalman::Status::Tracking && e.attitude_valid).then(|| Prediction {
                 model_id: id.clone(),
                 scanner_from_target: nalgebra::Isometry3::from_parts(
                     e.state.position_m.into(),
@@ -329,16 +346,50 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
                 ),
             })
         });
-        let outcome = match (
-            scene_from_feature_map(&map),
-            range_frame_from_msgs(&msgs.range, &msgs.scan_info),
-        ) {
-            (Ok((scene, _)), Ok(rf)) => {
-                Some(matcher.match_frame(&scene, Some(&rf), prediction.as_ref()))
+        let range_frame = range_frame_from_msgs(&msgs.range, &msgs.scan_info).ok();
+        let outcome = match (map.as_ref().map(scene_from_feature_map), &range_frame) {
+            (Some(Ok((scene, _))), Some(rf)) => {
+                Some(matcher.match_frame(&scene, Some(rf), prediction.as_ref()))
+            }
+            _ => None,
+        };
+        // No model match: the coarse centroid (position only) of a compact blob, as model_matching does.
+        let coarse = match (&outcome, &range_frame) {
+            (Some(o), _) if o.matched => None,
+            (_, Some(rf)) => {
+                let sigma: Option<Vec<f32>> = fts_msgs::image::pixels_of_size(
+                    &msgs.range_sigma,
+                    msgs.scan_info.width,
+                    msgs.scan_info.height,
+                )
+                .ok();
+                coarse_centroid(rf, sigma.as_deref(), &CoarseParams::default()).ok()
             }
             _ => None,
         };
         let t_match = Instant::now();
+        if let Some(c) = &coarse {
+            out.coarse_measurements += 1;
+            let pm = fts_msgs::geometry_msgs::PoseWithCovarianceStamped {
+                header: msgs.range.header.clone(),
+                pose: coarse_pose(c),
+            };
+            let dp = c.position_m - frame.truth.optical_from_target.translation.vector;
+            if let Some(inv) = c.covariance_m2.try_inverse() {
+                out.coarse_nees.push(dp.dot(&(inv * dp)));
+            }
+            out.coarse_errors.push(dp.norm());
+            if filter
+                .process(&measurement(
+                    &pm,
+                    &[],
+                    motion.map(|m| m.odom_from_reference),
+                ))
+                .is_err()
+            {
+                out.rejected_measurements += 1;
+            }
+        }
         out.latency.matching.push((t_match - t_map).as_secs_f64());
         if let Some(outcome) = &outcome {
             let header = msgs.range.header.clone();
@@ -393,9 +444,22 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
         }
         let ts = truth_state(&frame.truth);
         let es = estimate_state(&e);
-        let (range, err) = errors_symmetric(&es, &ts, &symmetry);
+        let (range, mut err) = errors_symmetric(&es, &ts, &symmetry);
+        if !e.attitude_valid {
+            // Attitude not measured yet (centroid measurements only): no attitude rows.
+            for x in &mut err[6..] {
+                *x = f64::NAN;
+            }
+        }
         let d = e.docking();
         let att_cov = e.pose_covariance();
+        let att_sigma = |i: usize| {
+            if e.attitude_valid {
+                att_cov[i].max(0.0).sqrt()
+            } else {
+                f64::NAN
+            }
+        };
         let rate_sigma = d
             .attitude_rate_radps
             .iter()
@@ -414,9 +478,9 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
                 d.elevation_rad.sigma,
                 d.azimuth_rate_radps.sigma,
                 d.elevation_rate_radps.sigma,
-                att_cov[21].max(0.0).sqrt(),
-                att_cov[28].max(0.0).sqrt(),
-                att_cov[35].max(0.0).sqrt(),
+                att_sigma(21),
+                att_sigma(28),
+                att_sigma(35),
                 rate_sigma,
             ],
             estimate: crate::monitor::table_values(&es),

@@ -21,13 +21,19 @@
 //!   the line of sight. With the silhouette area `A = Σ pixel footprints` and the equivalent radius
 //!   `a = √(A/π)`, the centre is taken `2a/3` beyond the centroid (exact for a sphere: the mean depth of a
 //!   hemisphere sampled uniformly in projection is `2a/3` in front of its centre; a cube face-on needs `a·0.89`,
-//!   corner-on about `a·1.0`). The correction's uncertainty is taken as `a/3` (1σ), which covers those shapes.
+//!   corner-on about `a·1.0`). Real targets are not convex solids: the box satellite's dark solar arrays lie
+//!   in a plane through its origin, so when they return the visible centroid is already near the origin's
+//!   depth, and their asymmetry (3.0 m and 2.0 m wings) moves the silhouette centre sideways. The
+//!   correction's uncertainty is therefore the correction itself, `2a/3` (1σ: the centre lies between the
+//!   visible centroid and `4a/3` beyond it), and the lateral covariance has a shape term `(a/2)²` (the origin
+//!   need not be the silhouette's centre); fts_eval long_range_acquisition: single-frame errors 0.2–2 m,
+//!   NEES median given in pose_kalman's README.
 //! * **Covariance** (line of sight `u`, two lateral axes): along `u`,
-//!   `max(mean σᵣ², sample variance of the ranges) / N + (a/3)²` (σᵣ from the scanner's `range_sigma` image
+//!   `max(mean σᵣ², sample variance of the ranges) / N + (2a/3)²` (σᵣ from the scanner's `range_sigma` image
 //!   when given, else the scatter of the ranges alone); laterally, silhouette quantisation,
 //!   `s² / (24 √N)` with `s` the pixel footprint at the blob's range (each silhouette edge quantised to a
-//!   pixel, averaged over the √N rows or columns), plus the mean range variance times the angular pixel
-//!   pitch² (negligible).
+//!   pixel, averaged over the √N rows or columns), plus the shape term `(a/2)²` and the mean range variance
+//!   times the angular pixel pitch² (negligible).
 
 use crate::scene::RangeFrame;
 use nalgebra::{Matrix3, Vector3};
@@ -243,9 +249,10 @@ pub fn coarse_centroid(
     let depth_correction_m = 2.0 * a / 3.0;
     let u = centroid.try_normalize(1e-12).unwrap_or_else(Vector3::z);
     let position_m = centroid + u * depth_correction_m;
-    let var_along = mean_sigma2.max(range_var) / nf + (a / 3.0).powi(2);
-    let var_lateral =
-        footprint_m * footprint_m / (24.0 * nf.sqrt()) + mean_sigma2.max(range_var) * p_az * p_el;
+    let var_along = mean_sigma2.max(range_var) / nf + depth_correction_m.powi(2);
+    let var_lateral = footprint_m * footprint_m / (24.0 * nf.sqrt())
+        + mean_sigma2.max(range_var) * p_az * p_el
+        + (a / 2.0).powi(2);
     // Orthonormal basis (u, e1, e2).
     let helper = if u.x.abs() < 0.9 {
         Vector3::x()
