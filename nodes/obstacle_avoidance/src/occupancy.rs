@@ -9,9 +9,13 @@
 //! # Layout
 //! Cells are grouped in bricks of 8×8×8 voxels (40 cm at the default 5 cm) stored densely; bricks are
 //! kept in a hash map keyed by brick coordinates (sparse: only observed space is stored). A DDA step
-//! sets a bit in a local copy of the current brick's 512-bit "crossed this scan" mask; the hash is
-//! consulted only when a ray enters a new brick. After all rays, each marked cell gets its one miss
-//! update in a pass over the marked bricks (cells are read once per scan, not once per ray).
+//! (fixed point, see [`OccupancyMap::clear_ray`]) sets a bit in a local copy of the current brick's
+//! 512-bit "crossed this scan" mask; the hash is consulted only when a ray enters a new brick, and
+//! a brick whose mask is already full is skipped (exact). Pixels are cleared coarse to fine so that
+//! most rays find the bricks near the scanner full. After all rays, each marked cell gets its one
+//! miss update in a pass over the marked bricks (cells are read once per scan, not once per ray).
+//! With [`OccupancyConfig::discretize`] (default) a return ending in an already hit voxel casts no
+//! ray of its own (OctoMap's approximation of the same name).
 //!
 //! # Update model (per scan, as OctoMap's `insertPointCloud`)
 //! - Each cell is updated at most once per scan; occupied wins over free within a scan.
@@ -397,8 +401,8 @@ pub struct OccupancyMap {
     rays: Vec<[f32; 4]>,
     /// Direct-mapped cache of brick lookups in front of the hash map (cleared whenever bricks are
     /// removed): neighbouring rays cross the same bricks, so most lookups hit it.
-    cache_keys: Vec<u64>,
-    cache_vals: Vec<u32>,
+    /// `(key, slot)` pairs: one cache line per lookup.
+    cache: Vec<(u64, u32)>,
     /// Per brick slot: cells a ray of the current scan crossed (bit `i` is cell `i`), all zero
     /// between scans. Marking a 64-byte mask instead of reading 4 KiB of cells keeps the DDA in L1;
     /// the miss updates are applied afterwards, brick by brick ([`OccupancyMap::apply_free`]).
@@ -431,8 +435,7 @@ impl OccupancyMap {
             epoch_s: None,
             now: 1.0,
             rays: Vec::new(),
-            cache_keys: vec![EMPTY_KEY; CACHE_SIZE],
-            cache_vals: vec![0; CACHE_SIZE],
+            cache: vec![(EMPTY_KEY, 0); CACHE_SIZE],
             touched: Vec::new(),
             touched_slots: Vec::new(),
             skip_full_bricks: true,
@@ -534,12 +537,12 @@ impl OccupancyMap {
     fn brick_mut(&mut self, bk: [i32; 3]) -> Option<u32> {
         let key = pack(bk);
         let slot = cache_slot(key);
-        if self.cache_keys[slot] == key {
-            return Some(self.cache_vals[slot]);
+        let (k, v) = self.cache[slot];
+        if k == key {
+            return Some(v);
         }
         let b = self.brick_lookup_or_create(bk, key)?;
-        self.cache_keys[slot] = key;
-        self.cache_vals[slot] = b;
+        self.cache[slot] = (key, b);
         Some(b)
     }
 
@@ -1065,7 +1068,7 @@ impl OccupancyMap {
         }
         st.bricks_forgotten += drop.len() as u64;
         if !drop.is_empty() || self.index.len() > cfg.max_bricks * 9 / 10 {
-            self.cache_keys.fill(EMPTY_KEY);
+            self.cache.fill((EMPTY_KEY, 0));
         }
         for k in drop {
             if let Some(b) = self.index.remove(&k) {
