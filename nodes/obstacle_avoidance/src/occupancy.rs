@@ -9,7 +9,7 @@
 //! # Layout
 //! Cells are grouped in bricks of 8×8×8 voxels (40 cm at the default 5 cm) stored densely; bricks are
 //! kept in a hash map keyed by brick coordinates (sparse: only observed space is stored). A DDA step
-//! (fixed point, see [`OccupancyMap::clear_ray`]) sets a bit in a local copy of the current brick's
+//! (fixed point, see `OccupancyMap::clear_ray`) sets a bit in a local copy of the current brick's
 //! 512-bit "crossed this scan" mask; the hash is consulted only when a ray enters a new brick, and
 //! a brick whose mask is already full is skipped (exact). Pixels are cleared coarse to fine so that
 //! most rays find the bricks near the scanner full. After all rays, each marked cell gets its one
