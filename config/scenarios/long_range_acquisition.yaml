@@ -11,7 +11,9 @@
 # long_range_acquisition: the box satellite closes from 1 km to 100 m at 3 m/s (9.8 ft/s, inside the
 # paper's +-20 ft/s). With modulation.mode auto the scanner starts in the coarse two-frequency
 # acquisition mode (1.0/0.9 MHz, unambiguous to 1.5 km) and switches to the approach mode
-# (10/9 MHz) once the median range falls inside its band (< 140 m).
+# (10/9 MHz) once the median range leaves the acquisition band (< 120 m; the approach band's upper end is
+# 140 m, the overlap is the hysteresis). Beyond ~120 m the target is too small to match a model: the
+# coarse centroid (position only, docs/architecture.md) measures range and bearing.
 description: Box satellite closing from 1000 m to 100 m at 3 m/s (coarse-to-fine modulation).
 models_dir: ../models
 duration_s: 300
