@@ -17,6 +17,7 @@ obstacle_avoidance:
     max_integration_range_m: 6.0    # hits and free space integrated up to this range [m]
     max_range_sigma_m: 0.10         # returns noisier than this are ignored [m]
     clearing_sigma_factor: 2.0      # free space stops this many sigmas before a return
+    discretize: true                # one clearing ray per end voxel and scan (OctoMap discretize)
     hit_probability: 0.7            # OctoMap defaults
     miss_probability: 0.4
     clamp_min_probability: 0.12

@@ -94,6 +94,12 @@ fn logit(p: f64) -> f32 {
 }
 
 impl OccupancyConfig {
+    /// The same configuration with [`OccupancyConfig::discretize`] set to `on`.
+    pub fn with_discretize(mut self, on: bool) -> Self {
+        self.discretize = on;
+        self
+    }
+
     /// From probabilities (OctoMap's defaults are hit 0.7, miss 0.4, clamp 0.12..0.97, threshold 0.5).
     #[allow(clippy::too_many_arguments)]
     pub fn from_probabilities(

@@ -34,6 +34,11 @@ pub struct Params {
     pub max_range_sigma_m: f64,
     /// Free space stops this many range sigmas before a return, 0..=5. Default 2.0.
     pub clearing_sigma_factor: f64,
+    /// One clearing ray per end voxel and scan (OctoMap's `discretize`): a return ending in a
+    /// voxel already hit in the same scan casts no ray of its own (image border exempt); ~1 % of
+    /// the free cells are cleared one scan later. false: every return clears its whole ray.
+    /// Default true.
+    pub discretize: bool,
     /// Occupancy probability after a hit, (0.5, 1). Default 0.7.
     pub hit_probability: f64,
     /// Occupancy probability after a miss, (0, 0.5). Default 0.4.
@@ -98,6 +103,7 @@ impl Default for Params {
             clamp_max_probability: 0.97,
             occupied_probability: 0.5,
             decay_time_constant_s: 30.0,
+            discretize: true,
             max_bricks: 16384,
             self_filter_padding_m: 0.05,
             warning_margin_m: 0.30,
@@ -352,6 +358,7 @@ impl Params {
             self.decay_time_constant_s,
             self.max_bricks as usize,
         )
+        .with_discretize(self.discretize)
     }
 
     /// The check configuration (trajectory samples: no link point moves more than half a voxel).
