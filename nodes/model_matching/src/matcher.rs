@@ -3,18 +3,25 @@
 //!
 //! * Levels of the tree are the scene surfaces, largest first; a branch assigns an oriented model face
 //!   or the wildcard (surface of something else, or badly segmented).
-//! * **Unary** pruning: surface type, visible area at most `area_tolerance_factor` × the face area,
-//!   cylinder and sphere radii. In **tracking** mode the predicted pose adds gates on the normal angle
-//!   and the plane distance, so the tree collapses to a handful of branches.
+//! * **Unary** pruning: surface type, visible area at most `area_tolerance_factor` × the face area
+//!   (with its touching coplanar neighbours, which a segmentation may merge), cylinder and sphere
+//!   radii. Beyond the model's own faces, a scene cylinder may be a *rounded convex edge* of two
+//!   narrow planar faces ([`crate::model::MatchModel::new`]), and a scene plane a *strip* of a long
+//!   tube (what a segmentation makes of a tube a few pixels across). In **tracking** mode the
+//!   predicted pose adds gates on the normal angle and the plane distance, so the tree collapses to a
+//!   handful of branches.
 //! * **Binary** pruning against every earlier assignment: angle between normals (axes), the signed
 //!   distance of one centroid to the other plane against the model's range for that face pair, the
-//!   largest centroid distance, roof-edge convexity (a scene roof edge must be a model edge of the same
-//!   convexity), and one face seen as two coplanar pieces only if they are coplanar.
+//!   largest centroid distance, roof-edge convexity (a scene roof edge contradicts a model edge of the
+//!   other convexity; faces without a common model edge may look joined in the image), and one face
+//!   seen as two coplanar pieces only if they are coplanar (strips of one tube: only near enough).
 //! * Each complete interpretation with at least `min_matched_surfaces` surfaces gets a pose
-//!   ([`crate::fit`]: the three-point construction then least squares), is ranked at feature level, and
-//!   the best few per model are verified against the range points ([`crate::verify`]) and refined on
-//!   them. Hypotheses that differ by a model symmetry are one hypothesis, reported with every
-//!   equivalent pose.
+//!   ([`crate::fit`]: the three-point construction then least squares), is ranked at feature level,
+//!   the best `screened_hypotheses_per_model` are screened by a quick verification on
+//!   `screening_samples` pixels (feature ranks tie whenever several interpretations explain the same
+//!   surfaces), and the best few of those are verified against the range points ([`crate::verify`])
+//!   and refined on them. Hypotheses that differ by a model symmetry are one hypothesis, reported
+//!   with every equivalent pose.
 //! * Every model gets a score; the best is the identification, the second the runner-up. No match
 //!   comes with a reason.
 
