@@ -312,6 +312,14 @@ impl Ctx<'_> {
         .flatten()
     }
 
+    /// True when `p` and `q` carry the plane of one fast-path cell of phase 1 (one plane
+    /// within noise, no jump: smooth without testing).
+    #[inline]
+    fn same_plane_cell(&self, p: usize, q: usize) -> bool {
+        let c = self.local.plane_cell[p];
+        c != 0 && c == self.local.plane_cell[q]
+    }
+
     /// Smooth pairwise connection between two adjacent flat pixels.
     #[inline]
     fn smooth(&self, p: usize, q: usize, cos_tau: f64) -> bool {
@@ -387,20 +395,25 @@ fn split_planes(ctx: &Ctx, pixels: &[u32], member: &mut [u32], tag: u32) -> Vec<
         stack.push(s);
         while let Some(p) = stack.pop() {
             for q in ctx.neighbours(p) {
-                if member[q] != tag || ctx.jump_between(p, q) {
+                if member[q] != tag {
                     continue;
                 }
-                let dist = n.dot(&ctx.cloud.points[q]) - d;
-                if dist * dist > k * k * ctx.var_perp(q, &n) {
-                    continue;
-                }
-                let dot = ctx.local.normals[q].dot(&n);
-                if dot < cos_tau {
-                    // As in `smooth`: allow for the noise of the local normal (3 sigma per
-                    // axis); the piece's plane is fitted to many points, its noise is small.
-                    let tau = tau0 + 3.0 * ctx.local.normal_var_rad2[q].sqrt();
-                    if dot < tau.min(std::f64::consts::FRAC_PI_2).cos() {
+                if !ctx.same_plane_cell(p, q) {
+                    if ctx.jump_between(p, q) {
                         continue;
+                    }
+                    let dist = n.dot(&ctx.cloud.points[q]) - d;
+                    if dist * dist > k * k * ctx.var_perp(q, &n) {
+                        continue;
+                    }
+                    let dot = ctx.local.normals[q].dot(&n);
+                    if dot < cos_tau {
+                        // As in `smooth`: allow for the noise of the local normal (3 sigma per
+                        // axis); the piece's plane is fitted to many points, its noise is small.
+                        let tau = tau0 + 3.0 * ctx.local.normal_var_rad2[q].sqrt();
+                        if dot < tau.min(std::f64::consts::FRAC_PI_2).cos() {
+                            continue;
+                        }
                     }
                 }
                 member[q] = 0;
@@ -486,7 +499,10 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
         stack.push(s);
         while let Some(a) = stack.pop() {
             for b in ctx.neighbours(a) {
-                if comp[b] == 0 && ctx.local.states[b] == STATE_FLAT && ctx.smooth(a, b, cos_tau) {
+                if comp[b] == 0
+                    && ctx.local.states[b] == STATE_FLAT
+                    && (ctx.same_plane_cell(a, b) || ctx.smooth(a, b, cos_tau))
+                {
                     comp[b] = tag;
                     pix.push(b as u32);
                     stack.push(b);

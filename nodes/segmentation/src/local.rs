@@ -93,6 +93,9 @@ pub struct LocalFits {
     pub jump_right: Vec<bool>,
     /// Same for the lower neighbour.
     pub jump_down: Vec<bool>,
+    /// 1 + index of the fast-path cell whose block plane pixel p carries, 0 where the pixel was
+    /// fitted alone (two pixels with the same non-zero value lie on one plane, no jump between).
+    pub plane_cell: Vec<u32>,
 }
 
 /// Range-jump threshold between two neighbouring valid pixels [m]: the largest of the jump a
@@ -610,6 +613,7 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
         expected_m2: vec![floor2; n],
         normal_var_rad2: vec![f64::INFINITY; n],
     };
+    let mut plane_cell = vec![0u32; n];
     let pf = PixelFits {
         w,
         h,
@@ -638,7 +642,14 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
                 let c1 = (c0 + cell).min(w);
                 let any_valid =
                     (r0..r1).any(|r| cloud.valid[r * w + c0..r * w + c1].contains(&true));
-                let done = !any_valid || pf.fit_cell(r0, r1, c0, c1, cell_factor, &mut out);
+                let flat = any_valid && pf.fit_cell(r0, r1, c0, c1, cell_factor, &mut out);
+                if flat {
+                    let id = (r0 / cell * w.div_ceil(cell) + c0 / cell + 1) as u32;
+                    for r in r0..r1 {
+                        plane_cell[r * w + c0..r * w + c1].fill(id);
+                    }
+                }
+                let done = !any_valid || flat;
                 match (done, run_start) {
                     (false, None) => run_start = Some(c0),
                     (true, Some(a)) => {
@@ -756,5 +767,6 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
         normal_var_rad2,
         jump_right,
         jump_down,
+        plane_cell,
     }
 }
