@@ -492,3 +492,35 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
     out.report.notes.extend(lines);
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    /// Long-range acquisition at 1 km: no model can match a ~2-pixel target, so the pipeline measures
+    /// the coarse centroid; the filter tracks range and bearing from it, reports the attitude as
+    /// unavailable (no attitude rows, NaN attitude sigmas) and its range is within Table 1's 1 %.
+    #[test]
+    fn long_range_gives_position_only_estimates() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let mut cfg = PipelineConfig::new(
+            root.join("config/scenarios/long_range_acquisition.yaml"),
+            30,
+        );
+        cfg.matching.model_directory = root.join("config/models").display().to_string();
+        let r = run(&cfg).unwrap();
+        assert_eq!(r.matched_frames, 0);
+        assert!(r.coarse_measurements >= 15, "{}", r.coarse_measurements);
+        let est = &r.report.estimates;
+        assert!(!est.is_empty());
+        for e in est {
+            // Range within 1 % of ~1 km; attitude errors and sigmas not available.
+            assert!(e.errors[0].abs() < 0.01 * e.true_range_m, "{e:?}");
+            assert!(e.errors[6..].iter().all(|x| x.is_nan()), "{e:?}");
+            assert!(e.sigmas[6..9].iter().all(|x| x.is_nan()), "{e:?}");
+        }
+        let (nees, _) = median_p99(&r.coarse_nees);
+        assert!(nees < 3.0 * 2.37, "coarse NEES median {nees}");
+    }
+}
