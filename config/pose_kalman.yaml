@@ -84,6 +84,12 @@ pose_kalman:
     # ... and, once the attitude is measured, the 1-sigma of the body rate on every axis [rad/s]. Default 5e-3
     # (0.29 deg/s, 5% of initial_angular_rate_sigma_radps). Range (0, 10].
     converged_angular_rate_sigma_radps: 5.0e-3
+    # ... and the last this many accepted full-pose measurements had innovations (squared Mahalanobis
+    # distance) within converged_innovation_chi2: the state agrees with the data, not only a small
+    # covariance. 0 disables. Default 10 (1 s at 10 Hz). Range [0, 1000].
+    converged_consistent_measurements: 10
+    # Chi-square 6 dof bound of those innovations; 16.812 is p = 0.99. Range (0, 1e9].
+    converged_innovation_chi2: 16.812
     # Re-acquisition after this many consecutive gated measurements: a fresh track started from them
     # replaces the current one when it accepts all of them. 0 disables. Default 5. Range 0 or [2, 1000].
     reacquire_after_gated: 5

@@ -250,6 +250,8 @@ struct State {
     consecutive_gated: u32,
     /// The convergence criteria were met (latched until re-initialisation; see [`PoseFilter::estimate`]).
     converged: bool,
+    /// Accepted full-pose measurements in a row with innovations within `converged_innovation_chi2`.
+    consistent_run: u32,
 }
 
 #[derive(Debug, Clone)]
@@ -651,6 +653,13 @@ impl PoseFilter {
                             self.adapt(&mut next, d2);
                         }
                         next.consecutive_gated = 0;
+                        if !m.position_only {
+                            next.consistent_run = if d2 <= self.params.converged_innovation_chi2 {
+                                next.consistent_run.saturating_add(1)
+                            } else {
+                                0
+                            };
+                        }
                         next.converged = next.converged || self.is_converged(&next);
                         (
                             Some(next),
@@ -670,6 +679,9 @@ impl PoseFilter {
                                 self.adapt(&mut kept, mahalanobis_d2);
                             }
                             kept.consecutive_gated = kept.consecutive_gated.saturating_add(1);
+                            if !m.position_only {
+                                kept.consistent_run = 0;
+                            }
                             if let Some(fresh) = self.reacquire(&kept, recent, m) {
                                 return (
                                     Some(fresh),
@@ -816,18 +828,22 @@ impl PoseFilter {
             attitude_measured: !m.position_only,
             consecutive_gated: 0,
             converged: false,
+            consistent_run: 0,
         }
     }
 
     /// The convergence criteria (status `initialising` until they are met once): at least
     /// `tracking_after_measurements` accepted, the velocity 1σ at most `converged_velocity_sigma_mps` on every
-    /// axis and, once the attitude is measured, the body-rate 1σ at most `converged_angular_rate_sigma_radps`.
+    /// axis and, once the attitude is measured, the body-rate 1σ at most `converged_angular_rate_sigma_radps`
+    /// and the last `converged_consistent_measurements` full-pose innovations within `converged_innovation_chi2`.
     fn is_converged(&self, s: &State) -> bool {
         let sv = self.params.converged_velocity_sigma_mps.powi(2);
         let sw = self.params.converged_angular_rate_sigma_radps.powi(2);
         s.accepted_since_init >= self.params.tracking_after_measurements
             && (3..6).all(|i| s.p[(i, i)] <= sv)
             && (!s.attitude_measured || (9..12).all(|i| s.p[(i, i)] <= sw))
+            && (!s.attitude_measured
+                || s.consistent_run >= self.params.converged_consistent_measurements)
     }
 
     /// First attitude of a track that had centroid measurements only: the attitude (and a zero relative rate)
@@ -880,6 +896,7 @@ impl PoseFilter {
             attitude_measured: s.attitude_measured,
             consecutive_gated: s.consecutive_gated,
             converged: s.converged,
+            consistent_run: s.consistent_run,
         }
     }
 

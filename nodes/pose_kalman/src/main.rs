@@ -80,6 +80,8 @@ impl NodeParams for NodeConfig {
             "tracking_after_measurements",
             "converged_velocity_sigma_mps",
             "converged_angular_rate_sigma_radps",
+            "converged_consistent_measurements",
+            "converged_innovation_chi2",
             "reacquire_after_gated",
             "position_only_gate_chi2",
             "match_wait_s",

@@ -146,6 +146,16 @@ pub struct Params {
     /// on velocity alone). Default 5e-3 (0.29 deg/s: 5 % of the default initial sigma 0.1 rad/s and of
     /// Table 1's ±6 deg/s span). Range (0, 10].
     pub converged_angular_rate_sigma_radps: f64,
+    /// Convergence, consistency: the last this many accepted full-pose measurements (position-only ones
+    /// are not counted and do not break the run) each had a squared Mahalanobis innovation distance within
+    /// `converged_innovation_chi2`. A covariance that has shrunk on measurements the state does not in fact
+    /// agree with (biased start-up frames absorbed into a wrong rate) shows as inconsistent innovations, and
+    /// the estimate is not reported converged until they are consistent again. 0 disables. Default 10 (1 s
+    /// at 10 Hz). Range [0, 1000].
+    pub converged_consistent_measurements: u32,
+    /// Innovation bound of `converged_consistent_measurements`, squared Mahalanobis distance, chi-square
+    /// 6 dof; 16.812 is p = 0.99. Range (0, 1e9].
+    pub converged_innovation_chi2: f64,
     /// Re-acquisition: after this many consecutive gated measurements, a fresh track is started from them
     /// (initialised on the first, updated by the others) and replaces the current one if it accepts every
     /// one of them — the measurements agree among themselves and the track does not. Avoids coasting until
@@ -193,6 +203,8 @@ impl Default for Params {
             tracking_after_measurements: 3,
             converged_velocity_sigma_mps: 0.06,
             converged_angular_rate_sigma_radps: 5e-3,
+            converged_consistent_measurements: 10,
+            converged_innovation_chi2: 16.812,
             reacquire_after_gated: 5,
             position_only_gate_chi2: 16.266,
         }
@@ -371,6 +383,21 @@ impl Params {
             v,
             v > 0.0 && v <= 10.0,
             "(0, 10]",
+        )?;
+        let k = self.converged_consistent_measurements;
+        if k > 1000 {
+            return Err(Error::InvalidParameter {
+                name: "converged_consistent_measurements",
+                value: k.to_string(),
+                allowed: "[0, 1000]",
+            });
+        }
+        let v = self.converged_innovation_chi2;
+        check(
+            "converged_innovation_chi2",
+            v,
+            v > 0.0 && v <= 1e9,
+            "(0, 1e9]",
         )?;
         let k = self.reacquire_after_gated;
         if k == 1 || k > 1000 {

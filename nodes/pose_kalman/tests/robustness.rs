@@ -334,6 +334,7 @@ fn reinitialises_after_timeout_and_clock_jump() {
     let params = Params {
         converged_velocity_sigma_mps: 100.0,
         converged_angular_rate_sigma_radps: 10.0,
+        converged_consistent_measurements: 0,
         ..Params::default()
     };
     let mut f = PoseFilter::new(&params).unwrap();
@@ -523,4 +524,26 @@ fn position_only_measurements_never_set_the_attitude() {
     // The rate is not yet known: initialising again until it converges.
     assert_eq!(e.status, Status::Initialising);
     assert!((e.docking().range_rate_mps.value + 3.0).abs() < 0.1);
+}
+
+/// Convergence also needs `converged_consistent_measurements` full-pose innovations in a row within
+/// `converged_innovation_chi2`: with loose covariance criteria and 3 measurements for tracking, the
+/// status stays initialising until the run of 10 consistent (noise-free) measurements is complete.
+#[test]
+fn convergence_waits_for_a_run_of_consistent_innovations() {
+    let params = Params {
+        converged_velocity_sigma_mps: 100.0,
+        converged_angular_rate_sigma_radps: 10.0,
+        tracking_after_measurements: 3,
+        converged_consistent_measurements: 10,
+        ..Params::default()
+    };
+    let mut f = PoseFilter::new(&params).unwrap();
+    // The first measurement initialises (no innovation); updates 1..=9 are nine consistent ones.
+    for k in 0..10 {
+        f.process(&good(k as f64 * 0.1)).unwrap();
+    }
+    assert_eq!(f.estimate(0.95).unwrap().status, Status::Initialising);
+    f.process(&good(1.0)).unwrap();
+    assert_eq!(f.estimate(1.05).unwrap().status, Status::Tracking);
 }
