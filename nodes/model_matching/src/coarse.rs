@@ -11,7 +11,7 @@
 //! * **Blob**: 4-connected pixels with a return whose ranges differ from a neighbour's by at most
 //!   `max(range_gap_min_m, range_gap_fraction × range)`; the blob with the most pixels is the target. It is
 //!   refused when its extent (largest distance of a point from the centroid, doubled) exceeds
-//!   `max_extent_m`, when it touches the image border (truncated: its centroid is biased) or when it has
+//!   `max_extent_m` or spans more than `max_angular_extent_rad` (resolved: model matching's to measure), when it touches the image border (truncated: its centroid is biased) or when it has
 //!   fewer than `min_pixels`.
 //! * **Centroid**: the mean of the blob's points `row_reference_from_scanner[i] · (r d)` (the scan model of
 //!   `docs/architecture.md`); every pixel is one sample of the silhouette, so for a centrally symmetric body
@@ -47,6 +47,11 @@ pub struct CoarseParams {
     /// target [m]. Default 30 (the library's largest model is about 10 m; a blob larger than this is scene
     /// structure, not a distant target).
     pub max_extent_m: f64,
+    /// Largest angular extent (extent / mean range) of a blob taken as an unresolved target [rad].
+    /// Default 0.05 (a 3 m body at 60 m): a larger blob is resolved, so it is model matching's to
+    /// measure, and a large blob near the scanner (an obstacle, a strut by the arm) is not a distant
+    /// target whose centroid would be a measurement of it.
+    pub max_angular_extent_rad: f64,
     /// Neighbouring pixels belong to the same blob when their ranges differ by at most
     /// `max(range_gap_min_m, range_gap_fraction × range)`. Default 0.02 (2 %).
     pub range_gap_fraction: f64,
@@ -59,6 +64,7 @@ impl Default for CoarseParams {
         Self {
             min_pixels: 1,
             max_extent_m: 30.0,
+            max_angular_extent_rad: 0.05,
             range_gap_fraction: 0.02,
             range_gap_min_m: 1.0,
         }
@@ -88,6 +94,16 @@ pub enum CoarseError {
         extent_m: f64,
         /// The limit [m].
         max_m: f64,
+    },
+    /// The largest blob is resolved (large in the image): not an unresolved distant target.
+    #[error(
+        "largest blob spans {angle_rad:.3} rad, more than max_angular_extent_rad = {max_rad} (resolved: for model matching)"
+    )]
+    Resolved {
+        /// Its angular extent [rad].
+        angle_rad: f64,
+        /// The limit [rad].
+        max_rad: f64,
     },
     /// The largest blob touches the image border.
     #[error("largest blob touches the image border (truncated target: centroid biased)")]
@@ -229,6 +245,13 @@ pub fn coarse_centroid(
         });
     }
     let mean_range = ranges.iter().sum::<f64>() / nf;
+    let angle_rad = extent_m / mean_range.max(1e-9);
+    if angle_rad > params.max_angular_extent_rad {
+        return Err(CoarseError::Resolved {
+            angle_rad,
+            max_rad: params.max_angular_extent_rad,
+        });
+    }
     let range_var = ranges.iter().map(|r| (r - mean_range).powi(2)).sum::<f64>() / nf;
     let mean_sigma2 = sigma2_sum / nf;
     // Angular pixel pitch (mean spacing of the scan angles) and footprint at the blob's range.
