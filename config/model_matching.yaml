@@ -68,3 +68,11 @@ model_matching:
     pose_position_floor_m: 0.001
     pose_position_floor_fraction: 0.0
     pose_attitude_floor_rad: 0.0003
+    # Coarse centroid measurement of an unresolved target when no model matches (long-range
+    # acquisition; published as matched=false, mode=centroid, rotation variance 1e6: docs/architecture.md).
+    coarse:
+      min_pixels: 1                   # fewest pixels in the target blob, >= 1
+      max_extent_m: 30.0              # larger blobs are scene structure, not a target [m], (0, 1e4]
+      max_angular_extent_rad: 0.05    # larger blobs are resolved (model matching's) [rad], (0, pi]
+      range_gap_fraction: 0.02        # neighbours join a blob within max(gap_min, fraction * range), [0, 1]
+      range_gap_min_m: 1.0            # [m], [0, 1e4]

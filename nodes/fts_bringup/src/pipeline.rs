@@ -11,7 +11,7 @@ use crate::report::{EstimateRecord, FrameImages, RunReport};
 use crate::table1::{RelativeState, errors_symmetric, symmetry_group};
 use anyhow::Context as _;
 use fts_msgs::builtin_interfaces::Time;
-use model_matching::coarse::{CoarseParams, coarse_centroid, coarse_pose};
+use model_matching::coarse::{coarse_centroid, coarse_pose};
 use model_matching::convert::{
     model_match_msg, pose_msg, range_frame_from_msgs, scene_from_feature_map,
 };
@@ -363,7 +363,7 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
                     msgs.scan_info.height,
                 )
                 .ok();
-                coarse_centroid(rf, sigma.as_deref(), &CoarseParams::default()).ok()
+                coarse_centroid(rf, sigma.as_deref(), &cfg.matching.coarse).ok()
             }
             _ => None,
         };

@@ -38,10 +38,11 @@
 use crate::scene::RangeFrame;
 use nalgebra::{Matrix3, Vector3};
 
-/// Parameters of the coarse centroid measurement (defaults for the FTS scanner; not ROS parameters).
-#[derive(Debug, Clone, PartialEq)]
+/// Parameters of the coarse centroid measurement (the node's `coarse.*` ROS parameters).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct CoarseParams {
-    /// Fewest pixels in the target blob. Default 1.
+    /// Fewest pixels in the target blob, >= 1. Default 1.
     pub min_pixels: usize,
     /// Largest blob extent (twice the largest distance of a point from the centroid) taken as a compact
     /// target [m]. Default 30 (the library's largest model is about 10 m; a blob larger than this is scene
@@ -57,6 +58,44 @@ pub struct CoarseParams {
     pub range_gap_fraction: f64,
     /// See `range_gap_fraction` [m]. Default 1.0.
     pub range_gap_min_m: f64,
+}
+
+impl CoarseParams {
+    /// Checks ranges; the error names the parameter, its value and the allowed range.
+    pub fn validate(&self) -> Result<(), crate::params::ParamError> {
+        let bad = |name: &'static str, v: String, allowed: &'static str| {
+            Err(crate::params::ParamError {
+                name,
+                value: v,
+                allowed,
+            })
+        };
+        if self.min_pixels < 1 {
+            return bad("coarse.min_pixels", self.min_pixels.to_string(), ">= 1");
+        }
+        if !(self.max_extent_m > 0.0 && self.max_extent_m <= 1e4) {
+            return bad(
+                "coarse.max_extent_m",
+                self.max_extent_m.to_string(),
+                "(0, 1e4]",
+            );
+        }
+        if !(self.max_angular_extent_rad > 0.0
+            && self.max_angular_extent_rad <= std::f64::consts::PI)
+        {
+            let v = self.max_angular_extent_rad.to_string();
+            return bad("coarse.max_angular_extent_rad", v, "(0, pi]");
+        }
+        if !(0.0..=1.0).contains(&self.range_gap_fraction) {
+            let v = self.range_gap_fraction.to_string();
+            return bad("coarse.range_gap_fraction", v, "[0, 1]");
+        }
+        if !(0.0..=1e4).contains(&self.range_gap_min_m) {
+            let v = self.range_gap_min_m.to_string();
+            return bad("coarse.range_gap_min_m", v, "[0, 1e4]");
+        }
+        Ok(())
+    }
 }
 
 impl Default for CoarseParams {
@@ -348,6 +387,29 @@ pub fn coarse_match_msg(
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+
+    #[test]
+    fn coarse_parameters_are_validated_by_name() {
+        assert!(CoarseParams::default().validate().is_ok());
+        let p = crate::MatchParams {
+            coarse: CoarseParams {
+                max_angular_extent_rad: 0.0,
+                ..CoarseParams::default()
+            },
+            ..crate::MatchParams::default()
+        };
+        let e = p.validate().expect_err("zero angular extent");
+        assert_eq!(e.name, "coarse.max_angular_extent_rad");
+        let c = CoarseParams {
+            min_pixels: 0,
+            ..CoarseParams::default()
+        };
+        assert_eq!(
+            c.validate().expect_err("no pixels").name,
+            "coarse.min_pixels"
+        );
+    }
+
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
 

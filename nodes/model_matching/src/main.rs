@@ -16,7 +16,7 @@ use fts_msgs::msg::{FeatureMap, ModelMatch, ScanInfo};
 use fts_msgs::nav_msgs::Odometry;
 use fts_msgs::sensor_msgs::Image;
 use fts_node::{NodeParams, Qos};
-use model_matching::coarse::{CoarseParams, coarse_centroid, coarse_match_msg, coarse_pose};
+use model_matching::coarse::{coarse_centroid, coarse_match_msg, coarse_pose};
 use model_matching::convert::{
     RangeBuffer, model_match_msg, pose_msg, prediction_from_odometry, scene_from_feature_map,
     seconds,
@@ -131,7 +131,7 @@ fn main() -> ExitCode {
                     // No model match: a coarse centroid (position only) of a compact blob in the range
                     // frame, published in place of the no-match (docs/architecture.md, coarse contract).
                     let coarse = match (&frame, outcome.matched) {
-                        (Some(f), false) => match coarse_centroid(f, None, &CoarseParams::default()) {
+                        (Some(f), false) => match coarse_centroid(f, None, &params.coarse) {
                             Ok(c) => Some(c),
                             Err(e) => {
                                 diagnostics.set("coarse.last_reason", e.to_string());

@@ -99,6 +99,8 @@ pub struct MatchParams {
     /// Honest covariance: 1-sigma model-error floor on each rotation axis, added to the fit covariance
     /// [rad]. Default 0.0003 (0.017 deg).
     pub pose_attitude_floor_rad: f64,
+    /// Coarse centroid measurement of an unresolved target when no model matches (long range).
+    pub coarse: crate::coarse::CoarseParams,
 }
 
 impl Default for MatchParams {
@@ -140,6 +142,7 @@ impl Default for MatchParams {
             pose_position_floor_m: 0.001,
             pose_position_floor_fraction: 0.0,
             pose_attitude_floor_rad: 0.0003,
+            coarse: crate::coarse::CoarseParams::default(),
         }
     }
 }
@@ -305,6 +308,7 @@ impl MatchParams {
             self.tracking_max_prediction_age_s,
         )?;
         pos("duplicate_pose_angle_rad", self.duplicate_pose_angle_rad)?;
+        self.coarse.validate()?;
         pos("duplicate_pose_distance_m", self.duplicate_pose_distance_m)?;
         pos("min_triangle_angle_rad", self.min_triangle_angle_rad)?;
         if !(self.point_fit_correlation_samples >= 1.0
