@@ -137,6 +137,42 @@ fn jump_threshold_tan(
     if t * t >= noise2 { t } else { noise2.sqrt() }
 }
 
+/// A plane from the window moments `[n, Σx, Σy, Σz, Σxx, Σxy, Σxz, Σyy, Σyz, Σzz, Σσ², ..]`:
+/// the smallest and middle covariance eigenvalues about the mean, the normal (facing the scanner, against
+/// `ray`) and the residual variance the noise model predicts, `mean σ² cos² i + floor2`.
+struct MomentPlane {
+    l3: f64,
+    l2: f64,
+    normal: Vector3<f64>,
+    expected_m2: f64,
+}
+
+impl MomentPlane {
+    fn fit(m: &[f64], ray: &Vector3<f64>, floor2: f64) -> Option<Self> {
+        let inv = 1.0 / m[0];
+        let mean = Vector3::new(m[1] * inv, m[2] * inv, m[3] * inv);
+        let (l3, l2, mut normal) = smallest_eigen_fast(
+            m[4] * inv - mean.x * mean.x,
+            m[5] * inv - mean.x * mean.y,
+            m[6] * inv - mean.x * mean.z,
+            m[7] * inv - mean.y * mean.y,
+            m[8] * inv - mean.y * mean.z,
+            m[9] * inv - mean.z * mean.z,
+            ray,
+        )?;
+        if normal.dot(ray) > 0.0 {
+            normal = -normal;
+        }
+        let cosi = normal.dot(ray);
+        Some(MomentPlane {
+            l3,
+            l2,
+            normal,
+            expected_m2: m[10] * inv * cosi * cosi + floor2,
+        })
+    }
+}
+
 /// Smallest eigenvalue and its unit eigenvector, plus the middle eigenvalue, of a symmetric
 /// positive semi-definite 3x3 matrix, by two steps of inverse iteration with the adjugate
 /// started from `guess` (for a local plane fit: the pixel's ray, close to the normal). The
@@ -339,26 +375,16 @@ impl PixelFits<'_> {
             }
         }
         let cnt = m[0];
-        let inv = 1.0 / cnt;
-        let mean = Vector3::new(m[1] * inv, m[2] * inv, m[3] * inv);
         let ray = cloud.rays[centre];
-        let Some((l3, l2, mut nrm)) = smallest_eigen_fast(
-            m[4] * inv - mean.x * mean.x,
-            m[5] * inv - mean.x * mean.y,
-            m[6] * inv - mean.x * mean.z,
-            m[7] * inv - mean.y * mean.y,
-            m[8] * inv - mean.y * mean.z,
-            m[9] * inv - mean.z * mean.z,
-            &ray,
-        ) else {
+        let Some(MomentPlane {
+            l3,
+            l2,
+            normal: nrm,
+            expected_m2: expected,
+        }) = MomentPlane::fit(&m[..], &ray, self.floor2)
+        else {
             return false;
         };
-        if nrm.dot(&ray) > 0.0 {
-            nrm = -nrm;
-        }
-        let s2 = m[10] * inv;
-        let cosi = nrm.dot(&ray);
-        let expected = s2 * cosi * cosi + self.floor2;
         // As for one window: the block's in-plane spread must determine its normal as well as
         // a full window's would.
         let support = self.support1 * ((2 * self.hx + 1) * (2 * self.hy + 1)) as f64 / cnt;
@@ -369,7 +395,7 @@ impl PixelFits<'_> {
         for r in r0..r1 {
             for p in r * w + c0..r * w + c1 {
                 let c = nrm.dot(&cloud.rays[p]);
-                let e = s2 * c * c + self.floor2;
+                let e = m[10] / cnt * c * c + self.floor2;
                 out.states[p] = STATE_FLAT;
                 out.normals[p] = nrm;
                 out.residual_m2[p] = l3;
@@ -729,25 +755,16 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
                 if jump || (m[0] as usize) < min_pts {
                     continue;
                 }
-                let inv = 1.0 / m[0];
-                let c = Vector3::new(m[1] * inv, m[2] * inv, m[3] * inv);
                 let ray = cloud.rays[p];
-                let Some((l3, l2, mut nrm)) = smallest_eigen_fast(
-                    m[4] * inv - c.x * c.x,
-                    m[5] * inv - c.x * c.y,
-                    m[6] * inv - c.x * c.z,
-                    m[7] * inv - c.y * c.y,
-                    m[8] * inv - c.y * c.z,
-                    m[9] * inv - c.z * c.z,
-                    &ray,
-                ) else {
+                let Some(MomentPlane {
+                    l3,
+                    l2,
+                    normal: nrm,
+                    expected_m2: expected,
+                }) = MomentPlane::fit(&m[..], &ray, floor2)
+                else {
                     continue;
                 };
-                if nrm.dot(&ray) > 0.0 {
-                    nrm = -nrm;
-                }
-                let cosi = nrm.dot(&ray);
-                let expected = m[10] * inv * cosi * cosi + floor2;
                 if l2 > support2 * (2.0 * l3).max(expected) && l3 <= factor * expected {
                     states[p] = STATE_FLAT;
                     normals[p] = nrm;
