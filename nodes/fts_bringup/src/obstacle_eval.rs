@@ -17,7 +17,6 @@ use std::time::Instant;
 use anyhow::Context as _;
 use nalgebra::{Isometry3, Translation3};
 use obstacle_avoidance::{ClearanceStatus, ObstacleAvoidance, RangeScan};
-use parry3d::shape::TriMesh;
 use scanner_driver::scenario::Scenario;
 use scanner_driver::{ScannerParams, Simulator};
 
@@ -84,20 +83,7 @@ pub fn run_obstacles(cfg: &ObstacleEvalConfig) -> anyhow::Result<ObstacleEval> {
         .with_context(|| format!("loading {}", cfg.scenario.display()))?;
     let mut scanner = cfg.scanner.clone();
     scanner.scenario_file = cfg.scenario.display().to_string();
-    let chord = scanner.chord_error_m;
-    // The true geometry: each object's mesh as the simulator renders it.
-    let mut meshes = Vec::new();
-    for o in &scenario.objects {
-        let tm = o.model.triangulate(chord);
-        let verts = tm
-            .vertices
-            .iter()
-            .map(|p| parry3d::math::Point::new(p.x as f32, p.y as f32, p.z as f32))
-            .collect();
-        let mesh = TriMesh::new(verts, tm.triangles.clone())
-            .map_err(|e| anyhow::anyhow!("mesh of {}: {e}", o.model.id))?;
-        meshes.push((o.name.clone(), mesh));
-    }
+    let names: Vec<String> = scenario.objects.iter().map(|o| o.name.clone()).collect();
     let mut sim = Simulator::new(scanner.clone(), scenario)?;
     let mut node = ObstacleAvoidance::load(cfg.obstacles.clone(), &cfg.root, &[])
         .context("loading the robot for obstacle_avoidance")?;
@@ -140,7 +126,11 @@ pub fn run_obstacles(cfg: &ObstacleEvalConfig) -> anyhow::Result<ObstacleEval> {
         let placed = node.checker().placed_links(&poses);
         let model = node.checker().model();
         let (mut true_m, mut true_link, mut true_object) = (f64::INFINITY, String::new(), "");
-        for (i, (name, mesh)) in meshes.iter().enumerate() {
+        for (i, name) in names.iter().enumerate() {
+            // The true geometry: each object's mesh as the simulator renders it.
+            let Some(mesh) = sim.object_mesh(i) else {
+                continue;
+            };
             let iso: Isometry3<f32> =
                 (base_from_odom * sim.odom_from_object(i, frame.stamp_s)).cast();
             for (l, pl) in &placed {

@@ -367,6 +367,11 @@ impl Simulator {
             * self.base_from_optical
     }
 
+    /// The triangle mesh object `k` is rendered from (its body frame; truth geometry for evaluation).
+    pub fn object_mesh(&self, k: usize) -> Option<&TriMesh> {
+        self.objects.get(k).map(|o| &o.mesh)
+    }
+
     /// `odom ← object k` at simulator time `t`.
     pub fn odom_from_object(&self, k: usize, t_sim: f64) -> Isometry3<f64> {
         // Scenario time wraps; the wrap point is taken once per frame by the caller through `t_sim`.
