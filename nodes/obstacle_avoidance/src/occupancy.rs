@@ -413,6 +413,9 @@ pub struct OccupancyMap {
     /// between scans. Marking a 64-byte mask instead of reading 4 KiB of cells keeps the DDA in L1;
     /// the miss updates are applied afterwards, brick by brick ([`OccupancyMap::apply_free`]).
     touched: Vec<[u64; 8]>,
+    /// Per brick slot: 0 if its `touched` mask is zero, 1 if it is listed in `touched_slots`, 2 if
+    /// the mask is also full (every cell marked: rays skip the brick). Zero between scans.
+    touch_state: Vec<u8>,
     /// Slots with a non-zero `touched` mask.
     touched_slots: Vec<u32>,
     /// Skip bricks whose `touched` mask is full (always on; off only to test that it is exact).
@@ -420,6 +423,10 @@ pub struct OccupancyMap {
 }
 
 const CACHE_SIZE: usize = 4096;
+/// Values of `OccupancyMap::touch_state`.
+const UNTOUCHED: u8 = 0;
+const LISTED: u8 = 1;
+const FULL: u8 = 2;
 const EMPTY_KEY: u64 = u64::MAX;
 
 #[inline]
@@ -443,6 +450,7 @@ impl OccupancyMap {
             rays: Vec::new(),
             cache: vec![(EMPTY_KEY, 0); CACHE_SIZE],
             touched: Vec::new(),
+            touch_state: Vec::new(),
             touched_slots: Vec::new(),
             skip_full_bricks: true,
         }
@@ -575,6 +583,7 @@ impl OccupancyMap {
             None => {
                 self.bricks.push(brick);
                 self.touched.push([0; 8]);
+                self.touch_state.push(UNTOUCHED);
                 self.cells
                     .resize(self.bricks.len() * BRICK_CELLS, Cell::default());
                 (self.bricks.len() - 1) as u32
@@ -873,9 +882,7 @@ impl OccupancyMap {
         let mut dropped = 0u64;
         'ray: loop {
             let texit = tb[0].min(tb[1]).min(tb[2]);
-            if self.skip_full_bricks
-                && slot.is_some_and(|sl| self.touched[sl].iter().all(|&w| w == u64::MAX))
-            {
+            if self.skip_full_bricks && slot.is_some_and(|sl| self.touch_state[sl] == FULL) {
                 skipped += 1;
                 if texit >= len_t {
                     break 'ray;
@@ -913,24 +920,28 @@ impl OccupancyMap {
             let [mut tx, mut ty, mut tz] = t;
             let [dx, dy, dz] = dt;
             let mut n = 0u64;
+            // Marks of the current z slice (one mask word: x and y steps stay in it, a z step
+            // leaves it for good, so the word is stored, not read back, in the loop).
+            let mut cur = mask[(li >> 6) as usize & 7];
+            let mut keep = u64::MAX;
             loop {
-                mask[(li >> 6) as usize & 7] |= 1u64 << (li & 63);
+                cur = (cur & keep) | (1u64 << (li & 63));
+                mask[(li >> 6) as usize & 7] = cur;
                 n += 1;
-                // x on ties with y or z, y on ties with z (both tests independent of each other).
-                let cx = tx <= ty && tx <= tz;
-                let cy = ty < tx && ty <= tz;
-                let tmin = if cx {
-                    tx
-                } else if cy {
-                    ty
-                } else {
-                    tz
-                };
+                // x on ties with y or z, y on ties with z. Sign bits of wrapping differences
+                // (every time is below 2^63) instead of comparisons: selects in this chain are
+                // compiled to a data-dependent branch that mispredicts.
+                let sxy = (ty.wrapping_sub(tx) as i64 >> 63) as u64; // ty < tx
+                let sxz = (tz.wrapping_sub(tx) as i64 >> 63) as u64; // tz < tx
+                let syz = (tz.wrapping_sub(ty) as i64 >> 63) as u64; // tz < ty
+                let mx = !(sxy | sxz);
+                let my = sxy & !syz;
+                let mz = !(mx | my);
+                let tmin = (tx & mx) | (ty & my) | (tz & mz);
                 if tmin >= tend {
                     break;
                 }
-                let (mx, my) = (u64::from(cx).wrapping_neg(), u64::from(cy).wrapping_neg());
-                let mz = !(mx | my);
+                keep = !mz;
                 tx += dx & mx;
                 ty += dy & my;
                 tz += dz & mz;
@@ -984,13 +995,20 @@ impl OccupancyMap {
         *walked += steps;
         match slot {
             Some(s) => {
-                let t = &mut self.touched[s];
-                if t.iter().all(|&w| w == 0) && steps > 0 {
-                    self.touched_slots.push(s as u32);
+                if steps == 0 {
+                    return;
                 }
+                let t = &mut self.touched[s];
+                let mut all = u64::MAX;
                 for (w, m) in t.iter_mut().zip(mask.iter_mut()) {
                     *w |= std::mem::take(m);
+                    all &= *w;
                 }
+                let state = &mut self.touch_state[s];
+                if *state == UNTOUCHED {
+                    self.touched_slots.push(s as u32);
+                }
+                *state = if all == u64::MAX { FULL } else { LISTED };
             }
             None => {
                 *dropped += steps;
@@ -1013,6 +1031,7 @@ impl OccupancyMap {
         for &s in &slots {
             let s = s as usize;
             let marks = std::mem::take(&mut self.touched[s]);
+            self.touch_state[s] = UNTOUCHED;
             self.bricks[s].last_seen = now;
             let cells = &mut self.cells[s * BRICK_CELLS..(s + 1) * BRICK_CELLS];
             for (w, mut bits) in marks.into_iter().enumerate() {
