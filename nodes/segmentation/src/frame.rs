@@ -202,7 +202,7 @@ impl RangeFrame {
 }
 
 /// Back-projected frame: unit rays and 3D points in the common (reference) frame.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct Cloud {
     /// Unit ray of each pixel in the reference frame (after the per-row rotation).
     pub rays: Vec<Vector3<f64>>,
@@ -217,14 +217,39 @@ pub struct Cloud {
 }
 
 /// Back-projects every pixel: `p = row_reference_from_scanner[i] * (range * d_ij)`.
+///
+/// Allocates the cloud; [`back_project_into`] reuses one across frames.
 pub fn back_project(frame: &RangeFrame) -> Cloud {
+    let mut cloud = Cloud::default();
+    back_project_into(frame, &mut cloud);
+    cloud
+}
+
+/// [`back_project`] into `cloud`, reusing its buffers (its previous contents do not matter).
+///
+/// # Performance
+/// One sine/cosine per row and column; per pixel the ray is
+/// `cos(el) (sin(az) R x + cos(az) R z) - sin(el) R y` with the row's rotation `R` (three
+/// multiply-adds per component), then the point and validity.
+pub fn back_project_into(frame: &RangeFrame, cloud: &mut Cloud) {
     let (w, h) = (frame.width, frame.height);
     let n = w * h;
-    let mut rays = Vec::with_capacity(n);
-    let mut points = Vec::with_capacity(n);
-    let mut valid = Vec::with_capacity(n);
-    let mut sigma = Vec::with_capacity(n);
-    let mut origin = Vector3::zeros();
+    let Cloud {
+        rays,
+        points,
+        valid,
+        sigma,
+        origin,
+    } = cloud;
+    rays.clear();
+    points.clear();
+    valid.clear();
+    sigma.clear();
+    rays.reserve(n);
+    points.reserve(n);
+    valid.reserve(n);
+    sigma.reserve(n);
+    let mut sum = Vector3::zeros();
     let mut count = 0usize;
     let cols: Vec<(f64, f64)> = frame
         .column_azimuth_rad
@@ -233,34 +258,43 @@ pub fn back_project(frame: &RangeFrame) -> Cloud {
         .collect();
     for i in 0..h {
         let (se, ce) = frame.row_elevation_rad[i].sin_cos();
-        let q = frame.row_reference_from_scanner[i];
-        let rot: Matrix3<f64> = q.to_rotation_matrix().into_inner();
-        for (j, &(sa, ca)) in cols.iter().enumerate() {
-            let d = rot * Vector3::new(ce * sa, -se, ce * ca);
-            let idx = i * w + j;
-            let ok = frame.is_valid(idx);
+        let rot: Matrix3<f64> = frame.row_reference_from_scanner[i]
+            .to_rotation_matrix()
+            .into_inner();
+        // rot * (ce sa, -se, ce ca) = sa (ce rot_x) + ca (ce rot_z) + (-se rot_y).
+        let (ax, az, ay) = (rot.column(0) * ce, rot.column(2) * ce, rot.column(1) * -se);
+        let row = i * w;
+        let ranges = &frame.range_m[row..row + w];
+        let sigmas = &frame.range_sigma_m[row..row + w];
+        for (&(sa, ca), (&r, &s)) in cols.iter().zip(ranges.iter().zip(sigmas)) {
+            let d = Vector3::new(
+                sa * ax.x + ca * az.x + ay.x,
+                sa * ax.y + ca * az.y + ay.y,
+                sa * ax.z + ca * az.z + ay.z,
+            );
             rays.push(d);
-            if ok {
-                let x = d * frame.range_m[idx] as f64;
-                origin += x;
+            // Same test as `RangeFrame::is_valid` and `RangeFrame::sigma`.
+            if r.is_finite() && r > 0.0 {
+                let x = d * r as f64;
+                sum += x;
                 count += 1;
                 points.push(x);
-                sigma.push(frame.sigma(idx));
+                sigma.push(if s.is_finite() && s >= 0.0 {
+                    s as f64
+                } else {
+                    0.0
+                });
+                valid.push(true);
             } else {
                 points.push(Vector3::zeros());
                 sigma.push(0.0);
+                valid.push(false);
             }
-            valid.push(ok);
         }
     }
-    if count > 0 {
-        origin /= count as f64;
-    }
-    Cloud {
-        rays,
-        points,
-        valid,
-        sigma,
-        origin,
-    }
+    *origin = if count > 0 {
+        sum / count as f64
+    } else {
+        Vector3::zeros()
+    };
 }

@@ -8,6 +8,9 @@
 //! local plane within the range-noise model, otherwise a discontinuity — **step** where the range
 //! jumps inside the window, **roof** where it does not; **invalid** where there is no return.
 
+// Channel-by-channel and pixel-by-pixel index loops over parallel arrays read best as such.
+#![allow(clippy::needless_range_loop)]
+
 use crate::SegmentationParams;
 use crate::frame::{Cloud, RangeFrame};
 use nalgebra::Vector3;
@@ -30,7 +33,7 @@ const CH: usize = 12;
 pub const MAX_WINDOW_RADIUS_PX: usize = 7;
 
 /// The local plane-fit window of one frame: (2 hx + 1) columns by (2 hy + 1) rows.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Window {
     /// Half width [px].
     pub hx: usize,
@@ -73,8 +76,8 @@ impl Window {
     }
 }
 
-/// Per-pixel result of phase 1.
-#[derive(Clone, Debug)]
+/// Per-pixel result of phase 1 (empty by default: [`local_fits_into`] fills it).
+#[derive(Clone, Debug, Default)]
 pub struct LocalFits {
     /// The window used.
     pub window: Window,
@@ -202,18 +205,19 @@ pub fn smallest_eigen_fast(
             j02 * v.x + j12 * v.y + j22 * v.z,
         )
     };
-    let mut v = mul(guess);
-    let n1 = v.norm_squared();
+    // Two steps, normalised once (the adjugate's entries are products of two covariances: for
+    // point windows of metres to millimetres, J^2 g stays far from under- and overflow).
+    let v1 = mul(guess);
+    let n1 = v1.norm_squared();
     if n1.is_nan() || n1 <= 0.0 {
         return None;
     }
-    v /= n1.sqrt();
-    v = mul(&v);
+    let mut v = mul(&v1);
     let n2 = v.norm_squared();
-    if n2.is_nan() || n2 <= 0.0 {
+    if n2.is_nan() || n2 <= 0.0 || !n2.is_finite() {
         return None;
     }
-    v /= n2.sqrt();
+    v *= 1.0 / n2.sqrt();
     let l3 = (a00 * v.x * v.x
         + a11 * v.y * v.y
         + a22 * v.z * v.z
@@ -286,21 +290,55 @@ pub fn smallest_eigen(
 /// grows with the block's extent), and the block's pixels are then fitted one by one.
 pub const CELL_RESIDUAL_FACTOR: f64 = 1.5;
 
-/// Per-pixel outputs of phase 1 while they are filled in.
-struct Outputs {
-    states: Vec<u8>,
-    normals: Vec<Vector3<f64>>,
-    residual_m2: Vec<f64>,
-    expected_m2: Vec<f64>,
-    normal_var_rad2: Vec<f64>,
+/// Moment channels of one pixel: 1, x, y, z, the six products, sigma^2, jump flag.
+type Channels = [f64; CH];
+
+/// Reusable buffers of phase 1: pass the same one to [`local_fits_into`] frame after frame to
+/// avoid allocating (and faulting in) the per-frame work buffers. Holds no state between calls
+/// that affects the result.
+#[derive(Clone, Debug, Default)]
+pub struct LocalScratch {
+    /// 1 where a valid pixel has a range jump to a 4-neighbour (or to no return).
+    jump_any: Vec<u8>,
+    /// Geometric jump factor per column and per row: pitch x tan(max incidence).
+    geo_col: Vec<f64>,
+    geo_row: Vec<f64>,
+    /// Column sums of the cell strips (previous strip's last rows, current strip, next strip's
+    /// first rows) and the block column sums with their prefix over columns.
+    strips: Strips,
+    /// Buffers of the per-pixel box fits.
+    fit: FitScratch,
+}
+
+/// Per-column moment sums of cell strips (one strip = the rows of one row of cells).
+#[derive(Clone, Debug, Default)]
+struct Strips {
+    /// Whole current strip.
+    cur_all: Vec<Channels>,
+    /// Last `hy` rows of the previous strip.
+    prev_tail: Vec<Channels>,
+    /// Next strip: whole, first `hy` rows, last `hy` rows.
+    next_all: Vec<Channels>,
+    next_head: Vec<Channels>,
+    next_tail: Vec<Channels>,
+    /// Same for the current strip's first rows (kept when it was the next one).
+    cur_tail: Vec<Channels>,
+    /// Prefix over columns of the block column sums (w + 1 entries).
+    prefix: Vec<Channels>,
 }
 
 /// Reusable buffers of [`PixelFits::fit_region`].
-#[derive(Default)]
-struct Scratch {
+#[derive(Clone, Debug, Default)]
+struct FitScratch {
     prefix: Vec<f64>,
     ring: Vec<f64>,
     sums: Vec<f64>,
+}
+
+/// Clears `v` and fills it with `n` copies of `x` (keeps its allocation).
+fn reset<T: Clone>(v: &mut Vec<T>, n: usize, x: T) {
+    v.clear();
+    v.resize(n, x);
 }
 
 /// What the per-pixel window fits need.
@@ -314,13 +352,13 @@ struct PixelFits<'a> {
     support1: f64,
     flat_factor: f64,
     cloud: &'a Cloud,
-    jump_any: &'a [f64],
+    jump_any: &'a [u8],
 }
 
 impl PixelFits<'_> {
-    /// The channels of one pixel: 1, x, y, z, the six products, sigma^2, jump flag.
+    /// The channels of one valid pixel about `o`.
     #[inline(always)]
-    fn channels(&self, q: usize, o: &Vector3<f64>) -> [f64; CH] {
+    fn channels(&self, q: usize, o: &Vector3<f64>) -> Channels {
         let x = self.cloud.points[q] - o;
         let s = self.cloud.sigma[q];
         [
@@ -335,46 +373,93 @@ impl PixelFits<'_> {
             x.y * x.z,
             x.z * x.z,
             s * s,
-            self.jump_any[q],
+            self.jump_any[q] as f64,
         ]
     }
 
-    /// Fast path of a cell (rows r0..r1, columns c0..c1): if its block (grown by the window
-    /// radius) is all valid, holds no range jump and fits one plane within
-    /// `factor` x the predicted variance, every pixel of the cell is flat with the block's
-    /// plane. Returns false (and writes nothing) otherwise.
+    /// Adds the channels (about `o`) of the valid pixels of image row `r` to `acc[column]`.
+    #[inline]
+    fn add_row(&self, r: usize, o: &Vector3<f64>, acc: &mut [Channels]) {
+        let row = r * self.w;
+        let valid = &self.cloud.valid[row..row + self.w];
+        for (j, (a, &ok)) in acc.iter_mut().zip(valid).enumerate() {
+            if ok {
+                let v = self.channels(row + j, o);
+                for c in 0..CH {
+                    a[c] += v[c];
+                }
+            }
+        }
+    }
+
+    /// Column sums of the strip of rows r0..r1: all of it, its first `hy` rows, its last `hy`
+    /// rows (fewer if the strip is shorter).
+    fn strip_sums(
+        &self,
+        r0: usize,
+        r1: usize,
+        o: &Vector3<f64>,
+        all: &mut Vec<Channels>,
+        head: &mut Vec<Channels>,
+        tail: &mut Vec<Channels>,
+    ) {
+        let w = self.w;
+        reset(all, w, [0.0; CH]);
+        reset(head, w, [0.0; CH]);
+        reset(tail, w, [0.0; CH]);
+        let len = r1 - r0;
+        let th = self.hy.min(len);
+        for (k, r) in (r0..r1).enumerate() {
+            self.add_row(r, o, all);
+            if k + 1 == th {
+                head.copy_from_slice(all);
+            }
+            if k + th + 1 == len {
+                // Sum of the rows before the tail; the tail is the rest.
+                tail.copy_from_slice(all);
+            }
+        }
+        if th == len {
+            tail.copy_from_slice(all);
+        } else {
+            for (t, a) in tail.iter_mut().zip(all.iter()) {
+                for c in 0..CH {
+                    t[c] = a[c] - t[c];
+                }
+            }
+        }
+    }
+
+    /// Fast path of the cells of one row of cells (rows r0..r1) from the prefix over columns of
+    /// its block column sums: a cell whose block (grown by the window radius) is all valid,
+    /// holds no range jump and fits one plane within `factor` x the predicted variance has
+    /// every pixel flat with the block's plane. Returns false (and writes nothing) otherwise.
     #[allow(clippy::too_many_arguments)]
     fn fit_cell(
         &self,
+        prefix: &[Channels],
         r0: usize,
         r1: usize,
         c0: usize,
         c1: usize,
         factor: f64,
-        out: &mut Outputs,
+        out: &mut LocalFits,
     ) -> bool {
         let (w, cloud) = (self.w, self.cloud);
         let (br0, br1) = (r0.saturating_sub(self.hy), (r1 + self.hy).min(self.h));
         let (bc0, bc1) = (c0.saturating_sub(self.hx), (c1 + self.hx).min(w));
-        let centre = (r0 + r1) / 2 * w + (c0 + c1) / 2;
-        if !cloud.valid[centre] {
+        let (a, b) = (&prefix[bc0], &prefix[bc1]);
+        let mut m = [0.0f64; CH];
+        for c in 0..CH {
+            m[c] = b[c] - a[c];
+        }
+        let area = ((br1 - br0) * (bc1 - bc0)) as f64;
+        // Counts are exact in f64: every pixel of the block valid, none next to a jump.
+        if m[0] != area || m[11] != 0.0 {
             return false;
         }
-        let o = cloud.points[centre];
-        let mut m = [0.0f64; CH];
-        for r in br0..br1 {
-            let row = r * w;
-            for q in row + bc0..row + bc1 {
-                if !cloud.valid[q] || self.jump_any[q] > 0.5 {
-                    return false;
-                }
-                let v = self.channels(q, &o);
-                for c in 0..CH - 1 {
-                    m[c] += v[c];
-                }
-            }
-        }
         let cnt = m[0];
+        let centre = (r0 + r1) / 2 * w + (c0 + c1) / 2;
         let ray = cloud.rays[centre];
         let Some(MomentPlane {
             l3,
@@ -392,15 +477,19 @@ impl PixelFits<'_> {
             return false;
         }
         let nvar = expected / (cnt * l2.max(1e-300));
+        let s2 = m[10] / cnt;
         for r in r0..r1 {
-            for p in r * w + c0..r * w + c1 {
-                let c = nrm.dot(&cloud.rays[p]);
-                let e = m[10] / cnt * c * c + self.floor2;
-                out.states[p] = STATE_FLAT;
-                out.normals[p] = nrm;
-                out.residual_m2[p] = l3;
-                out.expected_m2[p] = e;
-                out.normal_var_rad2[p] = nvar;
+            let span = r * w + c0..r * w + c1;
+            out.states[span.clone()].fill(STATE_FLAT);
+            out.normals[span.clone()].fill(nrm);
+            out.residual_m2[span.clone()].fill(l3);
+            out.normal_var_rad2[span.clone()].fill(nvar);
+            for (e, d) in out.expected_m2[span.clone()]
+                .iter_mut()
+                .zip(&cloud.rays[span])
+            {
+                let c = nrm.dot(d);
+                *e = s2 * c * c + self.floor2;
             }
         }
         true
@@ -416,8 +505,8 @@ impl PixelFits<'_> {
         c0: usize,
         c1: usize,
         fallback: &Vector3<f64>,
-        scratch: &mut Scratch,
-        out: &mut Outputs,
+        scratch: &mut FitScratch,
+        out: &mut LocalFits,
     ) {
         let centre = (r0 + r1) / 2 * self.w + (c0 + c1) / 2;
         let o = if self.cloud.valid[centre] {
@@ -478,13 +567,13 @@ impl PixelFits<'_> {
         c0: usize,
         c1: usize,
         o: &Vector3<f64>,
-        scratch: &mut Scratch,
-        out: &mut Outputs,
+        scratch: &mut FitScratch,
+        out: &mut LocalFits,
     ) {
         let (w, h, hy) = (self.w, self.h, self.hy);
         let cw = c1 - c0;
         let ring_len = 2 * hy + 1;
-        let Scratch { prefix, ring, sums } = scratch;
+        let FitScratch { prefix, ring, sums } = scratch;
         ring.clear();
         ring.resize(ring_len * cw * CH, 0.0);
         sums.clear();
@@ -521,7 +610,7 @@ impl PixelFits<'_> {
 
     /// The state of valid pixel `p` from its window sums `s`.
     #[inline]
-    fn decide(&self, p: usize, s: &[f64], out: &mut Outputs) {
+    fn decide(&self, p: usize, s: &[f64], out: &mut LocalFits) {
         let cnt = s[0];
         if cnt < self.min_points {
             out.states[p] = STATE_STEP;
@@ -565,8 +654,27 @@ impl PixelFits<'_> {
 }
 
 /// Phase 1: local plane fits and the state image.
-#[allow(clippy::needless_range_loop)]
+///
+/// Allocates its result and work buffers; [`local_fits_into`] reuses them across frames.
 pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams) -> LocalFits {
+    let mut out = LocalFits::default();
+    local_fits_into(frame, cloud, params, &mut LocalScratch::default(), &mut out);
+    out
+}
+
+/// [`local_fits`] into `out` with the work buffers of `scratch`, both reused across calls
+/// (their previous contents do not matter; the result is the same as [`local_fits`]'s).
+///
+/// # Performance
+/// O(1) per pixel: jumps in one pass; the cells' block moments from column sums of each row of
+/// cells (every pixel summed once) and a prefix over columns; box sums only in cells that fail.
+pub fn local_fits_into(
+    frame: &RangeFrame,
+    cloud: &Cloud,
+    params: &SegmentationParams,
+    scratch: &mut LocalScratch,
+    out: &mut LocalFits,
+) {
     let (w, h) = (frame.width, frame.height);
     let n = w * h;
     let window = Window::of(frame, params);
@@ -575,71 +683,30 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
     let support1 = (2.0 * h0 + 1.0).powi(2) / ((2 * hx + 1) * (2 * hr + 1)) as f64;
     let floor2 = params.residual_floor_m * params.residual_floor_m;
 
-    let tan_max = params.max_incidence_angle_rad.tan();
-    let az_pitch: Vec<f64> = (0..w).map(|j| frame.pixel_pitch_rad(0, j).0).collect();
-    let el_pitch: Vec<f64> = (0..h).map(|i| frame.pixel_pitch_rad(i, 0).1).collect();
-    let sig = &cloud.sigma;
-    // Jumps between 4-neighbours.
-    let mut jump_right = vec![false; n];
-    let mut jump_down = vec![false; n];
-    let mut jump_any = vec![0.0f64; n];
-    for i in 0..h {
-        for j in 0..w {
-            let p = i * w + j;
-            if !cloud.valid[p] {
-                continue;
-            }
-            let (paz, pel) = (az_pitch[j], el_pitch[i]);
-            let r = frame.range_m[p] as f64;
-            let sp = sig[p];
-            if j + 1 < w {
-                let q = p + 1;
-                let jump = !cloud.valid[q] || {
-                    let rq = frame.range_m[q] as f64;
-                    (r - rq).abs()
-                        > jump_threshold_tan(params, tan_max, r.min(rq), sp, sig[q], paz, 1.0)
-                };
-                if jump {
-                    jump_right[p] = true;
-                    jump_any[p] = 1.0;
-                    if cloud.valid[q] {
-                        jump_any[q] = 1.0;
-                    }
-                }
-            }
-            if i + 1 < h {
-                let q = p + w;
-                let jump = !cloud.valid[q] || {
-                    let rq = frame.range_m[q] as f64;
-                    (r - rq).abs()
-                        > jump_threshold_tan(params, tan_max, r.min(rq), sp, sig[q], pel, 1.0)
-                };
-                if jump {
-                    jump_down[p] = true;
-                    jump_any[p] = 1.0;
-                    if cloud.valid[q] {
-                        jump_any[q] = 1.0;
-                    }
-                }
-            }
-            // Jumps from invalid left/upper neighbours.
-            if (j > 0 && !cloud.valid[p - 1]) || (i > 0 && !cloud.valid[p - w]) {
-                jump_any[p] = 1.0;
-            }
-        }
-    }
+    out.window = window;
+    // The per-pixel outputs grow band by band (a row of cells at a time, see `Band`), so that
+    // each is first written while the band's fits are hot in cache.
+    out.states.clear();
+    out.normals.clear();
+    out.residual_m2.clear();
+    out.expected_m2.clear();
+    out.normal_var_rad2.clear();
+    out.plane_cell.clear();
+    reset(&mut out.jump_right, n, false);
+    reset(&mut out.jump_down, n, false);
 
-    // Reference point for numerical conditioning of the moments (of the second scale; each
-    // region of the first uses a point of its own).
+    let LocalScratch {
+        jump_any,
+        geo_col,
+        geo_row,
+        strips,
+        fit,
+    } = scratch;
+    jumps(frame, cloud, params, geo_col, geo_row, jump_any, out);
+
+    // Reference point for numerical conditioning of the moments (of the cells and of the
+    // second scale; each region of per-pixel fits uses a point of its own).
     let origin = cloud.origin;
-    let mut out = Outputs {
-        states: vec![STATE_INVALID; n],
-        normals: vec![Vector3::zeros(); n],
-        residual_m2: vec![f64::INFINITY; n],
-        expected_m2: vec![floor2; n],
-        normal_var_rad2: vec![f64::INFINITY; n],
-    };
-    let mut plane_cell = vec![0u32; n];
     let pf = PixelFits {
         w,
         h,
@@ -650,140 +717,452 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
         support1,
         flat_factor: params.flat_residual_factor,
         cloud,
-        jump_any: &jump_any,
+        jump_any,
     };
-    let mut scratch = Scratch::default();
     let cell = params.cell_size_px as usize;
+    let second = SecondScale::new(params, &window);
     if cell == 0 {
-        pf.fit_region(0, h, 0, w, &origin, &mut scratch, &mut out);
+        grow_outputs(out, n, floor2);
+        pf.fit_region(0, h, 0, w, &origin, fit, out);
+        if let Some(s) = &second {
+            s.refit(&pf, 0, h, &origin, out);
+        }
     } else {
-        let cell_factor = params.flat_residual_factor.min(CELL_RESIDUAL_FACTOR);
-        for r0 in (0..h).step_by(cell) {
-            let r1 = (r0 + cell).min(h);
-            // Consecutive cells of this row that need per-pixel fits are fitted as one region
-            // (the window's margin is then paid once per run, not once per cell).
-            let mut run_start: Option<usize> = None;
-            let mut c0 = 0;
-            while c0 < w {
-                let c1 = (c0 + cell).min(w);
-                let any_valid =
-                    (r0..r1).any(|r| cloud.valid[r * w + c0..r * w + c1].contains(&true));
-                let flat = any_valid && pf.fit_cell(r0, r1, c0, c1, cell_factor, &mut out);
-                if flat {
-                    let id = (r0 / cell * w.div_ceil(cell) + c0 / cell + 1) as u32;
-                    for r in r0..r1 {
-                        plane_cell[r * w + c0..r * w + c1].fill(id);
-                    }
-                }
-                let done = !any_valid || flat;
-                match (done, run_start) {
-                    (false, None) => run_start = Some(c0),
-                    (true, Some(a)) => {
-                        pf.fit_run(r0, r1, a, c0, &origin, &mut scratch, &mut out);
-                        run_start = None;
-                    }
-                    _ => {}
-                }
-                c0 = c1;
+        fit_cells(
+            &pf,
+            cell,
+            params,
+            &origin,
+            second.as_ref(),
+            strips,
+            fit,
+            out,
+        );
+    }
+}
+
+/// Extends the per-pixel outputs to `len` pixels with the values of a pixel without a fit.
+fn grow_outputs(out: &mut LocalFits, len: usize, floor2: f64) {
+    out.states.resize(len, STATE_INVALID);
+    out.normals.resize(len, Vector3::zeros());
+    out.residual_m2.resize(len, f64::INFINITY);
+    out.expected_m2.resize(len, floor2);
+    out.normal_var_rad2.resize(len, f64::INFINITY);
+    out.plane_cell.resize(len, 0);
+}
+
+/// Range jumps between 4-neighbours: `out.jump_right`, `out.jump_down` and, per valid pixel,
+/// `jump_any` (a jump to or from any 4-neighbour, or a neighbour without return).
+#[inline(never)]
+fn jumps(
+    frame: &RangeFrame,
+    cloud: &Cloud,
+    params: &SegmentationParams,
+    geo_col: &mut Vec<f64>,
+    geo_row: &mut Vec<f64>,
+    jump_any: &mut Vec<u8>,
+    out: &mut LocalFits,
+) {
+    let (w, h) = (frame.width, frame.height);
+    let tan_max = params.max_incidence_angle_rad.tan();
+    geo_col.clear();
+    geo_col.extend((0..w).map(|j| frame.pixel_pitch_rad(0, j).0 * tan_max));
+    geo_row.clear();
+    geo_row.extend((0..h).map(|i| frame.pixel_pitch_rad(i, 0).1 * tan_max));
+    reset(jump_any, w * h, 0);
+    let k2 = params.step_jump_sigma_factor * params.step_jump_sigma_factor;
+    let t_min = params.step_min_jump_m;
+    let (valid, sig, range) = (&cloud.valid, &cloud.sigma, &frame.range_m);
+    // |r - rq| > jump_threshold(min(r, rq), s, sq, pitch, 1), without the square root: the
+    // threshold is the larger of the geometric bound and the noise bound.
+    let is_jump = |p: usize, q: usize, geo: f64| {
+        if !valid[q] {
+            return true;
+        }
+        let (r, rq) = (range[p] as f64, range[q] as f64);
+        let t = (r.min(rq) * geo).max(t_min);
+        let d = r - rq;
+        d * d > (t * t).max(k2 * (sig[p] * sig[p] + sig[q] * sig[q]))
+    };
+    for i in 0..h {
+        let gy = geo_row[i];
+        for j in 0..w {
+            let p = i * w + j;
+            if !valid[p] {
+                continue;
             }
-            if let Some(a) = run_start {
-                pf.fit_run(r0, r1, a, w, &origin, &mut scratch, &mut out);
+            if j + 1 < w && is_jump(p, p + 1, geo_col[j]) {
+                out.jump_right[p] = true;
+                jump_any[p] = 1;
+                if valid[p + 1] {
+                    jump_any[p + 1] = 1;
+                }
+            }
+            if i + 1 < h && is_jump(p, p + w, gy) {
+                out.jump_down[p] = true;
+                jump_any[p] = 1;
+                if valid[p + w] {
+                    jump_any[p + w] = 1;
+                }
+            }
+            // Jumps from invalid left/upper neighbours.
+            if (j > 0 && !valid[p - 1]) || (i > 0 && !valid[p - w]) {
+                jump_any[p] = 1;
             }
         }
     }
-    let Outputs {
-        mut states,
-        mut normals,
-        mut residual_m2,
-        mut expected_m2,
-        mut normal_var_rad2,
-    } = out;
-    // Second scale: a step pixel's (2h+1)^2 window straddles a range jump, but the pixel itself
-    // may lie on a surface (next to an occluding edge, or on a thin strut a few pixels across).
-    // Roof pixels may be on a strongly curved surface (a strut a few pixels across). Refit those
-    // pixels with a window of half the radius (3x3 with the 5x5 window); they are flat if that
-    // window holds no range jump and fits a
-    // plane within noise: step pixels with the usual factor, roof pixels only with a mean squared
-    // residual no larger than the predicted variance (at pixel scale a crease can look nearly
-    // flat, and must stay a roof).
-    if hx.min(hr) > 1 {
+}
+
+/// The cell fast path and, in the cells that fail it, per-pixel fits (runs of such cells in a
+/// row of cells share one pass), then the second scale, one row of cells at a time.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn fit_cells(
+    pf: &PixelFits<'_>,
+    cell: usize,
+    params: &SegmentationParams,
+    origin: &Vector3<f64>,
+    second: Option<&SecondScale>,
+    strips: &mut Strips,
+    fit: &mut FitScratch,
+    out: &mut LocalFits,
+) {
+    let (w, h, hy) = (pf.w, pf.h, pf.hy);
+    let cloud = pf.cloud;
+    let cell_factor = params.flat_residual_factor.min(CELL_RESIDUAL_FACTOR);
+    let Strips {
+        cur_all,
+        prev_tail,
+        next_all,
+        next_head,
+        next_tail,
+        cur_tail,
+        prefix,
+    } = strips;
+    // With hy <= cell a block spans at most the neighbouring strips; otherwise its column
+    // sums are summed row by row.
+    let by_strips = hy <= cell;
+    if by_strips {
+        reset(prev_tail, w, [0.0; CH]);
+        pf.strip_sums(0, cell.min(h), origin, next_all, next_head, next_tail);
+    }
+    let mut block = Vec::new();
+    for r0 in (0..h).step_by(cell) {
+        let r1 = (r0 + cell).min(h);
+        grow_outputs(out, r1 * w, pf.floor2);
+        reset(prefix, w + 1, [0.0; CH]);
+        if by_strips {
+            std::mem::swap(cur_all, next_all);
+            std::mem::swap(cur_tail, next_tail);
+            if r1 < h {
+                pf.strip_sums(
+                    r1,
+                    (r1 + cell).min(h),
+                    origin,
+                    next_all,
+                    next_head,
+                    next_tail,
+                );
+            } else {
+                reset(next_head, w, [0.0; CH]);
+            }
+            for j in 0..w {
+                let (a, b, c, d) = (&prev_tail[j], &cur_all[j], &next_head[j], &prefix[j]);
+                let mut s = [0.0; CH];
+                for k in 0..CH {
+                    s[k] = d[k] + (a[k] + b[k] + c[k]);
+                }
+                prefix[j + 1] = s;
+            }
+            std::mem::swap(prev_tail, cur_tail);
+        } else {
+            reset(&mut block, w, [0.0; CH]);
+            for r in r0.saturating_sub(hy)..(r1 + hy).min(h) {
+                pf.add_row(r, origin, &mut block);
+            }
+            for j in 0..w {
+                let mut s = prefix[j];
+                for k in 0..CH {
+                    s[k] += block[j][k];
+                }
+                prefix[j + 1] = s;
+            }
+        }
+        // Consecutive cells of this row that need per-pixel fits are fitted as one region
+        // (the window's margin is then paid once per run, not once per cell).
+        let mut run_start: Option<usize> = None;
+        let mut c0 = 0;
+        while c0 < w {
+            let c1 = (c0 + cell).min(w);
+            let flat = pf.fit_cell(prefix, r0, r1, c0, c1, cell_factor, out);
+            if flat {
+                let id = (r0 / cell * w.div_ceil(cell) + c0 / cell + 1) as u32;
+                for r in r0..r1 {
+                    out.plane_cell[r * w + c0..r * w + c1].fill(id);
+                }
+            }
+            let done =
+                flat || !(r0..r1).any(|r| cloud.valid[r * w + c0..r * w + c1].contains(&true));
+            match (done, run_start) {
+                (false, None) => run_start = Some(c0),
+                (true, Some(a)) => {
+                    pf.fit_run(r0, r1, a, c0, origin, fit, out);
+                    run_start = None;
+                }
+                _ => {}
+            }
+            c0 = c1;
+        }
+        if let Some(a) = run_start {
+            pf.fit_run(r0, r1, a, w, origin, fit, out);
+        }
+        if let Some(s) = second {
+            s.refit(pf, r0, r1, origin, out);
+        }
+    }
+}
+
+/// Second scale: a step pixel's (2h+1)^2 window straddles a range jump, but the pixel itself
+/// may lie on a surface (next to an occluding edge, or on a thin strut a few pixels across).
+/// Roof pixels may be on a strongly curved surface (a strut a few pixels across). Refit those
+/// pixels with a window of half the radius (3x3 with the 5x5 window); they are flat if that
+/// window holds no range jump and fits a plane within noise: step pixels with the usual factor,
+/// roof pixels only with a mean squared residual no larger than the predicted variance (at
+/// pixel scale a crease can look nearly flat, and must stay a roof).
+struct SecondScale {
+    sx: usize,
+    sy: usize,
+    min_pts: usize,
+    support2: f64,
+    step_factor: f64,
+    roof_factor: f64,
+}
+
+impl SecondScale {
+    /// None when the window is too small to halve.
+    fn new(params: &SegmentationParams, window: &Window) -> Option<Self> {
+        let (hx, hr) = (window.hx, window.hy);
+        if hx.min(hr) <= 1 {
+            return None;
+        }
         let (sx, sy) = (hx.div_ceil(2).min(hx - 1), hr.div_ceil(2).min(hr - 1));
         let area2 = (2 * sx + 1) * (2 * sy + 1);
-        let min_pts = window.min_points.min((2 * area2).div_ceil(3));
-        let support2 = 9.0 / area2 as f64;
-        for i in 0..h {
-            for j in 0..w {
-                let p = i * w + j;
-                let factor = match states[p] {
-                    STATE_STEP => params.flat_residual_factor,
-                    STATE_ROOF => params.flat_residual_factor.min(1.0),
-                    _ => continue,
-                };
-                let mut m = [0.0f64; 11];
-                let mut jump = false;
-                for r in i.saturating_sub(sy)..(i + sy + 1).min(h) {
-                    for c in j.saturating_sub(sx)..(j + sx + 1).min(w) {
-                        let q = r * w + c;
-                        if !cloud.valid[q] {
-                            continue;
-                        }
-                        // Jumps between pixels of this window.
-                        if (c + 1 < w && c < j + sx && jump_right[q])
-                            || (r + 1 < h && r < i + sy && jump_down[q])
-                        {
-                            jump = true;
-                        }
-                        let x = cloud.points[q] - origin;
-                        let v = [
-                            1.0,
-                            x.x,
-                            x.y,
-                            x.z,
-                            x.x * x.x,
-                            x.x * x.y,
-                            x.x * x.z,
-                            x.y * x.y,
-                            x.y * x.z,
-                            x.z * x.z,
-                            sig[q] * sig[q],
-                        ];
-                        for k in 0..11 {
-                            m[k] += v[k];
-                        }
+        Some(SecondScale {
+            sx,
+            sy,
+            min_pts: window.min_points.min((2 * area2).div_ceil(3)),
+            support2: 9.0 / area2 as f64,
+            step_factor: params.flat_residual_factor,
+            roof_factor: params.flat_residual_factor.min(1.0),
+        })
+    }
+
+    /// Refits the step and roof pixels of rows r0..r1 (their first-scale states final).
+    #[inline(never)]
+    fn refit(
+        &self,
+        pf: &PixelFits<'_>,
+        r0: usize,
+        r1: usize,
+        origin: &Vector3<f64>,
+        out: &mut LocalFits,
+    ) {
+        let (w, h, cloud) = (pf.w, pf.h, pf.cloud);
+        let (sx, sy) = (self.sx, self.sy);
+        let sig = &cloud.sigma;
+        for p in r0 * w..r1 * w {
+            let factor = match out.states[p] {
+                STATE_STEP => self.step_factor,
+                STATE_ROOF => self.roof_factor,
+                _ => continue,
+            };
+            let (i, j) = (p / w, p % w);
+            let (ra, rb) = (i.saturating_sub(sy), (i + sy + 1).min(h));
+            let (ca, cb) = (j.saturating_sub(sx), (j + sx + 1).min(w));
+            // Jumps between pixels of this window, and its count, before any moment.
+            let mut count = 0usize;
+            let mut jump = false;
+            'rows: for r in ra..rb {
+                for c in ca..cb {
+                    let q = r * w + c;
+                    if !cloud.valid[q] {
+                        continue;
+                    }
+                    count += 1;
+                    if (c + 1 < w && c < j + sx && out.jump_right[q])
+                        || (r + 1 < h && r < i + sy && out.jump_down[q])
+                    {
+                        jump = true;
+                        break 'rows;
                     }
                 }
-                if jump || (m[0] as usize) < min_pts {
-                    continue;
+            }
+            if jump || count < self.min_pts {
+                continue;
+            }
+            let mut m = [0.0f64; 11];
+            for r in ra..rb {
+                for q in r * w + ca..r * w + cb {
+                    if !cloud.valid[q] {
+                        continue;
+                    }
+                    let x = cloud.points[q] - origin;
+                    let v = [
+                        1.0,
+                        x.x,
+                        x.y,
+                        x.z,
+                        x.x * x.x,
+                        x.x * x.y,
+                        x.x * x.z,
+                        x.y * x.y,
+                        x.y * x.z,
+                        x.z * x.z,
+                        sig[q] * sig[q],
+                    ];
+                    for k in 0..11 {
+                        m[k] += v[k];
+                    }
                 }
-                let ray = cloud.rays[p];
-                let Some(MomentPlane {
-                    l3,
-                    l2,
-                    normal: nrm,
-                    expected_m2: expected,
-                }) = MomentPlane::fit(&m[..], &ray, floor2)
-                else {
-                    continue;
-                };
-                if l2 > support2 * (2.0 * l3).max(expected) && l3 <= factor * expected {
-                    states[p] = STATE_FLAT;
-                    normals[p] = nrm;
-                    residual_m2[p] = l3;
-                    expected_m2[p] = expected;
-                    normal_var_rad2[p] = expected / (m[0] * l2);
-                }
+            }
+            let ray = cloud.rays[p];
+            let Some(MomentPlane {
+                l3,
+                l2,
+                normal: nrm,
+                expected_m2: expected,
+            }) = MomentPlane::fit(&m[..], &ray, pf.floor2)
+            else {
+                continue;
+            };
+            if l2 > self.support2 * (2.0 * l3).max(expected) && l3 <= factor * expected {
+                out.states[p] = STATE_FLAT;
+                out.normals[p] = nrm;
+                out.residual_m2[p] = l3;
+                out.expected_m2[p] = expected;
+                out.normal_var_rad2[p] = expected / (m[0] * l2);
             }
         }
     }
-    LocalFits {
-        window,
-        states,
-        normals,
-        residual_m2,
-        expected_m2,
-        normal_var_rad2,
-        jump_right,
-        jump_down,
-        plane_cell,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::{back_project, back_project_into};
+    use crate::synthetic::{Camera, Scene, render};
+    use rand::SeedableRng;
+    use rand::rngs::StdRng;
+
+    fn frame(width: usize, height: usize, seed: u64) -> RangeFrame {
+        let cam = Camera {
+            width,
+            height,
+            ..Camera::default()
+        };
+        render(
+            &Scene::box_on_wall(),
+            &cam,
+            &mut StdRng::seed_from_u64(seed),
+        )
+        .frame
+    }
+
+    fn assert_same(a: &LocalFits, b: &LocalFits) {
+        assert_eq!(a.window, b.window);
+        assert_eq!(a.states, b.states);
+        assert_eq!(a.normals, b.normals);
+        assert_eq!(a.residual_m2, b.residual_m2);
+        assert_eq!(a.expected_m2, b.expected_m2);
+        assert_eq!(a.normal_var_rad2, b.normal_var_rad2);
+        assert_eq!(a.jump_right, b.jump_right);
+        assert_eq!(a.jump_down, b.jump_down);
+        assert_eq!(a.plane_cell, b.plane_cell);
+    }
+
+    #[test]
+    fn reused_buffers_give_the_fresh_result() {
+        // Law: local_fits_into / back_project_into with buffers left by another frame (of
+        // another size) give exactly what the allocating entry points give.
+        let params = SegmentationParams::default();
+        let mut cloud = Cloud::default();
+        let mut scratch = LocalScratch::default();
+        let mut out = LocalFits::default();
+        for (w, h, seed) in [(120, 90, 1), (64, 48, 2), (120, 90, 3)] {
+            let f = frame(w, h, seed);
+            back_project_into(&f, &mut cloud);
+            local_fits_into(&f, &cloud, &params, &mut scratch, &mut out);
+            let fresh_cloud = back_project(&f);
+            assert_eq!(cloud.points, fresh_cloud.points);
+            assert_eq!(cloud.rays, fresh_cloud.rays);
+            assert_same(&out, &local_fits(&f, &fresh_cloud, &params));
+        }
+    }
+
+    #[test]
+    fn strip_block_sums_equal_direct_block_sums() {
+        // The block column sums assembled from strips (previous strip's tail + strip + next
+        // strip's head) equal the sums of the block's rows, for every row of cells, including
+        // a last strip shorter than the window radius.
+        let f = frame(50, 37, 4);
+        let cloud = back_project(&f);
+        let jump_any: Vec<u8> = (0..50 * 37).map(|k| (k % 7 == 0) as u8).collect();
+        for (cell, hy) in [(8usize, 2usize), (8, 7), (5, 4), (4, 4)] {
+            let pf = PixelFits {
+                w: 50,
+                h: 37,
+                hx: 2,
+                hy,
+                min_points: 9.0,
+                floor2: 1e-6,
+                support1: 1.0,
+                flat_factor: 3.0,
+                cloud: &cloud,
+                jump_any: &jump_any,
+            };
+            let o = cloud.origin;
+            let mut s = Strips::default();
+            reset(&mut s.prev_tail, 50, [0.0; CH]);
+            pf.strip_sums(
+                0,
+                cell.min(37),
+                &o,
+                &mut s.next_all,
+                &mut s.next_head,
+                &mut s.next_tail,
+            );
+            for r0 in (0..37).step_by(cell) {
+                let r1 = (r0 + cell).min(37);
+                std::mem::swap(&mut s.cur_all, &mut s.next_all);
+                std::mem::swap(&mut s.cur_tail, &mut s.next_tail);
+                if r1 < 37 {
+                    pf.strip_sums(
+                        r1,
+                        (r1 + cell).min(37),
+                        &o,
+                        &mut s.next_all,
+                        &mut s.next_head,
+                        &mut s.next_tail,
+                    );
+                } else {
+                    reset(&mut s.next_head, 50, [0.0; CH]);
+                }
+                let mut direct = vec![[0.0; CH]; 50];
+                for r in r0.saturating_sub(hy)..(r1 + hy).min(37) {
+                    pf.add_row(r, &o, &mut direct);
+                }
+                for j in 0..50 {
+                    for k in 0..CH {
+                        let strips = s.prev_tail[j][k] + s.cur_all[j][k] + s.next_head[j][k];
+                        let d = direct[j][k];
+                        assert!(
+                            (strips - d).abs() <= 1e-9 * (1.0 + d.abs()),
+                            "cell {cell} hy {hy} row {r0} col {j} channel {k}: {strips} vs {d}"
+                        );
+                    }
+                }
+                std::mem::swap(&mut s.prev_tail, &mut s.cur_tail);
+            }
+        }
     }
 }
