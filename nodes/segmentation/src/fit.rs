@@ -550,16 +550,19 @@ pub struct Moments {
 
 impl Default for Moments {
     fn default() -> Self {
-        Self {
-            n: 0.0,
-            s: Vector3::zeros(),
-            ss: Matrix3::zeros(),
-            rr: Matrix3::zeros(),
-        }
+        Self::ZERO
     }
 }
 
 impl Moments {
+    /// The moments of no point.
+    pub const ZERO: Moments = Moments {
+        n: 0.0,
+        s: Vector3::new(0.0, 0.0, 0.0),
+        ss: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        rr: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    };
+
     /// Adds one point `x` (already relative to the origin) with unit ray and range sigma.
     #[inline]
     pub fn add(&mut self, x: &Vector3<f64>, ray: &Vector3<f64>, sigma: f64) {

@@ -172,19 +172,7 @@ struct Work {
 }
 
 impl Ctx<'_> {
-    fn moments(&self, pixels: &[u32]) -> Moments {
-        let mut m = Moments::default();
-        for &p in pixels {
-            let p = p as usize;
-            m.add(
-                &(self.cloud.points[p] - self.cloud.origin),
-                &self.cloud.rays[p],
-                self.cloud.sigma[p],
-            );
-        }
-        m
-    }
-
+    #[inline(never)]
     fn curved_fit(&self, pixels: &[u32]) -> Option<SurfaceFit> {
         let f = self.params.model_accept_factor;
         let run = |pix: &[u32]| -> Option<SurfaceFit> {
@@ -345,54 +333,152 @@ impl Ctx<'_> {
     }
 }
 
-/// Plane-seeded region growing inside `pixels` (a smooth component no single model fits).
-fn split_planes(ctx: &Ctx, pixels: &[u32], member: &mut [u32], tag: u32) -> Vec<Vec<u32>> {
-    // Seeds by increasing normalised residual, ties by pixel index: a strict total order, so
-    // the unstable sort gives exactly the order of a stable sort.
-    // The key is the ratio rounded to f32, whose bits order like the (non-negative) values,
-    // above the pixel index: one integer sort.
-    let mut keyed: Vec<u64> = pixels
-        .iter()
-        .map(|&a| {
-            let r = ctx.local.residual_m2[a as usize] / ctx.local.expected_m2[a as usize];
-            let bits = if r.is_finite() && r > 0.0 {
-                (r as f32).to_bits()
-            } else if r.is_finite() {
-                0
-            } else {
-                u32::MAX
-            };
-            (u64::from(bits) << 32) | u64::from(a)
-        })
-        .collect();
+/// One fast-path cell of phase 1 (pixels carrying one block plane): its rectangle and the
+/// moments of its pixels.
+#[derive(Clone, Copy, Debug)]
+struct Cell {
+    r0: u32,
+    r1: u32,
+    c0: u32,
+    c1: u32,
+    /// Pixels carrying the cell's id.
+    count: u32,
+    moments: Moments,
+}
+
+impl Cell {
+    const EMPTY: Cell = Cell {
+        r0: u32::MAX,
+        r1: 0,
+        c0: u32::MAX,
+        c1: 0,
+        count: 0,
+        moments: Moments::ZERO,
+    };
+
+    /// True when the cell's pixels fill its rectangle (always, for phase 1's cells; a cell
+    /// that does not is handled pixel by pixel).
+    fn solid(&self) -> bool {
+        self.count > 0 && self.count == (self.r1 - self.r0) * (self.c1 - self.c0)
+    }
+}
+
+/// Seed key of pixel `a`: its normalised local residual rounded to f32 (whose bits order like
+/// the non-negative values) above the pixel index, so that the keys order seeds by increasing
+/// residual, ties by index.
+#[inline]
+fn seed_key(ctx: &Ctx, a: u32) -> u64 {
+    let r = ctx.local.residual_m2[a as usize] / ctx.local.expected_m2[a as usize];
+    let bits = if r.is_finite() && r > 0.0 {
+        (r as f32).to_bits()
+    } else if r.is_finite() {
+        0
+    } else {
+        u32::MAX
+    };
+    (u64::from(bits) << 32) | u64::from(a)
+}
+
+/// Plane-seeded region growing inside `pixels` (a smooth component no single model fits):
+/// the pieces with their moments (those of [`Ctx::moments`] up to rounding).
+///
+/// Seeds are taken by increasing normalised residual (ties by pixel index). Pixels of one
+/// fast-path cell join without tests, so a piece that reaches a cell takes all of it at once:
+/// its moments are added in one step and only its perimeter pixels are searched further; a
+/// cell's seed is its pixel of lowest key (the one a per-pixel order would take first).
+#[inline(never)]
+fn split_planes(
+    ctx: &Ctx,
+    pixels: &[u32],
+    member: &mut [u32],
+    tag: u32,
+    cells: &[Cell],
+    cell_key: &mut [u64],
+    keyed: &mut Vec<u64>,
+) -> Vec<(Vec<u32>, Moments)> {
+    let plane_cell = &ctx.local.plane_cell;
+    let solid = |c: u32| c != 0 && cells[c as usize].solid();
+    keyed.clear();
+    let mut cells_in: Vec<u32> = Vec::new();
+    for &a in pixels {
+        let c = plane_cell[a as usize];
+        let k = seed_key(ctx, a);
+        if solid(c) {
+            let slot = &mut cell_key[c as usize];
+            if *slot == u64::MAX {
+                cells_in.push(c);
+            }
+            *slot = (*slot).min(k);
+        } else {
+            keyed.push(k);
+        }
+    }
+    for &c in &cells_in {
+        keyed.push(cell_key[c as usize]);
+        cell_key[c as usize] = u64::MAX;
+    }
     keyed.sort_unstable();
-    let order: Vec<u32> = keyed.into_iter().map(|k| k as u32).collect();
     let tau0 = ctx.params.grow_normal_angle_rad;
     let cos_tau = tau0.cos();
     let k = ctx.params.grow_distance_sigma_factor;
+    let w = ctx.frame.width;
     let mut pieces = Vec::new();
     let mut stack = Vec::new();
-    for &seed in &order {
+    let add = |p: usize, m: &mut Moments| {
+        m.add(
+            &(ctx.cloud.points[p] - ctx.cloud.origin),
+            &ctx.cloud.rays[p],
+            ctx.cloud.sigma[p],
+        )
+    };
+    // Takes pixel q (and its whole cell) into the piece.
+    let take = |q: usize,
+                member: &mut [u32],
+                piece: &mut Vec<u32>,
+                m: &mut Moments,
+                stack: &mut Vec<usize>| {
+        let c = plane_cell[q];
+        if solid(c) {
+            let cell = &cells[c as usize];
+            let (r0, r1, c0, c1) = (
+                cell.r0 as usize,
+                cell.r1 as usize,
+                cell.c0 as usize,
+                cell.c1 as usize,
+            );
+            for r in r0..r1 {
+                member[r * w + c0..r * w + c1].fill(0);
+                piece.extend((r * w + c0..r * w + c1).map(|p| p as u32));
+                if r == r0 || r + 1 == r1 {
+                    stack.extend(r * w + c0..r * w + c1);
+                } else {
+                    stack.push(r * w + c0);
+                    if c1 - c0 > 1 {
+                        stack.push(r * w + c1 - 1);
+                    }
+                }
+            }
+            *m = m.merged(&cell.moments);
+        } else {
+            member[q] = 0;
+            piece.push(q as u32);
+            add(q, m);
+            stack.push(q);
+        }
+    };
+    for &key in keyed.iter() {
+        let seed = key as u32;
         if member[seed as usize] != tag {
             continue;
         }
         let s = seed as usize;
         let mut n = ctx.local.normals[s];
         let mut d = n.dot(&ctx.cloud.points[s]);
-        let mut piece = vec![seed];
-        member[s] = 0;
+        let mut piece = Vec::new();
         let mut m = Moments::default();
-        let add = |p: usize, m: &mut Moments| {
-            m.add(
-                &(ctx.cloud.points[p] - ctx.cloud.origin),
-                &ctx.cloud.rays[p],
-                0.0,
-            )
-        };
-        add(s, &mut m);
         let mut next_refit = 16usize;
         stack.clear();
-        stack.push(s);
+        take(s, member, &mut piece, &mut m, &mut stack);
         while let Some(p) = stack.pop() {
             for q in ctx.neighbours(p) {
                 if member[q] != tag {
@@ -416,12 +502,11 @@ fn split_planes(ctx: &Ctx, pixels: &[u32], member: &mut [u32], tag: u32) -> Vec<
                         }
                     }
                 }
-                member[q] = 0;
-                piece.push(q as u32);
-                add(q, &mut m);
-                stack.push(q);
+                take(q, member, &mut piece, &mut m, &mut stack);
                 if piece.len() >= next_refit {
-                    next_refit *= 2;
+                    while piece.len() >= next_refit {
+                        next_refit *= 2;
+                    }
                     if let Some((nn, dd, _, _)) = m.plane(&ctx.cloud.origin, 0.0) {
                         n = nn;
                         d = dd;
@@ -429,7 +514,7 @@ fn split_planes(ctx: &Ctx, pixels: &[u32], member: &mut [u32], tag: u32) -> Vec<
                 }
             }
         }
-        pieces.push(piece);
+        pieces.push((piece, m));
     }
     pieces
 }
@@ -445,6 +530,7 @@ impl UnionFind {
     }
 }
 
+#[inline(never)]
 fn label_of(regions: &[Work], n: usize) -> Vec<u32> {
     let mut labels = vec![0u32; n];
     for (k, r) in regions.iter().enumerate() {
@@ -476,64 +562,224 @@ fn make_work(
     }
 }
 
+/// Per-frame buffers of the grouping, kept between frames by [`crate::Segmenter`].
+#[derive(Debug, Default)]
+pub struct Scratch {
+    /// Union-find parents of the smooth-component graph: pixel nodes `0..n`, then one node
+    /// per fast-path cell (`n + plane_cell - 1`).
+    parent: Vec<u32>,
+    /// Component (1-based, 0 = none yet) of each union-find root.
+    comp_of_root: Vec<u32>,
+    /// Pixels of all components, component after component, each in raster order.
+    comp_pixels: Vec<u32>,
+    /// `comp_pixels[comp_start[k]..comp_start[k + 1]]` are the pixels of component k + 1.
+    comp_start: Vec<u32>,
+    /// Moments of each component (index = component, 0 unused).
+    comp_moments: Vec<Moments>,
+    /// Fast-path cells by id (`plane_cell`; index 0 unused).
+    cells: Vec<Cell>,
+    /// Lowest seed key per cell while splitting (`u64::MAX` outside of it).
+    cell_key: Vec<u64>,
+    /// Seed keys of the plane splitting.
+    keys: Vec<u64>,
+}
+
+#[inline]
+fn uf_find(parent: &mut [u32], mut x: u32) -> u32 {
+    while parent[x as usize] != x {
+        let g = parent[parent[x as usize] as usize];
+        parent[x as usize] = g;
+        x = g;
+    }
+    x
+}
+
+/// Smooth components of flat pixels (step 1 of [`group`]): pixels of one fast-path cell are
+/// one node of a union-find (connected without tests, as in the flood fill it replaces);
+/// other 4-neighbour pairs of flat pixels are joined when [`Ctx::smooth`] holds. One raster
+/// pass for the unions, one to number the components by their first pixel in raster order
+/// (the flood fill's order), a counting pass for their pixel lists (raster order within each)
+/// and their moments. Returns the component of every pixel (1-based, 0 = not flat).
+#[inline(never)]
+fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
+    let (w, h) = (ctx.frame.width, ctx.frame.height);
+    let n = w * h;
+    let states = &ctx.local.states;
+    let cells = &ctx.local.plane_cell;
+    let cos_tau = ctx.params.grow_normal_angle_rad.cos();
+    let max_cell = cells.iter().copied().max().unwrap_or(0) as usize;
+    let nodes = n + max_cell;
+    let parent = &mut scratch.parent;
+    parent.clear();
+    parent.extend(0..nodes as u32);
+    let node = |p: usize| -> u32 {
+        let c = cells[p];
+        if c != 0 {
+            (n + c as usize - 1) as u32
+        } else {
+            p as u32
+        }
+    };
+    let join = |parent: &mut Vec<u32>, p: usize, q: usize| {
+        if states[q] != STATE_FLAT {
+            return;
+        }
+        let (cp, cq) = (cells[p], cells[q]);
+        if cp != 0 && cp == cq {
+            return;
+        }
+        let (rp, rq) = (uf_find(parent, node(p)), uf_find(parent, node(q)));
+        if rp != rq && ctx.smooth(p, q, cos_tau) {
+            let (a, b) = if rp < rq { (rp, rq) } else { (rq, rp) };
+            parent[b as usize] = a;
+        }
+    };
+    for i in 0..h {
+        for j in 0..w {
+            let p = i * w + j;
+            if states[p] != STATE_FLAT {
+                continue;
+            }
+            if j + 1 < w {
+                join(parent, p, p + 1);
+            }
+            if i + 1 < h {
+                join(parent, p, p + w);
+            }
+        }
+    }
+    let comp_of_root = &mut scratch.comp_of_root;
+    comp_of_root.clear();
+    comp_of_root.resize(nodes, 0);
+    let mut comp = vec![0u32; n];
+    // counts[c] = pixels of component c (1-based; counts[0] unused).
+    let counts = &mut scratch.comp_start;
+    counts.clear();
+    counts.push(0);
+    // Consecutive pixels of a row are mostly of one cell: its component is remembered.
+    let (mut last_cell, mut last_comp) = (0u32, 0u32);
+    for p in 0..n {
+        if states[p] != STATE_FLAT {
+            continue;
+        }
+        let cell = cells[p];
+        let c = if cell != 0 && cell == last_cell {
+            last_comp
+        } else {
+            let r = uf_find(parent, node(p)) as usize;
+            if comp_of_root[r] == 0 {
+                counts.push(0);
+                comp_of_root[r] = (counts.len() - 1) as u32;
+            }
+            (last_cell, last_comp) = (cell, comp_of_root[r]);
+            comp_of_root[r]
+        };
+        comp[p] = c;
+        counts[c as usize] += 1;
+    }
+    // Exclusive prefix: counts[c] = first slot of component c.
+    let mut acc = 0u32;
+    for c in counts.iter_mut() {
+        let v = *c;
+        *c = acc;
+        acc += v;
+    }
+    let pixels = &mut scratch.comp_pixels;
+    pixels.clear();
+    pixels.resize(acc as usize, 0);
+    let moments = &mut scratch.comp_moments;
+    moments.clear();
+    moments.resize(counts.len(), Moments::default());
+    let cell_tab = &mut scratch.cells;
+    cell_tab.clear();
+    cell_tab.resize(max_cell + 1, Cell::EMPTY);
+    scratch.cell_key.clear();
+    scratch.cell_key.resize(max_cell + 1, u64::MAX);
+    // Which component each cell is in (its pixels are all in one).
+    let mut cell_comp = vec![0u32; max_cell + 1];
+    for i in 0..h {
+        for j in 0..w {
+            let p = i * w + j;
+            let c = comp[p] as usize;
+            if c == 0 {
+                continue;
+            }
+            pixels[counts[c] as usize] = p as u32;
+            counts[c] += 1;
+            let x = ctx.cloud.points[p] - ctx.cloud.origin;
+            let (ray, sigma) = (&ctx.cloud.rays[p], ctx.cloud.sigma[p]);
+            let id = cells[p] as usize;
+            if id == 0 {
+                moments[c].add(&x, ray, sigma);
+                continue;
+            }
+            let cell = &mut cell_tab[id];
+            cell.r0 = cell.r0.min(i as u32);
+            cell.r1 = cell.r1.max(i as u32 + 1);
+            cell.c0 = cell.c0.min(j as u32);
+            cell.c1 = cell.c1.max(j as u32 + 1);
+            cell.count += 1;
+            cell.moments.add(&x, ray, sigma);
+            cell_comp[id] = c as u32;
+        }
+    }
+    for (id, cell) in cell_tab.iter().enumerate() {
+        if cell.count > 0 {
+            let c = cell_comp[id] as usize;
+            moments[c] = moments[c].merged(&cell.moments);
+        }
+    }
+    // Now counts[c] is the end of component c, i.e. counts[k] the start of component k + 1
+    // for k >= 1; counts[0] = 0 is the start of component 1.
+    comp
+}
+
 /// Grouping of phase-1 states into surfaces.
-pub(crate) fn group(ctx: &Ctx) -> Grouping {
+pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
     let (w, h) = (ctx.frame.width, ctx.frame.height);
     let n = w * h;
     let p = ctx.params;
     let min_px = p.min_surface_pixels as usize;
-    let cos_tau = p.grow_normal_angle_rad.cos();
 
     // 1. Smooth components of flat pixels.
-    let mut comp = vec![0u32; n];
-    let mut comps: Vec<Vec<u32>> = Vec::new();
-    let mut stack = Vec::new();
-    for s in 0..n {
-        if ctx.local.states[s] != STATE_FLAT || comp[s] != 0 {
-            continue;
-        }
-        let tag = comps.len() as u32 + 1;
-        comp[s] = tag;
-        let mut pix = vec![s as u32];
-        stack.clear();
-        stack.push(s);
-        while let Some(a) = stack.pop() {
-            for b in ctx.neighbours(a) {
-                if comp[b] == 0
-                    && ctx.local.states[b] == STATE_FLAT
-                    && (ctx.same_plane_cell(a, b) || ctx.smooth(a, b, cos_tau))
-                {
-                    comp[b] = tag;
-                    pix.push(b as u32);
-                    stack.push(b);
-                }
-            }
-        }
-        comps.push(pix);
-    }
+    let mut comp = smooth_components(ctx, scratch);
+    let n_comps = scratch.comp_start.len() - 1;
 
     // 2. Model per component; split the ones no model explains.
     let mut noise_regions = 0u32;
     let mut noise_pix: Vec<u32> = Vec::new();
     let mut regions: Vec<Work> = Vec::new();
-    for (ci, pix) in comps.into_iter().enumerate() {
+    for ci in 0..n_comps {
+        let (a, b) = (
+            scratch.comp_start[ci] as usize,
+            scratch.comp_start[ci + 1] as usize,
+        );
+        let pix = &scratch.comp_pixels[a..b];
         if pix.len() < min_px {
             noise_regions += 1;
-            noise_pix.extend_from_slice(&pix);
+            noise_pix.extend_from_slice(pix);
             continue;
         }
-        let m = ctx.moments(&pix);
-        if let Some((model, curved)) = ctx.classify(&pix, &m, true) {
-            regions.push(make_work(ctx, pix, m, model, curved, false));
+        let m = scratch.comp_moments[ci + 1];
+        if let Some((model, curved)) = ctx.classify(pix, &m, true) {
+            regions.push(make_work(ctx, pix.to_vec(), m, model, curved, false));
             continue;
         }
-        for piece in split_planes(ctx, &pix, &mut comp, ci as u32 + 1) {
+        let pieces = split_planes(
+            ctx,
+            pix,
+            &mut comp,
+            ci as u32 + 1,
+            &scratch.cells,
+            &mut scratch.cell_key,
+            &mut scratch.keys,
+        );
+        for (piece, m) in pieces {
             if piece.len() < min_px {
                 noise_regions += 1;
                 noise_pix.extend_from_slice(&piece);
                 continue;
             }
-            let m = ctx.moments(&piece);
             let Some((nrm, d, _, _)) = m.plane(&ctx.cloud.origin, p.residual_floor_m) else {
                 noise_regions += 1;
                 noise_pix.extend_from_slice(&piece);
@@ -824,5 +1070,236 @@ pub(crate) fn group(ctx: &Ctx) -> Grouping {
         regions: out,
         noise_regions,
         noise_pixels,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::synthetic::{Camera, Primitive, Scene, render};
+    use crate::{frame, local};
+    use rand::SeedableRng;
+
+    /// The box on a wall with a strut (the bench scene) and a large cylinder (a smooth
+    /// component no single plane fits, which plane splitting cuts into strips).
+    fn scenes() -> Vec<Scene> {
+        let mut a = Scene::box_on_wall();
+        a.primitives.push(Primitive::Cylinder {
+            base: Vector3::new(-1.5, -1.0, 3.5),
+            axis: Vector3::new(0.3, 1.0, 0.1).normalize(),
+            radius_m: 0.12,
+            length_m: 2.5,
+            id: 30,
+        });
+        let axis = Vector3::new(1.0, 0.2, 0.1).normalize();
+        let b = Scene {
+            primitives: vec![Primitive::Cylinder {
+                base: Vector3::new(0.0, 0.0, 3.0) - axis * 2.0,
+                axis,
+                radius_m: 0.8,
+                length_m: 4.0,
+                id: 1,
+            }],
+        };
+        vec![a, b]
+    }
+
+    fn cameras() -> Vec<Camera> {
+        [(256, 256), (640, 480)]
+            .into_iter()
+            .map(|(w, h)| Camera {
+                width: w,
+                height: h,
+                fov_az_rad: 0.7 * w as f64 / h as f64,
+                fov_el_rad: 0.7,
+                ..Camera::default()
+            })
+            .collect()
+    }
+
+    /// Runs `f` on the phase-1 result of every scene and camera.
+    fn for_each_frame(mut f: impl FnMut(&Ctx)) {
+        let params = SegmentationParams::default();
+        for (k, scene) in scenes().iter().enumerate() {
+            for cam in cameras() {
+                let mut rng = rand::rngs::StdRng::seed_from_u64(k as u64 + 3);
+                let fr = render(scene, &cam, &mut rng).frame;
+                let cloud = frame::back_project(&fr);
+                let lf = local::local_fits(&fr, &cloud, &params);
+                f(&Ctx {
+                    frame: &fr,
+                    cloud: &cloud,
+                    local: &lf,
+                    params: &params,
+                });
+            }
+        }
+    }
+
+    /// Reference: the per-pixel flood fill that the union-find replaced, components numbered
+    /// by their first pixel in raster order.
+    fn flood_components(ctx: &Ctx) -> Vec<u32> {
+        let n = ctx.frame.width * ctx.frame.height;
+        let cos_tau = ctx.params.grow_normal_angle_rad.cos();
+        let mut comp = vec![0u32; n];
+        let mut tag = 0;
+        let mut stack = Vec::new();
+        for s in 0..n {
+            if ctx.local.states[s] != STATE_FLAT || comp[s] != 0 {
+                continue;
+            }
+            tag += 1;
+            comp[s] = tag;
+            stack.push(s);
+            while let Some(a) = stack.pop() {
+                for b in ctx.neighbours(a) {
+                    if comp[b] == 0
+                        && ctx.local.states[b] == STATE_FLAT
+                        && (ctx.same_plane_cell(a, b) || ctx.smooth(a, b, cos_tau))
+                    {
+                        comp[b] = tag;
+                        stack.push(b);
+                    }
+                }
+            }
+        }
+        comp
+    }
+
+    fn moments_of(ctx: &Ctx, pixels: &[u32]) -> Moments {
+        let mut m = Moments::default();
+        for &p in pixels {
+            let p = p as usize;
+            m.add(
+                &(ctx.cloud.points[p] - ctx.cloud.origin),
+                &ctx.cloud.rays[p],
+                ctx.cloud.sigma[p],
+            );
+        }
+        m
+    }
+
+    fn close(a: &Moments, b: &Moments) -> bool {
+        let scale = 1.0 + b.ss.norm() + b.rr.norm();
+        a.n == b.n
+            && (a.s - b.s).norm() <= 1e-9 * (1.0 + b.s.norm())
+            && (a.ss - b.ss).norm() <= 1e-9 * scale
+            && (a.rr - b.rr).norm() <= 1e-9 * scale
+    }
+
+    #[test]
+    fn union_find_components_are_the_flood_fill_components() {
+        for_each_frame(|ctx| {
+            let mut scratch = Scratch::default();
+            let comp = smooth_components(ctx, &mut scratch);
+            assert_eq!(comp, flood_components(ctx));
+            // Pixel lists in raster order, and their moments.
+            for k in 0..scratch.comp_start.len() - 1 {
+                let pix = &scratch.comp_pixels
+                    [scratch.comp_start[k] as usize..scratch.comp_start[k + 1] as usize];
+                assert!(pix.windows(2).all(|x| x[0] < x[1]));
+                assert!(pix.iter().all(|&p| comp[p as usize] == k as u32 + 1));
+                assert!(close(&scratch.comp_moments[k + 1], &moments_of(ctx, pix)));
+            }
+        });
+    }
+
+    #[test]
+    fn cell_at_once_splitting_agrees_with_per_pixel_splitting() {
+        let mut split_any = false;
+        for_each_frame(|ctx| {
+            let mut scratch = Scratch::default();
+            let comp = smooth_components(ctx, &mut scratch);
+            // A table of empty cells: every pixel is taken one by one (the reference).
+            let no_cells = vec![Cell::EMPTY; scratch.cells.len()];
+            for k in 0..scratch.comp_start.len() - 1 {
+                let pix = scratch.comp_pixels
+                    [scratch.comp_start[k] as usize..scratch.comp_start[k + 1] as usize]
+                    .to_vec();
+                if pix.len() < 1000 {
+                    continue;
+                }
+                let tag = k as u32 + 1;
+                let mut keys = Vec::new();
+                let mut member = comp.clone();
+                let fast = split_planes(
+                    ctx,
+                    &pix,
+                    &mut member,
+                    tag,
+                    &scratch.cells,
+                    &mut scratch.cell_key,
+                    &mut keys,
+                );
+                assert!(scratch.cell_key.iter().all(|&k| k == u64::MAX));
+                let mut member = comp.clone();
+                let mut no_key = vec![u64::MAX; no_cells.len()];
+                let slow = split_planes(
+                    ctx,
+                    &pix,
+                    &mut member,
+                    tag,
+                    &no_cells,
+                    &mut no_key,
+                    &mut keys,
+                );
+                // Both partition the component; the moments are those of the pixels.
+                for pieces in [&fast, &slow] {
+                    let mut all: Vec<u32> = pieces.iter().flat_map(|(p, _)| p.clone()).collect();
+                    all.sort_unstable();
+                    assert_eq!(all, pix);
+                    for (p, m) in pieces.iter() {
+                        assert!(close(m, &moments_of(ctx, p)));
+                    }
+                }
+                split_any |= slow.len() > 1;
+                // Pixels whose fast piece is the reference piece holding most of its pixels.
+                let mut slow_of = std::collections::HashMap::new();
+                for (i, (p, _)) in slow.iter().enumerate() {
+                    for &q in p {
+                        slow_of.insert(q, i);
+                    }
+                }
+                let mut agree = 0usize;
+                for (p, _) in &fast {
+                    let mut votes = std::collections::HashMap::new();
+                    for q in p {
+                        *votes.entry(slow_of[q]).or_insert(0usize) += 1;
+                    }
+                    agree += votes.values().copied().max().unwrap_or(0);
+                }
+                if agree as f64 >= 0.99 * pix.len() as f64 {
+                    continue;
+                }
+                // Where the cut is arbitrary (strips of a cylinder) the pieces differ, but
+                // they cover as many pixels with accepted planes and are of a like number
+                // (pieces of at least min_surface_pixels). Measured on the 0.8 m cylinder:
+                // 21 vs 23 pieces, planar pixels 15866 vs 12881 (256x256); 40 vs 27 pieces,
+                // 31822 vs 18497 (640x480).
+                let stats = |v: &[(Vec<u32>, Moments)]| {
+                    let f = ctx.params.model_accept_factor;
+                    let big: Vec<_> = v
+                        .iter()
+                        .filter(|(p, _)| p.len() >= ctx.params.min_surface_pixels as usize)
+                        .collect();
+                    let planar: usize = big
+                        .iter()
+                        .filter(|(_, m)| {
+                            m.plane(&ctx.cloud.origin, ctx.params.residual_floor_m)
+                                .is_some_and(|(_, _, rms, exp)| rms <= f * exp)
+                        })
+                        .map(|(p, _)| p.len())
+                        .sum();
+                    (big.len() as f64, planar as f64)
+                };
+                let ((nf, pf), (ns, ps)) = (stats(&fast), stats(&slow));
+                assert!(
+                    nf <= 2.0 * ns + 2.0 && ns <= 2.0 * nf + 2.0 && pf >= 0.9 * ps,
+                    "pieces {nf} vs {ns}, planar pixels {pf} vs {ps}"
+                );
+            }
+        });
+        assert!(split_any, "no scene exercised the splitting");
     }
 }

@@ -82,7 +82,55 @@ pub struct Segmentation {
     pub sanitized_sigma_pixels: u32,
 }
 
-/// Segments one frame (phases 1 and 2).
+/// Segments frames with one validated parameter set, keeping the per-frame buffers of the
+/// grouping between calls (no allocation and page faults per frame for them).
+///
+/// # Example
+/// ```
+/// use segmentation::{Segmenter, synthetic, SegmentationParams};
+/// use rand::SeedableRng;
+/// let scene = synthetic::Scene::box_on_wall();
+/// let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+/// let frame = synthetic::render(&scene, &synthetic::Camera::default(), &mut rng).frame;
+/// let mut segmenter = Segmenter::new(SegmentationParams::default()).expect("valid parameters");
+/// let seg = segmenter.segment(&frame).expect("valid frame");
+/// assert!(seg.surfaces.len() >= 3);
+/// ```
+#[derive(Debug)]
+pub struct Segmenter {
+    params: SegmentationParams,
+    scratch: grow::Scratch,
+}
+
+impl Segmenter {
+    /// A segmenter for `params`.
+    ///
+    /// # Errors
+    /// [`SegmentationError::Parameter`] for parameters out of range.
+    pub fn new(params: SegmentationParams) -> Result<Self, SegmentationError> {
+        params.validate()?;
+        Ok(Self {
+            params,
+            scratch: grow::Scratch::default(),
+        })
+    }
+
+    /// The parameters (validated).
+    pub fn params(&self) -> &SegmentationParams {
+        &self.params
+    }
+
+    /// Segments one frame (phases 1 and 2).
+    ///
+    /// # Errors
+    /// [`SegmentationError::AllInvalid`] when the frame has no valid pixel.
+    pub fn segment(&mut self, frame: &RangeFrame) -> Result<Segmentation, SegmentationError> {
+        segment_with(frame, &self.params, &mut self.scratch)
+    }
+}
+
+/// Segments one frame (phases 1 and 2). A thin wrapper; [`Segmenter`] keeps its buffers
+/// between frames.
 ///
 /// # Errors
 /// [`SegmentationError::Parameter`] for parameters out of range, [`SegmentationError::AllInvalid`]
@@ -100,6 +148,14 @@ pub fn segment_validated(
     frame: &RangeFrame,
     params: &SegmentationParams,
 ) -> Result<Segmentation, SegmentationError> {
+    segment_with(frame, params, &mut grow::Scratch::default())
+}
+
+fn segment_with(
+    frame: &RangeFrame,
+    params: &SegmentationParams,
+    scratch: &mut grow::Scratch,
+) -> Result<Segmentation, SegmentationError> {
     let cloud = frame::back_project(frame);
     let valid_pixels = cloud.valid.iter().filter(|v| **v).count();
     if valid_pixels == 0 {
@@ -112,7 +168,7 @@ pub fn segment_validated(
         local: &local,
         params,
     };
-    let grouping = grow::group(&ctx);
+    let grouping = grow::group(&ctx, scratch);
     let (surfaces, edges, vertices) = features::build(frame, &cloud, params, &grouping);
     let labels = grouping
         .labels

@@ -1,0 +1,82 @@
+//! Development aid: segments one scanner_driver frame (`docking_approach`, t = 300 s) in a loop
+//! and prints the mean time per frame of phase 1 alone and of the whole pipeline, for
+//! `perf record` or quick before/after checks.
+//! `cargo run --release -p segmentation --example profile -- WIDTH HEIGHT ITERATIONS`
+//! (`STATES=0` skips the phase-1 loop).
+use scanner_driver::scenario::Scenario;
+use scanner_driver::{ScannerParams, Simulator};
+use segmentation::{SegmentationParams, Segmenter, eval_scanner, frame, local};
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let arg = |k: usize, d: u32| args.get(k).and_then(|s| s.parse().ok()).unwrap_or(d);
+    let (w, h, iters) = (arg(1, 256), arg(2, 256), arg(3, 200));
+    // Phase 1 alone is timed too unless STATES=0 (for `perf record` of the whole pipeline).
+    let state_iters = if std::env::var("STATES").is_ok_and(|v| v == "0") {
+        0
+    } else {
+        iters
+    };
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/scenarios/docking_approach.yaml"
+    );
+    let Ok(scenario) = Scenario::load(path) else {
+        eprintln!("cannot load {path}");
+        return;
+    };
+    let sp = ScannerParams {
+        width: w,
+        height: h,
+        ..ScannerParams::default()
+    };
+    let Ok(mut sim) = Simulator::new(sp, scenario) else {
+        eprintln!("cannot build the simulator");
+        return;
+    };
+    let f = sim.generate(300.0);
+    let Ok((rf, _)) = eval_scanner::range_frame_of(&f) else {
+        eprintln!("cannot convert the frame");
+        return;
+    };
+    let params = SegmentationParams::default();
+    {
+        let cloud = frame::back_project(&rf);
+        let lf = local::local_fits(&rf, &cloud, &params);
+        let flat = lf
+            .states
+            .iter()
+            .filter(|&&s| s == segmentation::STATE_FLAT)
+            .count();
+        let cell = lf.plane_cell.iter().filter(|&&c| c != 0).count();
+        println!("flat pixels {flat}, in fast-path cells {cell}");
+    }
+    let Ok(mut seg) = Segmenter::new(params.clone()) else {
+        return;
+    };
+    let t0 = Instant::now();
+    let mut surfaces = 0;
+    for _ in 0..iters {
+        match seg.segment(&rf) {
+            Ok(s) => surfaces += s.surfaces.len(),
+            Err(e) => {
+                eprintln!("{e}");
+                return;
+            }
+        }
+    }
+    let total = t0.elapsed().as_secs_f64() / iters as f64;
+    let t1 = Instant::now();
+    for _ in 0..state_iters {
+        let cloud = frame::back_project(&rf);
+        surfaces += local::local_fits(&rf, &cloud, &params).states.len() & 1;
+    }
+    let states = t1.elapsed().as_secs_f64() / state_iters.max(1) as f64;
+    println!(
+        "{w}x{h}: segment {:.3} ms, states {:.3} ms, phase 2 {:.3} ms ({surfaces})",
+        total * 1e3,
+        states * 1e3,
+        (total - states) * 1e3
+    );
+}
