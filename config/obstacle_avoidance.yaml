@@ -18,6 +18,7 @@ obstacle_avoidance:
     max_range_sigma_m: 0.10         # returns noisier than this are ignored [m]
     clearing_sigma_factor: 2.0      # free space stops this many sigmas before a return
     discretize: true                # one clearing ray per end voxel and scan (OctoMap discretize)
+    bracketed_start_voxels: 1.0     # a finer ray starts where its coarser image neighbours are this far apart [voxels]; 0 = off
     hit_probability: 0.7            # OctoMap defaults
     miss_probability: 0.4
     clamp_min_probability: 0.12

@@ -69,24 +69,31 @@ fn main() -> Result<()> {
         if let Some(st) = last {
             println!("  {st:?}");
         }
-        // Cells the approximation leaves uncleared: the first scan into an empty map, exact vs
-        // discretized (the discretized free cells are a subset of the exact ones).
-        let first = |discretize| -> Result<u64> {
-            let cfg = OccupancyConfig {
-                discretize,
-                ..OccupancyConfig::default()
-            };
+        // Cells the approximations leave uncleared: the first scan into an empty map, exact vs
+        // approximated (the approximated free cells are a subset of the exact ones).
+        let first = |discretize, bracketed| -> Result<u64> {
+            let cfg = OccupancyConfig::default()
+                .with_discretize(discretize)
+                .with_bracketed_start(bracketed);
             let mut m = OccupancyMap::new(cfg);
             Ok(
                 m.insert_scan(&setup.scan(ranges, 1.0), &setup.opt, &setup.filter)?
                     .free_updates,
             )
         };
-        let (exact, approx) = (first(false)?, first(true)?);
-        println!(
-            "  discretize: {approx} of {exact} free cells ({:.3} % missed)",
-            100.0 * (exact - approx) as f64 / exact as f64
-        );
+        let exact = first(false, 0.0)?;
+        let bracketed = OccupancyConfig::default().bracketed_start_voxels;
+        for (label, d, b) in [
+            ("discretize", true, 0.0),
+            ("bracketed start", false, bracketed),
+            ("both (default)", true, bracketed),
+        ] {
+            let approx = first(d, b)?;
+            println!(
+                "  {label}: {approx} of {exact} free cells ({:.3} % missed)",
+                100.0 * (exact as f64 - approx as f64) / exact as f64
+            );
+        }
     }
     Ok(())
 }

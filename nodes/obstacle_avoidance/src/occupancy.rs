@@ -87,6 +87,15 @@ pub struct OccupancyConfig {
     /// stay as they were (bounded in the tests; the README gives the measured fraction). Default
     /// true.
     pub discretize: bool,
+    /// Bracketed start [voxels] (0: off, exact). Rays are cleared coarse to fine; a finer ray has
+    /// two (same row or column) or four (diagonal) already cleared coarser neighbours in the image
+    /// that bracket it. Near the scanner they are closer together than a voxel, so the cells it
+    /// crosses there were crossed by them: it starts where they are this many voxels apart (never
+    /// beyond where the shortest of them ends; image border and coarsest rays exempt). An
+    /// approximation: a cell whose corner only the finer ray clips stays as it was (bounded in the
+    /// tests; the README gives the measured fraction). Default 1.0; larger spans leave whole cells
+    /// between the brackets of the coarse passes.
+    pub bracketed_start_voxels: f32,
 }
 
 fn logit(p: f64) -> f32 {
@@ -97,6 +106,13 @@ impl OccupancyConfig {
     /// The same configuration with [`OccupancyConfig::discretize`] set to `on`.
     pub fn with_discretize(mut self, on: bool) -> Self {
         self.discretize = on;
+        self
+    }
+
+    /// The same configuration with [`OccupancyConfig::bracketed_start_voxels`] set to `voxels`
+    /// (0: off).
+    pub fn with_bracketed_start(mut self, voxels: f32) -> Self {
+        self.bracketed_start_voxels = voxels;
         self
     }
 
@@ -135,6 +151,7 @@ impl OccupancyConfig {
             },
             max_bricks,
             discretize: true,
+            bracketed_start_voxels: 1.0,
         }
     }
 }
@@ -312,6 +329,9 @@ pub struct InsertStats {
     /// Returns whose clearing was merged into an earlier ray ending in the same voxel
     /// ([`OccupancyConfig::discretize`]; counted among `hits`).
     pub rays_merged: u64,
+    /// Rays that started past the scanner, inside the cleared span of the coarser rays
+    /// bracketing them ([`OccupancyConfig::bracketed_start_voxels`]).
+    pub rays_bracketed: u64,
     /// Cells walked by the voxel traversal (one per ray and crossed cell, outside skipped bricks).
     pub cells_walked: u64,
     /// Bricks a ray crossed without walking them (every cell already marked in this scan).
@@ -728,7 +748,8 @@ impl OccupancyMap {
         // Coarse to fine (every 8th pixel of every 8th row first, then 4th, 2nd, all): the sparse
         // early rays mark most cells of the bricks they share with their neighbours, so the later
         // (dense) rays find those bricks full and skip them. The union, hence the map, does not
-        // depend on the order.
+        // depend on the order (with `bracketed_start_voxels` 0).
+        let span_m = cfg.bracketed_start_voxels * res;
         for stride in [8, 4, 2, 1] {
             for tr in (0..scan.height).step_by(TILE) {
                 for tc in (0..scan.width).step_by(TILE) {
@@ -739,12 +760,28 @@ impl OccupancyMap {
                                 continue;
                             }
                             let ray = rays[row * scan.width + col];
-                            self.clear_ray(
-                                o,
-                                [ray[0], ray[1], ray[2]],
-                                ray[3] * self.inv_res,
-                                &mut st,
-                            );
+                            let d = [ray[0], ray[1], ray[2]];
+                            let start = if stride < 8 && span_m > 0.0 && ray[3] > 0.0 {
+                                bracketed_start(
+                                    &rays,
+                                    scan.width,
+                                    scan.height,
+                                    (row, col),
+                                    stride,
+                                    span_m,
+                                )
+                                .min(ray[3])
+                            } else {
+                                0.0
+                            };
+                            let from = if start > 0.0 {
+                                st.rays_bracketed += 1;
+                                let t = start * self.inv_res;
+                                [o[0] + d[0] * t, o[1] + d[1] * t, o[2] + d[2] * t]
+                            } else {
+                                o
+                            };
+                            self.clear_ray(from, d, (ray[3] - start) * self.inv_res, &mut st);
                         }
                     }
                 }
@@ -1245,6 +1282,53 @@ impl BrickView<'_> {
     }
 }
 
+/// Range [m] from which the ray of pixel `(row, col)`, cleared in the pass of `stride` (< 8), needs
+/// clearing: its coarser neighbours (two in its row or column, or four diagonal: cleared in an
+/// earlier pass) bracket it, and up to where each opposite pair is `span_m` apart, and none of them
+/// has ended, the cells it crosses are theirs (up to corner clips; see
+/// [`OccupancyConfig::bracketed_start_voxels`]). 0 at the image border, for a neighbour without a
+/// ray (no return, merged) and for a ray not between its neighbours. `rays` holds
+/// `[direction, clearing length m]` per pixel, row-major.
+fn bracketed_start(
+    rays: &[[f32; 4]],
+    width: usize,
+    height: usize,
+    (row, col): (usize, usize),
+    stride: usize,
+    span_m: f32,
+) -> f32 {
+    let s = stride;
+    let (odd_row, odd_col) = (row % (2 * s) != 0, col % (2 * s) != 0);
+    if (odd_row && row + s >= height) || (odd_col && col + s >= width) {
+        return 0.0;
+    }
+    let at = |r: usize, c: usize| rays[r * width + c];
+    let pairs = if odd_row && odd_col {
+        [
+            (at(row - s, col - s), at(row + s, col + s)),
+            (at(row - s, col + s), at(row + s, col - s)),
+        ]
+    } else if odd_row {
+        [(at(row - s, col), at(row + s, col)); 2]
+    } else {
+        [(at(row, col - s), at(row, col + s)); 2]
+    };
+    let me = at(row, col);
+    let dist2 = |a: &[f32; 4], b: &[f32; 4]| {
+        (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
+    };
+    let mut start = f32::INFINITY;
+    for (a, b) in &pairs {
+        // Unit directions: a and b are `chord` m apart per m of range.
+        let chord2 = dist2(a, b);
+        if !(dist2(&me, a) <= chord2 && dist2(&me, b) <= chord2) {
+            return 0.0;
+        }
+        start = start.min(a[3]).min(b[3]).min(span_m / chord2.sqrt());
+    }
+    start.max(0.0)
+}
+
 /// Brick-local cell index `li` with its coordinate along axis `a` replaced by `c`.
 #[inline]
 fn with_local(li: i32, a: usize, c: i32) -> i32 {
@@ -1263,6 +1347,61 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// The bracketed start against its definition on a regular fan: twice the pixel spacing
+    /// between the brackets, so `span / (2 · spacing)`; the shortest bracket caps it; zero at the
+    /// border, next to a pixel without a ray, and for a ray outside its brackets.
+    #[test]
+    fn bracketed_start_follows_the_brackets() {
+        let (w, h) = (16usize, 16usize);
+        let step = 0.01f32; // rad between pixels
+        let fan = |len: &dyn Fn(usize, usize) -> f32| -> Vec<[f32; 4]> {
+            let mut rays = vec![[0.0; 4]; w * h];
+            for r in 0..h {
+                for c in 0..w {
+                    let (az, el) = ((c as f32 - 8.0) * step, (r as f32 - 8.0) * step);
+                    let d = Vector3::new(el.cos() * az.sin(), -el.sin(), el.cos() * az.cos());
+                    rays[r * w + c] = [d.x, d.y, d.z, len(r, c)];
+                }
+            }
+            rays
+        };
+        let rays = fan(&|_, _| 100.0);
+        let span = 0.05;
+        // Pass of stride 1: odd row and even column, bracketed by the rows above and below.
+        let chord = |a: usize, b: usize| {
+            let (p, q) = (rays[a], rays[b]);
+            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+        };
+        let got = bracketed_start(&rays, w, h, (5, 6), 1, span);
+        let want = span / chord(4 * w + 6, 6 * w + 6);
+        assert!((got - want).abs() < 1e-3 * want, "{got} vs {want}");
+        assert!((want - span / (2.0 * step)).abs() < 0.01 * want);
+        // Odd row and column: the wider of the two diagonals decides.
+        let got = bracketed_start(&rays, w, h, (5, 7), 1, span);
+        let want = (span / chord(4 * w + 6, 6 * w + 8)).min(span / chord(4 * w + 8, 6 * w + 6));
+        assert!((got - want).abs() < 1e-3 * want, "{got} vs {want}");
+        // Stride 2: brackets 2 pixels away on each side.
+        let got = bracketed_start(&rays, w, h, (6, 4), 2, span);
+        let want = span / chord(4 * w + 4, 8 * w + 4);
+        assert!((got - want).abs() < 1e-3 * want, "{got} vs {want}");
+        // The shortest bracket caps the start.
+        let short = fan(&|r, c| if (r, c) == (6, 6) { 0.3 } else { 100.0 });
+        assert_eq!(bracketed_start(&short, w, h, (5, 6), 1, span), 0.3);
+        assert_eq!(bracketed_start(&short, w, h, (5, 7), 1, span), 0.3);
+        // A bracket without a ray (no return, merged) or past the border: walk from the scanner.
+        let hole = fan(&|r, c| if (r, c) == (4, 6) { 0.0 } else { 100.0 });
+        assert_eq!(bracketed_start(&hole, w, h, (5, 6), 1, span), 0.0);
+        let mut zero = rays.clone();
+        zero[6 * w + 6] = [0.0; 4];
+        assert_eq!(bracketed_start(&zero, w, h, (5, 6), 1, span), 0.0);
+        assert_eq!(bracketed_start(&rays, w, h, (15, 6), 1, span), 0.0);
+        assert_eq!(bracketed_start(&rays, w, h, (6, 15), 1, span), 0.0);
+        // A ray that is not between its brackets.
+        let mut off = rays.clone();
+        off[5 * w + 6] = rays[2 * w + 6];
+        assert_eq!(bracketed_start(&off, w, h, (5, 6), 1, span), 0.0);
+    }
 
     /// Skipping full bricks is exact: a dense fan of rays (which fills bricks, so later rays skip
     /// them) leaves the same cells in the same state as the plain voxel walk.

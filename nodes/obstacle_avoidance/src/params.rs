@@ -39,6 +39,12 @@ pub struct Params {
     /// the free cells are cleared one scan later. false: every return clears its whole ray.
     /// Default true.
     pub discretize: bool,
+    /// Bracketed start [voxels], 0..=1 (0: off). Rays are cleared coarse to fine; a finer ray
+    /// starts where the already cleared coarser rays bracketing it in the image (two or four
+    /// neighbours) are this many voxels apart, never beyond where the shortest of them ends: up to
+    /// there they crossed its cells. Cells whose corner only the finer ray clips are cleared one
+    /// scan later (<= 0.05 % of the free cells measured at 1 voxel). Default 1.0.
+    pub bracketed_start_voxels: f64,
     /// Occupancy probability after a hit, (0.5, 1). Default 0.7.
     pub hit_probability: f64,
     /// Occupancy probability after a miss, (0, 0.5). Default 0.4.
@@ -104,6 +110,7 @@ impl Default for Params {
             occupied_probability: 0.5,
             decay_time_constant_s: 30.0,
             discretize: true,
+            bracketed_start_voxels: 1.0,
             max_bricks: 16384,
             self_filter_padding_m: 0.05,
             warning_margin_m: 0.30,
@@ -214,6 +221,12 @@ impl Params {
             "max_range_sigma_m",
             self.max_range_sigma_m,
             "> 0 m",
+        )?;
+        check(
+            in_range(self.bracketed_start_voxels, 0.0, 1.0),
+            "bracketed_start_voxels",
+            self.bracketed_start_voxels,
+            "0..=1 voxels (0: off)",
         )?;
         check(
             in_range(self.clearing_sigma_factor, 0.0, 5.0),
@@ -359,6 +372,7 @@ impl Params {
             self.max_bricks as usize,
         )
         .with_discretize(self.discretize)
+        .with_bracketed_start(self.bracketed_start_voxels as f32)
     }
 
     /// The check configuration (trajectory samples: no link point moves more than half a voxel).

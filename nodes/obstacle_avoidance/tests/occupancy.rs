@@ -327,6 +327,7 @@ fn discretize_is_a_bounded_subset_of_exact_clearing() {
     let insert = |discretize| {
         let mut m = OccupancyMap::new(OccupancyConfig {
             discretize,
+            bracketed_start_voxels: 0.0,
             ..cfg()
         });
         let st = m.insert_scan(&s.view(), &opt, &SelfFilter::none()).unwrap();
@@ -366,4 +367,115 @@ fn discretize_is_a_bounded_subset_of_exact_clearing() {
         "missed {missed} of {} free cells",
         se.free_updates
     );
+}
+
+/// `bracketed_start_voxels` (a finer ray starts where the coarser rays bracketing it in the image
+/// are that far apart) only shortens rays: every cell it clears the exact insertion clears too,
+/// hits are identical, and the cells it leaves uncleared (corners that only the finer ray clips
+/// between its neighbours) are a tiny, measured fraction. Three scans: spheres at 1.5-3.6 m with
+/// empty sky (no-return neighbours), independent random ranges 0.5-3.5 m (neighbours of every
+/// length), and the same with 20 % of the pixels without a return. Measured at 1 voxel (default
+/// and maximum): 0 of 4286, 10 of 93354 (0.011 %) and 5 of 88161 (0.006 %) missed; at 0.5 voxels
+/// 0, 0 and 1; bound 0.5 %. (At 2 voxels the spheres lose 1.9 %: brackets of the coarse passes
+/// are then far enough apart to leave whole cells between them, hence the maximum.)
+#[test]
+fn bracketed_start_is_a_bounded_subset_of_exact_clearing() {
+    use rand::{Rng, SeedableRng};
+    let model = common::telerobot();
+    let poses = model.forward_kinematics(&model.default_positions());
+    let opt = poses[model.link_index("scanner_optical_frame").unwrap()];
+    let scene = common::Scene {
+        spheres: vec![
+            (Point3::new(2.4, 0.2, 0.4), 0.6),
+            (Point3::new(1.6, -0.5, 0.3), 0.3),
+            (Point3::new(3.2, -0.8, -0.4), 0.8),
+        ],
+        robot: vec![],
+    };
+    let spheres = common::scan(
+        &scene,
+        &opt,
+        160,
+        120,
+        0.5,
+        0.4,
+        &|i| i as f64 * 1e-4,
+        0.01,
+        1.0,
+    );
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let mut random = common::scan(&scene, &opt, 128, 128, 0.6, 0.6, &|_| 0.0, 0.01, 1.0);
+    for r in &mut random.range {
+        *r = rng.random_range(0.5..3.5);
+    }
+    let mut holes = common::scan(&scene, &opt, 128, 128, 0.6, 0.6, &|_| 0.0, 0.01, 1.0);
+    for r in &mut holes.range {
+        *r = if rng.random_bool(0.2) {
+            f32::NAN
+        } else {
+            rng.random_range(0.5..3.5)
+        };
+    }
+    for (name, s) in [
+        ("spheres", &spheres),
+        ("random", &random),
+        ("holes", &holes),
+    ] {
+        for voxels in [0.5, 1.0] {
+            let insert = |bracketed_start_voxels| {
+                let mut m = OccupancyMap::new(OccupancyConfig {
+                    discretize: false,
+                    bracketed_start_voxels,
+                    ..cfg()
+                });
+                let st = m.insert_scan(&s.view(), &opt, &SelfFilter::none()).unwrap();
+                (m, st)
+            };
+            let (exact, se) = insert(0.0);
+            let (approx, sa) = insert(voxels);
+            assert_eq!(se.rays_bracketed, 0);
+            assert!(sa.rays_bracketed * 2 > sa.hits, "{name}: {sa:?}");
+            assert!(
+                sa.cells_walked * 10 < se.cells_walked * 8,
+                "{name}: {sa:?} vs {se:?}"
+            );
+            assert_eq!(approx.occupied_voxels(), exact.occupied_voxels(), "{name}");
+            // Every cell within 3.6 m of the scanner (per axis): approx free => exact free.
+            let o = Point3::from(opt.translation.vector.cast::<f32>());
+            let lo = exact.voxel_of(&(o - Vector3::repeat(3.6)));
+            let hi = exact.voxel_of(&(o + Vector3::repeat(3.6)));
+            let mut missed = 0u64;
+            for x in lo[0]..=hi[0] {
+                for y in lo[1]..=hi[1] {
+                    for z in lo[2]..=hi[2] {
+                        let v = [x, y, z];
+                        let (e, a) = (exact.state(v), approx.state(v));
+                        if a == CellState::Free {
+                            assert_eq!(
+                                e,
+                                CellState::Free,
+                                "{name}: cell {v:?} cleared only by the approximation"
+                            );
+                        } else if e == CellState::Free {
+                            missed += 1;
+                        }
+                    }
+                }
+            }
+            assert_eq!(sa.free_updates + missed, se.free_updates, "{name}");
+            println!(
+                "{name} at {voxels} voxels: missed {missed} of {} free cells ({:.3} %), \
+                 walked {} of {} cells",
+                se.free_updates,
+                100.0 * missed as f64 / se.free_updates as f64,
+                sa.cells_walked,
+                se.cells_walked
+            );
+            assert!(
+                missed * 200 < se.free_updates,
+                "{name}: missed {missed} of {} free cells",
+                se.free_updates
+            );
+        }
+    }
 }

@@ -17,6 +17,17 @@ fn shipped_yaml_is_the_defaults() {
     let mut parsed = Params::from_yaml_str(&text, &p).unwrap();
     parsed.package_paths.retain(|s| !s.is_empty());
     assert_eq!(parsed, Params::default());
+    // The occupancy approximations reach the map configuration.
+    let c = parsed.occupancy_config();
+    assert_eq!(c, obstacle_avoidance::OccupancyConfig::default());
+    let off = Params {
+        discretize: false,
+        bracketed_start_voxels: 0.0,
+        ..parsed
+    }
+    .occupancy_config();
+    assert!(!off.discretize);
+    assert_eq!(off.bracketed_start_voxels, 0.0);
 }
 
 #[test]
@@ -54,6 +65,14 @@ fn bad_parameters_are_named() {
             Box::new(|p| p.workspace_min_m = vec![0.0, 1.0]),
         ),
         ("max_bricks", Box::new(|p| p.max_bricks = 1)),
+        (
+            "bracketed_start_voxels",
+            Box::new(|p| p.bracketed_start_voxels = 1.5),
+        ),
+        (
+            "bracketed_start_voxels",
+            Box::new(|p| p.bracketed_start_voxels = -0.1),
+        ),
         ("query_radius_m", Box::new(|p| p.query_radius_m = 0.1)),
         (
             "package_paths",
