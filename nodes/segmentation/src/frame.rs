@@ -214,6 +214,22 @@ pub struct Cloud {
     pub sigma: Vec<f64>,
     /// Mean of the valid points [m]: the origin of all moment sums (numerical conditioning).
     pub origin: Vector3<f64>,
+    /// Per row i, `[a, b, c]` with `rays[i * width + j] = sin(az_j) a + cos(az_j) b + c`
+    /// exactly (as computed): `a = cos(el_i) R_i x`, `b = cos(el_i) R_i z`, `c = -sin(el_i) R_i y`
+    /// for the row's rotation `R_i`. Lets a dot product with a ray cost two multiply-adds.
+    pub row_ray_basis: Vec<[Vector3<f64>; 3]>,
+    /// `(sin, cos)` of each column's azimuth.
+    pub column_sin_cos: Vec<(f64, f64)>,
+}
+
+impl Cloud {
+    /// `n . rays[i * width + j]` from the row basis (equal up to rounding).
+    #[inline]
+    pub fn ray_dot(&self, n: &Vector3<f64>, row: usize, col: usize) -> f64 {
+        let [a, b, c] = &self.row_ray_basis[row];
+        let (sa, ca) = self.column_sin_cos[col];
+        sa * n.dot(a) + ca * n.dot(b) + n.dot(c)
+    }
 }
 
 /// Back-projects every pixel: `p = row_reference_from_scanner[i] * (range * d_ij)`.
@@ -240,6 +256,8 @@ pub fn back_project_into(frame: &RangeFrame, cloud: &mut Cloud) {
         valid,
         sigma,
         origin,
+        row_ray_basis,
+        column_sin_cos,
     } = cloud;
     rays.clear();
     points.clear();
@@ -249,46 +267,59 @@ pub fn back_project_into(frame: &RangeFrame, cloud: &mut Cloud) {
     points.reserve(n);
     valid.reserve(n);
     sigma.reserve(n);
+    column_sin_cos.clear();
+    column_sin_cos.extend(frame.column_azimuth_rad.iter().map(|a| a.sin_cos()));
+    row_ray_basis.clear();
+    row_ray_basis.extend(
+        frame
+            .row_elevation_rad
+            .iter()
+            .zip(&frame.row_reference_from_scanner)
+            .map(|(el, q)| {
+                let (se, ce) = el.sin_cos();
+                let rot: Matrix3<f64> = q.to_rotation_matrix().into_inner();
+                // rot * (ce sa, -se, ce ca) = sa (ce rot_x) + ca (ce rot_z) + (-se rot_y).
+                [rot.column(0) * ce, rot.column(2) * ce, rot.column(1) * -se]
+            }),
+    );
     let mut sum = Vector3::zeros();
     let mut count = 0usize;
-    let cols: Vec<(f64, f64)> = frame
-        .column_azimuth_rad
-        .iter()
-        .map(|a| a.sin_cos())
-        .collect();
-    for i in 0..h {
-        let (se, ce) = frame.row_elevation_rad[i].sin_cos();
-        let rot: Matrix3<f64> = frame.row_reference_from_scanner[i]
-            .to_rotation_matrix()
-            .into_inner();
-        // rot * (ce sa, -se, ce ca) = sa (ce rot_x) + ca (ce rot_z) + (-se rot_y).
-        let (ax, az, ay) = (rot.column(0) * ce, rot.column(2) * ce, rot.column(1) * -se);
-        let row = i * w;
-        let ranges = &frame.range_m[row..row + w];
-        let sigmas = &frame.range_sigma_m[row..row + w];
-        for (&(sa, ca), (&r, &s)) in cols.iter().zip(ranges.iter().zip(sigmas)) {
-            let d = Vector3::new(
-                sa * ax.x + ca * az.x + ay.x,
-                sa * ax.y + ca * az.y + ay.y,
-                sa * ax.z + ca * az.z + ay.z,
-            );
-            rays.push(d);
-            // Same test as `RangeFrame::is_valid` and `RangeFrame::sigma`.
-            if r.is_finite() && r > 0.0 {
-                let x = d * r as f64;
+    for (i, [a, b, c]) in row_ray_basis.iter().enumerate() {
+        let row = i * w..(i + 1) * w;
+        let start = rays.len();
+        rays.extend(column_sin_cos.iter().map(|&(sa, ca)| {
+            Vector3::new(
+                sa * a.x + ca * b.x + c.x,
+                sa * a.y + ca * b.y + c.y,
+                sa * a.z + ca * b.z + c.z,
+            )
+        }));
+        let ranges = &frame.range_m[row.clone()];
+        // Same tests as `RangeFrame::is_valid` and `RangeFrame::sigma`.
+        valid.extend(ranges.iter().map(|&r| r.is_finite() && r > 0.0));
+        let ok = &valid[row.clone()];
+        points.extend(
+            rays[start..]
+                .iter()
+                .zip(ranges)
+                .zip(ok)
+                .map(
+                    |((d, &r), &ok)| {
+                        if ok { d * r as f64 } else { Vector3::zeros() }
+                    },
+                ),
+        );
+        sigma.extend(frame.range_sigma_m[row].iter().zip(ok).map(|(&s, &ok)| {
+            if ok && s.is_finite() && s >= 0.0 {
+                s as f64
+            } else {
+                0.0
+            }
+        }));
+        for (x, &ok) in points[start..].iter().zip(ok) {
+            if ok {
                 sum += x;
                 count += 1;
-                points.push(x);
-                sigma.push(if s.is_finite() && s >= 0.0 {
-                    s as f64
-                } else {
-                    0.0
-                });
-                valid.push(true);
-            } else {
-                points.push(Vector3::zeros());
-                sigma.push(0.0);
-                valid.push(false);
             }
         }
     }

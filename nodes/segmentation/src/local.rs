@@ -330,9 +330,9 @@ struct Strips {
 /// Reusable buffers of [`PixelFits::fit_region`].
 #[derive(Clone, Debug, Default)]
 struct FitScratch {
-    prefix: Vec<f64>,
-    ring: Vec<f64>,
-    sums: Vec<f64>,
+    prefix: Vec<Channels>,
+    ring: Vec<Channels>,
+    sums: Vec<Channels>,
 }
 
 /// Clears `v` and fills it with `n` copies of `x` (keeps its allocation).
@@ -478,17 +478,19 @@ impl PixelFits<'_> {
         }
         let nvar = expected / (cnt * l2.max(1e-300));
         let s2 = m[10] / cnt;
+        // The incidence cosine of each pixel from the rows' ray bases (the rays themselves are
+        // not read: at 640x480 they do not stay in cache).
+        let cols = &cloud.column_sin_cos[c0..c1];
         for r in r0..r1 {
             let span = r * w + c0..r * w + c1;
             out.states[span.clone()].fill(STATE_FLAT);
             out.normals[span.clone()].fill(nrm);
             out.residual_m2[span.clone()].fill(l3);
             out.normal_var_rad2[span.clone()].fill(nvar);
-            for (e, d) in out.expected_m2[span.clone()]
-                .iter_mut()
-                .zip(&cloud.rays[span])
-            {
-                let c = nrm.dot(d);
+            let [a, b, c] = &cloud.row_ray_basis[r];
+            let (na, nb, nc) = (nrm.dot(a), nrm.dot(b), nrm.dot(c));
+            for (e, &(sa, ca)) in out.expected_m2[span].iter_mut().zip(cols) {
+                let c = sa * na + ca * nb + nc;
                 *e = s2 * c * c + self.floor2;
             }
         }
@@ -524,35 +526,32 @@ impl PixelFits<'_> {
         c0: usize,
         c1: usize,
         o: &Vector3<f64>,
-        prefix: &mut Vec<f64>,
-        dst: &mut [f64],
+        prefix: &mut Vec<Channels>,
+        dst: &mut [Channels],
     ) {
         let w = self.w;
         let s0 = c0.saturating_sub(self.hx);
         let s1 = (c1 + self.hx).min(w);
         prefix.clear();
-        prefix.resize((s1 - s0 + 1) * CH, 0.0);
-        for j in s0..s1 {
-            let p = i * w + j;
-            let k = j - s0;
-            let (src, rest) = prefix.split_at_mut((k + 1) * CH);
-            let prev = &src[k * CH..];
-            let cur = &mut rest[..CH];
-            if self.cloud.valid[p] {
-                let v = self.channels(p, o);
+        let mut acc = [0.0; CH];
+        prefix.push(acc);
+        let valid = &self.cloud.valid[i * w + s0..i * w + s1];
+        for (k, &ok) in valid.iter().enumerate() {
+            if ok {
+                let v = self.channels(i * w + s0 + k, o);
                 for c in 0..CH {
-                    cur[c] = prev[c] + v[c];
+                    acc[c] += v[c];
                 }
-            } else {
-                cur.copy_from_slice(prev);
             }
+            prefix.push(acc);
         }
-        for j in c0..c1 {
+        for (k, d) in dst.iter_mut().enumerate() {
+            let j = c0 + k;
             let lo = j.saturating_sub(self.hx) - s0;
             let hi = (j + self.hx + 1).min(w) - s0;
-            let d = &mut dst[(j - c0) * CH..(j - c0 + 1) * CH];
+            let (a, b) = (&prefix[lo], &prefix[hi]);
             for c in 0..CH {
-                d[c] = prefix[hi * CH + c] - prefix[lo * CH + c];
+                d[c] = b[c] - a[c];
             }
         }
     }
@@ -574,43 +573,43 @@ impl PixelFits<'_> {
         let cw = c1 - c0;
         let ring_len = 2 * hy + 1;
         let FitScratch { prefix, ring, sums } = scratch;
-        ring.clear();
-        ring.resize(ring_len * cw * CH, 0.0);
-        sums.clear();
-        sums.resize(cw * CH, 0.0);
+        reset(ring, ring_len * cw, [0.0; CH]);
+        reset(sums, cw, [0.0; CH]);
         let (mut lo, mut hi) = (r0.saturating_sub(hy), r0.saturating_sub(hy));
         for i in r0..r1 {
             let (want_lo, want_hi) = (i.saturating_sub(hy), (i + hy + 1).min(h));
             while lo < want_lo {
-                let a = lo % ring_len * cw * CH;
-                for (s, v) in sums.iter_mut().zip(&ring[a..a + cw * CH]) {
-                    *s -= *v;
+                let a = lo % ring_len * cw;
+                for (s, v) in sums.iter_mut().zip(&ring[a..a + cw]) {
+                    for c in 0..CH {
+                        s[c] -= v[c];
+                    }
                 }
                 lo += 1;
             }
             while hi < want_hi {
-                let a = hi % ring_len * cw * CH;
-                let slot = &mut ring[a..a + cw * CH];
+                let a = hi % ring_len * cw;
+                let slot = &mut ring[a..a + cw];
                 self.row_sums(hi, c0, c1, o, prefix, slot);
                 for (s, v) in sums.iter_mut().zip(slot.iter()) {
-                    *s += *v;
+                    for c in 0..CH {
+                        s[c] += v[c];
+                    }
                 }
                 hi += 1;
             }
-            for j in c0..c1 {
-                let p = i * w + j;
-                if !self.cloud.valid[p] {
-                    continue;
+            let valid = &self.cloud.valid[i * w + c0..i * w + c1];
+            for (k, (&ok, s)) in valid.iter().zip(sums.iter()).enumerate() {
+                if ok {
+                    self.decide(i * w + c0 + k, s, out);
                 }
-                let s = &sums[(j - c0) * CH..(j - c0 + 1) * CH];
-                self.decide(p, s, out);
             }
         }
     }
 
     /// The state of valid pixel `p` from its window sums `s`.
     #[inline]
-    fn decide(&self, p: usize, s: &[f64], out: &mut LocalFits) {
+    fn decide(&self, p: usize, s: &Channels, out: &mut LocalFits) {
         let cnt = s[0];
         if cnt < self.min_points {
             out.states[p] = STATE_STEP;
@@ -772,42 +771,45 @@ fn jumps(
     reset(jump_any, w * h, 0);
     let k2 = params.step_jump_sigma_factor * params.step_jump_sigma_factor;
     let t_min = params.step_min_jump_m;
-    let (valid, sig, range) = (&cloud.valid, &cloud.sigma, &frame.range_m);
     // |r - rq| > jump_threshold(min(r, rq), s, sq, pitch, 1), without the square root: the
-    // threshold is the larger of the geometric bound and the noise bound.
-    let is_jump = |p: usize, q: usize, geo: f64| {
-        if !valid[q] {
-            return true;
-        }
-        let (r, rq) = (range[p] as f64, range[q] as f64);
+    // threshold is the larger of the geometric bound and the noise bound. Where either pixel
+    // has no return the comparison is false (NaN) or meaningless and validity decides.
+    let jumps = |r: f32, rq: f32, s: f64, sq: f64, geo: f64| {
+        let (r, rq) = (r as f64, rq as f64);
         let t = (r.min(rq) * geo).max(t_min);
         let d = r - rq;
-        d * d > (t * t).max(k2 * (sig[p] * sig[p] + sig[q] * sig[q]))
+        d * d > (t * t).max(k2 * (s * s + sq * sq))
     };
+    let (valid, sig, range) = (&cloud.valid, &cloud.sigma, &frame.range_m);
     for i in 0..h {
-        let gy = geo_row[i];
+        let row = i * w..(i + 1) * w;
+        let (v, s, r) = (&valid[row.clone()], &sig[row.clone()], &range[row.clone()]);
+        let right = &mut out.jump_right[row.clone()];
+        for j in 0..w.saturating_sub(1) {
+            right[j] = v[j] && (!v[j + 1] || jumps(r[j], r[j + 1], s[j], s[j + 1], geo_col[j]));
+        }
+        if i + 1 < h {
+            let below = i * w + w..i * w + 2 * w;
+            let (vb, sb, rb) = (&valid[below.clone()], &sig[below.clone()], &range[below]);
+            let gy = geo_row[i];
+            let down = &mut out.jump_down[row.clone()];
+            for j in 0..w {
+                down[j] = v[j] && (!vb[j] || jumps(r[j], rb[j], s[j], sb[j], gy));
+            }
+        }
+        // A valid pixel is next to a jump when it has one to its right or lower neighbour, its
+        // left or upper neighbour has one to it, or that neighbour has no return.
+        let (right, down) = (&out.jump_right[row.clone()], &out.jump_down[row.clone()]);
+        let any = &mut jump_any[row.clone()];
         for j in 0..w {
-            let p = i * w + j;
-            if !valid[p] {
-                continue;
-            }
-            if j + 1 < w && is_jump(p, p + 1, geo_col[j]) {
-                out.jump_right[p] = true;
-                jump_any[p] = 1;
-                if valid[p + 1] {
-                    jump_any[p + 1] = 1;
-                }
-            }
-            if i + 1 < h && is_jump(p, p + w, gy) {
-                out.jump_down[p] = true;
-                jump_any[p] = 1;
-                if valid[p + w] {
-                    jump_any[p + w] = 1;
-                }
-            }
-            // Jumps from invalid left/upper neighbours.
-            if (j > 0 && !valid[p - 1]) || (i > 0 && !valid[p - w]) {
-                jump_any[p] = 1;
+            any[j] =
+                (v[j] && (right[j] || down[j] || (j > 0 && (right[j - 1] || !v[j - 1])))) as u8;
+        }
+        if i > 0 {
+            let above = i * w - w..i * w;
+            let (va, da) = (&valid[above.clone()], &out.jump_down[above]);
+            for j in 0..w {
+                any[j] |= (v[j] && (da[j] || !va[j])) as u8;
             }
         }
     }
@@ -1096,6 +1098,32 @@ mod tests {
             assert_eq!(cloud.points, fresh_cloud.points);
             assert_eq!(cloud.rays, fresh_cloud.rays);
             assert_same(&out, &local_fits(&f, &fresh_cloud, &params));
+        }
+    }
+
+    #[test]
+    fn row_ray_basis_reproduces_the_rays() {
+        // Law: rays[i w + j] = sin(az_j) a_i + cos(az_j) b_i + c_i exactly, unit length, and
+        // ray_dot equals the dot product with the stored ray up to rounding.
+        let f = frame(40, 30, 5);
+        let cloud = back_project(&f);
+        let n = Vector3::new(0.3, -0.5, 0.8).normalize();
+        for i in 0..30 {
+            for j in 0..40 {
+                let [a, b, c] = cloud.row_ray_basis[i];
+                let (sa, ca) = cloud.column_sin_cos[j];
+                let d = cloud.rays[i * 40 + j];
+                assert_eq!(
+                    d,
+                    Vector3::new(
+                        sa * a.x + ca * b.x + c.x,
+                        sa * a.y + ca * b.y + c.y,
+                        sa * a.z + ca * b.z + c.z,
+                    )
+                );
+                assert!((d.norm() - 1.0).abs() < 1e-12);
+                assert!((cloud.ray_dot(&n, i, j) - n.dot(&d)).abs() < 1e-12);
+            }
         }
     }
 
