@@ -10,6 +10,16 @@
 //! `fts_models` model file: one OBJ mesh part holding every planar face (one-sided, counter-clockwise
 //! about the outward normal the scanner saw) plus `cylinder` (without caps: the caps are learnt as
 //! planes) and `sphere` parts.
+//!
+//! Clustering alone also keeps **phantoms**: a segmentation sometimes fits a cylinder to pixels of
+//! several parts (the dish rim with the mast and the bus edge behind it, an array seen edge-on), and
+//! such a surface hangs in space where the object has nothing. A phantom in front of real surfaces
+//! makes every view of the true pose look see-through, so a verification against the range points
+//! prefers a wrong (for the box satellite, 180°-flipped) pose whose phantom falls off the object.
+//! [`LearntModel::carve`] checks every learnt surface against the training scans themselves (space
+//! carving): a beam that meets the surface but returns from farther behind it, or not at all, saw
+//! through it; a surface seen through on more than `max_see_through_fraction` of the beams that meet
+//! it is dropped.
 
 use fts_msgs::msg::{FeatureMap, Surface};
 use nalgebra::{Isometry3, Point2, Point3, UnitQuaternion, Vector3};
@@ -34,6 +44,16 @@ pub struct LearnSettings {
     pub min_pixels: u32,
     /// Learnt faces smaller than this are dropped [m²].
     pub min_face_area_m2: f64,
+    /// Carving: a beam meeting a learnt surface at range `t` confirms it when the scan returned within
+    /// `carve_tolerance_m + carve_tolerance_fraction · t` of `t` [m].
+    pub carve_tolerance_m: f64,
+    /// ... range-proportional part [-].
+    pub carve_tolerance_fraction: f64,
+    /// Carving: a surface seen through (a return farther behind it, or none) on more than this share of
+    /// the unoccluded beams that meet it is a phantom and dropped [0..1].
+    pub max_see_through_fraction: f64,
+    /// Carving: every k-th pixel of a training scan is cast [px].
+    pub carve_pixel_stride: usize,
 }
 
 impl Default for LearnSettings {
@@ -47,6 +67,10 @@ impl Default for LearnSettings {
             radius_fraction: 0.3,
             min_pixels: 30,
             min_face_area_m2: 0.002,
+            carve_tolerance_m: 0.05,
+            carve_tolerance_fraction: 0.002,
+            max_see_through_fraction: 0.25,
+            carve_pixel_stride: 2,
         }
     }
 }
@@ -390,6 +414,177 @@ fn polygon_area(p: &[Point2<f64>]) -> f64 {
         a += q.x * r.y - r.x * q.y;
     }
     0.5 * a
+}
+
+/// What the training scans say about one learnt surface ([`LearntModel::carve`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CarveCounts {
+    /// Beams that returned on the surface.
+    pub confirmed: usize,
+    /// Beams that went through it (a return farther behind, or no return).
+    pub see_through: usize,
+    /// Beams that returned in front of it (hidden by another part: says nothing).
+    pub occluded: usize,
+}
+
+impl CarveCounts {
+    /// Share of the unoccluded beams meeting the surface that went through it (0 when none met it).
+    pub fn see_through_fraction(&self) -> f64 {
+        let n = self.confirmed + self.see_through;
+        if n == 0 {
+            0.0
+        } else {
+            self.see_through as f64 / n as f64
+        }
+    }
+}
+
+/// Which learnt surface [`LearntModel::carve`] dropped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LearntSurface {
+    /// Index into [`LearntModel::planes`] (before the removal).
+    Plane(usize),
+    /// Index into [`LearntModel::cylinders`] (before the removal).
+    Cylinder(usize),
+    /// Index into [`LearntModel::spheres`] (before the removal).
+    Sphere(usize),
+}
+
+/// Distance along the ray `o + t·d` (`d` unit) to the convex polygon of `p`, if it meets it.
+fn ray_plane(p: &LearntPlane, o: &Point3<f64>, d: &Vector3<f64>) -> Option<f64> {
+    let den = p.normal.dot(d);
+    if den.abs() < 1e-9 {
+        return None;
+    }
+    let t = (p.offset_m - p.normal.dot(&o.coords)) / den;
+    if t <= 0.0 {
+        return None;
+    }
+    let x = o + d * t;
+    let n = p.polygon.len();
+    (0..n)
+        .all(|i| {
+            let (a, b) = (p.polygon[i], p.polygon[(i + 1) % n]);
+            p.normal.dot(&(b - a).cross(&(x - a))) >= -1e-9
+        })
+        .then_some(t)
+}
+
+/// Distance along the ray to the side of the finite cylinder `c` (no caps), if it meets it.
+fn ray_cylinder(c: &LearntCylinder, o: &Point3<f64>, d: &Vector3<f64>) -> Option<f64> {
+    let a = c.axis;
+    let w = o - c.center;
+    let dp = d - a * a.dot(d);
+    let wp = w - a * a.dot(&w);
+    let qa = dp.norm_squared();
+    if qa < 1e-12 {
+        return None;
+    }
+    let qb = 2.0 * dp.dot(&wp);
+    let qc = wp.norm_squared() - c.radius_m * c.radius_m;
+    let disc = qb * qb - 4.0 * qa * qc;
+    if disc < 0.0 {
+        return None;
+    }
+    let sq = disc.sqrt();
+    [(-qb - sq) / (2.0 * qa), (-qb + sq) / (2.0 * qa)]
+        .into_iter()
+        .find(|&t| t > 0.0 && a.dot(&(w + d * t)).abs() <= 0.5 * c.length_m)
+}
+
+/// Distance along the ray to the sphere `s`, if it meets it.
+fn ray_sphere(s: &LearntSphere, o: &Point3<f64>, d: &Vector3<f64>) -> Option<f64> {
+    let w = o - s.center;
+    let b = w.dot(d);
+    let disc = b * b - (w.norm_squared() - s.radius_m * s.radius_m);
+    if disc < 0.0 {
+        return None;
+    }
+    let sq = disc.sqrt();
+    [-b - sq, -b + sq].into_iter().find(|&t| t > 0.0)
+}
+
+impl LearntModel {
+    /// Count, for every learnt surface (planes, then cylinders, then spheres), what the beams of the
+    /// training scans (`(range frame, scanner_from_target)`, the frames the feature maps came from) that
+    /// meet it measured. Every `carve_pixel_stride`-th pixel in both directions is cast.
+    pub fn carve_counts(
+        &self,
+        scans: &[(&crate::scene::RangeFrame, Isometry3<f64>)],
+        s: &LearnSettings,
+    ) -> Vec<CarveCounts> {
+        let n = self.planes.len() + self.cylinders.len() + self.spheres.len();
+        let mut out = vec![CarveCounts::default(); n];
+        let stride = s.carve_pixel_stride.max(1);
+        for (frame, scanner_from_target) in scans {
+            let inv = scanner_from_target.inverse();
+            let o = inv * Point3::origin();
+            for r in (0..frame.height).step_by(stride) {
+                for c in (0..frame.width).step_by(stride) {
+                    let d = inv.rotation * frame.direction(r, c);
+                    let measured = frame.range(r, c);
+                    let hits = self
+                        .planes
+                        .iter()
+                        .map(|p| ray_plane(p, &o, &d))
+                        .chain(self.cylinders.iter().map(|cy| ray_cylinder(cy, &o, &d)))
+                        .chain(self.spheres.iter().map(|sp| ray_sphere(sp, &o, &d)));
+                    for (k, t) in hits.enumerate() {
+                        let Some(t) = t else { continue };
+                        let tol = s.carve_tolerance_m + s.carve_tolerance_fraction * t;
+                        match measured {
+                            Some(m) if (m - t).abs() <= tol => out[k].confirmed += 1,
+                            Some(m) if m < t => out[k].occluded += 1,
+                            _ => out[k].see_through += 1,
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Drop the phantom surfaces: those the training scans saw through on more than
+    /// `max_see_through_fraction` of the unoccluded beams meeting them ([`Self::carve_counts`]), and
+    /// those no beam confirmed. Returns what was dropped, with its counts.
+    pub fn carve(
+        &mut self,
+        scans: &[(&crate::scene::RangeFrame, Isometry3<f64>)],
+        s: &LearnSettings,
+    ) -> Vec<(LearntSurface, CarveCounts)> {
+        let counts = self.carve_counts(scans, s);
+        let phantom = |c: &CarveCounts| {
+            c.confirmed == 0 || c.see_through_fraction() > s.max_see_through_fraction
+        };
+        let (np, nc) = (self.planes.len(), self.cylinders.len());
+        let mut dropped = Vec::new();
+        for (k, c) in counts.iter().enumerate() {
+            if phantom(c) {
+                let which = if k < np {
+                    LearntSurface::Plane(k)
+                } else if k < np + nc {
+                    LearntSurface::Cylinder(k - np)
+                } else {
+                    LearntSurface::Sphere(k - np - nc)
+                };
+                dropped.push((which, *c));
+            }
+        }
+        let mut k = 0;
+        self.planes.retain(|_| {
+            k += 1;
+            !phantom(&counts[k - 1])
+        });
+        self.cylinders.retain(|_| {
+            k += 1;
+            !phantom(&counts[k - 1])
+        });
+        self.spheres.retain(|_| {
+            k += 1;
+            !phantom(&counts[k - 1])
+        });
+        dropped
+    }
 }
 
 fn fmt3(v: &[f64; 3]) -> String {

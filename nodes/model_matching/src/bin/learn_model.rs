@@ -61,6 +61,7 @@ fn main() -> anyhow::Result<()> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
     let mut maps = Vec::new();
+    let mut frames = Vec::new();
     for k in 0..views {
         let z = 1.0 - 2.0 * (k as f64 + 0.5) / views as f64;
         let r = (1.0 - z * z).sqrt();
@@ -81,8 +82,33 @@ fn main() -> anyhow::Result<()> {
         let map = segment_synthetic(&scanner, &frame, &seg)
             .map_err(|e| anyhow::anyhow!("segmenting view {k}: {e}"))?;
         maps.push((map, pose));
+        frames.push((frame.range, pose));
     }
-    let learnt = learn(&maps, &LearnSettings::default())?;
+    let settings = LearnSettings::default();
+    let mut learnt = learn(&maps, &settings)?;
+    // Space carving against the same scans: drop surfaces the scanner saw through.
+    let scans: Vec<_> = frames.iter().map(|(f, p)| (f, *p)).collect();
+    let counts = learnt.carve_counts(&scans, &settings);
+    let names: Vec<String> = (0..learnt.planes.len())
+        .map(|k| format!("face_{k}"))
+        .chain((0..learnt.cylinders.len()).map(|k| format!("cylinder_{k}")))
+        .chain((0..learnt.spheres.len()).map(|k| format!("sphere_{k}")))
+        .collect();
+    for (name, c) in names.iter().zip(&counts) {
+        println!(
+            "  {name}: confirmed by {} beams, seen through by {} ({:.0} %), hidden from {}",
+            c.confirmed,
+            c.see_through,
+            100.0 * c.see_through_fraction(),
+            c.occluded
+        );
+    }
+    let dropped = learnt.carve(&scans, &settings);
+    println!(
+        "carving dropped {} phantom surfaces: {:?}",
+        dropped.len(),
+        dropped.iter().map(|d| d.0).collect::<Vec<_>>()
+    );
     let obj_name = format!(
         "{}.obj",
         out.file_name()
