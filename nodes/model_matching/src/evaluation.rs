@@ -82,6 +82,10 @@ pub struct Trial {
     pub reason: String,
     /// Candidate scores: (model, score, interpretations, tree nodes).
     pub candidates: Vec<(String, f64, usize, usize)>,
+    /// The true `scanner_from_target`.
+    pub truth_pose: Isometry3<f64>,
+    /// The best candidate's pose (when anything matched).
+    pub estimate: Option<Isometry3<f64>>,
 }
 
 /// Summary of a set of trials.
@@ -152,6 +156,8 @@ pub fn run_trials<R: Rng>(
                     .iter()
                     .map(|c| (c.model_id.clone(), c.score, c.interpretations, c.tree_nodes))
                     .collect(),
+                truth_pose: truth,
+                estimate: outcome.best.as_ref().map(|b| b.pose),
             });
         }
     }

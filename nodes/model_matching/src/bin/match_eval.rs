@@ -206,6 +206,28 @@ fn main() -> anyhow::Result<()> {
                 t.truth_model, t.range_m, t.visible_faces, t.reason, t.candidates
             );
         }
+        // 180-degree flips: the rotation between truth and estimate, in the body frame.
+        for t in all.iter().filter(|t| {
+            t.attitude_error_rad
+                .is_some_and(|a| a > 0.5 * std::f64::consts::PI)
+        }) {
+            if let Some(e) = &t.estimate {
+                let d = t.truth_pose.rotation.inverse() * e.rotation;
+                let axis = d.axis().map(|a| a.into_inner()).unwrap_or_default();
+                println!(
+                    "flip: {} at {} m, {} faces, {:.1} deg about body [{:.3}, {:.3}, {:.3}], position error {:.3} m, candidates {:?}",
+                    t.truth_model,
+                    t.range_m,
+                    t.visible_faces,
+                    d.angle().to_degrees(),
+                    axis.x,
+                    axis.y,
+                    axis.z,
+                    (e.translation.vector - t.truth_pose.translation.vector).norm(),
+                    t.candidates
+                );
+            }
+        }
     }
     println!("\n## Single-frame pose error of correct identifications (>= 3 visible faces)");
     println!(
