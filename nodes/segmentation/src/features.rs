@@ -266,6 +266,28 @@ pub(crate) fn build(
         let cos_inc = n.dot(&cloud.rays[p]).abs().max(0.05);
         r * r * col_pitch[p % w] * row_factor[p / w] / cos_inc
     };
+    // Areas, area-weighted centroids and reflectances of all surfaces in one raster pass over
+    // the labels (sequential memory, not a gather through each region's pixel list).
+    let mut sums = vec![(0.0f64, Vector3::<f64>::zeros(), 0.0f64, 0usize); grouping.regions.len()];
+    for (q, &l) in labels.iter().enumerate() {
+        if l == 0 {
+            continue;
+        }
+        let Some(r) = grouping.regions.get(l as usize - 1) else {
+            continue;
+        };
+        let model = &r.fit.model;
+        let x = model.project(&cloud.points[q]);
+        let a = area_of(q, &model.normal_at(&x));
+        let s = &mut sums[l as usize - 1];
+        s.0 += a;
+        s.1 += x * a;
+        let rf = frame.reflectance[q];
+        if rf.is_finite() {
+            s.2 += rf as f64;
+            s.3 += 1;
+        }
+    }
     let mut surfaces: Vec<SurfaceFeature> = grouping
         .regions
         .iter()
@@ -273,20 +295,7 @@ pub(crate) fn build(
         .map(|(k, r)| {
             let id = k as u32 + 1;
             let model = r.fit.model;
-            let (mut area, mut cw) = (0.0, Vector3::zeros());
-            let (mut refl, mut nrefl) = (0.0f64, 0usize);
-            for &q in &r.pixels {
-                let q = q as usize;
-                let x = model.project(&cloud.points[q]);
-                let a = area_of(q, &model.normal_at(&x));
-                area += a;
-                cw += x * a;
-                let rf = frame.reflectance[q];
-                if rf.is_finite() {
-                    refl += rf as f64;
-                    nrefl += 1;
-                }
-            }
+            let (area, cw, refl, nrefl) = sums[k];
             let centroid = model.project(&(cw / area.max(1e-300)));
             let normal = model.normal_at(&centroid);
             let ring = trace_boundary(labels, w, h, r.first as usize, id);

@@ -269,28 +269,42 @@ pub fn fit_plane(data: &FitData) -> Option<SurfaceFit> {
     })
 }
 
+/// Levenberg-Marquardt stops when a step lowers the weighted cost by less than this fraction.
+const LM_RELATIVE_TOLERANCE: f64 = 1e-10;
+
 /// Damped Gauss-Newton over K local parameters; `linearize` returns (residual, Jacobian, weight)
-/// per point at the current model, `update` applies a step. Returns the final information.
+/// per point at the current model, `residual` the same residual and weight without the
+/// Jacobian (to judge candidate steps), `update` applies a step. Returns the final information.
 fn levenberg_marquardt<const K: usize, M: Copy>(
     data: &FitData,
     mut model: M,
     iterations: u32,
     linearize: impl Fn(&M, &Vector3<f64>, usize) -> (f64, SVector<f64, K>, f64),
+    residual: impl Fn(&M, &Vector3<f64>, usize) -> (f64, f64),
     update: impl Fn(&M, &SVector<f64, K>) -> Option<M>,
 ) -> Option<(M, SMatrix<f64, K, K>)> {
-    let cost = |m: &M| -> (f64, SMatrix<f64, K, K>, SVector<f64, K>) {
-        let mut c = 0.0;
+    // The normal equations at a model; a candidate step is judged by its cost alone and the
+    // normal equations are formed only for the steps taken.
+    let normal_eq = |m: &M| -> (SMatrix<f64, K, K>, SVector<f64, K>) {
         let mut jtj = SMatrix::<f64, K, K>::zeros();
         let mut jtr = SVector::<f64, K>::zeros();
         for (i, x) in data.points.iter().enumerate() {
             let (r, j, w) = linearize(m, x, i);
-            c += w * r * r;
             jtj += j * j.transpose() * w;
             jtr += j * (w * r);
         }
-        (c, jtj, jtr)
+        (jtj, jtr)
     };
-    let (mut c, mut jtj, mut jtr) = cost(&model);
+    let cost = |m: &M| -> f64 {
+        let mut c = 0.0;
+        for (i, x) in data.points.iter().enumerate() {
+            let (r, w) = residual(m, x, i);
+            c += w * r * r;
+        }
+        c
+    };
+    let mut c = cost(&model);
+    let (mut jtj, mut jtr) = normal_eq(&model);
     let mut lambda = 1e-3;
     for _ in 0..iterations {
         let mut improved = false;
@@ -308,15 +322,14 @@ fn levenberg_marquardt<const K: usize, M: Copy>(
                 lambda *= 10.0;
                 continue;
             };
-            let (c2, jtj2, jtr2) = cost(&candidate);
+            let c2 = cost(&candidate);
             if c2.is_finite() && c2 <= c {
                 let rel = (c - c2) / c.max(1e-300);
                 model = candidate;
                 c = c2;
-                jtj = jtj2;
-                jtr = jtr2;
+                (jtj, jtr) = normal_eq(&model);
                 lambda = (lambda * 0.3).max(1e-9);
-                improved = rel > 1e-10;
+                improved = rel > LM_RELATIVE_TOLERANCE;
                 break;
             }
             lambda *= 10.0;
@@ -414,6 +427,12 @@ pub fn fit_cylinder(
             ]);
             (rho - cy.r, j, 1.0 / data.var_perp(i, &nq))
         },
+        |cy, x, i| {
+            let w = x - cy.p;
+            let q = w - cy.a * w.dot(&cy.a);
+            let rho = q.norm().max(1e-12);
+            (rho - cy.r, 1.0 / data.var_perp(i, &(q / rho)))
+        },
         |cy, s| {
             let (b1, b2) = (cy.b1, cy.b2);
             let a = (cy.a + b1 * s[0] + b2 * s[1]).try_normalize(1e-12)?;
@@ -504,11 +523,21 @@ pub fn fit_sphere(data: &FitData, max_radius_m: f64, iterations: u32) -> Option<
             1.0 / data.var_perp(i, &u),
         )
     };
-    let (sph, info) =
-        levenberg_marquardt::<4, (Vector3<f64>, f64)>(data, init, iterations, lin, |m, s| {
+    let (sph, info) = levenberg_marquardt::<4, (Vector3<f64>, f64)>(
+        data,
+        init,
+        iterations,
+        lin,
+        |m, x, i| {
+            let d = x - m.0;
+            let dist = d.norm().max(1e-12);
+            (dist - m.1, 1.0 / data.var_perp(i, &(d / dist)))
+        },
+        |m, s| {
             let r = m.1 + s[3];
             (r > 0.0).then(|| (m.0 + Vector3::new(s[0], s[1], s[2]), r))
-        })?;
+        },
+    )?;
     if !(sph.1.is_finite() && sph.1 <= max_radius_m) {
         return None;
     }

@@ -807,9 +807,15 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
     let win = ctx.local.window;
     let core_gap = p.adjacency_max_gap_px as usize + 2 * win.hx.max(win.hy) + 1;
     let mut failed: std::collections::BTreeSet<(u32, usize, u32, usize)> = Default::default();
+    // Label image and contacts of the current regions, when still valid.
+    type Contacts = BTreeMap<(u32, u32), Vec<Contact>>;
+    let mut cached: Option<(Vec<u32>, Contacts)> = None;
     loop {
-        let labels = label_of(&regions, n);
-        let cts = contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
+        let (labels, cts) = cached.take().unwrap_or_else(|| {
+            let labels = label_of(&regions, n);
+            let cts = contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
+            (labels, cts)
+        });
         let mut pairs: Vec<((u32, u32), usize)> = cts
             .iter()
             .filter(|(_, v)| {
@@ -864,6 +870,8 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
             }
         }
         if !merged_any {
+            // Labels and contacts still describe the regions: the next step starts from them.
+            cached = Some((labels, cts));
             break;
         }
         let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
@@ -906,8 +914,11 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
     // 3b. Planes split by an occluder: two regions both occluded (step contacts, the other
     //     surface in front) by the same surface, whose union is one accepted plane.
     loop {
-        let labels = label_of(&regions, n);
-        let cts = contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
+        let (labels, cts) = cached.take().unwrap_or_else(|| {
+            let labels = label_of(&regions, n);
+            let cts = contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
+            (labels, cts)
+        });
         let mut occluded_by: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
         for (&(a, b), v) in &cts {
             let jumps = v
@@ -952,6 +963,7 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
             }
         }
         let Some((a, b, m, model)) = merged else {
+            cached = Some((labels, cts));
             break;
         };
         let rb = regions.remove(b);
@@ -966,7 +978,10 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
 
     // 4. Reclaim boundary pixels (non-flat, or noise) that fit a neighbouring surface, growing
     //    from the surfaces' frontiers.
-    let mut labels = label_of(&regions, n);
+    let mut labels = match cached {
+        Some((labels, _)) => labels,
+        None => label_of(&regions, n),
+    };
     let kb = p.boundary_sigma_factor;
     let mut frontier: Vec<usize> = Vec::new();
     for q in 0..n {
