@@ -346,6 +346,8 @@ pub struct InsertStats {
 #[derive(Clone)]
 pub struct SelfFilter {
     links: Vec<FilterLink>,
+    /// Per link: padded bounding sphere as centre and squared radius, packed for the first test.
+    spheres: Vec<[f32; 4]>,
     padding_m: f32,
 }
 
@@ -377,9 +379,14 @@ impl SelfFilter {
                         .collect(),
                 })
             })
+            .collect::<Vec<FilterLink>>();
+        let spheres = links
+            .iter()
+            .map(|l| [l.center.x, l.center.y, l.center.z, l.radius * l.radius])
             .collect();
         Self {
             links,
+            spheres,
             padding_m: pad,
         }
     }
@@ -388,13 +395,20 @@ impl SelfFilter {
     pub fn none() -> Self {
         Self {
             links: Vec::new(),
+            spheres: Vec::new(),
             padding_m: 0.0,
         }
     }
 
     /// True if `p` is within the padding of any robot shape (or inside one).
     pub fn contains(&self, p: &Point3<f32>) -> bool {
-        self.links.iter().any(|l| {
+        // Every bounding sphere first, without an early exit (the loop vectorizes): most returns
+        // are far from the robot.
+        let near = self.spheres.iter().fold(false, |near, s| {
+            let (dx, dy, dz) = (p.x - s[0], p.y - s[1], p.z - s[2]);
+            near | (dx * dx + dy * dy + dz * dz <= s[3])
+        });
+        near && self.links.iter().any(|l| {
             (p - l.center).norm_squared() <= l.radius * l.radius
                 && l.shapes
                     .iter()
@@ -503,9 +517,9 @@ impl OccupancyMap {
     /// Voxel coordinates of a point in the map frame.
     pub fn voxel_of(&self, p: &Point3<f32>) -> [i32; 3] {
         [
-            (p.x * self.inv_res).floor() as i32,
-            (p.y * self.inv_res).floor() as i32,
-            (p.z * self.inv_res).floor() as i32,
+            floor_i32(p.x * self.inv_res),
+            floor_i32(p.y * self.inv_res),
+            floor_i32(p.z * self.inv_res),
         ]
     }
 
@@ -517,6 +531,18 @@ impl OccupancyMap {
             (v[1] as f32 + 0.5) * r,
             (v[2] as f32 + 0.5) * r,
         )
+    }
+
+    /// `exp(-(now - t) / tau)`, 1 for `t >= now` or without decay.
+    #[inline]
+    fn decay_factor(&self, t: f32, now: f32) -> f32 {
+        let dt = now - t;
+        let tau = self.cfg.decay_time_constant_s;
+        if dt <= 0.0 || !tau.is_finite() {
+            1.0
+        } else {
+            (-dt / tau).exp()
+        }
     }
 
     fn decayed(&self, c: &Cell, now: f32) -> f32 {
@@ -645,6 +671,9 @@ impl OccupancyMap {
         rays.clear();
         rays.resize(scan.width * scan.height, [0.0; 4]);
         let hit_norm = res / (2.0 * std::f32::consts::PI).sqrt();
+        // (t, decay factor) of the last decayed cell: most cells were last updated by the same
+        // earlier scan.
+        let mut decay = (f32::NAN, 1.0f32);
         let rows: Vec<(f32, f32, Matrix3<f32>)> = (0..scan.height)
             .map(|row| {
                 let el = scan.row_elevation_rad[row];
@@ -723,8 +752,15 @@ impl OccupancyMap {
                                         }
                                         continue;
                                     }
-                                    l_new = (self.decayed(&c, now) + w * cfg.l_hit)
-                                        .clamp(cfg.l_min, cfg.l_max);
+                                    let l0 = if c.t == 0.0 {
+                                        0.0
+                                    } else {
+                                        if c.t != decay.0 {
+                                            decay = (c.t, self.decay_factor(c.t, now));
+                                        }
+                                        c.l * decay.1
+                                    };
+                                    l_new = (l0 + w * cfg.l_hit).clamp(cfg.l_min, cfg.l_max);
                                 }
                                 self.cells[b as usize * BRICK_CELLS + local(v)] =
                                     Cell { l: l_new, t: now };
@@ -890,7 +926,7 @@ impl OccupancyMap {
         let mut s = [0i32; 3];
         for a in 0..3 {
             let oa = f64::from(o[a]);
-            let ix = oa.floor() as i32;
+            let ix = floor_i32(o[a]);
             bk[a] = ix >> BRICK_SHIFT;
             l[a] = ix & (BRICK - 1);
             let da = f64::from(d[a]);
@@ -1329,6 +1365,14 @@ fn bracketed_start(
     start.max(0.0)
 }
 
+/// `x.floor() as i32` without the libm call (the baseline x86-64 target has no rounding
+/// instruction): the same value for every input, NaN and saturation included.
+#[inline]
+fn floor_i32(x: f32) -> i32 {
+    let t = x as i32;
+    t.saturating_sub(i32::from(x < t as f32))
+}
+
 /// Brick-local cell index `li` with its coordinate along axis `a` replaced by `c`.
 #[inline]
 fn with_local(li: i32, a: usize, c: i32) -> i32 {
@@ -1401,6 +1445,36 @@ mod tests {
         let mut off = rays.clone();
         off[5 * w + 6] = rays[2 * w + 6];
         assert_eq!(bracketed_start(&off, w, h, (5, 6), 1, span), 0.0);
+    }
+
+    /// The inline floor equals the library's on ordinary, integral, tiny, huge and NaN inputs.
+    #[test]
+    fn floor_i32_is_floor() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut xs: Vec<f32> = (0..100_000)
+            .map(|_| rng.random_range(-1e4f32..1e4))
+            .collect();
+        xs.extend([
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            -0.5,
+            0.5,
+            1e-30,
+            -1e-30,
+            2.5e9,
+            -2.5e9,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -2_147_483_648.0,
+        ]);
+        for x in xs {
+            assert_eq!(floor_i32(x), x.floor() as i32, "{x}");
+        }
     }
 
     /// Skipping full bricks is exact: a dense fan of rays (which fills bricks, so later rays skip
