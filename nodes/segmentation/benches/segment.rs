@@ -78,5 +78,27 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+/// Phase 1 with the reusable buffers (`frame::back_project_into`, `local::local_fits_into`):
+/// what a node processing frame after frame pays, without allocating and faulting in ~60 B of
+/// fresh memory per pixel.
+fn bench_states_reuse(c: &mut Criterion) {
+    let params = SegmentationParams::default();
+    for (w, h) in [(256u32, 256u32), (640, 480)] {
+        let Some(f) = scanner_frame(w, h) else {
+            continue;
+        };
+        let mut cloud = frame::Cloud::default();
+        let mut scratch = local::LocalScratch::default();
+        let mut fits = local::LocalFits::default();
+        c.bench_function(&format!("states_reuse_scanner_{w}x{h}"), |b| {
+            b.iter(|| {
+                frame::back_project_into(black_box(&f), &mut cloud);
+                local::local_fits_into(&f, &cloud, &params, &mut scratch, &mut fits);
+                fits.states.len()
+            })
+        });
+    }
+}
+
+criterion_group!(benches, bench, bench_states_reuse);
 criterion_main!(benches);

@@ -981,34 +981,31 @@ impl SecondScale {
             let (i, j) = (p / w, p % w);
             let (ra, rb) = (i.saturating_sub(sy), (i + sy + 1).min(h));
             let (ca, cb) = (j.saturating_sub(sx), (j + sx + 1).min(w));
-            // Jumps between pixels of this window, and its count, before any moment.
-            let mut count = 0usize;
+            // Moments of the window's valid pixels, given up at the first jump between two of
+            // its pixels (a jump to the right of the last column or below the last row is
+            // outside the window).
+            let mut m = [0.0f64; 11];
             let mut jump = false;
             'rows: for r in ra..rb {
-                for c in ca..cb {
-                    let q = r * w + c;
-                    if !cloud.valid[q] {
+                let span = r * w + ca..r * w + cb;
+                // (The last column's jump to its right, if any, is outside the window.)
+                let right_ok = cb - 1 - ca;
+                let down_ok = r < i + sy && r + 1 < h;
+                let (valid, pts, sg) = (
+                    &cloud.valid[span.clone()],
+                    &cloud.points[span.clone()],
+                    &sig[span.clone()],
+                );
+                let (jr, jd) = (&out.jump_right[span.clone()], &out.jump_down[span]);
+                for k in 0..cb - ca {
+                    if !valid[k] {
                         continue;
                     }
-                    count += 1;
-                    if (c + 1 < w && c < j + sx && out.jump_right[q])
-                        || (r + 1 < h && r < i + sy && out.jump_down[q])
-                    {
+                    if (k < right_ok && jr[k]) || (down_ok && jd[k]) {
                         jump = true;
                         break 'rows;
                     }
-                }
-            }
-            if jump || count < self.min_pts {
-                continue;
-            }
-            let mut m = [0.0f64; 11];
-            for r in ra..rb {
-                for q in r * w + ca..r * w + cb {
-                    if !cloud.valid[q] {
-                        continue;
-                    }
-                    let x = cloud.points[q] - origin;
+                    let x = pts[k] - origin;
                     let v = [
                         1.0,
                         x.x,
@@ -1020,12 +1017,15 @@ impl SecondScale {
                         x.y * x.y,
                         x.y * x.z,
                         x.z * x.z,
-                        sig[q] * sig[q],
+                        sg[k] * sg[k],
                     ];
-                    for k in 0..11 {
-                        m[k] += v[k];
+                    for c in 0..11 {
+                        m[c] += v[c];
                     }
                 }
+            }
+            if jump || (m[0] as usize) < self.min_pts {
+                continue;
             }
             let ray = cloud.rays[p];
             let Some(MomentPlane {
