@@ -16,6 +16,8 @@
 //! miss update in a pass over the marked bricks (cells are read once per scan, not once per ray).
 //! With [`OccupancyConfig::discretize`] (default) a return ending in an already hit voxel casts no
 //! ray of its own (OctoMap's approximation of the same name).
+//! With [`OccupancyConfig::bracketed_start_voxels`] (default 1 voxel) a finer ray starts where the
+//! coarser rays bracketing it in the image, cleared before it, are that far apart.
 //!
 //! # Update model (per scan, as OctoMap's `insertPointCloud`)
 //! - Each cell is updated at most once per scan; occupied wins over free within a scan.
