@@ -261,31 +261,34 @@ pub(crate) fn build(
         .map(|i| frame.pixel_pitch_rad(i, 0).1 * frame.row_elevation_rad[i].cos())
         .collect();
     let col_pitch: Vec<f64> = (0..w).map(|j| frame.pixel_pitch_rad(0, j).0).collect();
-    let area_of = |p: usize, n: &Vector3<f64>| {
-        let r = frame.range_m[p] as f64;
-        let cos_inc = n.dot(&cloud.rays[p]).abs().max(0.05);
-        r * r * col_pitch[p % w] * row_factor[p / w] / cos_inc
-    };
-    // Areas, area-weighted centroids and reflectances of all surfaces in one raster pass over
-    // the labels (sequential memory, not a gather through each region's pixel list).
+    // Areas (as `pixel_area_m2`), area-weighted centroids and reflectances of all surfaces in
+    // one raster pass over the labels (sequential memory, not a gather through each region's
+    // pixel list).
     let mut sums = vec![(0.0f64, Vector3::<f64>::zeros(), 0.0f64, 0usize); grouping.regions.len()];
-    for (q, &l) in labels.iter().enumerate() {
-        if l == 0 {
-            continue;
-        }
-        let Some(r) = grouping.regions.get(l as usize - 1) else {
-            continue;
-        };
-        let model = &r.fit.model;
-        let x = model.project(&cloud.points[q]);
-        let a = area_of(q, &model.normal_at(&x));
-        let s = &mut sums[l as usize - 1];
-        s.0 += a;
-        s.1 += x * a;
-        let rf = frame.reflectance[q];
-        if rf.is_finite() {
-            s.2 += rf as f64;
-            s.3 += 1;
+    for i in 0..h {
+        let rf_i = row_factor[i];
+        for j in 0..w {
+            let q = i * w + j;
+            let l = labels[q];
+            if l == 0 {
+                continue;
+            }
+            let Some(r) = grouping.regions.get(l as usize - 1) else {
+                continue;
+            };
+            let model = &r.fit.model;
+            let x = model.project(&cloud.points[q]);
+            let range = frame.range_m[q] as f64;
+            let cos_inc = model.normal_at(&x).dot(&cloud.rays[q]).abs().max(0.05);
+            let a = range * range * col_pitch[j] * rf_i / cos_inc;
+            let s = &mut sums[l as usize - 1];
+            s.0 += a;
+            s.1 += x * a;
+            let rf = frame.reflectance[q];
+            if rf.is_finite() {
+                s.2 += rf as f64;
+                s.3 += 1;
+            }
         }
     }
     let mut surfaces: Vec<SurfaceFeature> = grouping

@@ -402,7 +402,27 @@ pub fn fit_cylinder(
         return None;
     }
     let p0 = c + b1 * cu + b2 * cv;
-    let init = Cyl::new(a0, p0, r2.sqrt());
+    refine_cylinder(data, a0, p0, r2.sqrt(), max_radius_m, iterations)
+}
+
+/// [`fit_cylinder`] started from a given cylinder (axis `a0` through `p0`, radius `r0`), for
+/// instance the fit of a subsample: weighted Levenberg-Marquardt on the geometric distance,
+/// covariance at the solution. `None` when ill-posed or the radius exceeds `max_radius_m`.
+pub fn refine_cylinder(
+    data: &FitData,
+    a0: Vector3<f64>,
+    p0: Vector3<f64>,
+    r0: f64,
+    max_radius_m: f64,
+    iterations: u32,
+) -> Option<SurfaceFit> {
+    let n_pts = data.points.len();
+    if n_pts < 8 || !(r0 > 0.0) {
+        return None;
+    }
+    let a0 = a0.try_normalize(1e-12)?;
+    let c = centroid(data.points);
+    let init = Cyl::new(a0, p0, r0);
     let recentre = |cy: Cyl| Cyl {
         p: cy.p + cy.a * (c - cy.p).dot(&cy.a),
         ..cy
@@ -512,7 +532,23 @@ pub fn fit_sphere(data: &FitData, max_radius_m: f64, iterations: u32) -> Option<
     if r2 <= 0.0 {
         return None;
     }
-    let init = (c0 + centre, r2.sqrt());
+    refine_sphere(data, c0 + centre, r2.sqrt(), max_radius_m, iterations)
+}
+
+/// [`fit_sphere`] started from a given sphere (centre, radius), for instance the fit of a
+/// subsample. `None` when ill-posed or the radius exceeds `max_radius_m`.
+pub fn refine_sphere(
+    data: &FitData,
+    center: Vector3<f64>,
+    radius_m: f64,
+    max_radius_m: f64,
+    iterations: u32,
+) -> Option<SurfaceFit> {
+    let n_pts = data.points.len();
+    if n_pts < 8 || !(radius_m > 0.0) {
+        return None;
+    }
+    let init = (center, radius_m);
     let lin = |m: &(Vector3<f64>, f64), x: &Vector3<f64>, i: usize| {
         let d = x - m.0;
         let dist = d.norm().max(1e-12);

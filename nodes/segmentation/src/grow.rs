@@ -8,6 +8,7 @@
 use crate::SegmentationParams;
 use crate::fit::{
     FitData, Moments, SurfaceFit, SurfaceModel, fit_cylinder, fit_plane_pixels, fit_sphere,
+    refine_cylinder, refine_sphere,
 };
 use crate::frame::{Cloud, RangeFrame};
 use crate::local::{LocalFits, STATE_FLAT, jump_threshold};
@@ -156,6 +157,11 @@ pub(crate) struct Ctx<'a> {
 /// then refitted on all points.
 const CURVED_SAMPLE: usize = 600;
 
+/// Most Levenberg-Marquardt iterations of the decision fits (from the algebraic estimate, a
+/// cylinder or sphere that the data support converges in a few; one that needs more is not
+/// accepted). The accepted model's refinement runs up to `max_fit_iterations`.
+const DECISION_ITERATIONS: u32 = 10;
+
 /// A region while grouping: pixels, core moments, current model.
 #[derive(Clone, Debug)]
 struct Work {
@@ -172,60 +178,98 @@ struct Work {
 }
 
 impl Ctx<'_> {
+    /// The lowest-order accepted curved model of `pixels` (cylinder, else sphere), or `None`.
+    ///
+    /// The decision is taken on a subsample of at most [`CURVED_SAMPLE`] points with at most
+    /// [`DECISION_ITERATIONS`] Levenberg-Marquardt iterations from the algebraic estimate (a
+    /// surface that needs more is not accepted); the accepted model is then refined on all
+    /// points from the sample's solution, and once more without outliers.
     #[inline(never)]
     fn curved_fit(&self, pixels: &[u32]) -> Option<SurfaceFit> {
-        let f = self.params.model_accept_factor;
-        let run = |pix: &[u32]| -> Option<SurfaceFit> {
-            let pts: Vec<Vector3<f64>> =
-                pix.iter().map(|&p| self.cloud.points[p as usize]).collect();
-            let rays: Vec<Vector3<f64>> =
-                pix.iter().map(|&p| self.cloud.rays[p as usize]).collect();
-            let sig: Vec<f64> = pix.iter().map(|&p| self.cloud.sigma[p as usize]).collect();
-            let normals: Vec<Vector3<f64>> = pix
-                .iter()
-                .map(|&p| self.local.normals[p as usize])
-                .collect();
-            let data = FitData {
-                points: &pts,
-                rays: &rays,
-                sigmas: &sig,
-                floor_m: self.params.residual_floor_m,
-            };
-            let mut best: Option<SurfaceFit> = None;
-            if self.params.fit_cylinders
-                && let Some(c) = fit_cylinder(
-                    &data,
-                    &normals,
-                    self.params.max_curved_radius_m,
-                    self.params.max_fit_iterations,
-                )
-                && c.accepted(f)
-            {
-                best = Some(c);
-            }
-            if self.params.fit_spheres
-                && best.is_none()
-                && let Some(s) = fit_sphere(
-                    &data,
-                    self.params.max_curved_radius_m,
-                    self.params.max_fit_iterations,
-                )
-                && s.accepted(f)
-            {
-                best = Some(s);
-            }
-            best
-        };
         if !(self.params.fit_cylinders || self.params.fit_spheres) {
             return None;
         }
+        let p = self.params;
+        let f = p.model_accept_factor;
+        // Points, rays, sigmas and local normals of a pixel set.
+        let gather = |pix: &[u32]| {
+            let pts: Vec<Vector3<f64>> =
+                pix.iter().map(|&q| self.cloud.points[q as usize]).collect();
+            let rays: Vec<Vector3<f64>> =
+                pix.iter().map(|&q| self.cloud.rays[q as usize]).collect();
+            let sig: Vec<f64> = pix.iter().map(|&q| self.cloud.sigma[q as usize]).collect();
+            let normals: Vec<Vector3<f64>> = pix
+                .iter()
+                .map(|&q| self.local.normals[q as usize])
+                .collect();
+            (pts, rays, sig, normals)
+        };
+        let decide = |pix: &[u32]| -> Option<SurfaceFit> {
+            let g = gather(pix);
+            let data = FitData {
+                points: &g.0,
+                rays: &g.1,
+                sigmas: &g.2,
+                floor_m: p.residual_floor_m,
+            };
+            let iters = p.max_fit_iterations.min(DECISION_ITERATIONS);
+            if p.fit_cylinders
+                && let Some(c) = fit_cylinder(&data, &g.3, p.max_curved_radius_m, iters)
+                && c.accepted(f)
+            {
+                return Some(c);
+            }
+            if p.fit_spheres
+                && let Some(s) = fit_sphere(&data, p.max_curved_radius_m, iters)
+                && s.accepted(f)
+            {
+                return Some(s);
+            }
+            None
+        };
+        let refine = |pix: &[u32], from: &SurfaceModel| -> Option<SurfaceFit> {
+            let g = gather(pix);
+            let data = FitData {
+                points: &g.0,
+                rays: &g.1,
+                sigmas: &g.2,
+                floor_m: p.residual_floor_m,
+            };
+            let fit = match *from {
+                SurfaceModel::Cylinder {
+                    axis,
+                    point,
+                    radius_m,
+                } => refine_cylinder(
+                    &data,
+                    axis,
+                    point,
+                    radius_m,
+                    p.max_curved_radius_m,
+                    p.max_fit_iterations,
+                ),
+                SurfaceModel::Sphere { center, radius_m } => refine_sphere(
+                    &data,
+                    center,
+                    radius_m,
+                    p.max_curved_radius_m,
+                    p.max_fit_iterations,
+                ),
+                SurfaceModel::Plane { .. } => None,
+            }?;
+            fit.accepted(f).then_some(fit)
+        };
+        let stride = pixels.len().div_ceil(CURVED_SAMPLE).max(1);
+        let decision = if stride > 1 {
+            let sample: Vec<u32> = pixels.iter().step_by(stride).copied().collect();
+            decide(&sample)?
+        } else {
+            decide(pixels)?
+        };
+        let fit = refine(pixels, &decision.model)?;
         if pixels.len() <= CURVED_SAMPLE {
-            return run(pixels);
+            return Some(fit);
         }
-        let stride = pixels.len().div_ceil(CURVED_SAMPLE);
-        let sample: Vec<u32> = pixels.iter().step_by(stride).copied().collect();
-        run(&sample)?;
-        let fit = run(pixels)?;
         // One round of outlier rejection (points beyond 3 predicted sigmas: pixels of an
         // adjoining part that grew in smoothly), then refit.
         let kept: Vec<u32> = pixels
@@ -238,7 +282,7 @@ impl Ctx<'_> {
             })
             .collect();
         if kept.len() * 100 < pixels.len() * 99 && kept.len() >= pixels.len() / 2 {
-            return run(&kept).or(Some(fit));
+            return refine(&kept, &fit.model).or(Some(fit));
         }
         Some(fit)
     }
