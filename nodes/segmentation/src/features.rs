@@ -265,9 +265,8 @@ pub(crate) fn build(
     // one raster pass over the labels (sequential memory, not a gather through each region's
     // pixel list).
     let mut sums = vec![(0.0f64, Vector3::<f64>::zeros(), 0.0f64, 0usize); grouping.regions.len()];
-    for i in 0..h {
-        let rf_i = row_factor[i];
-        for j in 0..w {
+    for (i, &rf_i) in row_factor.iter().enumerate() {
+        for (j, &cp_j) in col_pitch.iter().enumerate() {
             let q = i * w + j;
             let l = labels[q];
             if l == 0 {
@@ -280,7 +279,7 @@ pub(crate) fn build(
             let x = model.project(&cloud.points[q]);
             let range = frame.range_m[q] as f64;
             let cos_inc = model.normal_at(&x).dot(&cloud.rays[q]).abs().max(0.05);
-            let a = range * range * col_pitch[j] * rf_i / cos_inc;
+            let a = range * range * cp_j * rf_i / cos_inc;
             let s = &mut sums[l as usize - 1];
             s.0 += a;
             s.1 += x * a;
