@@ -417,7 +417,7 @@ pub fn refine_cylinder(
     iterations: u32,
 ) -> Option<SurfaceFit> {
     let n_pts = data.points.len();
-    if n_pts < 8 || !(r0 > 0.0) {
+    if n_pts < 8 || !(r0.is_finite() && r0 > 0.0) {
         return None;
     }
     let a0 = a0.try_normalize(1e-12)?;
@@ -545,7 +545,7 @@ pub fn refine_sphere(
     iterations: u32,
 ) -> Option<SurfaceFit> {
     let n_pts = data.points.len();
-    if n_pts < 8 || !(radius_m > 0.0) {
+    if n_pts < 8 || !(radius_m.is_finite() && radius_m > 0.0) {
         return None;
     }
     let init = (center, radius_m);
