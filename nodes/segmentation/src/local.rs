@@ -691,6 +691,14 @@ pub fn local_fits_into(
     out.expected_m2.clear();
     out.normal_var_rad2.clear();
     out.plane_cell.clear();
+    // Growing by bands must not reallocate (a fresh `LocalFits` would otherwise copy and fault
+    // in its buffers about twice).
+    out.states.reserve(n);
+    out.normals.reserve(n);
+    out.residual_m2.reserve(n);
+    out.expected_m2.reserve(n);
+    out.normal_var_rad2.reserve(n);
+    out.plane_cell.reserve(n);
     reset(&mut out.jump_right, n, false);
     reset(&mut out.jump_down, n, false);
 
