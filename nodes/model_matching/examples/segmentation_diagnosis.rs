@@ -8,6 +8,7 @@
 //! ```text
 //! cargo run --release -p model_matching --example segmentation_diagnosis -- MODEL RANGE_M [TRIALS] [SEED] [all]
 //! ```
+//! With `REPLAY_MATCH_EVAL=1` the views are those of `match_eval --trials TRIALS --seed SEED`.
 #![allow(clippy::unwrap_used)]
 
 use model_matching::evaluation::{face_pixel_counts, random_pose, segment_synthetic_full};
@@ -44,9 +45,32 @@ fn main() -> anyhow::Result<()> {
     let seg = segmentation::SegmentationParams::default();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut ok, mut n3) = (0, 0);
-    for trial in 0..trials {
-        let truth = random_pose(&mut rng, range_m, 2.5f64.to_radians());
-        let frame = scanner.render(model, &truth, &mut rng);
+    // REPLAY_MATCH_EVAL=1: walk the frame sequence of `match_eval --trials TRIALS --seed SEED` (every
+    // library model, ranges 10, 30, 100 m, one generator) and diagnose only MODEL at RANGE_M, so the
+    // views are exactly those match_eval scored.
+    let replay = std::env::var_os("REPLAY_MATCH_EVAL").is_some();
+    let sequence: Vec<(usize, f64, usize)> = if replay {
+        (0..matcher.models().len())
+            .flat_map(|m| {
+                [10.0, 30.0, 100.0]
+                    .into_iter()
+                    .flat_map(move |r| (0..trials).map(move |t| (m, r, t)))
+            })
+            .collect()
+    } else {
+        let m = matcher
+            .models()
+            .iter()
+            .position(|m| m.id == model_id)
+            .unwrap();
+        (0..trials).map(|t| (m, range_m, t)).collect()
+    };
+    for (m, r, trial) in sequence {
+        let truth = random_pose(&mut rng, r, 2.5f64.to_radians());
+        let frame = scanner.render(&matcher.models()[m], &truth, &mut rng);
+        if matcher.models()[m].id != model_id || r != range_m {
+            continue;
+        }
         let faces = face_pixel_counts(
             &frame.labels,
             scanner.width,
@@ -92,9 +116,31 @@ fn main() -> anyhow::Result<()> {
                 })
         };
         for (fid, px, opened) in &faces {
+            // Which segmentation stage kept or lost the face's pixels: the local-fit state of each
+            // pixel (flat / roof / step) and whether a surface of the label image took it.
+            let mut st = [0usize; 4];
+            let mut labelled: BTreeMap<u16, usize> = BTreeMap::new();
+            for (i, t) in frame.labels.iter().enumerate() {
+                if t == fid {
+                    let k = match segm.states[i] {
+                        segmentation::STATE_FLAT => 0,
+                        segmentation::STATE_ROOF => 1,
+                        segmentation::STATE_STEP => 2,
+                        _ => 3,
+                    };
+                    st[k] += 1;
+                    if segm.labels[i] != 0 {
+                        *labelled.entry(segm.labels[i]).or_default() += 1;
+                    }
+                }
+            }
             println!(
-                "  truth face {fid:3} {:40} px {px:5} opened {opened:5}",
-                name(*fid)
+                "  truth face {fid:3} {:40} px {px:5} opened {opened:5} | states flat {} roof {} step {} other {} | in surfaces {labelled:?}",
+                name(*fid),
+                st[0],
+                st[1],
+                st[2],
+                st[3]
             );
         }
         // Dominant truth face per scene surface.

@@ -498,6 +498,19 @@ fn rounded_edges(model: &ObjectModel, faces: &[ModelFace]) -> Vec<ModelFace> {
             let length_m = hi - lo;
             let mut samples = a.samples.clone();
             samples.extend(b.samples.iter().copied());
+            // The rounded region may also take in pixels of an end face (a face adjacent to both,
+            // across the edge's end): the cubesat body's cylinder at 10 m holds a few of its -z end.
+            // Only one end faces the sensor at a time.
+            let end_area = faces
+                .iter()
+                .filter(|f| {
+                    f.face_id != a.face_id
+                        && f.face_id != b.face_id
+                        && model.relations.adjacent(f.face_id, a.face_id)
+                        && model.relations.adjacent(f.face_id, b.face_id)
+                })
+                .map(|f| f.area_m2)
+                .fold(0.0, f64::max);
             out.push(ModelFace {
                 face_id: a.face_id,
                 name: format!("{}+{}", a.name, b.name),
@@ -512,7 +525,7 @@ fn rounded_edges(model: &ObjectModel, faces: &[ModelFace]) -> Vec<ModelFace> {
                 samples,
                 radius_of_gyration_m: (radius_m * radius_m + length_m * length_m / 12.0).sqrt(),
                 parts: vec![a.face_id, b.face_id],
-                coplanar_area_m2: a.area_m2 + b.area_m2,
+                coplanar_area_m2: a.area_m2 + b.area_m2 + end_area,
             });
         }
     }

@@ -88,7 +88,24 @@ fn convex_edges_are_also_offered_as_rounded_cylinders() {
     assert!((top_group - (panel + top)).abs() < 1e-9, "{top_group}");
     // The strut's end fittings are coplanar but 3 m apart: not merged.
     let strut = m.models().iter().find(|x| x.id == "truss_strut").unwrap();
-    for f in strut.faces.iter().filter(|f| f.name.starts_with("fitting")) {
+    for f in strut
+        .faces
+        .iter()
+        .filter(|f| f.name.starts_with("fitting") && f.parts.len() == 1)
+    {
         assert!((f.coplanar_area_m2 - f.area_m2).abs() < 1e-9, "{}", f.name);
     }
+    // A rounded edge's area bound also covers one end face (a segmented body edge of the cubesat at
+    // 10 m takes in pixels of its -z end): body.+x+body.-y is 2 x 0.034 m² plus the 0.01 m² end.
+    let edge = cubesat
+        .faces
+        .iter()
+        .find(|f| f.parts.len() == 2 && f.name.contains("body.+x") && f.name.contains("body.-y"))
+        .unwrap();
+    assert!(
+        (edge.coplanar_area_m2 - edge.area_m2 - 0.01).abs() < 1e-3,
+        "{} {}",
+        edge.area_m2,
+        edge.coplanar_area_m2
+    );
 }
