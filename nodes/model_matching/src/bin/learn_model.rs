@@ -4,7 +4,9 @@
 //! The object under controlled conditions is simulated: `--reference` is rendered by the crate's
 //! synthetic scanner from `--views` directions spread evenly over the sphere (Fibonacci lattice, random
 //! roll) at `--range-m`, each scan segmented by the segmentation library, and the feature maps with the
-//! known poses are turned into a model by `model_matching::learn`. Writes `<out>.yaml` and `<out>.obj`.
+//! known poses are turned into a model by `model_matching::learn`, then carved against the same scans
+//! (`LearntModel::carve`: surfaces the beams went through are phantoms of the segmentation and are
+//! dropped; every surface's counts are printed). Writes `<out>.yaml` and `<out>.obj`.
 //! Only the named feature points are copied from the reference (they are a designer's choice).
 //!
 //! ```text
