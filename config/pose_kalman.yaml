@@ -27,14 +27,24 @@ pose_kalman:
     # Rotation from the reference frame to the roll/pitch/yaw body axes (x forward, y left, z up), URDF
     # rpy [rad]. Default [-pi/2, 0, -pi/2] (optical frame -> scanner_link).
     body_from_reference_rpy_rad: [-1.5707963267948966, 0.0, -1.5707963267948966]
-    # Unmodelled relative acceleration, white, isotropic, filter frame [m/s^2/sqrt(Hz)]. Default 0.02
+    # Unmodelled relative acceleration along the line of sight, white, filter frame [m/s^2/sqrt(Hz)]. Default 0.02
     # (glideslope braking up to the docking demo's 0.107 m/s^2 at 100 m without a range-rate lag beyond
     # Table 1; lateral velocity noise ~3 mm/s). Range (0, 10].
     linear_accel_noise_mps2_per_sqrt_hz: 0.02
+    # Unmodelled relative acceleration across the line of sight (the target's direction from the filter
+    # origin) [m/s^2/sqrt(Hz)]; linear_accel_noise_mps2_per_sqrt_hz applies along it (braking is along the
+    # line of sight). Sets the lateral velocity noise, hence the bearing rate (Table 1: 0.003 deg/s, 0.26 mm/s
+    # at 5 m). Default 1e-3. Range (0, 10].
+    lateral_accel_noise_mps2_per_sqrt_hz: 1.0e-3
     # Unmodelled angular acceleration, white, isotropic [rad/s^2/sqrt(Hz)]. Default 1e-4 (torque-free
     # target: only the precession of unequal inertias; Table 1's 0.01 deg/s attitude rate with ~0.04 deg
     # single-frame attitude noise needs <= 1.3e-4). Range (0, 10].
     angular_accel_noise_radps2_per_sqrt_hz: 1.0e-4
+    # Angular acceleration noise while a track has not converged (the linear noise is then isotropic at
+    # linear_accel_noise_mps2_per_sqrt_hz): the matcher's first frames of a track can be biased well beyond
+    # their covariance, and the rate and velocity learnt from them are forgotten quickly. Default 1e-3.
+    # Range (0, 10].
+    initial_angular_accel_noise_radps2_per_sqrt_hz: 1.0e-3
     # Initial 1-sigma of the relative velocity per axis [m/s]. Default 3 (Table 1 range rate up to
     # +/-20 ft/s = 6.1 m/s at 2 sigma: a fast first approach is not gated away). Range (0, 100].
     initial_velocity_sigma_mps: 3.0

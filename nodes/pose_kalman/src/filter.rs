@@ -876,12 +876,17 @@ impl PoseFilter {
             return s.clone();
         }
         let x = self.model.predict_nominal(&s.x, dt);
+        // Until the track has converged its velocity and rate still carry the start-up frames (the
+        // matcher's first ones can be biased by centimetres and tenths of a degree while claiming
+        // millimetres and hundredths): isotropic linear noise and the larger initial angular noise let
+        // them forget those; once converged, the small lateral noise and the nominal angular noise.
+        let los = s.converged.then_some(&s.x.position_m);
         let f = self
             .model
             .transition(dt, &x.attitude, &s.x.inertial_rate_radps);
         let q = self
             .model
-            .process_noise(dt, &x.attitude, &s.x.inertial_rate_radps);
+            .process_noise(dt, los, &x.attitude, &s.x.inertial_rate_radps);
         let mut p = f * s.p * f.transpose() + q;
         symmetrise(&mut p);
         State {

@@ -68,7 +68,9 @@ impl NodeParams for NodeConfig {
     fn dynamic_parameters() -> &'static [&'static str] {
         &[
             "linear_accel_noise_mps2_per_sqrt_hz",
+            "lateral_accel_noise_mps2_per_sqrt_hz",
             "angular_accel_noise_radps2_per_sqrt_hz",
+            "initial_angular_accel_noise_radps2_per_sqrt_hz",
             "initial_velocity_sigma_mps",
             "initial_angular_rate_sigma_radps",
             "mahalanobis_gate_chi2",

@@ -18,9 +18,13 @@
 //! Clohessy–Wiltshire), so `q(t) = Exp(-omega_ref t) * q0 * Exp(w t)`, and the target's rate *relative to
 //! the reference frame*, the paper's "attitude rate", is `w - R^T omega_ref`.
 //!
-//! Process noise: white, isotropic accelerations with the power spectral densities
-//! `linear_accel_noise^2` [m^2/s^3] (on `v`, reference axes) and `angular_accel_noise^2` [rad^2/s^3] (on `w`,
-//! body axes). The discrete covariance is `Q = ∫ F(τ) G Qc Gᵀ F(τ)ᵀ dτ`, integrated by composite Simpson
+//! Process noise: white accelerations with the power spectral densities `linear_accel_noise^2` [m^2/s^3]
+//! along the line of sight (the direction of the target's position from the filter-frame origin: a
+//! closing manoeuvre brakes along it) and `lateral_accel_noise^2` across it (on `v`, reference axes), and
+//! `angular_accel_noise^2` [rad^2/s^3] (on `w`, body axes, isotropic). At the origin (no line of sight)
+//! the linear noise is isotropic at `linear_accel_noise^2`. Until a track has converged the linear noise
+//! is isotropic and the angular noise is `initial_angular_accel_noise^2`: the first frames of a track
+//! (the matcher's acquisition frames can be biased well beyond their covariance) are forgotten quickly. The discrete covariance is `Q = ∫ F(τ) G Qc Gᵀ F(τ)ᵀ dτ`, integrated by composite Simpson
 //! quadrature over the exact transition (exact for constant velocity, where the integrand is quadratic).
 
 use nalgebra::{Matrix3, Matrix6, SMatrix, UnitQuaternion, Vector3, Vector6};
@@ -54,7 +58,9 @@ pub struct Model {
     /// Angular velocity of the reference frame with respect to inertial space, reference axes [rad/s].
     omega_ref: Vector3<f64>,
     accel_psd: f64,
+    lateral_accel_psd: f64,
     angular_accel_psd: f64,
+    initial_angular_accel_psd: f64,
 }
 
 impl Model {
@@ -77,7 +83,9 @@ impl Model {
             lvlh_from_ref,
             omega_ref,
             accel_psd: p.linear_accel_noise_mps2_per_sqrt_hz.powi(2),
+            lateral_accel_psd: p.lateral_accel_noise_mps2_per_sqrt_hz.powi(2),
             angular_accel_psd: p.angular_accel_noise_radps2_per_sqrt_hz.powi(2),
+            initial_angular_accel_psd: p.initial_angular_accel_noise_radps2_per_sqrt_hz.powi(2),
         }
     }
 
@@ -196,12 +204,44 @@ impl Model {
         f
     }
 
-    /// Discrete process-noise covariance over `dt >= 0` seconds ending at `q_end` with rate `w`.
-    pub fn process_noise(&self, dt: f64, q_end: &UnitQuaternion<f64>, w: &Vector3<f64>) -> Cov12 {
+    /// Continuous linear-acceleration noise PSD matrix for a target at `position` (reference axes):
+    /// `linear` along the line of sight, `lateral` across it; isotropic `linear` without a position or
+    /// at the origin.
+    pub fn linear_accel_psd(&self, position: Option<&Vector3<f64>>) -> Matrix3<f64> {
+        let Some(position) = position else {
+            return Matrix3::identity() * self.accel_psd;
+        };
+        let n = position.norm();
+        if !(n > 1e-6 && n.is_finite()) {
+            return Matrix3::identity() * self.accel_psd;
+        }
+        let u = position / n;
+        let uu = u * u.transpose();
+        uu * self.accel_psd + (Matrix3::identity() - uu) * self.lateral_accel_psd
+    }
+
+    /// Discrete process-noise covariance over `dt >= 0` seconds ending at `q_end` with rate `w`, for a
+    /// target at `position` (reference axes; sets the line of sight of the linear noise). `None`: a track
+    /// that has not converged yet — isotropic linear noise and the initial angular noise
+    /// (`initial_angular_accel_noise_radps2_per_sqrt_hz`), so that its velocity and rate forget the
+    /// first frames.
+    pub fn process_noise(
+        &self,
+        dt: f64,
+        position: Option<&Vector3<f64>>,
+        q_end: &UnitQuaternion<f64>,
+        w: &Vector3<f64>,
+    ) -> Cov12 {
         let mut q = Cov12::zeros();
         if dt <= 0.0 {
             return q;
         }
+        let qc = self.linear_accel_psd(position);
+        let angular_psd = if position.is_some() {
+            self.angular_accel_psd
+        } else {
+            self.initial_angular_accel_psd
+        };
         // Composite Simpson over tau in [0, dt]; enough intervals that each spans < 0.2 rad of orbit/rotation.
         let turn = (self.n + w.norm()) * dt;
         let m = (2 * ((turn / 0.2).ceil() as usize).clamp(1, 32)).max(2);
@@ -219,7 +259,7 @@ impl Model {
             };
             let phi = self.translation_transition(tau);
             let pv = phi.fixed_view::<6, 3>(0, 3);
-            qt += wk * (pv * pv.transpose());
+            qt += wk * (pv * qc * pv.transpose());
             let (_, b) = self.rotation_blocks(tau, q_end, w);
             let mut g = SMatrix::<f64, 6, 3>::zeros();
             g.fixed_view_mut::<3, 3>(0, 0).copy_from(&b);
@@ -227,10 +267,9 @@ impl Model {
             qr += wk * (g * g.transpose());
         }
         let scale = h / 3.0;
-        q.fixed_view_mut::<6, 6>(0, 0)
-            .copy_from(&(qt * (scale * self.accel_psd)));
+        q.fixed_view_mut::<6, 6>(0, 0).copy_from(&(qt * scale));
         q.fixed_view_mut::<6, 6>(6, 6)
-            .copy_from(&(qr * (scale * self.angular_accel_psd)));
+            .copy_from(&(qr * (scale * angular_psd)));
         q
     }
 }
@@ -332,13 +371,40 @@ mod tests {
     fn constant_velocity_noise_is_the_closed_form() {
         let m = Model::new(&Params::default());
         let dt = 0.7;
-        let q = m.process_noise(dt, &UnitQuaternion::identity(), &Vector3::zeros());
+        // Target along x: x is the line of sight, y and z are lateral.
+        let q = m.process_noise(
+            dt,
+            Some(&Vector3::new(20.0, 0.0, 0.0)),
+            &UnitQuaternion::identity(),
+            &Vector3::zeros(),
+        );
         let s = Params::default()
             .linear_accel_noise_mps2_per_sqrt_hz
             .powi(2);
         assert_relative_eq!(q[(0, 0)], s * dt.powi(3) / 3.0, max_relative = 1e-12);
         assert_relative_eq!(q[(0, 3)], s * dt.powi(2) / 2.0, max_relative = 1e-12);
         assert_relative_eq!(q[(3, 3)], s * dt, max_relative = 1e-12);
+        let sl = Params::default()
+            .lateral_accel_noise_mps2_per_sqrt_hz
+            .powi(2);
+        assert_relative_eq!(q[(1, 1)], sl * dt.powi(3) / 3.0, max_relative = 1e-12);
+        assert_relative_eq!(q[(5, 5)], sl * dt, max_relative = 1e-12);
+        assert!(q[(0, 1)].abs() < 1e-18 && q[(3, 4)].abs() < 1e-18);
+        // At the origin: isotropic at the line-of-sight PSD.
+        let q0 = m.process_noise(
+            dt,
+            Some(&Vector3::zeros()),
+            &UnitQuaternion::identity(),
+            &Vector3::zeros(),
+        );
+        assert_relative_eq!(q0[(4, 4)], s * dt, max_relative = 1e-12);
+        // Not converged: isotropic linear noise, the initial angular noise.
+        let qi = m.process_noise(dt, None, &UnitQuaternion::identity(), &Vector3::zeros());
+        assert_relative_eq!(qi[(4, 4)], s * dt, max_relative = 1e-12);
+        let si = Params::default()
+            .initial_angular_accel_noise_radps2_per_sqrt_hz
+            .powi(2);
+        assert_relative_eq!(qi[(9, 9)], si * dt, max_relative = 1e-12);
         let s = Params::default()
             .angular_accel_noise_radps2_per_sqrt_hz
             .powi(2);

@@ -68,14 +68,23 @@ pub struct Params {
     /// Default [-pi/2, 0, -pi/2] (REP-103 optical frame). Each in [-pi, pi].
     pub body_from_reference_rpy_rad: [f64; 3],
 
-    /// Amplitude spectral density of the unmodelled relative acceleration, white, isotropic, in the
-    /// filter frame [m/s^2/sqrt(Hz)] (process noise PSD is its square). Default 0.02: covers the
+    /// Amplitude spectral density of the unmodelled relative acceleration along the line of sight, white,
+    /// in the filter frame [m/s^2/sqrt(Hz)] (across it: `lateral_accel_noise_mps2_per_sqrt_hz`) (process noise PSD is its square). Default 0.02: covers the
     /// chaser's glideslope braking up to the docking demo's 0.107 m/s² (3.2 m/s at 100 m, 30 s time
     /// constant: fts_eval range-rate RMS 10 mm/s against 12 mm/s required; at 0.002 the constant-velocity
     /// model lags by 20–90 mm/s there, the gate rejects the measurements and the track restarts) while the
     /// lateral velocity noise stays ~3 mm/s with ~1 mm single-frame position noise; in the
     /// platform-stabilised frame the platform's roll/pitch/yaw need none of it. Range (0, 10].
     pub linear_accel_noise_mps2_per_sqrt_hz: f64,
+    /// Amplitude spectral density of the unmodelled relative acceleration *across* the line of sight (the
+    /// direction of the target from the filter-frame origin) [m/s^2/sqrt(Hz)]; `linear_accel_noise_...`
+    /// applies along it. A closing manoeuvre (glideslope braking) accelerates along the line of sight; across
+    /// it a free target or a straight approach has no unmodelled acceleration, and this noise sets the
+    /// lateral velocity noise, hence the bearing rate: Table 1's 0.003 deg/s at 5 m is 0.26 mm/s.
+    /// Default 1e-3 (docking_demo in fts_eval, 120 s: bearing-rate RMS az/el 0.0091/0.0031 deg/s at the
+    /// isotropic 0.02, 0.0020/0.0009 at 2e-3, 0.0012/0.0014 at 5e-4; below ~5e-4 the velocity follows
+    /// the matcher's slowly varying position biases at 30 m). Range (0, 10].
+    pub lateral_accel_noise_mps2_per_sqrt_hz: f64,
     /// Amplitude spectral density of the unmodelled angular acceleration of the target, white, isotropic
     /// [rad/s^2/sqrt(Hz)]. Default 1e-4: a torque-free target's rate is constant but for the precession of
     /// an unequal-inertia body, and Table 1's attitude-rate accuracy (0.01 °/s = 1.75e-4 rad/s) with the
@@ -83,6 +92,13 @@ pub struct Params {
     /// ≈ 1.19 q^(3/4) (σ_θ² T)^(1/8)); raise it for targets with large angular accelerations (a fast
     /// tumbler of very unequal inertias: up to ~ω²). Range (0, 10].
     pub angular_accel_noise_radps2_per_sqrt_hz: f64,
+    /// Angular acceleration ASD while a track has not converged yet [rad/s^2/sqrt(Hz)] (the linear noise is
+    /// then isotropic at `linear_accel_noise_mps2_per_sqrt_hz`). Default 1e-3: the matcher's first frames of
+    /// a track can be biased by 0.1–0.3 deg while claiming 0.03 deg (fast_tumble's first second); with the
+    /// nominal 1e-4 the rate learnt from them lingered for ~4 s after convergence (attitude-rate error
+    /// 0.087 deg/s at convergence against a reported 1σ of 0.044), with 1e-3 the reported 1σ covers it
+    /// (0.078) and it is gone ~2 s sooner. Range (0, 10].
+    pub initial_angular_accel_noise_radps2_per_sqrt_hz: f64,
     /// 1-sigma of the initial relative velocity, per axis [m/s]. Default 3 (Table 1 range rate up to
     /// ±20 ft/s = 6.1 m/s at 2σ). Range (0, 100].
     pub initial_velocity_sigma_mps: f64,
@@ -185,6 +201,8 @@ impl Default for Params {
                 -std::f64::consts::FRAC_PI_2,
             ],
             linear_accel_noise_mps2_per_sqrt_hz: 0.02,
+            lateral_accel_noise_mps2_per_sqrt_hz: 1.0e-3,
+            initial_angular_accel_noise_radps2_per_sqrt_hz: 1.0e-3,
             angular_accel_noise_radps2_per_sqrt_hz: 1e-4,
             initial_velocity_sigma_mps: 3.0,
             initial_angular_rate_sigma_radps: 0.1,
@@ -279,6 +297,20 @@ impl Params {
         let v = self.linear_accel_noise_mps2_per_sqrt_hz;
         check(
             "linear_accel_noise_mps2_per_sqrt_hz",
+            v,
+            v > 0.0 && v <= 10.0,
+            "(0, 10]",
+        )?;
+        let v = self.lateral_accel_noise_mps2_per_sqrt_hz;
+        check(
+            "lateral_accel_noise_mps2_per_sqrt_hz",
+            v,
+            v > 0.0 && v <= 10.0,
+            "(0, 10]",
+        )?;
+        let v = self.initial_angular_accel_noise_radps2_per_sqrt_hz;
+        check(
+            "initial_angular_accel_noise_radps2_per_sqrt_hz",
             v,
             v > 0.0 && v <= 10.0,
             "(0, 10]",

@@ -77,6 +77,9 @@ const QUIET: Wander = Wander {
 fn scenario(start_range_m: f64, end_range_m: f64, seed: u64, w: Wander) -> Figures {
     let params = Params {
         linear_accel_noise_mps2_per_sqrt_hz: w.filter_accel,
+        // Isotropic, one angular noise throughout: the noise of the simulated truth.
+        lateral_accel_noise_mps2_per_sqrt_hz: w.filter_accel,
+        initial_angular_accel_noise_radps2_per_sqrt_hz: w.filter_ang_accel,
         angular_accel_noise_radps2_per_sqrt_hz: w.filter_ang_accel,
         ..Params::default()
     };

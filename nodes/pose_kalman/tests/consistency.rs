@@ -90,6 +90,9 @@ fn nees_case(model: ProcessModel, filter_model: ProcessModel) -> (f64, usize, f6
         mean_motion_radps: 0.01,
         lvlh_from_reference_rpy_rad: [0.4, -0.3, 1.2],
         linear_accel_noise_mps2_per_sqrt_hz: 0.01,
+        // Isotropic, one angular noise throughout: the noise of the simulated truth.
+        lateral_accel_noise_mps2_per_sqrt_hz: 0.01,
+        initial_angular_accel_noise_radps2_per_sqrt_hz: 0.005,
         angular_accel_noise_radps2_per_sqrt_hz: 0.005,
         initial_velocity_sigma_mps: 0.1,
         initial_angular_rate_sigma_radps: 0.05,

@@ -61,6 +61,9 @@ fn run(model: ProcessModel, noise_asd: f64) -> Run {
         mean_motion_radps: n,
         lvlh_from_reference_rpy_rad: ref_rpy,
         linear_accel_noise_mps2_per_sqrt_hz: noise_asd,
+        // Isotropic, one angular noise throughout: the noise of the simulated truth.
+        lateral_accel_noise_mps2_per_sqrt_hz: noise_asd,
+        initial_angular_accel_noise_radps2_per_sqrt_hz: noise_asd,
         angular_accel_noise_radps2_per_sqrt_hz: noise_asd,
         reinit_timeout_s: 600.0,
         ..Params::default()

@@ -32,7 +32,13 @@ fn position_sigma(e: &pose_kalman::Estimate) -> f64 {
 #[test]
 fn dropout_coasts_with_growing_covariance_then_reconverges() {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let params = Params::default();
+    // Isotropic linear noise and one angular noise (the simulated truth's are isotropic).
+    let params = Params {
+        lateral_accel_noise_mps2_per_sqrt_hz: Params::default().linear_accel_noise_mps2_per_sqrt_hz,
+        initial_angular_accel_noise_radps2_per_sqrt_hz: Params::default()
+            .angular_accel_noise_radps2_per_sqrt_hz,
+        ..Params::default()
+    };
     let mut f = PoseFilter::new(&params).unwrap();
     let noise = Noise::matcher();
     let mut x = truth0();
@@ -92,6 +98,9 @@ fn outliers_are_rejected_and_counted() {
     // The filter's process noise is that of the simulated truth.
     let mut f = PoseFilter::new(&Params {
         linear_accel_noise_mps2_per_sqrt_hz: LIN_ASD,
+        // Isotropic, one angular noise throughout: the noise of the simulated truth.
+        lateral_accel_noise_mps2_per_sqrt_hz: LIN_ASD,
+        initial_angular_accel_noise_radps2_per_sqrt_hz: 1.0e-4,
         ..Params::default()
     })
     .unwrap();

@@ -87,6 +87,9 @@ fn run(seed: u64, compensate: bool) -> RunStats {
     // not the target's, is what the unstabilised filter must mistake for target motion.
     let params = Params {
         linear_accel_noise_mps2_per_sqrt_hz: 0.002,
+        // Isotropic, one angular noise throughout: the noise of the simulated truth.
+        lateral_accel_noise_mps2_per_sqrt_hz: 0.002,
+        initial_angular_accel_noise_radps2_per_sqrt_hz: 1.0e-4,
         ..Params::default()
     };
     let mut f = PoseFilter::new(&params).unwrap();
@@ -271,8 +274,12 @@ fn round_trip_of_the_frame_change_is_exact_for_a_fixed_target() {
 /// fraction after 10 s excluding the outliers, outliers accepted, mean 12-dof NEES after 10 s).
 fn overconfident_run(seed: u64, true_factor: f64, adaptive: bool) -> (f64, f64, u64, f64) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    // The truth below is driven by isotropic linear noise and the nominal angular noise: so is the filter.
     let params = Params {
         adaptive_measurement_noise: adaptive,
+        lateral_accel_noise_mps2_per_sqrt_hz: Params::default().linear_accel_noise_mps2_per_sqrt_hz,
+        initial_angular_accel_noise_radps2_per_sqrt_hz: Params::default()
+            .angular_accel_noise_radps2_per_sqrt_hz,
         ..Params::default()
     };
     let mut f = PoseFilter::new(&params).unwrap();
@@ -378,6 +385,9 @@ fn unconfirmed_track_restarts_when_the_noise_scale_is_learnt() {
     let params = Params {
         reacquire_after_gated: 0,
         linear_accel_noise_mps2_per_sqrt_hz: 0.002,
+        // Isotropic, one angular noise throughout: the noise of the simulated truth.
+        lateral_accel_noise_mps2_per_sqrt_hz: 0.002,
+        initial_angular_accel_noise_radps2_per_sqrt_hz: 1.0e-4,
         ..Params::default()
     };
     let mut f = PoseFilter::new(&params).unwrap();
