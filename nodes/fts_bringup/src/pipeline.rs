@@ -3,7 +3,8 @@
 //!
 //! Per frame: `scanner_driver` simulates the frame and converts it to its messages; segmentation
 //! reads those messages and builds the feature map; model matching identifies and measures the
-//! pose (tracking mode seeded by the filter's prediction once the filter is tracking); the pose
+//! pose (tracking mode seeded by the filter's prediction whenever the filter has a valid estimate
+//! with a measured attitude — what the model_matching node gets from `target/odometry`); the pose
 //! filter takes the measurement; the filtered state at the frame stamp is compared with the
 //! simulator's truth. Stage latencies are wall-clock times of each call.
 
@@ -338,7 +339,7 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
         let t_map = Instant::now();
         let prediction = tracked.as_ref().and_then(|id| {
             let e = filter.estimate_in_reference(frame.stamp_s, motion.as_ref())?;
-            (e.status == pose_kalman::Status::Tracking && e.attitude_valid).then(|| Prediction {
+            (e.is_valid() && e.attitude_valid).then(|| Prediction {
                 model_id: id.clone(),
                 scanner_from_target: nalgebra::Isometry3::from_parts(
                     e.state.position_m.into(),

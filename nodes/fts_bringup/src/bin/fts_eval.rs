@@ -162,6 +162,11 @@ fn main() -> ExitCode {
                     wall
                 );
                 println!("{}", r.report.table1().render());
+                println!(
+                    "left out: {} estimates before convergence; attitude rate of {} more before the filter's rate 1σ reached Table 1 accuracy",
+                    r.report.unconverged(),
+                    r.report.rate_unconverged()
+                );
                 for l in r.latency_lines() {
                     println!("{l}");
                 }

@@ -211,6 +211,11 @@ fn main() -> ExitCode {
             monitor.report.estimates.len(),
             monitor.report.table1().render()
         );
+        println!(
+            "left out: {} estimates before convergence; attitude rate of {} more before the filter's rate 1σ reached Table 1 accuracy",
+            monitor.report.unconverged(),
+            monitor.report.rate_unconverged()
+        );
         for n in &monitor.report.notes {
             println!("{n}");
         }
