@@ -9,8 +9,12 @@
 //! matches but the range frame holds a compact target blob (a distant, unresolved target), the coarse
 //! centroid ([`model_matching::coarse`]) is published instead: the match with `matched = false`,
 //! `mode = "centroid"` and the reason, and the pose with orientation identity and rotation variance 1e6 rad²
-//! ("attitude not measured").
+//! ("attitude not measured"). An empty feature map (segmentation's answer for a frame it rejected) is a
+//! no-match that goes straight to the coarse centroid; `scanner/range_sigma` (SENSOR) gives the centroid's
+//! per-pixel range noise, as in the in-process pipeline. Odometry whose attitude is unmeasured (rotation
+//! variance >= 1e3) seeds no tracking.
 
+use fts_msgs::builtin_interfaces::Time;
 use fts_msgs::geometry_msgs::PoseWithCovarianceStamped;
 use fts_msgs::msg::{FeatureMap, ModelMatch, ScanInfo};
 use fts_msgs::nav_msgs::Odometry;
@@ -18,11 +22,12 @@ use fts_msgs::sensor_msgs::Image;
 use fts_node::{NodeParams, Qos};
 use model_matching::coarse::{coarse_centroid, coarse_match_msg, coarse_pose};
 use model_matching::convert::{
-    RangeBuffer, model_match_msg, pose_msg, prediction_from_odometry, scene_from_feature_map,
-    seconds,
+    RANGE_BUFFER_DEPTH, RangeBuffer, model_match_msg, pose_msg, prediction_from_odometry,
+    scene_from_feature_map, seconds,
 };
 use model_matching::{MatchParams, Matcher, Mode, prepare_library};
 use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
 use std::process::ExitCode;
 
 /// The node's parameters: exactly [`MatchParams`] (the same struct `ros2 param` shows).
@@ -36,6 +41,40 @@ impl NodeParams for Params {
             .validate()
             .map_err(|e| format!("{} = {}: must be {}", e.name, e.value, e.allowed))
     }
+}
+
+/// A no-match outcome with its reason.
+fn no_match(reason: String) -> model_matching::MatchOutcome {
+    model_matching::MatchOutcome {
+        matched: false,
+        reason,
+        mode: Mode::Acquisition,
+        best: None,
+        runner_up: None,
+        candidates: Vec::new(),
+    }
+}
+
+/// The `scanner/range_sigma` pixels of the frame with this stamp (for the coarse centroid's covariance, as
+/// the in-process pipeline uses them), dropping older ones; `None` when it did not arrive or does not fit.
+fn take_sigma(
+    sigmas: &mut VecDeque<Image>,
+    stamp: &Time,
+    frame: Option<&model_matching::scene::RangeFrame>,
+) -> Option<Vec<f32>> {
+    let t = seconds(stamp);
+    let i = sigmas.iter().position(|m| m.header.stamp == *stamp);
+    let image = i.and_then(|i| sigmas.remove(i));
+    sigmas.retain(|m| seconds(&m.header.stamp) > t);
+    let (image, frame) = (image?, frame?);
+    fts_msgs::image::pixels_of_size(&image, frame.width as u32, frame.height as u32).ok()
+}
+
+/// False for the odometry of a track whose attitude has not been measured yet (rotation variance 1e6,
+/// centroid measurements only): its orientation is no prediction to seed tracking with.
+fn attitude_measured(o: &Odometry) -> bool {
+    let c = &o.pose.covariance;
+    [21, 28, 35].iter().all(|&i| c[i].is_finite() && c[i] < 1e3)
 }
 
 fn main() -> ExitCode {
@@ -57,43 +96,29 @@ fn main() -> ExitCode {
         let pose_pub = node.publisher::<PoseWithCovarianceStamped>("matching/pose", Qos::State)?;
         let features = node.subscription::<FeatureMap>("segmentation/features", Qos::State)?;
         let range = node.subscription::<Image>("scanner/range", Qos::Sensor)?;
+        let range_sigma = node.subscription::<Image>("scanner/range_sigma", Qos::Sensor)?;
         let scan_info = node.subscription::<ScanInfo>("scanner/scan_info", Qos::Sensor)?;
         let odometry = node.subscription::<Odometry>("target/odometry", Qos::State)?;
         let diagnostics = node.diagnostics();
         let mut buffer = RangeBuffer::default();
+        let mut sigmas: VecDeque<Image> = VecDeque::new();
         let mut last_odometry: Option<Odometry> = None;
         let mut tracked_model: Option<String> = None;
         loop {
             tokio::select! {
                 m = range.recv() => buffer.push_image(m),
+                m = range_sigma.recv() => {
+                    sigmas.push_back(m);
+                    while sigmas.len() > RANGE_BUFFER_DEPTH {
+                        sigmas.pop_front();
+                    }
+                }
                 m = scan_info.recv() => buffer.push_info(m),
                 m = odometry.recv() => last_odometry = Some(m),
                 map = features.recv() => {
                     let t0 = std::time::Instant::now();
                     diagnostics.tick("feature_maps");
                     let header = map.header.clone();
-                    let (scene, report) = match scene_from_feature_map(&map) {
-                        Ok(x) => x,
-                        Err(e) => {
-                            diagnostics.warn("rejected.feature_map", e.to_string());
-                            let outcome = model_matching::MatchOutcome {
-                                matched: false,
-                                reason: format!("malformed feature map: {e}"),
-                                mode: Mode::Acquisition,
-                                best: None,
-                                runner_up: None,
-                                candidates: Vec::new(),
-                            };
-                            match_pub.publish(model_match_msg(&outcome, header, t0.elapsed().as_secs_f64()))?;
-                            continue;
-                        }
-                    };
-                    if !report.skipped_surfaces.is_empty() {
-                        diagnostics.add("rejected.surfaces", report.skipped_surfaces.len() as u64);
-                        diagnostics.warn("rejected.surfaces.last", format!("{:?}", report.skipped_surfaces));
-                    }
-                    diagnostics.add("rejected.edges", report.skipped_edges as u64);
-                    diagnostics.add("rejected.vertices", report.skipped_vertices as u64);
                     let frame = match buffer.take(&header.stamp) {
                         Some(Ok(f)) => Some(f),
                         Some(Err(e)) => {
@@ -105,14 +130,36 @@ fn main() -> ExitCode {
                             None
                         }
                     };
-                    let stamp_s = seconds(&header.stamp);
-                    let prediction = match (&last_odometry, &tracked_model) {
-                        (Some(o), Some(id)) => prediction_from_odometry(
-                            o, &header.frame_id, id, stamp_s, params.tracking_max_prediction_age_s,
-                        ),
-                        _ => None,
+                    let sigma = take_sigma(&mut sigmas, &header.stamp, frame.as_ref());
+                    // An empty map is segmentation's answer for a frame it rejected (e.g. a distant,
+                    // unresolved target): no match, and the coarse centroid below runs on the range frame.
+                    let outcome = if map.surfaces.is_empty() && map.valid_pixels == 0 {
+                        diagnostics.count("feature_maps.empty");
+                        no_match("segmentation rejected the frame (empty feature map)".into())
+                    } else {
+                        match scene_from_feature_map(&map) {
+                            Ok((scene, report)) => {
+                                if !report.skipped_surfaces.is_empty() {
+                                    diagnostics.add("rejected.surfaces", report.skipped_surfaces.len() as u64);
+                                    diagnostics.warn("rejected.surfaces.last", format!("{:?}", report.skipped_surfaces));
+                                }
+                                diagnostics.add("rejected.edges", report.skipped_edges as u64);
+                                diagnostics.add("rejected.vertices", report.skipped_vertices as u64);
+                                let stamp_s = seconds(&header.stamp);
+                                let prediction = match (&last_odometry, &tracked_model) {
+                                    (Some(o), Some(id)) if attitude_measured(o) => prediction_from_odometry(
+                                        o, &header.frame_id, id, stamp_s, params.tracking_max_prediction_age_s,
+                                    ),
+                                    _ => None,
+                                };
+                                matcher.match_frame(&scene, frame.as_ref(), prediction.as_ref())
+                            }
+                            Err(e) => {
+                                diagnostics.warn("rejected.feature_map", e.to_string());
+                                no_match(format!("malformed feature map: {e}"))
+                            }
+                        }
                     };
-                    let outcome = matcher.match_frame(&scene, frame.as_ref(), prediction.as_ref());
                     let dt = t0.elapsed().as_secs_f64();
                     diagnostics.set("processing_time_s", format!("{dt:.4}"));
                     diagnostics.count(&format!("mode.{}", outcome.mode.as_str()));
@@ -131,7 +178,7 @@ fn main() -> ExitCode {
                     // No model match: a coarse centroid (position only) of a compact blob in the range
                     // frame, published in place of the no-match (docs/architecture.md, coarse contract).
                     let coarse = match (&frame, outcome.matched) {
-                        (Some(f), false) => match coarse_centroid(f, None, &params.coarse) {
+                        (Some(f), false) => match coarse_centroid(f, sigma.as_deref(), &params.coarse) {
                             Ok(c) => Some(c),
                             Err(e) => {
                                 diagnostics.set("coarse.last_reason", e.to_string());

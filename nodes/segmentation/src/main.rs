@@ -3,10 +3,16 @@
 //! library and publishes `segmentation/states` (mono8), `segmentation/labels` (16UC1) and
 //! `segmentation/features` (fts_msgs/FeatureMap, reliable). Malformed or all-invalid frames are
 //! rejected with a counted diagnostic; nothing panics on input.
+//!
+//! A rejected frame still gets a feature map: an empty one (no surfaces, edges or vertices,
+//! `valid_pixels` 0) with the frame's header and size, the reason in `/diagnostics`. Downstream,
+//! model_matching then knows the frame is done and runs its coarse centroid on the raw range image
+//! (a distant, unresolved target), as the in-process pipeline does; the topic and type are unchanged.
 
 use anyhow::Context as _;
 use fts_msgs::msg::{FeatureMap, ScanInfo};
 use fts_msgs::sensor_msgs::Image;
+use fts_msgs::std_msgs::Header;
 use fts_node::{NodeParams, Qos};
 use segmentation::assembler::{FrameAssembler, TopicMessage};
 use segmentation::{RangeFrame, SegmentationError, SegmentationParams, segment_validated};
@@ -36,6 +42,21 @@ fn rejection_key(e: &SegmentationError) -> &'static str {
         }
         SegmentationError::AllInvalid => "rejected.all_invalid",
         SegmentationError::Parameter { .. } => "rejected.parameters",
+    }
+}
+
+/// The feature map of a rejected frame: no features, the frame's header and size.
+fn empty_feature_map(header: Header, info: &ScanInfo) -> FeatureMap {
+    FeatureMap {
+        header,
+        image_width: info.width,
+        image_height: info.height,
+        surfaces: Vec::new(),
+        edges: Vec::new(),
+        vertices: Vec::new(),
+        noise_regions: 0,
+        noise_pixels: 0,
+        valid_pixels: 0,
     }
 }
 
@@ -95,6 +116,10 @@ fn main() -> ExitCode {
                         range.header.stamp.sec,
                         range.header.stamp.nanosec
                     );
+                    features_pub
+                        .publish(empty_feature_map(range.header.clone(), &info))
+                        .context("publishing the empty feature map of a rejected frame")?;
+                    diagnostics.tick("frames.rejected");
                     continue;
                 }
             };
