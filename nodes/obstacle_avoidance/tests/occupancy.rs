@@ -6,7 +6,7 @@ mod common;
 
 use std::collections::HashSet;
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use obstacle_avoidance::{CellState, OccupancyConfig, OccupancyMap, Params, SelfFilter};
 use proptest::prelude::*;
 
@@ -308,6 +308,40 @@ fn invalid_scans_are_rejected() {
     assert_eq!(m.brick_count(), 0);
 }
 
+/// The law both clearing approximations obey: hits are identical, and every cell within 3.6 m of
+/// the scanner (per axis) that `approx` marks free `exact` marks free too. Returns how many of
+/// `exact`'s free cells there `approx` left uncleared.
+fn free_cells_missed_by_subset(
+    exact: &OccupancyMap,
+    approx: &OccupancyMap,
+    scanner: &Isometry3<f64>,
+    name: &str,
+) -> u64 {
+    assert_eq!(approx.occupied_voxels(), exact.occupied_voxels(), "{name}");
+    let o = Point3::from(scanner.translation.vector.cast::<f32>());
+    let lo = exact.voxel_of(&(o - Vector3::repeat(3.6)));
+    let hi = exact.voxel_of(&(o + Vector3::repeat(3.6)));
+    let mut missed = 0u64;
+    for x in lo[0]..=hi[0] {
+        for y in lo[1]..=hi[1] {
+            for z in lo[2]..=hi[2] {
+                let v = [x, y, z];
+                let (e, a) = (exact.state(v), approx.state(v));
+                if a == CellState::Free {
+                    assert_eq!(
+                        e,
+                        CellState::Free,
+                        "{name}: cell {v:?} cleared only by the approximation"
+                    );
+                } else if e == CellState::Free {
+                    missed += 1;
+                }
+            }
+        }
+    }
+    missed
+}
+
 /// `discretize` (one clearing ray per end voxel, OctoMap's option) only drops rays: every cell it
 /// clears the exact insertion clears too, hits are identical, and the cells it leaves uncleared
 /// (those only a merged ray crossed: at the lateral edge of a bundle of returns, e.g. along a
@@ -338,29 +372,7 @@ fn discretize_is_a_bounded_subset_of_exact_clearing() {
     assert_eq!(se.rays_merged, 0);
     assert!(sa.rays_merged > 5_000, "{sa:?}");
     assert!(sa.cells_walked * 5 < se.cells_walked, "{sa:?} vs {se:?}");
-    assert_eq!(approx.occupied_voxels(), exact.occupied_voxels());
-    // Every cell within 3.6 m of the scanner (per axis): approx free => exact free.
-    let o = Point3::from(opt.translation.vector.cast::<f32>());
-    let lo = exact.voxel_of(&(o - Vector3::repeat(3.6)));
-    let hi = exact.voxel_of(&(o + Vector3::repeat(3.6)));
-    let mut missed = 0u64;
-    for x in lo[0]..=hi[0] {
-        for y in lo[1]..=hi[1] {
-            for z in lo[2]..=hi[2] {
-                let v = [x, y, z];
-                let (e, a) = (exact.state(v), approx.state(v));
-                if a == CellState::Free {
-                    assert_eq!(
-                        e,
-                        CellState::Free,
-                        "cell {v:?} cleared only by the approximation"
-                    );
-                } else if e == CellState::Free {
-                    missed += 1;
-                }
-            }
-        }
-    }
+    let missed = free_cells_missed_by_subset(&exact, &approx, &opt, "discretize");
     assert_eq!(sa.free_updates + missed, se.free_updates);
     assert!(
         missed * 50 < se.free_updates,
@@ -439,29 +451,7 @@ fn bracketed_start_is_a_bounded_subset_of_exact_clearing() {
                 sa.cells_walked * 10 < se.cells_walked * 8,
                 "{name}: {sa:?} vs {se:?}"
             );
-            assert_eq!(approx.occupied_voxels(), exact.occupied_voxels(), "{name}");
-            // Every cell within 3.6 m of the scanner (per axis): approx free => exact free.
-            let o = Point3::from(opt.translation.vector.cast::<f32>());
-            let lo = exact.voxel_of(&(o - Vector3::repeat(3.6)));
-            let hi = exact.voxel_of(&(o + Vector3::repeat(3.6)));
-            let mut missed = 0u64;
-            for x in lo[0]..=hi[0] {
-                for y in lo[1]..=hi[1] {
-                    for z in lo[2]..=hi[2] {
-                        let v = [x, y, z];
-                        let (e, a) = (exact.state(v), approx.state(v));
-                        if a == CellState::Free {
-                            assert_eq!(
-                                e,
-                                CellState::Free,
-                                "{name}: cell {v:?} cleared only by the approximation"
-                            );
-                        } else if e == CellState::Free {
-                            missed += 1;
-                        }
-                    }
-                }
-            }
+            let missed = free_cells_missed_by_subset(&exact, &approx, &opt, name);
             assert_eq!(sa.free_updates + missed, se.free_updates, "{name}");
             println!(
                 "{name} at {voxels} voxels: missed {missed} of {} free cells ({:.3} %), \

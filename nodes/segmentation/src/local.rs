@@ -341,6 +341,26 @@ fn reset<T: Clone>(v: &mut Vec<T>, n: usize, x: T) {
     v.resize(n, x);
 }
 
+/// The moments one point adds to a window (in the order [`MomentPlane::fit`] reads them): count,
+/// the point `x` (relative to the window origin, m), its second moments (m²) and its range
+/// variance `sigma_m`² (m²).
+#[inline(always)]
+fn point_moments(x: &Vector3<f64>, sigma_m: f64) -> [f64; 11] {
+    [
+        1.0,
+        x.x,
+        x.y,
+        x.z,
+        x.x * x.x,
+        x.x * x.y,
+        x.x * x.z,
+        x.y * x.y,
+        x.y * x.z,
+        x.z * x.z,
+        sigma_m * sigma_m,
+    ]
+}
+
 /// What the per-pixel window fits need.
 struct PixelFits<'a> {
     w: usize,
@@ -359,22 +379,13 @@ impl PixelFits<'_> {
     /// The channels of one valid pixel about `o`.
     #[inline(always)]
     fn channels(&self, q: usize, o: &Vector3<f64>) -> Channels {
-        let x = self.cloud.points[q] - o;
-        let s = self.cloud.sigma[q];
-        [
-            1.0,
-            x.x,
-            x.y,
-            x.z,
-            x.x * x.x,
-            x.x * x.y,
-            x.x * x.z,
-            x.y * x.y,
-            x.y * x.z,
-            x.z * x.z,
-            s * s,
-            self.jump_any[q] as f64,
-        ]
+        let mut c = [0.0; 12];
+        c[..11].copy_from_slice(&point_moments(
+            &(self.cloud.points[q] - o),
+            self.cloud.sigma[q],
+        ));
+        c[11] = self.jump_any[q] as f64;
+        c
     }
 
     /// Adds the channels (about `o`) of the valid pixels of image row `r` to `acc[column]`.
@@ -1013,20 +1024,7 @@ impl SecondScale {
                         jump = true;
                         break 'rows;
                     }
-                    let x = pts[k] - origin;
-                    let v = [
-                        1.0,
-                        x.x,
-                        x.y,
-                        x.z,
-                        x.x * x.x,
-                        x.x * x.y,
-                        x.x * x.z,
-                        x.y * x.y,
-                        x.y * x.z,
-                        x.z * x.z,
-                        sg[k] * sg[k],
-                    ];
+                    let v = point_moments(&(pts[k] - origin), sg[k]);
                     for c in 0..11 {
                         m[c] += v[c];
                     }
