@@ -120,7 +120,7 @@ fn main() -> ExitCode {
             tokio::select! {
                 _ = &mut end => break,
                 _ = shutdown.changed() => break,
-                m = odom.recv() => monitor.on_estimate(&m),
+                m = odom.recv() => { monitor.on_estimate(&m); }
                 m = docking.recv() => {
                     if m.valid && m.time_since_measurement_s.is_finite() {
                         let meas_s = m.header.stamp.as_secs_f64() - m.time_since_measurement_s;
@@ -132,7 +132,7 @@ fn main() -> ExitCode {
                             }
                         }
                     }
-                    monitor.on_docking_state(&m)
+                    monitor.on_docking_state(&m);
                 }
                 m = features.recv() => {
                     let l = wall_now() - (m.header.stamp.as_secs_f64() + half_scan_s);
