@@ -177,6 +177,24 @@ struct Work {
     facet: bool,
 }
 
+/// The points, rays and range sigmas of a pixel set, gathered for a fit.
+struct Gathered {
+    points: Vec<Vector3<f64>>,
+    rays: Vec<Vector3<f64>>,
+    sigmas: Vec<f64>,
+}
+
+impl Gathered {
+    fn data(&self, floor_m: f64) -> FitData<'_> {
+        FitData {
+            points: &self.points,
+            rays: &self.rays,
+            sigmas: &self.sigmas,
+            floor_m,
+        }
+    }
+}
+
 impl Ctx<'_> {
     /// The lowest-order accepted curved model of `pixels` (cylinder, else sphere), or `None`.
     ///
@@ -191,30 +209,23 @@ impl Ctx<'_> {
         }
         let p = self.params;
         let f = p.model_accept_factor;
-        // Points, rays, sigmas and local normals of a pixel set.
-        let gather = |pix: &[u32]| {
-            let pts: Vec<Vector3<f64>> =
-                pix.iter().map(|&q| self.cloud.points[q as usize]).collect();
-            let rays: Vec<Vector3<f64>> =
-                pix.iter().map(|&q| self.cloud.rays[q as usize]).collect();
-            let sig: Vec<f64> = pix.iter().map(|&q| self.cloud.sigma[q as usize]).collect();
+        // Points, rays and sigmas of a pixel set.
+        let gather = |pix: &[u32]| Gathered {
+            points: pix.iter().map(|&q| self.cloud.points[q as usize]).collect(),
+            rays: pix.iter().map(|&q| self.cloud.rays[q as usize]).collect(),
+            sigmas: pix.iter().map(|&q| self.cloud.sigma[q as usize]).collect(),
+        };
+        let decide = |pix: &[u32]| -> Option<SurfaceFit> {
+            let g = gather(pix);
+            let data = g.data(p.residual_floor_m);
+            // The cylinder's axis estimate also needs the local normals.
             let normals: Vec<Vector3<f64>> = pix
                 .iter()
                 .map(|&q| self.local.normals[q as usize])
                 .collect();
-            (pts, rays, sig, normals)
-        };
-        let decide = |pix: &[u32]| -> Option<SurfaceFit> {
-            let g = gather(pix);
-            let data = FitData {
-                points: &g.0,
-                rays: &g.1,
-                sigmas: &g.2,
-                floor_m: p.residual_floor_m,
-            };
             let iters = p.max_fit_iterations.min(DECISION_ITERATIONS);
             if p.fit_cylinders
-                && let Some(c) = fit_cylinder(&data, &g.3, p.max_curved_radius_m, iters)
+                && let Some(c) = fit_cylinder(&data, &normals, p.max_curved_radius_m, iters)
                 && c.accepted(f)
             {
                 return Some(c);
@@ -229,12 +240,7 @@ impl Ctx<'_> {
         };
         let refine = |pix: &[u32], from: &SurfaceModel| -> Option<SurfaceFit> {
             let g = gather(pix);
-            let data = FitData {
-                points: &g.0,
-                rays: &g.1,
-                sigmas: &g.2,
-                floor_m: p.residual_floor_m,
-            };
+            let data = g.data(p.residual_floor_m);
             let fit = match *from {
                 SurfaceModel::Cylinder {
                     axis,
