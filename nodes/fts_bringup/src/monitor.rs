@@ -60,6 +60,9 @@ pub struct Monitor {
     docking: VecDeque<DockingState>,
     /// Truth samples waiting for the filter output that has taken their frame.
     pending_truth: VecDeque<(f64, RelativeState)>,
+    /// Truth samples never scored: no filter output took their frame within
+    /// [`MAX_PAIRING_DELAY_S`] (e.g. the measurement was rejected), or the waiting queue overflowed.
+    pub unpaired_truth: usize,
     /// The run so far.
     pub report: RunReport,
     last_clearance: Option<ClearanceRecord>,
@@ -112,6 +115,7 @@ impl Monitor {
         self.pending_truth.push_back((t, ts));
         while self.pending_truth.len() > 100 {
             self.pending_truth.pop_front();
+            self.unpaired_truth += 1;
         }
         if self.pair_pending() > 0 {
             self.report.estimates.last()
@@ -153,6 +157,8 @@ impl Monitor {
                     let newest = self.estimates.back().map_or(f64::NEG_INFINITY, |e| e.0);
                     if newest - t <= MAX_PAIRING_DELAY_S {
                         keep.push_back((t, ts));
+                    } else {
+                        self.unpaired_truth += 1;
                     }
                 }
             }
@@ -303,6 +309,7 @@ mod tests {
         m.on_estimate(&odom(11.0, 0.0, 0.0));
         assert!(m.report.estimates.is_empty());
         assert!(m.pending_truth.is_empty());
+        assert_eq!(m.unpaired_truth, 1);
     }
 
     /// Law: for a braking approach (the docking demo's glideslope, range 3.55 + 96.45 e^(-t/30) m) and

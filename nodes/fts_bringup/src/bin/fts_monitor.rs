@@ -216,6 +216,13 @@ fn main() -> ExitCode {
             monitor.report.unconverged(),
             monitor.report.rate_unconverged()
         );
+        if monitor.unpaired_truth > 0 {
+            println!(
+                "not scored: {} truth samples whose frame no filter output took within {} s",
+                monitor.unpaired_truth,
+                fts_bringup::monitor::MAX_PAIRING_DELAY_S
+            );
+        }
         for n in &monitor.report.notes {
             println!("{n}");
         }
