@@ -56,18 +56,23 @@ fn no_match(reason: String) -> model_matching::MatchOutcome {
 }
 
 /// The `scanner/range_sigma` pixels of the frame with this stamp (for the coarse centroid's covariance, as
-/// the in-process pipeline uses them), dropping older ones; `None` when it did not arrive or does not fit.
+/// the in-process pipeline uses them), dropping older ones; `Ok(None)` when it did not arrive (or there is
+/// no range frame), an error naming the problem when its encoding or size does not fit the range frame.
 fn take_sigma(
     sigmas: &mut VecDeque<Image>,
     stamp: &Time,
     frame: Option<&model_matching::scene::RangeFrame>,
-) -> Option<Vec<f32>> {
+) -> Result<Option<Vec<f32>>, String> {
     let t = seconds(stamp);
     let i = sigmas.iter().position(|m| m.header.stamp == *stamp);
     let image = i.and_then(|i| sigmas.remove(i));
     sigmas.retain(|m| seconds(&m.header.stamp) > t);
-    let (image, frame) = (image?, frame?);
-    fts_msgs::image::pixels_of_size(&image, frame.width as u32, frame.height as u32).ok()
+    let (Some(image), Some(frame)) = (image, frame) else {
+        return Ok(None);
+    };
+    fts_msgs::image::pixels_of_size(&image, frame.width as u32, frame.height as u32)
+        .map(Some)
+        .map_err(|e| format!("scanner/range_sigma: {e}"))
 }
 
 /// False for the odometry of a track whose attitude has not been measured yet (rotation variance 1e6,
@@ -130,7 +135,10 @@ fn main() -> ExitCode {
                             None
                         }
                     };
-                    let sigma = take_sigma(&mut sigmas, &header.stamp, frame.as_ref());
+                    let sigma = take_sigma(&mut sigmas, &header.stamp, frame.as_ref()).unwrap_or_else(|e| {
+                        diagnostics.warn("rejected.range_sigma", e);
+                        None
+                    });
                     // An empty map is segmentation's answer for a frame it rejected (e.g. a distant,
                     // unresolved target): no match, and the coarse centroid below runs on the range frame.
                     let outcome = if map.surfaces.is_empty() && map.valid_pixels == 0 {
