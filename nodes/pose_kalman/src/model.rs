@@ -24,7 +24,8 @@
 //! `angular_accel_noise^2` [rad^2/s^3] (on `w`, body axes, isotropic). At the origin (no line of sight)
 //! the linear noise is isotropic at `linear_accel_noise^2`. Until a track has converged the linear noise
 //! is isotropic and the angular noise is `initial_angular_accel_noise^2`: the first frames of a track
-//! (the matcher's acquisition frames can be biased well beyond their covariance) are forgotten quickly. The discrete covariance is `Q = ∫ F(τ) G Qc Gᵀ F(τ)ᵀ dτ`, integrated by composite Simpson
+//! (the matcher's acquisition frames can be biased well beyond their covariance) are forgotten quickly.
+//! The discrete covariance is `Q = ∫ F(τ) G Qc Gᵀ F(τ)ᵀ dτ`, integrated by composite Simpson
 //! quadrature over the exact transition (exact for constant velocity, where the integrand is quadratic).
 
 use nalgebra::{Matrix3, Matrix6, SMatrix, UnitQuaternion, Vector3, Vector6};
