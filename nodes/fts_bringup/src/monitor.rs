@@ -6,16 +6,30 @@
 //! filtered state at the frame stamp): the truth waits for the first filter output
 //! (`/fts/target/odometry`) whose docking state of the same stamp (`/fts/target/docking_state`) reports
 //! a last measurement at or after the truth stamp (`stamp - time_since_measurement_s`), and that
-//! estimate is carried back to the truth stamp with its own velocity and body rate (the filter's
-//! constant-velocity prediction, so the comparison is at one instant). The 50 Hz outputs stamped near
-//! the truth stamp but published before the frame reached the filter are predictions from the previous
-//! frame: paired with them, a braking approach's range rate lagged by one frame of deceleration.
+//! estimate is carried back to the truth stamp. The 50 Hz outputs stamped near the truth stamp but
+//! published before the frame reached the filter are predictions from the previous frame: paired with
+//! them, a braking approach's range rate lagged by one frame of deceleration.
+//!
+//! Carry-back: the filter's own constant-velocity prediction, run backwards. With the platform's TF
+//! (`/tf` `odom → base_link`, `/tf_static` down to `scanner_optical_frame`; the frames pose_kalman
+//! stabilises with, [`pose_kalman::Params::platform_frame`]) the output is taken into `odom` with the
+//! platform's motion at its stamp, moved at constant velocity and constant inertial body rate in
+//! `odom`, and expressed in the scanner frame again with the platform's motion at the truth stamp —
+//! the inverse of what the stabilised filter did between the two stamps, so the scanner frame's
+//! rotation (the platform rolls, pitches and yaws) enters exactly as in-process
+//! (`filter.estimate_in_reference` at the frame stamp). A straight line in the rotating scanner frame
+//! kept the platform's angular velocity of the output stamp: the docking demo's platform accelerates
+//! by up to ~1e-3 rad/s², 70 ms of it ~0.004 deg/s of bearing rate. Without any platform TF (the
+//! filter then runs unstabilised, in the scanner frame) the carry-back is the straight line in the
+//! scanner frame, as that filter's prediction is.
 
 use crate::report::{ClearanceRecord, EstimateRecord, RunReport};
 use crate::table1::{RelativeState, errors};
 use fts_msgs::msg::{DockingState, ObstacleReport};
 use fts_msgs::nav_msgs::Odometry;
+use fts_msgs::tf2_msgs::TFMessage;
 use nalgebra::{UnitQuaternion, Vector3};
+use pose_kalman::{AttitudeUnavailable, PlatformMotion, PlatformTransforms};
 use std::collections::VecDeque;
 
 /// Relative state from an odometry message (pose in the header frame, twist in the child frame,
@@ -31,11 +45,68 @@ pub fn state_from_odometry(o: &Odometry) -> Option<RelativeState> {
     })
 }
 
+/// A straight line in the scanner frame over `dt` [s] (constant velocity and relative body rate there):
+/// the unstabilised filter's prediction.
 fn propagate(s: &RelativeState, dt: f64) -> RelativeState {
     RelativeState {
         position_m: s.position_m + s.velocity_mps * dt,
         attitude: s.attitude * UnitQuaternion::from_scaled_axis(s.body_rate_radps * dt),
         ..*s
+    }
+}
+
+/// The target's state in the platform-stabilised frame `odom` (axes and origin of odom).
+#[derive(Clone, Copy, Debug)]
+struct OdomState {
+    /// Target origin in odom [m].
+    position_m: Vector3<f64>,
+    /// Its velocity relative to odom, odom axes [m/s].
+    velocity_mps: Vector3<f64>,
+    /// `odom_from_target`.
+    attitude: UnitQuaternion<f64>,
+    /// Target angular velocity relative to odom, target body axes [rad/s].
+    inertial_rate_radps: Vector3<f64>,
+}
+
+/// A scanner-frame state in odom, given the platform's motion `m` at its time: the inverse of
+/// [`from_odom`] (and of `pose_kalman::Estimate::to_reference`): `p_o = t + R p`,
+/// `v_o = R (v + (Rᵀω) × p) + u`, `q_o = R q`, inertial body rate `w + q⁻¹ Rᵀ ω`.
+fn to_odom(s: &RelativeState, m: &PlatformMotion) -> OdomState {
+    let t = &m.odom_from_reference;
+    let w_ref = t.rotation.inverse() * m.angular_velocity_radps;
+    OdomState {
+        position_m: t.translation.vector + t.rotation * s.position_m,
+        velocity_mps: t.rotation * (s.velocity_mps + w_ref.cross(&s.position_m))
+            + m.linear_velocity_mps,
+        attitude: t.rotation * s.attitude,
+        inertial_rate_radps: s.body_rate_radps + s.attitude.inverse() * w_ref,
+    }
+}
+
+/// An odom state in the scanner frame, given the platform's motion `m` at its time (as
+/// `pose_kalman::Estimate::to_reference`): `p = Rᵀ (p_o - t)`, `v = Rᵀ (v_o - u) - (Rᵀω) × p`,
+/// `q = Rᵀ q_o`, relative body rate `w_i - q⁻¹ Rᵀ ω`.
+fn from_odom(o: &OdomState, m: &PlatformMotion) -> RelativeState {
+    let t = &m.odom_from_reference;
+    let rt = t.rotation.inverse();
+    let w_ref = rt * m.angular_velocity_radps;
+    let p = rt * (o.position_m - t.translation.vector);
+    let q = rt * o.attitude;
+    RelativeState {
+        position_m: p,
+        velocity_mps: rt * (o.velocity_mps - m.linear_velocity_mps) - w_ref.cross(&p),
+        attitude: q,
+        body_rate_radps: o.inertial_rate_radps - q.inverse() * w_ref,
+    }
+}
+
+/// Constant velocity and constant body rate in odom over `dt` [s]: the stabilised filter's
+/// (constant-velocity model) prediction.
+fn propagate_odom(o: &OdomState, dt: f64) -> OdomState {
+    OdomState {
+        position_m: o.position_m + o.velocity_mps * dt,
+        attitude: o.attitude * UnitQuaternion::from_scaled_axis(o.inertial_rate_radps * dt),
+        ..*o
     }
 }
 
@@ -52,7 +123,6 @@ pub fn table_values(s: &RelativeState) -> [f64; 9] {
 pub const MAX_PAIRING_DELAY_S: f64 = 0.5;
 
 /// Accumulates a demo run.
-#[derive(Default)]
 pub struct Monitor {
     start_s: Option<f64>,
     estimates: VecDeque<(f64, RelativeState, [f64; 36])>,
@@ -63,21 +133,103 @@ pub struct Monitor {
     /// Truth samples never scored: no filter output took their frame within
     /// [`MAX_PAIRING_DELAY_S`] (e.g. the measurement was rejected), or the waiting queue overflowed.
     pub unpaired_truth: usize,
+    /// Truth samples never scored because the platform's motion at the truth or output stamp was not
+    /// known from TF (platform TF seen, but not near that time).
+    pub unpaired_no_platform: usize,
     /// The run so far.
     pub report: RunReport,
     last_clearance: Option<ClearanceRecord>,
+    /// The platform's TF, for the carry-back in odom (module documentation).
+    platform: PlatformTransforms,
 }
 
 impl Monitor {
-    /// A monitor for `scenario`.
+    /// A monitor for `scenario`, with pose_kalman's default frames (`odom`, `scanner_optical_frame`).
     pub fn new(scenario: &str) -> Monitor {
+        let p = pose_kalman::Params::default();
+        Monitor::with_frames(scenario, &p.platform_frame, &p.reference_frame)
+    }
+
+    /// A monitor for `scenario` whose filter stabilises with TF from `platform_frame` (odom) to
+    /// `reference_frame` (the scanner optical frame), as pose_kalman's parameters of those names.
+    pub fn with_frames(scenario: &str, platform_frame: &str, reference_frame: &str) -> Monitor {
+        // Ten seconds of history: a truth sample waits at most MAX_PAIRING_DELAY_S; the extrapolation
+        // limit is pose_kalman's default (an output past it was not published by the filter either).
+        let extrapolation_s = pose_kalman::Params::default().attitude_max_extrapolation_s;
         Monitor {
+            start_s: None,
+            estimates: VecDeque::new(),
+            docking: VecDeque::new(),
+            pending_truth: VecDeque::new(),
+            unpaired_truth: 0,
+            unpaired_no_platform: 0,
             report: RunReport {
                 scenario: scenario.to_string(),
                 ..Default::default()
             },
-            ..Default::default()
+            last_clearance: None,
+            platform: PlatformTransforms::new(
+                platform_frame,
+                reference_frame,
+                10.0,
+                extrapolation_s,
+            ),
         }
+    }
+
+    /// A `/tf` (`is_static` false) or `/tf_static` message: the platform's transforms are kept for the
+    /// carry-back, the others ignored.
+    ///
+    /// # Errors
+    /// One line per transform refused (non-finite, zero quaternion, older than the newest held),
+    /// naming the frames and the reason; the other transforms of the message are still taken.
+    pub fn on_tf(&mut self, m: &TFMessage, is_static: bool) -> Result<(), String> {
+        let mut problems = Vec::new();
+        for t in &m.transforms {
+            let (parent, child) = (&t.header.frame_id, &t.child_frame_id);
+            let Some(iso) = t.transform.to_isometry() else {
+                problems.push(format!(
+                    "TF {parent} -> {child}: non-finite or zero-quaternion transform"
+                ));
+                continue;
+            };
+            let r = if is_static {
+                self.platform.add_static(parent, child, iso).map(|_| ())
+            } else {
+                let stamp_s = t.header.stamp.as_secs_f64();
+                self.platform
+                    .add_dynamic(stamp_s, parent, child, iso)
+                    .map(|_| ())
+            };
+            if let Err(e) = r {
+                problems.push(format!("TF {parent} -> {child}: {e}"));
+            }
+        }
+        if problems.is_empty() {
+            Ok(())
+        } else {
+            Err(problems.join("; "))
+        }
+    }
+
+    /// The output `est` of stamp `te` carried back to `t` (module documentation): in odom when the
+    /// platform's TF is known, else (no platform TF at all: an unstabilised filter) in the scanner frame.
+    ///
+    /// # Errors
+    /// The platform's TF has been seen but does not cover `te` or `t`.
+    fn carry_back(
+        &self,
+        est: &RelativeState,
+        te: f64,
+        t: f64,
+    ) -> Result<RelativeState, AttitudeUnavailable> {
+        if self.platform.newest_s().is_none() {
+            return Ok(propagate(est, t - te));
+        }
+        let at_output = self.platform.motion_at(te)?;
+        let at_truth = self.platform.motion_at(t)?;
+        let o = propagate_odom(&to_odom(est, &at_output), t - te);
+        Ok(from_odom(&o, &at_truth))
     }
 
     fn rel_t(&mut self, stamp_s: f64) -> f64 {
@@ -148,11 +300,14 @@ impl Monitor {
                     })
             });
             match found.copied() {
-                Some((te, est, cov)) => {
-                    let d = self.docking_at(te).cloned().unwrap_or_default();
-                    self.record(t, &ts, te, &est, &cov, &d);
-                    paired += 1;
-                }
+                Some((te, est, cov)) => match self.carry_back(&est, te, t) {
+                    Ok(est) => {
+                        let d = self.docking_at(te).cloned().unwrap_or_default();
+                        self.record(t, &ts, &est, &cov, &d);
+                        paired += 1;
+                    }
+                    Err(_) => self.unpaired_no_platform += 1,
+                },
                 None => {
                     let newest = self.estimates.back().map_or(f64::NEG_INFINITY, |e| e.0);
                     if newest - t <= MAX_PAIRING_DELAY_S {
@@ -167,17 +322,16 @@ impl Monitor {
         paired
     }
 
+    /// Records the estimate `est` carried back to the truth stamp `t`.
     fn record(
         &mut self,
         t: f64,
         ts: &RelativeState,
-        te: f64,
         est: &RelativeState,
         cov: &[f64; 36],
         d: &DockingState,
     ) {
-        let est = propagate(est, t - te);
-        let (range, e) = errors(&est, ts);
+        let (range, e) = errors(est, ts);
         let rate_sigma = (d.attitude_rate_sigma_radps.x.powi(2)
             + d.attitude_rate_sigma_radps.y.powi(2)
             + d.attitude_rate_sigma_radps.z.powi(2))
@@ -205,7 +359,7 @@ impl Monitor {
             },
             errors: e,
             sigmas: sig,
-            estimate: table_values(&est),
+            estimate: table_values(est),
             truth: table_values(ts),
         });
     }
@@ -378,5 +532,179 @@ mod tests {
                 r.t_s
             );
         }
+    }
+
+    /// Law: a target at constant velocity and constant body rate in odom, seen from a scanner whose
+    /// platform rotates with angular acceleration (rotation vector quadratic in time about a fixed
+    /// axis, which the filter's three-sample TF interpolation reproduces exactly, behind a static
+    /// mount with a lever arm), and a filter whose state is exact at every frame (its odom prediction
+    /// is then exact too): the carried-back bearing rates, range rate and attitude rate have zero
+    /// error. The truth's rates are central differences of the closed-form scanner-frame pose
+    /// (h = 1e-4 s: truncation ~|d³p/dt³| h²/6 < 1e-12 m/s, rounding ~1e-16 · 20 m / h = 2e-11 m/s, so
+    /// bearing rates to ~1e-12 rad/s; tolerance 1e-9 rad/s against Table 1's 5.2e-5). A straight line
+    /// in the scanner frame keeps the platform rate of the output stamp, off by the platform's angular
+    /// acceleration (2e-3 rad/s²) times the 70 ms carried over: above 1e-4 rad/s, which the test also
+    /// checks so that it can tell the two apart.
+    #[test]
+    fn rotating_scanner_constant_velocity_target_carries_back_exactly() {
+        use fts_msgs::geometry_msgs::{Transform, TransformStamped};
+        use fts_msgs::std_msgs::Header;
+        use nalgebra::{Isometry3, Translation3};
+        let axis = Vector3::new(0.3, -0.5, 0.8).normalize();
+        // Platform rotation angle [rad]: 2e-3 rad/s and 2e-3 rad/s² about `axis`.
+        let angle = |t: f64| 2e-3 * t + 1e-3 * t * t;
+        let odom_from_base = |t: f64| {
+            Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_scaled_axis(axis * angle(t)),
+            )
+        };
+        let frames = scanner_driver::params::FrameParams::default();
+        let statics = scanner_driver::messages::static_transforms(
+            Time::from_secs_f64(0.0),
+            &frames,
+            [0.4, -0.2, 1.1],
+            [0.02, -0.01, 0.03],
+        );
+        let mut base_from_optical = Isometry3::identity();
+        for t in &statics.transforms {
+            base_from_optical *= t.transform.to_isometry().unwrap();
+        }
+        let odom_from_optical = |t: f64| odom_from_base(t) * base_from_optical;
+        // Target in odom: constant velocity, constant body rate.
+        let (p0, v0) = (
+            Vector3::new(3.0, -2.0, 18.0),
+            Vector3::new(-0.05, 0.02, -0.3),
+        );
+        let (q0, w_i) = (
+            UnitQuaternion::from_euler_angles(0.3, -0.2, 1.0),
+            Vector3::new(0.02, -0.05, 0.03),
+        );
+        let pose = |t: f64| {
+            let inv = odom_from_optical(t).inverse();
+            let p = inv * nalgebra::Point3::from(p0 + v0 * t);
+            let q = inv.rotation * q0 * UnitQuaternion::from_scaled_axis(w_i * t);
+            (p.coords, q)
+        };
+        // The scanner-frame state by central differences of the closed form.
+        let state = |t: f64| {
+            let h = 1e-4;
+            let ((p, q), (pa, qa), (pb, qb)) = (pose(t), pose(t - h), pose(t + h));
+            RelativeState {
+                position_m: p,
+                velocity_mps: (pb - pa) / (2.0 * h),
+                attitude: q,
+                body_rate_radps: (qa.inverse() * qb).scaled_axis() / (2.0 * h),
+            }
+        };
+        let msg = |t: f64, s: &RelativeState| {
+            let mut o = Odometry::default();
+            o.header.stamp = Time::from_secs_f64(t);
+            o.pose.pose = Pose::from(Isometry3::from_parts(s.position_m.into(), s.attitude));
+            o.twist.twist.linear = (s.attitude.inverse() * s.velocity_mps).into();
+            o.twist.twist.angular = s.body_rate_radps.into();
+            o
+        };
+        let mut m = Monitor::new("test");
+        let mut straight_line_bearing_rate_err: f64 = 0.0;
+        m.on_tf(&statics, true).unwrap();
+        let tf_at = |t: f64| TFMessage {
+            transforms: vec![TransformStamped {
+                header: Header {
+                    stamp: Time::from_secs_f64(t),
+                    frame_id: frames.odom.clone(),
+                },
+                child_frame_id: frames.base_link.clone(),
+                transform: Transform::from(odom_from_base(t)),
+            }],
+        };
+        let (period, half_scan, latency) = (0.1, 0.05, 0.02);
+        // Three frames' TF before the first scored one (the interpolation needs three samples to
+        // carry an angular acceleration).
+        for k in 0..3 {
+            m.on_tf(&tf_at(0.7 + k as f64 * period), false).unwrap();
+        }
+        for k in 0..60 {
+            let tk = 1.0 + k as f64 * period;
+            // Published at the end of the scan: TF odom -> base_link of the frame, then its truth.
+            m.on_tf(&tf_at(tk), false).unwrap();
+            let truth = state(tk);
+            m.on_truth(&msg(tk, &truth));
+            // The output after the frame is taken, 70 ms after its mid-scan stamp.
+            let te = tk + half_scan + latency;
+            let out = state(te);
+            m.on_docking_state(&docking(te, tk));
+            assert_eq!(m.on_estimate(&msg(te, &out)), 1, "frame {k}");
+            let old = crate::table1::bearing_values(&propagate(&out, tk - te));
+            let exact = crate::table1::bearing_values(&truth);
+            straight_line_bearing_rate_err = straight_line_bearing_rate_err
+                .max((old[4] - exact[4]).abs())
+                .max((old[5] - exact[5]).abs());
+        }
+        assert_eq!(m.report.estimates.len(), 60);
+        assert_eq!(m.unpaired_no_platform, 0);
+        for r in &m.report.estimates {
+            for (i, tol) in [
+                (0, 1e-9),
+                (1, 1e-9),
+                (2, 1e-10),
+                (3, 1e-10),
+                (4, 1e-9),
+                (5, 1e-9),
+                (9, 1e-9),
+            ] {
+                assert!(
+                    r.errors[i].abs() < tol,
+                    "error {i} = {:e} at {} s",
+                    r.errors[i],
+                    r.t_s
+                );
+            }
+        }
+        assert!(
+            straight_line_bearing_rate_err > 1e-4,
+            "straight-line bearing-rate error {straight_line_bearing_rate_err:e} rad/s"
+        );
+    }
+
+    /// Platform TF seen but not covering the truth stamp (it stopped 2 s earlier, beyond the
+    /// extrapolation limit): the sample is counted as not scored, not compared with a wrong frame.
+    #[test]
+    fn output_without_platform_motion_is_counted_not_scored() {
+        use fts_msgs::geometry_msgs::{Transform, TransformStamped};
+        use fts_msgs::std_msgs::Header;
+        let mut m = Monitor::new("test");
+        let frames = scanner_driver::params::FrameParams::default();
+        m.on_tf(
+            &scanner_driver::messages::static_transforms(
+                Time::from_secs_f64(0.0),
+                &frames,
+                [0.0; 3],
+                [0.0; 3],
+            ),
+            true,
+        )
+        .unwrap();
+        let tf = TFMessage {
+            transforms: vec![TransformStamped {
+                header: Header {
+                    stamp: Time::from_secs_f64(8.0),
+                    frame_id: frames.odom.clone(),
+                },
+                child_frame_id: frames.base_link.clone(),
+                transform: Transform::from(nalgebra::Isometry3::identity()),
+            }],
+        };
+        m.on_tf(&tf, false).unwrap();
+        m.on_truth(&odom(10.0, 0.0, 0.0));
+        m.on_docking_state(&docking(10.05, 10.0));
+        assert_eq!(m.on_estimate(&odom(10.05, 0.0, 0.0)), 0);
+        assert!(m.report.estimates.is_empty());
+        assert_eq!(m.unpaired_no_platform, 1);
+        // A non-finite transform is refused with its frames named.
+        let mut bad = tf.clone();
+        bad.transforms[0].transform.translation.x = f64::NAN;
+        let e = m.on_tf(&bad, false).unwrap_err();
+        assert!(e.contains("odom -> base_link"), "{e}");
     }
 }

@@ -3,7 +3,8 @@
 //! Subscribes to the pipeline's outputs and the simulation truth (which only this evaluation
 //! node reads): `/fts/target/odometry`, `/fts/target/docking_state`, `/fts/sim/target_truth`,
 //! `/fts/obstacles/report`, `/fts/segmentation/features` and `/fts/matching/pose` (latency per
-//! stage, from the end of each scan), and one frame of `/fts/scanner/range`, `/fts/scanner/reflectance`
+//! stage, from the end of each scan), `/tf` and `/tf_static` (the platform's motion, to carry each
+//! filter output back to its truth stamp in `odom` as pose_kalman predicts), and one frame of `/fts/scanner/range`, `/fts/scanner/reflectance`
 //! and `/fts/segmentation/labels`. Prints a progress line every `progress_period_s`; after
 //! `duration_s` (or on SIGINT/SIGTERM) prints the Table 1 table and writes the report folder.
 
@@ -14,6 +15,7 @@ use fts_msgs::image::pixels_from_image;
 use fts_msgs::msg::{DockingState, FeatureMap, ObstacleReport, ScanInfo};
 use fts_msgs::nav_msgs::Odometry;
 use fts_msgs::sensor_msgs::Image;
+use fts_msgs::tf2_msgs::TFMessage;
 use fts_node::{NodeParams, Qos};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -34,6 +36,12 @@ struct MonitorParams {
     progress_period_s: f64,
     /// Time into the run at which a frame's images are captured for the report [s]. Default 5.
     capture_frame_at_s: f64,
+    /// The frame pose_kalman stabilises in (its `platform_frame`; TF `platform_frame → … →
+    /// reference_frame`). Default `odom`.
+    platform_frame: String,
+    /// The frame of the filter's outputs (pose_kalman's `reference_frame`). Default
+    /// `scanner_optical_frame`.
+    reference_frame: String,
 }
 
 impl Default for MonitorParams {
@@ -44,6 +52,8 @@ impl Default for MonitorParams {
             scenario: "docking_approach".into(),
             progress_period_s: 1.0,
             capture_frame_at_s: 5.0,
+            platform_frame: "odom".into(),
+            reference_frame: "scanner_optical_frame".into(),
         }
     }
 }
@@ -65,6 +75,9 @@ impl NodeParams for MonitorParams {
                 self.capture_frame_at_s
             ));
         }
+        if self.reference_frame.is_empty() {
+            return Err("reference_frame is empty: must name the filter's output frame".into());
+        }
         Ok(())
     }
 }
@@ -76,6 +89,9 @@ fn main() -> ExitCode {
         let odom = node.subscription::<Odometry>("target/odometry", Qos::State)?;
         let docking = node.subscription::<DockingState>("target/docking_state", Qos::State)?;
         let truth = node.subscription::<Odometry>("sim/target_truth", Qos::State)?;
+        // The platform's motion, as pose_kalman subscribes to it.
+        let tf = node.subscription::<TFMessage>("/tf", Qos::State)?;
+        let tf_static = node.subscription::<TFMessage>("/tf_static", Qos::Latched)?;
         // Latency of the pipeline over DDS: from the end of a scan (its mid-scan stamp plus half the
         // scan duration) to the arrival here of the pose measurement made from it.
         let measurement =
@@ -103,7 +119,7 @@ fn main() -> ExitCode {
         // would add to the latency the monitor measures).
         let mut images: Option<[fts_node::Subscription<Image>; 3]> = None;
         let diagnostics = node.diagnostics();
-        let mut monitor = Monitor::new(&p.scenario);
+        let mut monitor = Monitor::with_frames(&p.scenario, &p.platform_frame, &p.reference_frame);
         let started = Instant::now();
         let mut progress = tokio::time::interval(Duration::from_secs_f64(p.progress_period_s));
         let (mut last_range, mut last_refl): (Option<Image>, Option<Image>) = (None, None);
@@ -141,6 +157,16 @@ fn main() -> ExitCode {
                     }
                 }
                 m = truth.recv() => { monitor.on_truth(&m); }
+                m = tf.recv() => {
+                    if let Err(e) = monitor.on_tf(&m, false) {
+                        diagnostics.warn("rejected.tf", e);
+                    }
+                }
+                m = tf_static.recv() => {
+                    if let Err(e) = monitor.on_tf(&m, true) {
+                        diagnostics.warn("rejected.tf_static", e);
+                    }
+                }
                 m = scan_info.recv() => half_scan_s = 0.5 * m.scan_duration_s,
                 m = measurement.recv() => {
                     let l = wall_now() - (m.header.stamp.as_secs_f64() + half_scan_s);
@@ -221,6 +247,12 @@ fn main() -> ExitCode {
                 "not scored: {} truth samples whose frame no filter output took within {} s",
                 monitor.unpaired_truth,
                 fts_bringup::monitor::MAX_PAIRING_DELAY_S
+            );
+        }
+        if monitor.unpaired_no_platform > 0 {
+            println!(
+                "not scored: {} truth samples whose output could not be carried back (no platform TF near the truth or output stamp)",
+                monitor.unpaired_no_platform
             );
         }
         for n in &monitor.report.notes {
