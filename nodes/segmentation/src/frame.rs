@@ -259,6 +259,7 @@ pub fn back_project_into(frame: &RangeFrame, cloud: &mut Cloud) {
         row_ray_basis,
         column_sin_cos,
     } = cloud;
+    // Each pixel is written once, by a push (clearing keeps the allocation of a previous frame).
     rays.clear();
     points.clear();
     valid.clear();
@@ -282,47 +283,45 @@ pub fn back_project_into(frame: &RangeFrame, cloud: &mut Cloud) {
                 [rot.column(0) * ce, rot.column(2) * ce, rot.column(1) * -se]
             }),
     );
-    let mut sum = Vector3::zeros();
+    // One pass per row, without branches: an invalid pixel adds +0 to the sum of the points
+    // (which starts at +0 and so never is -0: the sum is the one of the valid points alone).
+    let (mut sx, mut sy, mut sz) = (0.0f64, 0.0f64, 0.0f64);
     let mut count = 0usize;
     for (i, [a, b, c]) in row_ray_basis.iter().enumerate() {
         let row = i * w..(i + 1) * w;
-        let start = rays.len();
-        rays.extend(column_sin_cos.iter().map(|&(sa, ca)| {
-            Vector3::new(
+        let pixels = frame.range_m[row.clone()]
+            .iter()
+            .zip(&frame.range_sigma_m[row])
+            .zip(column_sin_cos.iter());
+        for ((&r, &sr), &(sa, ca)) in pixels {
+            let ray = Vector3::new(
                 sa * a.x + ca * b.x + c.x,
                 sa * a.y + ca * b.y + c.y,
                 sa * a.z + ca * b.z + c.z,
-            )
-        }));
-        let ranges = &frame.range_m[row.clone()];
-        // Same tests as `RangeFrame::is_valid` and `RangeFrame::sigma`.
-        valid.extend(ranges.iter().map(|&r| r.is_finite() && r > 0.0));
-        let ok = &valid[row.clone()];
-        points.extend(
-            rays[start..]
-                .iter()
-                .zip(ranges)
-                .zip(ok)
-                .map(
-                    |((d, &r), &ok)| {
-                        if ok { d * r as f64 } else { Vector3::zeros() }
-                    },
-                ),
-        );
-        sigma.extend(frame.range_sigma_m[row].iter().zip(ok).map(|(&s, &ok)| {
-            if ok && s.is_finite() && s >= 0.0 {
-                s as f64
+            );
+            // Same tests as `RangeFrame::is_valid` and `RangeFrame::sigma`.
+            let v = r.is_finite() & (r > 0.0);
+            let rf = r as f64;
+            let p = Vector3::new(
+                if v { ray.x * rf } else { 0.0 },
+                if v { ray.y * rf } else { 0.0 },
+                if v { ray.z * rf } else { 0.0 },
+            );
+            rays.push(ray);
+            points.push(p);
+            valid.push(v);
+            sigma.push(if v & sr.is_finite() & (sr >= 0.0) {
+                sr as f64
             } else {
                 0.0
-            }
-        }));
-        for (x, &ok) in points[start..].iter().zip(ok) {
-            if ok {
-                sum += x;
-                count += 1;
-            }
+            });
+            sx += p.x;
+            sy += p.y;
+            sz += p.z;
+            count += v as usize;
         }
     }
+    let sum = Vector3::new(sx, sy, sz);
     *origin = if count > 0 {
         sum / count as f64
     } else {

@@ -694,24 +694,36 @@ pub fn local_fits_into(
     let floor2 = params.residual_floor_m * params.residual_floor_m;
 
     out.window = window;
-    // The per-pixel outputs grow band by band (a row of cells at a time, see `Band`), so that
-    // each is first written while the band's fits are hot in cache.
-    out.states.clear();
-    out.normals.clear();
-    out.residual_m2.clear();
-    out.expected_m2.clear();
-    out.normal_var_rad2.clear();
-    out.plane_cell.clear();
-    // Growing by bands must not reallocate (a fresh `LocalFits` would otherwise copy and fault
+    // Outputs of a previous frame of the same size are overwritten in place, each pixel once:
+    // a fast-path cell with its plane, any other cell with the values of "no fit" and then
+    // its fits. Otherwise the per-pixel outputs grow band by band (a row of cells at a time)
+    // with those values, so that each is first written while the band's fits are hot in cache;
+    // growing by bands must not reallocate (a fresh `LocalFits` would otherwise copy and fault
     // in its buffers about twice).
-    out.states.reserve(n);
-    out.normals.reserve(n);
-    out.residual_m2.reserve(n);
-    out.expected_m2.reserve(n);
-    out.normal_var_rad2.reserve(n);
-    out.plane_cell.reserve(n);
-    reset(&mut out.jump_right, n, false);
-    reset(&mut out.jump_down, n, false);
+    let in_place = [
+        out.states.len(),
+        out.normals.len(),
+        out.residual_m2.len(),
+        out.expected_m2.len(),
+        out.normal_var_rad2.len(),
+        out.plane_cell.len(),
+    ]
+    .iter()
+    .all(|&len| len == n);
+    if !in_place {
+        out.states.clear();
+        out.normals.clear();
+        out.residual_m2.clear();
+        out.expected_m2.clear();
+        out.normal_var_rad2.clear();
+        out.plane_cell.clear();
+        out.states.reserve(n);
+        out.normals.reserve(n);
+        out.residual_m2.reserve(n);
+        out.expected_m2.reserve(n);
+        out.normal_var_rad2.reserve(n);
+        out.plane_cell.reserve(n);
+    }
 
     let LocalScratch {
         jump_any,
@@ -740,7 +752,11 @@ pub fn local_fits_into(
     let cell = params.cell_size_px as usize;
     let second = SecondScale::new(params, &window);
     if cell == 0 {
-        grow_outputs(out, n, floor2);
+        if in_place {
+            no_fit(out, 0, h, 0, w, w, floor2);
+        } else {
+            grow_outputs(out, n, floor2);
+        }
         pf.fit_region(0, h, 0, w, &origin, fit, out);
         if let Some(s) = &second {
             s.refit(&pf, 0, h, &origin, out);
@@ -752,10 +768,25 @@ pub fn local_fits_into(
             params,
             &origin,
             second.as_ref(),
+            in_place,
             strips,
             fit,
             out,
         );
+    }
+}
+
+/// Writes the values of a pixel without a fit (as [`grow_outputs`]) to rows r0..r1, columns
+/// c0..c1 of images `w` pixels wide.
+fn no_fit(out: &mut LocalFits, r0: usize, r1: usize, c0: usize, c1: usize, w: usize, floor2: f64) {
+    for r in r0..r1 {
+        let span = r * w + c0..r * w + c1;
+        out.states[span.clone()].fill(STATE_INVALID);
+        out.normals[span.clone()].fill(Vector3::zeros());
+        out.residual_m2[span.clone()].fill(f64::INFINITY);
+        out.expected_m2[span.clone()].fill(floor2);
+        out.normal_var_rad2[span.clone()].fill(f64::INFINITY);
+        out.plane_cell[span].fill(0);
     }
 }
 
@@ -787,12 +818,17 @@ fn jumps(
     geo_col.extend((0..w).map(|j| frame.pixel_pitch_rad(0, j).0 * tan_max));
     geo_row.clear();
     geo_row.extend((0..h).map(|i| frame.pixel_pitch_rad(i, 0).1 * tan_max));
-    reset(jump_any, w * h, 0);
+    // Every entry of the three images is written below (the last column's jump to the right
+    // and the last row's jump down are false).
+    jump_any.resize(w * h, 0);
+    out.jump_right.resize(w * h, false);
+    out.jump_down.resize(w * h, false);
     let k2 = params.step_jump_sigma_factor * params.step_jump_sigma_factor;
     let t_min = params.step_min_jump_m;
     // |r - rq| > jump_threshold(min(r, rq), s, sq, pitch, 1), without the square root: the
     // threshold is the larger of the geometric bound and the noise bound. Where either pixel
-    // has no return the comparison is false (NaN) or meaningless and validity decides.
+    // has no return the comparison is false (NaN) or meaningless and validity decides (with
+    // `&` and `|`, not `&&` and `||`: every term is evaluated, the loops have no branches).
     let jumps = |r: f32, rq: f32, s: f64, sq: f64, geo: f64| {
         let (r, rq) = (r as f64, rq as f64);
         let t = (r.min(rq) * geo).max(t_min);
@@ -804,31 +840,35 @@ fn jumps(
         let row = i * w..(i + 1) * w;
         let (v, s, r) = (&valid[row.clone()], &sig[row.clone()], &range[row.clone()]);
         let right = &mut out.jump_right[row.clone()];
-        for j in 0..w.saturating_sub(1) {
-            right[j] = v[j] && (!v[j + 1] || jumps(r[j], r[j + 1], s[j], s[j + 1], geo_col[j]));
+        for (j, dst) in right[..w - 1].iter_mut().enumerate() {
+            let (vj, vk) = (v[j], v[j + 1]);
+            *dst = vj & (!vk | jumps(r[j], r[j + 1], s[j], s[j + 1], geo_col[j]));
         }
+        right[w - 1] = false;
+        let down = &mut out.jump_down[row.clone()];
         if i + 1 < h {
             let below = i * w + w..i * w + 2 * w;
             let (vb, sb, rb) = (&valid[below.clone()], &sig[below.clone()], &range[below]);
             let gy = geo_row[i];
-            let down = &mut out.jump_down[row.clone()];
-            for j in 0..w {
-                down[j] = v[j] && (!vb[j] || jumps(r[j], rb[j], s[j], sb[j], gy));
+            for (j, dst) in down.iter_mut().enumerate() {
+                *dst = v[j] & (!vb[j] | jumps(r[j], rb[j], s[j], sb[j], gy));
             }
+        } else {
+            down.fill(false);
         }
         // A valid pixel is next to a jump when it has one to its right or lower neighbour, its
         // left or upper neighbour has one to it, or that neighbour has no return.
         let (right, down) = (&out.jump_right[row.clone()], &out.jump_down[row.clone()]);
         let any = &mut jump_any[row.clone()];
-        for j in 0..w {
-            any[j] =
-                (v[j] && (right[j] || down[j] || (j > 0 && (right[j - 1] || !v[j - 1])))) as u8;
+        any[0] = (v[0] & (right[0] | down[0])) as u8;
+        for j in 1..w {
+            any[j] = (v[j] & (right[j] | down[j] | right[j - 1] | !v[j - 1])) as u8;
         }
         if i > 0 {
             let above = i * w - w..i * w;
             let (va, da) = (&valid[above.clone()], &out.jump_down[above]);
             for j in 0..w {
-                any[j] |= (v[j] && (da[j] || !va[j])) as u8;
+                any[j] |= (v[j] & (da[j] | !va[j])) as u8;
             }
         }
     }
@@ -844,6 +884,7 @@ fn fit_cells(
     params: &SegmentationParams,
     origin: &Vector3<f64>,
     second: Option<&SecondScale>,
+    in_place: bool,
     strips: &mut Strips,
     fit: &mut FitScratch,
     out: &mut LocalFits,
@@ -870,7 +911,9 @@ fn fit_cells(
     let mut block = Vec::new();
     for r0 in (0..h).step_by(cell) {
         let r1 = (r0 + cell).min(h);
-        grow_outputs(out, r1 * w, pf.floor2);
+        if !in_place {
+            grow_outputs(out, r1 * w, pf.floor2);
+        }
         reset(prefix, w + 1, [0.0; CH]);
         if by_strips {
             std::mem::swap(cur_all, next_all);
@@ -921,6 +964,8 @@ fn fit_cells(
                 for r in r0..r1 {
                     out.plane_cell[r * w + c0..r * w + c1].fill(id);
                 }
+            } else if in_place {
+                no_fit(out, r0, r1, c0, c1, w, pf.floor2);
             }
             let done =
                 flat || !(r0..r1).any(|r| cloud.valid[r * w + c0..r * w + c1].contains(&true));
