@@ -186,14 +186,20 @@ fn main() -> ExitCode {
                         },
                     };
                     let stamp = add(start_ros, frame.stamp_s);
-                    let msgs = frame_messages(&frame, stamp, &p.frames, points_pub.is_some());
+                    let t_pub = Instant::now();
+                    // What the pipeline waits for goes out first; the point cloud (1.5 MB at
+                    // 256x256, and its conversion) after it.
+                    let msgs = frame_messages(&frame, stamp, &p.frames, false);
                     let mut results = vec![
                         range_pub.publish(msgs.range),
                         refl_pub.publish(msgs.reflectance),
                         sigma_pub.publish(msgs.range_sigma),
                         info_pub.publish(msgs.scan_info),
                     ];
-                    if let (Some(pp), Some(pc)) = (&points_pub, msgs.points) {
+                    let pipeline_published = t_pub.elapsed().as_secs_f64();
+                    if let Some(pp) = &points_pub
+                        && let Some(pc) = frame_messages(&frame, stamp, &p.frames, true).points
+                    {
                         results.push(pp.publish(pc));
                     }
                     if backend.has_truth() {
@@ -208,6 +214,14 @@ fn main() -> ExitCode {
                             tracing::warn!("{e:#}");
                         }
                     }
+                    tracing::debug!(
+                        target: "fts_latency",
+                        "frame {:.3}: tick {:.2} ms after scan end, images and scan_info published in {:.2} ms, all in {:.2} ms",
+                        stamp.as_secs_f64(),
+                        (scan_end_s - (t_start + scan_duration)) * 1e3,
+                        pipeline_published * 1e3,
+                        t_pub.elapsed().as_secs_f64() * 1e3
+                    );
                     let s = &frame.stats;
                     diagnostics.tick("frames");
                     diagnostics.set("modulation_mode", &frame.mode.name);
