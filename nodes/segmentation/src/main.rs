@@ -105,6 +105,10 @@ fn main() -> ExitCode {
             };
             let params = node.params().0;
             let started = Instant::now();
+            // Wall-clock time since the end of the scan (its mid-scan stamp plus half the scan) when
+            // the frame was complete here: the scanner's publishing and the transport [s].
+            let scan_end_s = range.header.stamp.as_secs_f64() + 0.5 * info.scan_duration_s;
+            let received_s = node.now().as_secs_f64() - scan_end_s;
             let result = RangeFrame::from_messages(&range, &sigma, &refl, &info)
                 .and_then(|f| segment_validated(&f, &params));
             let seg = match result {
@@ -123,10 +127,8 @@ fn main() -> ExitCode {
                     continue;
                 }
             };
-            diagnostics.set(
-                "last_segment_ms",
-                format!("{:.2}", started.elapsed().as_secs_f64() * 1e3),
-            );
+            let computed = started.elapsed().as_secs_f64();
+            diagnostics.set("last_segment_ms", format!("{:.2}", computed * 1e3));
             diagnostics.set("surfaces", seg.surfaces.len());
             diagnostics.set("edges", seg.edges.len());
             diagnostics.set("vertices", seg.vertices.len());
@@ -140,16 +142,31 @@ fn main() -> ExitCode {
                     ),
                 );
             }
+            // The feature map first: model_matching waits for it; the two images are for display.
+            features_pub
+                .publish(seg.to_feature_map())
+                .context("publishing features")?;
+            let published = started.elapsed().as_secs_f64();
             states_pub
                 .publish(seg.states_image())
                 .context("publishing states")?;
             labels_pub
                 .publish(seg.labels_image())
                 .context("publishing labels")?;
-            features_pub
-                .publish(seg.to_feature_map())
-                .context("publishing features")?;
+            diagnostics.set(
+                "last_received_after_scan_end_ms",
+                format!("{:.2}", received_s * 1e3),
+            );
             diagnostics.tick("frames");
+            tracing::debug!(
+                target: "fts_latency",
+                "frame {:.3}: complete {:.2} ms after scan end, segmented in {:.2} ms, feature map published {:.2} ms after that, images {:.2} ms",
+                range.header.stamp.as_secs_f64(),
+                received_s * 1e3,
+                computed * 1e3,
+                (published - computed) * 1e3,
+                (started.elapsed().as_secs_f64() - published) * 1e3
+            );
         }
     })
 }
