@@ -122,6 +122,7 @@ fn main() -> ExitCode {
                 m = odometry.recv() => last_odometry = Some(m),
                 map = features.recv() => {
                     let t0 = std::time::Instant::now();
+                    let received_ros_s = node.now().as_secs_f64();
                     diagnostics.tick("feature_maps");
                     let header = map.header.clone();
                     let frame = match buffer.take(&header.stamp) {
@@ -195,16 +196,24 @@ fn main() -> ExitCode {
                         },
                         _ => None,
                     };
+                    let stamp_s = seconds(&header.stamp);
                     if let Some(c) = coarse {
                         diagnostics.count("coarse.centroid");
                         match_pub.publish(coarse_match_msg(&c, header.clone(), &outcome.reason, dt))?;
                         pose_pub.publish(PoseWithCovarianceStamped { header, pose: coarse_pose(&c) })?;
-                        continue;
+                    } else {
+                        match_pub.publish(model_match_msg(&outcome, header.clone(), dt))?;
+                        if let Some(p) = pose_msg(&outcome, header) {
+                            pose_pub.publish(p)?;
+                        }
                     }
-                    match_pub.publish(model_match_msg(&outcome, header.clone(), dt))?;
-                    if let Some(p) = pose_msg(&outcome, header) {
-                        pose_pub.publish(p)?;
-                    }
+                    tracing::debug!(
+                        target: "fts_latency",
+                        "frame {stamp_s:.3}: feature map received {:.2} ms after its mid-scan stamp, matched in {:.2} ms, published {:.2} ms after that",
+                        (received_ros_s - stamp_s) * 1e3,
+                        dt * 1e3,
+                        (t0.elapsed().as_secs_f64() - dt) * 1e3
+                    );
                 }
             }
         }
