@@ -609,21 +609,38 @@ impl PixelFits<'_> {
                 }
                 hi += 1;
             }
+            // Every pixel of the region is written: a valid one by its fit, any other with the
+            // values of "no fit". The rays come from the row's basis (bit-identical to
+            // `cloud.rays`, whose 24 bytes a pixel would otherwise be read from memory).
             let valid = &self.cloud.valid[i * w + c0..i * w + c1];
-            for (k, (&ok, s)) in valid.iter().zip(sums.iter()).enumerate() {
+            let [ba, bb, bc] = &self.cloud.row_ray_basis[i];
+            let cols = &self.cloud.column_sin_cos[c0..c1];
+            out.plane_cell[i * w + c0..i * w + c1].fill(0);
+            for (k, ((&ok, s), &(sa, ca))) in valid.iter().zip(sums.iter()).zip(cols).enumerate() {
+                let p = i * w + c0 + k;
                 if ok {
-                    self.decide(i * w + c0 + k, s, out);
+                    let ray = Vector3::new(
+                        sa * ba.x + ca * bb.x + bc.x,
+                        sa * ba.y + ca * bb.y + bc.y,
+                        sa * ba.z + ca * bb.z + bc.z,
+                    );
+                    self.decide(p, s, &ray, out);
+                } else {
+                    out.states[p] = STATE_INVALID;
+                    no_plane(out, p, self.floor2);
                 }
             }
         }
     }
 
-    /// The state of valid pixel `p` from its window sums `s`.
+    /// The state of valid pixel `p` of unit ray `ray` from its window sums `s` (every output of
+    /// `p` but `plane_cell` is written).
     #[inline]
-    fn decide(&self, p: usize, s: &Channels, out: &mut LocalFits) {
+    fn decide(&self, p: usize, s: &Channels, ray: &Vector3<f64>, out: &mut LocalFits) {
         let cnt = s[0];
         if cnt < self.min_points {
             out.states[p] = STATE_STEP;
+            no_plane(out, p, self.floor2);
             return;
         }
         let inv = 1.0 / cnt;
@@ -634,16 +651,15 @@ impl PixelFits<'_> {
         let cyy = s[7] * inv - m.y * m.y;
         let cyz = s[8] * inv - m.y * m.z;
         let czz = s[9] * inv - m.z * m.z;
-        let ray = self.cloud.rays[p];
-        let Some((l3, l2, mut nrm)) = smallest_eigen_fast(cxx, cxy, cxz, cyy, cyz, czz, &ray)
-        else {
+        let Some((l3, l2, mut nrm)) = smallest_eigen_fast(cxx, cxy, cxz, cyy, cyz, czz, ray) else {
             out.states[p] = if s[11] > 0.5 { STATE_STEP } else { STATE_ROOF };
+            no_plane(out, p, self.floor2);
             return;
         };
-        if nrm.dot(&ray) > 0.0 {
+        if nrm.dot(ray) > 0.0 {
             nrm = -nrm;
         }
-        let cosi = nrm.dot(&ray).abs();
+        let cosi = nrm.dot(ray).abs();
         let expected = s[10] * inv * cosi * cosi + self.floor2;
         out.normals[p] = nrm;
         out.residual_m2[p] = l3;
@@ -774,6 +790,16 @@ pub fn local_fits_into(
             out,
         );
     }
+}
+
+/// Writes the plane outputs of pixel `p` without a fit (as [`grow_outputs`]; not its state or
+/// `plane_cell`).
+#[inline(always)]
+fn no_plane(out: &mut LocalFits, p: usize, floor2: f64) {
+    out.normals[p] = Vector3::zeros();
+    out.residual_m2[p] = f64::INFINITY;
+    out.expected_m2[p] = floor2;
+    out.normal_var_rad2[p] = f64::INFINITY;
 }
 
 /// Writes the values of a pixel without a fit (as [`grow_outputs`]) to rows r0..r1, columns
@@ -964,11 +990,13 @@ fn fit_cells(
                 for r in r0..r1 {
                     out.plane_cell[r * w + c0..r * w + c1].fill(id);
                 }
-            } else if in_place {
-                no_fit(out, r0, r1, c0, c1, w, pf.floor2);
             }
             let done =
                 flat || !(r0..r1).any(|r| cloud.valid[r * w + c0..r * w + c1].contains(&true));
+            if done && !flat && in_place {
+                // No pixel with a return: no fit (the cells of a run are written by its fits).
+                no_fit(out, r0, r1, c0, c1, w, pf.floor2);
+            }
             match (done, run_start) {
                 (false, None) => run_start = Some(c0),
                 (true, Some(a)) => {
@@ -1045,29 +1073,30 @@ impl SecondScale {
             let (i, j) = (p / w, p % w);
             let (ra, rb) = (i.saturating_sub(sy), (i + sy + 1).min(h));
             let (ca, cb) = (j.saturating_sub(sx), (j + sx + 1).min(w));
-            // Moments of the window's valid pixels, given up at the first jump between two of
-            // its pixels (a jump to the right of the last column or below the last row is
-            // outside the window).
+            // No range jump between two of the window's pixels (a jump to the right of the
+            // last column or below the last row is outside the window; jumps are only ever
+            // flagged at valid pixels). Checked on the flags before any moment is summed:
+            // most step pixels have one.
+            let jump = (ra..rb).any(|r| {
+                let down = r < i + sy && r + 1 < h;
+                out.jump_right[r * w + ca..r * w + cb - 1].contains(&true)
+                    || (down && out.jump_down[r * w + ca..r * w + cb].contains(&true))
+            });
+            if jump {
+                continue;
+            }
+            // Moments of the window's valid pixels.
             let mut m = [0.0f64; 11];
-            let mut jump = false;
-            'rows: for r in ra..rb {
+            for r in ra..rb {
                 let span = r * w + ca..r * w + cb;
-                // (The last column's jump to its right, if any, is outside the window.)
-                let right_ok = cb - 1 - ca;
-                let down_ok = r < i + sy && r + 1 < h;
                 let (valid, pts, sg) = (
                     &cloud.valid[span.clone()],
                     &cloud.points[span.clone()],
-                    &sig[span.clone()],
+                    &sig[span],
                 );
-                let (jr, jd) = (&out.jump_right[span.clone()], &out.jump_down[span]);
                 for k in 0..cb - ca {
                     if !valid[k] {
                         continue;
-                    }
-                    if (k < right_ok && jr[k]) || (down_ok && jd[k]) {
-                        jump = true;
-                        break 'rows;
                     }
                     let v = point_moments(&(pts[k] - origin), sg[k]);
                     for c in 0..11 {
@@ -1075,7 +1104,7 @@ impl SecondScale {
                     }
                 }
             }
-            if jump || (m[0] as usize) < self.min_pts {
+            if (m[0] as usize) < self.min_pts {
                 continue;
             }
             let ray = cloud.rays[p];
