@@ -142,8 +142,13 @@ fn main() -> ExitCode {
         let period = Duration::from_secs_f64(1.0 / p.frame_rate_hz);
         // Frame k's scan starts at k / frame_rate_hz on the simulator clock and is published when
         // it has finished: the first at start + scan duration.
+        // tokio's timer fires up to a millisecond late (a millisecond wheel): the tick wakes
+        // `early` before each scan end and the rest is slept on the thread, so that a frame goes
+        // out when its scan ends (measured lateness 0.8 ms median before).
+        let early = Duration::from_millis(2);
+        let first_end = start + Duration::from_secs_f64(scan_duration);
         let mut tick = tokio::time::interval_at(
-            tokio::time::Instant::now() + Duration::from_secs_f64(scan_duration),
+            tokio::time::Instant::from_std(first_end.checked_sub(early).unwrap_or(first_end)),
             period,
         );
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -159,8 +164,8 @@ fn main() -> ExitCode {
         loop {
             tokio::select! {
                 _ = tick.tick() => {
-                    let scan_end_s = start.elapsed().as_secs_f64();
-                    let k = ((scan_end_s - scan_duration) * p.frame_rate_hz).round().max(0.0) as u64;
+                    let woke_s = start.elapsed().as_secs_f64() + early.as_secs_f64();
+                    let k = ((woke_s - scan_duration) * p.frame_rate_hz).round().max(0.0) as u64;
                     if let Some(prev) = last_k {
                         if k <= prev {
                             continue;
@@ -171,6 +176,14 @@ fn main() -> ExitCode {
                     }
                     last_k = Some(k);
                     let t_start = k as f64 / p.frame_rate_hz;
+                    let scan_end = start + Duration::from_secs_f64(t_start + scan_duration);
+                    tokio::task::block_in_place(|| {
+                        let now = Instant::now();
+                        if scan_end > now {
+                            std::thread::sleep(scan_end - now);
+                        }
+                    });
+                    let scan_end_s = start.elapsed().as_secs_f64();
                     let t0 = Instant::now();
                     let frame = match ready.take() {
                         Some((kk, f)) if kk == k => f,
