@@ -272,39 +272,57 @@ pub fn fit_plane(data: &FitData) -> Option<SurfaceFit> {
 /// Levenberg-Marquardt stops when a step lowers the weighted cost by less than this fraction.
 const LM_RELATIVE_TOLERANCE: f64 = 1e-10;
 
+/// Adds `w j j^T` to the upper triangle of `m` (each entry `(j_a j_b) w`, as in the full outer
+/// product; [`mirror_upper`] completes the matrix).
+#[inline(always)]
+fn add_outer_upper<const K: usize>(m: &mut SMatrix<f64, K, K>, j: &SVector<f64, K>, w: f64) {
+    for b in 0..K {
+        for a in 0..=b {
+            m[(a, b)] += j[a] * j[b] * w;
+        }
+    }
+}
+
+/// Copies the upper triangle of `m` to the lower one.
+#[inline(always)]
+fn mirror_upper<const K: usize>(m: &mut SMatrix<f64, K, K>) {
+    for b in 0..K {
+        for a in b + 1..K {
+            m[(a, b)] = m[(b, a)];
+        }
+    }
+}
+
 /// Damped Gauss-Newton over K local parameters; `linearize` returns (residual, Jacobian, weight)
-/// per point at the current model, `residual` the same residual and weight without the
-/// Jacobian (to judge candidate steps), `update` applies a step. Returns the final information.
+/// per point at the current model, `update` applies a step. Returns the final model and the
+/// information (normal matrix) at it.
+///
+/// # Performance
+/// One pass over the points per candidate step: its cost and normal equations together (most
+/// candidates are taken; the normal equations of a rejected one are wasted), the symmetric
+/// normal matrix accumulated in its upper triangle.
 fn levenberg_marquardt<const K: usize, M: Copy>(
     data: &FitData,
     mut model: M,
     iterations: u32,
     linearize: impl Fn(&M, &Vector3<f64>, usize) -> (f64, SVector<f64, K>, f64),
-    residual: impl Fn(&M, &Vector3<f64>, usize) -> (f64, f64),
     update: impl Fn(&M, &SVector<f64, K>) -> Option<M>,
 ) -> Option<(M, SMatrix<f64, K, K>)> {
-    // The normal equations at a model; a candidate step is judged by its cost alone and the
-    // normal equations are formed only for the steps taken.
-    let normal_eq = |m: &M| -> (SMatrix<f64, K, K>, SVector<f64, K>) {
+    // Weighted cost and normal equations at a model.
+    let eval = |m: &M| -> (f64, SMatrix<f64, K, K>, SVector<f64, K>) {
+        let mut c = 0.0;
         let mut jtj = SMatrix::<f64, K, K>::zeros();
         let mut jtr = SVector::<f64, K>::zeros();
         for (i, x) in data.points.iter().enumerate() {
             let (r, j, w) = linearize(m, x, i);
-            jtj += j * j.transpose() * w;
+            add_outer_upper(&mut jtj, &j, w);
             jtr += j * (w * r);
-        }
-        (jtj, jtr)
-    };
-    let cost = |m: &M| -> f64 {
-        let mut c = 0.0;
-        for (i, x) in data.points.iter().enumerate() {
-            let (r, w) = residual(m, x, i);
             c += w * r * r;
         }
-        c
+        mirror_upper(&mut jtj);
+        (c, jtj, jtr)
     };
-    let mut c = cost(&model);
-    let (mut jtj, mut jtr) = normal_eq(&model);
+    let (mut c, mut jtj, mut jtr) = eval(&model);
     let mut lambda = 1e-3;
     for _ in 0..iterations {
         let mut improved = false;
@@ -322,12 +340,12 @@ fn levenberg_marquardt<const K: usize, M: Copy>(
                 lambda *= 10.0;
                 continue;
             };
-            let c2 = cost(&candidate);
+            let (c2, jtj2, jtr2) = eval(&candidate);
             if c2.is_finite() && c2 <= c {
                 let rel = (c - c2) / c.max(1e-300);
                 model = candidate;
                 c = c2;
-                (jtj, jtr) = normal_eq(&model);
+                (jtj, jtr) = (jtj2, jtr2);
                 lambda = (lambda * 0.3).max(1e-9);
                 improved = rel > LM_RELATIVE_TOLERANCE;
                 break;
@@ -447,12 +465,6 @@ pub fn refine_cylinder(
             ]);
             (rho - cy.r, j, 1.0 / data.var_perp(i, &nq))
         },
-        |cy, x, i| {
-            let w = x - cy.p;
-            let q = w - cy.a * w.dot(&cy.a);
-            let rho = q.norm().max(1e-12);
-            (rho - cy.r, 1.0 / data.var_perp(i, &(q / rho)))
-        },
         |cy, s| {
             let (b1, b2) = (cy.b1, cy.b2);
             let a = (cy.a + b1 * s[0] + b2 * s[1]).try_normalize(1e-12)?;
@@ -463,14 +475,17 @@ pub fn refine_cylinder(
     if !(cyl.r.is_finite() && cyl.r <= max_radius_m) {
         return None;
     }
-    // Information at the solution, in the basis of the final axis.
+    // Information at the solution, in the basis of the final axis, and the residual statistics
+    // (as `FitData::stats`) in the same pass.
     let (b1, b2) = basis(&cyl.a);
     let mut info = SMatrix::<f64, 5, 5>::zeros();
+    let (mut r2, mut e2, mut chi2) = (0.0, 0.0, 0.0);
     for (i, x) in data.points.iter().enumerate() {
         let w = x - cyl.p;
         let t = w.dot(&cyl.a);
         let q = w - cyl.a * t;
-        let rho = q.norm().max(1e-12);
+        let norm = q.norm();
+        let rho = norm.max(1e-12);
         let nq = q / rho;
         let j = SVector::<f64, 5>::from([
             -t * nq.dot(&b1),
@@ -479,15 +494,32 @@ pub fn refine_cylinder(
             -nq.dot(&b2),
             -1.0,
         ]);
-        info += j * j.transpose() / data.var_perp(i, &nq);
+        let v = data.var_perp(i, &nq);
+        for b in 0..5 {
+            for a in 0..=b {
+                info[(a, b)] += j[a] * j[b] / v;
+            }
+        }
+        // `SurfaceModel::distance` and `normal_at` of the cylinder.
+        let r = norm - cyl.r;
+        let v_stats = if norm > 1e-12 {
+            v
+        } else {
+            data.var_perp(i, &any_perpendicular(&cyl.a))
+        };
+        r2 += r * r;
+        e2 += v_stats;
+        chi2 += r * r / v_stats;
     }
+    mirror_upper(&mut info);
     let cov5 = info.try_inverse()?;
     let model = SurfaceModel::Cylinder {
         axis: cyl.a,
         point: cyl.p,
         radius_m: cyl.r,
     };
-    let (rms, exp, chi2) = data.stats(&model);
+    let n = n_pts as f64;
+    let (rms, exp) = ((r2 / n).sqrt(), (e2 / n).sqrt());
     let scale = (chi2 / (n_pts as f64 - 5.0).max(1.0)).max(1.0);
     let mut t = SMatrix::<f64, 7, 5>::zeros();
     let cp = c - cyl.p;
@@ -559,21 +591,12 @@ pub fn refine_sphere(
             1.0 / data.var_perp(i, &u),
         )
     };
-    let (sph, info) = levenberg_marquardt::<4, (Vector3<f64>, f64)>(
-        data,
-        init,
-        iterations,
-        lin,
-        |m, x, i| {
-            let d = x - m.0;
-            let dist = d.norm().max(1e-12);
-            (dist - m.1, 1.0 / data.var_perp(i, &(d / dist)))
-        },
-        |m, s| {
+    // The information returned is the one at the solution (the normal matrix of its `lin`).
+    let (sph, info) =
+        levenberg_marquardt::<4, (Vector3<f64>, f64)>(data, init, iterations, lin, |m, s| {
             let r = m.1 + s[3];
             (r > 0.0).then(|| (m.0 + Vector3::new(s[0], s[1], s[2]), r))
-        },
-    )?;
+        })?;
     if !(sph.1.is_finite() && sph.1 <= max_radius_m) {
         return None;
     }
@@ -583,13 +606,7 @@ pub fn refine_sphere(
     };
     let (rms, exp, chi2) = data.stats(&model);
     let scale = (chi2 / (n_pts as f64 - 4.0).max(1.0)).max(1.0);
-    let mut info_final = SMatrix::<f64, 4, 4>::zeros();
-    for (i, x) in data.points.iter().enumerate() {
-        let (_, j, w) = lin(&sph, x, i);
-        info_final += j * j.transpose() * w;
-    }
-    let _ = info;
-    let cov = info_final.try_inverse()? * scale;
+    let cov = info.try_inverse()? * scale;
     Some(SurfaceFit {
         model,
         covariance: DMatrix::from_iterator(4, 4, cov.iter().copied()),
@@ -700,8 +717,14 @@ pub fn fit_plane_pixels(
         let w = 1.0 / (s * s + floor2).max(1e-18);
         w_sum += w;
         sw += x * w;
-        sww += x * x.transpose() * w;
+        // The upper triangle of `x x^T w` (each entry `(x_a x_b) w`), mirrored below.
+        for b in 0..3 {
+            for a in 0..=b {
+                sww[(a, b)] += x[a] * x[b] * w;
+            }
+        }
     }
+    mirror_upper(&mut sww);
     let cw = sw / w_sum;
     let scatter = sww - cw * cw.transpose() * w_sum;
     let eig = scatter.symmetric_eigen();
@@ -755,4 +778,441 @@ pub fn fit_plane_pixels(
         expected_rms_m: expected,
         points: idx.len(),
     })
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    //! The fits against their previous implementations (two passes per Levenberg-Marquardt
+    //! step, full outer products, separate information and statistics passes): the same
+    //! arithmetic per accumulator in the same order, so the results must be equal bit for bit.
+    use super::*;
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+    use rand_distr::{Distribution, Normal};
+
+    /// Damped Gauss-Newton over K local parameters; `linearize` returns (residual, Jacobian, weight)
+    /// per point at the current model, `residual` the same residual and weight without the
+    /// Jacobian (to judge candidate steps), `update` applies a step. Returns the final information.
+    fn levenberg_marquardt_reference<const K: usize, M: Copy>(
+        data: &FitData,
+        mut model: M,
+        iterations: u32,
+        linearize: impl Fn(&M, &Vector3<f64>, usize) -> (f64, SVector<f64, K>, f64),
+        residual: impl Fn(&M, &Vector3<f64>, usize) -> (f64, f64),
+        update: impl Fn(&M, &SVector<f64, K>) -> Option<M>,
+    ) -> Option<(M, SMatrix<f64, K, K>)> {
+        // The normal equations at a model; a candidate step is judged by its cost alone and the
+        // normal equations are formed only for the steps taken.
+        let normal_eq = |m: &M| -> (SMatrix<f64, K, K>, SVector<f64, K>) {
+            let mut jtj = SMatrix::<f64, K, K>::zeros();
+            let mut jtr = SVector::<f64, K>::zeros();
+            for (i, x) in data.points.iter().enumerate() {
+                let (r, j, w) = linearize(m, x, i);
+                jtj += j * j.transpose() * w;
+                jtr += j * (w * r);
+            }
+            (jtj, jtr)
+        };
+        let cost = |m: &M| -> f64 {
+            let mut c = 0.0;
+            for (i, x) in data.points.iter().enumerate() {
+                let (r, w) = residual(m, x, i);
+                c += w * r * r;
+            }
+            c
+        };
+        let mut c = cost(&model);
+        let (mut jtj, mut jtr) = normal_eq(&model);
+        let mut lambda = 1e-3;
+        for _ in 0..iterations {
+            let mut improved = false;
+            for _ in 0..10 {
+                let mut a = jtj;
+                for k in 0..K {
+                    a[(k, k)] += lambda * jtj[(k, k)].max(1e-12);
+                }
+                let Some(chol) = a.cholesky() else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let step = -chol.solve(&jtr);
+                let Some(candidate) = update(&model, &step) else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let c2 = cost(&candidate);
+                if c2.is_finite() && c2 <= c {
+                    let rel = (c - c2) / c.max(1e-300);
+                    model = candidate;
+                    c = c2;
+                    (jtj, jtr) = normal_eq(&model);
+                    lambda = (lambda * 0.3).max(1e-9);
+                    improved = rel > LM_RELATIVE_TOLERANCE;
+                    break;
+                }
+                lambda *= 10.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+        Some((model, jtj))
+    }
+
+    /// [`fit_cylinder`] started from a given cylinder (axis `a0` through `p0`, radius `r0`), for
+    /// instance the fit of a subsample: weighted Levenberg-Marquardt on the geometric distance,
+    /// covariance at the solution. `None` when ill-posed or the radius exceeds `max_radius_m`.
+    pub fn refine_cylinder_reference(
+        data: &FitData,
+        a0: Vector3<f64>,
+        p0: Vector3<f64>,
+        r0: f64,
+        max_radius_m: f64,
+        iterations: u32,
+    ) -> Option<SurfaceFit> {
+        let n_pts = data.points.len();
+        if n_pts < 8 || !(r0.is_finite() && r0 > 0.0) {
+            return None;
+        }
+        let a0 = a0.try_normalize(1e-12)?;
+        let c = centroid(data.points);
+        let init = Cyl::new(a0, p0, r0);
+        let recentre = |cy: Cyl| Cyl {
+            p: cy.p + cy.a * (c - cy.p).dot(&cy.a),
+            ..cy
+        };
+        let (cyl, _) = levenberg_marquardt_reference::<5, Cyl>(
+            data,
+            recentre(init),
+            iterations,
+            |cy, x, i| {
+                let (b1, b2) = (cy.b1, cy.b2);
+                let w = x - cy.p;
+                let t = w.dot(&cy.a);
+                let q = w - cy.a * t;
+                let rho = q.norm().max(1e-12);
+                let nq = q / rho;
+                let j = SVector::<f64, 5>::from([
+                    -t * nq.dot(&b1),
+                    -t * nq.dot(&b2),
+                    -nq.dot(&b1),
+                    -nq.dot(&b2),
+                    -1.0,
+                ]);
+                (rho - cy.r, j, 1.0 / data.var_perp(i, &nq))
+            },
+            |cy, x, i| {
+                let w = x - cy.p;
+                let q = w - cy.a * w.dot(&cy.a);
+                let rho = q.norm().max(1e-12);
+                (rho - cy.r, 1.0 / data.var_perp(i, &(q / rho)))
+            },
+            |cy, s| {
+                let (b1, b2) = (cy.b1, cy.b2);
+                let a = (cy.a + b1 * s[0] + b2 * s[1]).try_normalize(1e-12)?;
+                let r = cy.r + s[4];
+                (r > 0.0).then(|| recentre(Cyl::new(a, cy.p + b1 * s[2] + b2 * s[3], r)))
+            },
+        )?;
+        if !(cyl.r.is_finite() && cyl.r <= max_radius_m) {
+            return None;
+        }
+        // Information at the solution, in the basis of the final axis.
+        let (b1, b2) = basis(&cyl.a);
+        let mut info = SMatrix::<f64, 5, 5>::zeros();
+        for (i, x) in data.points.iter().enumerate() {
+            let w = x - cyl.p;
+            let t = w.dot(&cyl.a);
+            let q = w - cyl.a * t;
+            let rho = q.norm().max(1e-12);
+            let nq = q / rho;
+            let j = SVector::<f64, 5>::from([
+                -t * nq.dot(&b1),
+                -t * nq.dot(&b2),
+                -nq.dot(&b1),
+                -nq.dot(&b2),
+                -1.0,
+            ]);
+            info += j * j.transpose() / data.var_perp(i, &nq);
+        }
+        let cov5 = info.try_inverse()?;
+        let model = SurfaceModel::Cylinder {
+            axis: cyl.a,
+            point: cyl.p,
+            radius_m: cyl.r,
+        };
+        let (rms, exp, chi2) = data.stats(&model);
+        let scale = (chi2 / (n_pts as f64 - 5.0).max(1.0)).max(1.0);
+        let mut t = SMatrix::<f64, 7, 5>::zeros();
+        let cp = c - cyl.p;
+        for k in 0..3 {
+            t[(k, 0)] = b1[k];
+            t[(k, 1)] = b2[k];
+            t[(3 + k, 0)] = cp.dot(&b1) * cyl.a[k];
+            t[(3 + k, 1)] = cp.dot(&b2) * cyl.a[k];
+            t[(3 + k, 2)] = b1[k];
+            t[(3 + k, 3)] = b2[k];
+        }
+        t[(6, 4)] = 1.0;
+        let cov7 = t * cov5 * t.transpose() * scale;
+        Some(SurfaceFit {
+            model,
+            covariance: DMatrix::from_iterator(7, 7, cov7.iter().copied()),
+            rms_m: rms,
+            expected_rms_m: exp,
+            points: n_pts,
+        })
+    }
+
+    /// [`fit_sphere`] started from a given sphere (centre, radius), for instance the fit of a
+    /// subsample. `None` when ill-posed or the radius exceeds `max_radius_m`.
+    pub fn refine_sphere_reference(
+        data: &FitData,
+        center: Vector3<f64>,
+        radius_m: f64,
+        max_radius_m: f64,
+        iterations: u32,
+    ) -> Option<SurfaceFit> {
+        let n_pts = data.points.len();
+        if n_pts < 8 || !(radius_m.is_finite() && radius_m > 0.0) {
+            return None;
+        }
+        let init = (center, radius_m);
+        let lin = |m: &(Vector3<f64>, f64), x: &Vector3<f64>, i: usize| {
+            let d = x - m.0;
+            let dist = d.norm().max(1e-12);
+            let u = d / dist;
+            (
+                dist - m.1,
+                SVector::<f64, 4>::from([-u.x, -u.y, -u.z, -1.0]),
+                1.0 / data.var_perp(i, &u),
+            )
+        };
+        let (sph, info) = levenberg_marquardt_reference::<4, (Vector3<f64>, f64)>(
+            data,
+            init,
+            iterations,
+            lin,
+            |m, x, i| {
+                let d = x - m.0;
+                let dist = d.norm().max(1e-12);
+                (dist - m.1, 1.0 / data.var_perp(i, &(d / dist)))
+            },
+            |m, s| {
+                let r = m.1 + s[3];
+                (r > 0.0).then(|| (m.0 + Vector3::new(s[0], s[1], s[2]), r))
+            },
+        )?;
+        if !(sph.1.is_finite() && sph.1 <= max_radius_m) {
+            return None;
+        }
+        let model = SurfaceModel::Sphere {
+            center: sph.0,
+            radius_m: sph.1,
+        };
+        let (rms, exp, chi2) = data.stats(&model);
+        let scale = (chi2 / (n_pts as f64 - 4.0).max(1.0)).max(1.0);
+        let mut info_final = SMatrix::<f64, 4, 4>::zeros();
+        for (i, x) in data.points.iter().enumerate() {
+            let (_, j, w) = lin(&sph, x, i);
+            info_final += j * j.transpose() * w;
+        }
+        let _ = info;
+        let cov = info_final.try_inverse()? * scale;
+        Some(SurfaceFit {
+            model,
+            covariance: DMatrix::from_iterator(4, 4, cov.iter().copied()),
+            rms_m: rms,
+            expected_rms_m: exp,
+            points: n_pts,
+        })
+    }
+
+    /// Weighted least-squares plane of the pixels `idx` of `points` in one pass: weights from the
+    /// noise model along the initial normal `n0` (`1 / ((sigma_r n0.ray)^2 + floor^2)`), the
+    /// covariance of `[nx, ny, nz, d]` from the information matrix (inflated by the reduced
+    /// chi-square when above 1), residual statistics from the unweighted moments `m` of the same
+    /// pixels. Equivalent to [`fit_plane`] with one reweighting, at a fraction of the cost.
+    #[allow(clippy::too_many_arguments)]
+    pub fn fit_plane_pixels_reference(
+        idx: &[u32],
+        points: &[Vector3<f64>],
+        rays: &[Vector3<f64>],
+        sigmas: &[f64],
+        origin: &Vector3<f64>,
+        m: &Moments,
+        n0: &Vector3<f64>,
+        floor_m: f64,
+    ) -> Option<SurfaceFit> {
+        if idx.len() < 3 {
+            return None;
+        }
+        let floor2 = floor_m * floor_m;
+        let (mut w_sum, mut sw, mut sww) = (0.0, Vector3::zeros(), Matrix3::zeros());
+        for &p in idx {
+            let p = p as usize;
+            let x = points[p] - origin;
+            let s = sigmas[p] * n0.dot(&rays[p]);
+            let w = 1.0 / (s * s + floor2).max(1e-18);
+            w_sum += w;
+            sw += x * w;
+            sww += x * x.transpose() * w;
+        }
+        let cw = sw / w_sum;
+        let scatter = sww - cw * cw.transpose() * w_sum;
+        let eig = scatter.symmetric_eigen();
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+        if eig.eigenvalues[order[1]] <= 1e-12 * eig.eigenvalues[order[0]].max(1e-300) {
+            return None;
+        }
+        let c_abs = cw + origin;
+        let mut n = eig.eigenvectors.column(order[2]).into_owned();
+        if n.dot(&c_abs) > 0.0 {
+            n = -n;
+        }
+        let e1 = eig.eigenvectors.column(order[0]).into_owned();
+        let e2 = n.cross(&e1);
+        let chi2 = n.dot(&(scatter * n)).max(0.0);
+        let info = Matrix3::new(
+            e1.dot(&(scatter * e1)),
+            e1.dot(&(scatter * e2)),
+            0.0,
+            e2.dot(&(scatter * e1)),
+            e2.dot(&(scatter * e2)),
+            0.0,
+            0.0,
+            0.0,
+            w_sum,
+        );
+        let cov3 = info.try_inverse()?;
+        let npts = idx.len() as f64;
+        let scale = (chi2 / (npts - 3.0).max(1.0)).max(1.0);
+        let mut t = SMatrix::<f64, 4, 3>::zeros();
+        for k in 0..3 {
+            t[(k, 0)] = e1[k];
+            t[(k, 1)] = e2[k];
+        }
+        t[(3, 0)] = e1.dot(&c_abs);
+        t[(3, 1)] = e2.dot(&c_abs);
+        t[(3, 2)] = 1.0;
+        let cov4: Matrix4<f64> = t * cov3 * t.transpose() * scale;
+        let d_rel = n.dot(&cw);
+        let sum_r2 = n.dot(&(m.ss * n)) - 2.0 * d_rel * n.dot(&m.s) + m.n * d_rel * d_rel;
+        let rms = (sum_r2.max(0.0) / m.n.max(1.0)).sqrt();
+        let expected = (n.dot(&(m.rr * n)) / m.n.max(1.0) + floor2).sqrt();
+        Some(SurfaceFit {
+            model: SurfaceModel::Plane {
+                normal: n,
+                offset_m: n.dot(&c_abs),
+            },
+            covariance: DMatrix::from_iterator(4, 4, cov4.iter().copied()),
+            rms_m: rms,
+            expected_rms_m: expected,
+            points: idx.len(),
+        })
+    }
+
+    /// Points of a surface seen from the origin: `surface(u, v)` for u, v uniform in [0, 1),
+    /// moved along the ray by Gaussian range noise of sigma 1 to 5 mm.
+    fn noisy(
+        rng: &mut StdRng,
+        n: usize,
+        surface: impl Fn(f64, f64) -> Vector3<f64>,
+    ) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<f64>) {
+        let (mut pts, mut rays, mut sig) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..n {
+            let p = surface(rng.random(), rng.random());
+            let ray = p.normalize();
+            let s = 0.001 + 0.004 * rng.random::<f64>();
+            let e = Normal::new(0.0, s).unwrap().sample(rng);
+            pts.push(p + ray * e);
+            rays.push(ray);
+            sig.push(s);
+        }
+        (pts, rays, sig)
+    }
+
+    #[test]
+    fn refinements_equal_the_two_pass_reference() {
+        let mut rng = StdRng::seed_from_u64(17);
+        let mut fits = 0;
+        for trial in 0..6 {
+            let n = [9usize, 40, 600, 3000, 12, 250][trial];
+            // Cylinder of radius 0.3 m, axis tilted, 3 m away; started from a perturbed model.
+            let axis = Vector3::new(0.2, 1.0, 0.1 * trial as f64).normalize();
+            let (b1, b2) = basis(&axis);
+            let centre = Vector3::new(0.1, -0.2, 3.0);
+            let (pts, rays, sig) = noisy(&mut rng, n, |u, v| {
+                let phi = std::f64::consts::PI * (0.5 + u);
+                centre + axis * (v - 0.5) + (b1 * phi.cos() + b2 * phi.sin()) * 0.3
+            });
+            let data = FitData {
+                points: &pts,
+                rays: &rays,
+                sigmas: &sig,
+                floor_m: 0.0005,
+            };
+            let a0 = (axis + b1 * 0.05).normalize();
+            let p0 = centre + b2 * 0.02;
+            for iterations in [0u32, 1, 3, 30] {
+                let fast = refine_cylinder(&data, a0, p0, 0.33, 2.0, iterations);
+                let reference = refine_cylinder_reference(&data, a0, p0, 0.33, 2.0, iterations);
+                fits += fast.is_some() as usize;
+                assert_eq!(
+                    fast, reference,
+                    "cylinder, {n} points, {iterations} iterations"
+                );
+            }
+            // Sphere of radius 0.5 m.
+            let c = Vector3::new(-0.3, 0.1, 4.0);
+            let (pts, rays, sig) = noisy(&mut rng, n, |u, v| {
+                let (th, ph) = (0.6 * (u - 0.5), 0.6 * (v - 0.5));
+                c + Vector3::new(th.sin() * ph.cos(), ph.sin(), -th.cos() * ph.cos()) * 0.5
+            });
+            let data = FitData {
+                points: &pts,
+                rays: &rays,
+                sigmas: &sig,
+                floor_m: 0.0005,
+            };
+            for iterations in [0u32, 1, 3, 30] {
+                let c0 = c + Vector3::new(0.03, -0.02, 0.05);
+                let fast = refine_sphere(&data, c0, 0.45, 2.0, iterations);
+                let reference = refine_sphere_reference(&data, c0, 0.45, 2.0, iterations);
+                fits += fast.is_some() as usize;
+                assert_eq!(
+                    fast, reference,
+                    "sphere, {n} points, {iterations} iterations"
+                );
+            }
+        }
+        assert!(fits >= 40, "the comparison needs successful fits ({fits})");
+    }
+
+    #[test]
+    fn plane_pixels_equal_the_full_outer_product_reference() {
+        let mut rng = StdRng::seed_from_u64(23);
+        for n in [3usize, 7, 100, 5000] {
+            let nrm = Vector3::new(0.1, -0.2, -1.0).normalize();
+            let (e1, e2) = basis(&nrm);
+            let (pts, rays, sig) = noisy(&mut rng, n, |u, v| {
+                Vector3::new(0.0, 0.0, 5.0) + e1 * (u - 0.5) + e2 * (v - 0.5)
+            });
+            let origin = centroid(&pts) + Vector3::new(0.01, 0.0, -0.02);
+            let mut m = Moments::ZERO;
+            for k in 0..n {
+                m.add(&(pts[k] - origin), &rays[k], sig[k]);
+            }
+            // Every other pixel, out of order.
+            let idx: Vec<u32> = (0..n as u32).rev().step_by(2).collect();
+            let n0 = -nrm;
+            let fast = fit_plane_pixels(&idx, &pts, &rays, &sig, &origin, &m, &n0, 0.0005);
+            let reference =
+                fit_plane_pixels_reference(&idx, &pts, &rays, &sig, &origin, &m, &n0, 0.0005);
+            assert!(fast.is_some() || idx.len() < 3);
+            assert_eq!(fast, reference, "{n} points");
+        }
+    }
 }
