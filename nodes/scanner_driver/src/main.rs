@@ -154,12 +154,19 @@ fn main() -> ExitCode {
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         // A real scanner's image is complete the moment its scan ends (rows stream out as they are
         // measured). The simulator renders a whole frame at once, so when the platform attitude
-        // comes from the scenario (not from an Imu still to arrive) it renders frame k + 1 right
-        // after publishing frame k and holds it until its scan has ended: the render time is not
+        // comes from the scenario (not from an Imu still to arrive) it renders frame k + 1 during
+        // frame k's period (see `render_next`) and holds it until its scan has ended: the render time is not
         // added to the pipeline's latency. With `attitude_source: imu` the frame is rendered after
         // its scan, once the attitude samples covering it have arrived.
         let render_ahead = p.attitude_source == "profile";
         let mut ready: Option<(u64, scanner_driver::sim::Frame)> = None;
+        // The frame rendered ahead and when to start it: not right after publishing, when the
+        // pipeline is processing the frame just published (the simulator's CPU is no part of a
+        // real sensor's latency; on two cores it slowed segmentation 6.8 -> 10.6 ms median in the
+        // docking demo), but later in the period, leaving three render times before the next scan
+        // end (immediately when the render takes more than a third of the period).
+        let mut render_next: Option<(u64, tokio::time::Instant)> = None;
+        let mut render_s = 0.0f64;
         let mut last_k: Option<u64> = None;
         loop {
             tokio::select! {
@@ -248,14 +255,25 @@ fn main() -> ExitCode {
                         diagnostics.count("frames.without_attitude");
                     }
                     if render_ahead {
-                        let t0 = Instant::now();
-                        let next = k + 1;
-                        match tokio::task::block_in_place(|| backend.acquire(next as f64 / p.frame_rate_hz)) {
-                            Ok(f) => ready = Some((next, f)),
-                            Err(e) => diagnostics.error("backend", e.to_string()),
-                        }
-                        diagnostics.set("frame_generation_ms", format!("{:.1}", t0.elapsed().as_secs_f64() * 1e3));
+                        let delay_s = (period.as_secs_f64() - 3.0 * render_s).clamp(0.0, 0.5 * period.as_secs_f64());
+                        let at = tokio::time::Instant::from_std(start + Duration::from_secs_f64(t_start + scan_duration + delay_s));
+                        render_next = Some((k + 1, at));
                     }
+                }
+                _ = async {
+                    match render_next {
+                        Some((_, at)) => tokio::time::sleep_until(at).await,
+                        None => std::future::pending().await,
+                    }
+                } => {
+                    let Some((next, _)) = render_next.take() else { continue };
+                    let t0 = Instant::now();
+                    match tokio::task::block_in_place(|| backend.acquire(next as f64 / p.frame_rate_hz)) {
+                        Ok(f) => ready = Some((next, f)),
+                        Err(e) => diagnostics.error("backend", e.to_string()),
+                    }
+                    render_s = t0.elapsed().as_secs_f64();
+                    diagnostics.set("frame_generation_ms", format!("{:.1}", render_s * 1e3));
                 }
                 m = async {
                     match &imu_sub {
