@@ -13,7 +13,9 @@ use rand_chacha::ChaCha8Rng;
 use scanner_driver::scenario::Scenario;
 use scanner_driver::{ScannerParams, Simulator};
 use segmentation::synthetic::{Camera, Primitive, Scene, render};
-use segmentation::{RangeFrame, SegmentationParams, eval_scanner, frame, local, segment};
+use segmentation::{
+    RangeFrame, SegmentationParams, Segmenter, eval_scanner, frame, local, segment,
+};
 use std::hint::black_box;
 
 fn scene() -> Scene {
@@ -100,5 +102,22 @@ fn bench_states_reuse(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench, bench_states_reuse);
+/// The whole pipeline with a [`Segmenter`] keeping every phase's buffers between frames (what
+/// a node segmenting frame after frame pays; `segment_*` allocates them per call).
+fn bench_segment_reuse(c: &mut Criterion) {
+    let params = SegmentationParams::default();
+    for (w, h) in [(256u32, 256u32), (640, 480)] {
+        let Some(f) = scanner_frame(w, h) else {
+            continue;
+        };
+        let Ok(mut segmenter) = Segmenter::new(params.clone()) else {
+            continue;
+        };
+        c.bench_function(&format!("segment_reuse_scanner_{w}x{h}"), |b| {
+            b.iter(|| segmenter.segment(black_box(&f)).map(|s| s.surfaces.len()))
+        });
+    }
+}
+
+criterion_group!(benches, bench, bench_states_reuse, bench_segment_reuse);
 criterion_main!(benches);

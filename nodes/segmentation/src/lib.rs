@@ -83,7 +83,8 @@ pub struct Segmentation {
 }
 
 /// Segments frames with one validated parameter set, keeping the per-frame buffers of the
-/// grouping between calls (no allocation and page faults per frame for them).
+/// back-projection, the local fits and the grouping between calls (no allocation and page
+/// faults per frame for them; only the result is allocated).
 ///
 /// # Example
 /// ```
@@ -99,7 +100,16 @@ pub struct Segmentation {
 #[derive(Debug)]
 pub struct Segmenter {
     params: SegmentationParams,
-    scratch: grow::Scratch,
+    buffers: Buffers,
+}
+
+/// The per-frame buffers of every phase, kept between frames by [`Segmenter`].
+#[derive(Debug, Default)]
+struct Buffers {
+    cloud: frame::Cloud,
+    local_scratch: local::LocalScratch,
+    local: local::LocalFits,
+    grow: grow::Scratch,
 }
 
 impl Segmenter {
@@ -111,7 +121,7 @@ impl Segmenter {
         params.validate()?;
         Ok(Self {
             params,
-            scratch: grow::Scratch::default(),
+            buffers: Buffers::default(),
         })
     }
 
@@ -125,7 +135,7 @@ impl Segmenter {
     /// # Errors
     /// [`SegmentationError::AllInvalid`] when the frame has no valid pixel.
     pub fn segment(&mut self, frame: &RangeFrame) -> Result<Segmentation, SegmentationError> {
-        segment_with(frame, &self.params, &mut self.scratch)
+        segment_with(frame, &self.params, &mut self.buffers)
     }
 }
 
@@ -148,28 +158,34 @@ pub fn segment_validated(
     frame: &RangeFrame,
     params: &SegmentationParams,
 ) -> Result<Segmentation, SegmentationError> {
-    segment_with(frame, params, &mut grow::Scratch::default())
+    segment_with(frame, params, &mut Buffers::default())
 }
 
 fn segment_with(
     frame: &RangeFrame,
     params: &SegmentationParams,
-    scratch: &mut grow::Scratch,
+    buffers: &mut Buffers,
 ) -> Result<Segmentation, SegmentationError> {
-    let cloud = frame::back_project(frame);
+    let Buffers {
+        cloud,
+        local_scratch,
+        local,
+        grow: scratch,
+    } = buffers;
+    frame::back_project_into(frame, cloud);
     let valid_pixels = cloud.valid.iter().filter(|v| **v).count();
     if valid_pixels == 0 {
         return Err(SegmentationError::AllInvalid);
     }
-    let local = local::local_fits(frame, &cloud, params);
+    local::local_fits_into(frame, cloud, params, local_scratch, local);
     let ctx = grow::Ctx {
         frame,
-        cloud: &cloud,
-        local: &local,
+        cloud,
+        local,
         params,
     };
     let grouping = grow::group(&ctx, scratch);
-    let (surfaces, edges, vertices) = features::build(frame, &cloud, params, &grouping);
+    let (surfaces, edges, vertices) = features::build(frame, cloud, params, &grouping);
     let labels = grouping
         .labels
         .iter()
@@ -180,7 +196,7 @@ fn segment_with(
         height: frame.height,
         stamp: frame.stamp,
         frame_id: frame.frame_id.clone(),
-        states: local.states,
+        states: local.states.clone(),
         labels,
         surfaces,
         edges,
@@ -190,4 +206,39 @@ fn segment_with(
         valid_pixels: valid_pixels as u32,
         sanitized_sigma_pixels: frame.sanitized_sigma_pixels() as u32,
     })
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand::rngs::StdRng;
+
+    /// Buffers kept from earlier frames (of other sizes and contents) do not change a result:
+    /// a reused [`Segmenter`] gives what a fresh [`segment`] gives, bit for bit.
+    #[test]
+    fn reused_segmenter_equals_fresh_segment() {
+        let scene = synthetic::Scene::box_on_wall();
+        let cams = [
+            synthetic::Camera::default(),
+            synthetic::Camera {
+                width: 97,
+                height: 61,
+                ..synthetic::Camera::default()
+            },
+        ];
+        let frames: Vec<RangeFrame> = cams
+            .iter()
+            .map(|c| synthetic::render(&scene, c, &mut StdRng::seed_from_u64(9)).frame)
+            .collect();
+        let params = SegmentationParams::default();
+        let mut segmenter = Segmenter::new(params.clone()).unwrap();
+        for f in frames.iter().chain(frames.iter().rev()) {
+            let reused = segmenter.segment(f).unwrap();
+            let fresh = segment(f, &params).unwrap();
+            assert!(fresh.surfaces.len() >= 3);
+            assert_eq!(format!("{reused:?}"), format!("{fresh:?}"));
+        }
+    }
 }
