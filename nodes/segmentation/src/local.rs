@@ -855,11 +855,16 @@ fn jumps(
     // threshold is the larger of the geometric bound and the noise bound. Where either pixel
     // has no return the comparison is false (NaN) or meaningless and validity decides (with
     // `&` and `|`, not `&&` and `||`: every term is evaluated, the loops have no branches).
+    // The minimum and maxima are plain comparisons (`f64::min`/`max` also order NaNs, which
+    // costs instructions): equal for the finite values of valid pixels.
     let jumps = |r: f32, rq: f32, s: f64, sq: f64, geo: f64| {
         let (r, rq) = (r as f64, rq as f64);
-        let t = (r.min(rq) * geo).max(t_min);
+        let lo = if rq < r { rq } else { r };
+        let g = lo * geo;
+        let t = if g > t_min { g } else { t_min };
         let d = r - rq;
-        d * d > (t * t).max(k2 * (s * s + sq * sq))
+        let (tt, noise) = (t * t, k2 * (s * s + sq * sq));
+        d * d > (if noise > tt { noise } else { tt })
     };
     let (valid, sig, range) = (&cloud.valid, &cloud.sigma, &frame.range_m);
     for i in 0..h {
@@ -1064,7 +1069,27 @@ impl SecondScale {
         let (w, h, cloud) = (pf.w, pf.h, pf.cloud);
         let (sx, sy) = (self.sx, self.sy);
         let sig = &cloud.sigma;
-        for p in r0 * w..r1 * w {
+        // Step and roof codes have bit 1 set, flat and invalid ones do not: eight pixels
+        // without a step or roof are passed over with one test.
+        const _: () = assert!(
+            STATE_STEP & 2 != 0
+                && STATE_ROOF & 2 != 0
+                && STATE_FLAT & 2 == 0
+                && STATE_INVALID & 2 == 0
+        );
+        let end = r1 * w;
+        let mut next = r0 * w;
+        while next < end {
+            if next + 8 <= end {
+                let mut b = [0u8; 8];
+                b.copy_from_slice(&out.states[next..next + 8]);
+                if u64::from_ne_bytes(b) & 0x0202_0202_0202_0202 == 0 {
+                    next += 8;
+                    continue;
+                }
+            }
+            let p = next;
+            next += 1;
             let factor = match out.states[p] {
                 STATE_STEP => self.step_factor,
                 STATE_ROOF => self.roof_factor,
