@@ -49,8 +49,20 @@ segmentation:
     fit_spheres: true
     # Largest cylinder/sphere radius accepted [m]. > 0. Default 50.0.
     max_curved_radius_m: 50.0
-    # Smallest surface [px]; smaller regions are reported as noise. 3..1000000. Default 30.
+    # A cylinder/sphere is refused for a region whose local normals form two tight groups [-]:
+    # when, for the best split of the normals in two, the larger robust spread of a group is below
+    # this fraction of the distance between the groups' medians (two planes at a crease; a curved
+    # surface's normals sweep continuously: a uniform cylinder arc gives 0.31). The region is then
+    # split into planes. 0 disables. 0..0.3. Default 0.2.
+    crease_spread_ratio: 0.2
+    # Smallest surface [px], counted on the final region (flat core, merged pieces and reclaimed
+    # boundary pixels); smaller regions are reported as noise. 3..1000000. Default 30.
     min_surface_pixels: 30
+    # Fewest flat pixels of a smooth component (or piece of a split one) kept as a candidate
+    # surface [px]: it may merge and reclaim boundary pixels, and is a surface only if it then has
+    # min_surface_pixels (a 5-8 px facet has few flat pixels: the window straddles its rims).
+    # Fewer is noise at once. 3..min_surface_pixels. Default 10.
+    min_core_pixels: 10
     # Pixels surfaces grow back into their boundary (non-flat) pixels with the window_radius_px
     # window; an enlarged window widens it by the same number of pixels. 0..16. Default 3.
     boundary_growth_px: 3

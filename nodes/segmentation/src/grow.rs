@@ -162,6 +162,73 @@ const CURVED_SAMPLE: usize = 600;
 /// accepted). The accepted model's refinement runs up to `max_fit_iterations`.
 const DECISION_ITERATIONS: u32 = 10;
 
+/// The larger robust spread of the two groups of the unit vectors `v`, relative to their
+/// separation: `max(s1, s2) / |m2 - m1|` for the best split of `v` in two (infinite when fewer
+/// than 6 vectors or no separation).
+///
+/// The vectors are projected on their principal direction (largest eigenvector of their
+/// scatter) and cut where the between-group scatter is largest (two-means in one dimension);
+/// `m1`, `m2` are the groups' medians and `s1`, `s2` their spreads (1.2533 times the mean
+/// absolute deviation about the median, a sigma for Gaussian groups), which a few vectors
+/// between the groups (a crease's intermediate normals) move only in proportion. Laws:
+/// vectors spread uniformly along an arc of width `S` (the normals of a cylinder, uniform in
+/// the projection whether seen face-on or not) give 1.2533 (S / 8) / (S / 2) = 0.313; two
+/// clusters of sigma `s` a distance `D` apart give `s / D`.
+pub(crate) fn two_group_spread_ratio(v: &[Vector3<f64>]) -> f64 {
+    let n = v.len();
+    if n < 6 {
+        return f64::INFINITY;
+    }
+    let mean = v.iter().sum::<Vector3<f64>>() / n as f64;
+    let mut scatter = nalgebra::Matrix3::zeros();
+    for x in v {
+        let d = x - mean;
+        scatter += d * d.transpose();
+    }
+    let eig = scatter.symmetric_eigen();
+    let e = eig.eigenvectors.column(eig.eigenvalues.imax()).into_owned();
+    let mut t: Vec<f64> = v.iter().map(|x| (x - mean).dot(&e)).collect();
+    t.sort_unstable_by(f64::total_cmp);
+    let sum: f64 = t.iter().sum();
+    let (mut s1, mut best, mut cut) = (0.0, -1.0f64, 0usize);
+    for k in 1..n {
+        s1 += t[k - 1];
+        let (n1, n2) = (k as f64, (n - k) as f64);
+        let gap = s1 / n1 - (sum - s1) / n2;
+        let between = n1 * n2 * gap * gap;
+        if between > best {
+            (best, cut) = (between, k);
+        }
+    }
+    // Groups of fewer than 3 are no cluster.
+    if cut < 3 || n - cut < 3 {
+        return f64::INFINITY;
+    }
+    let median = |g: &[f64]| -> f64 {
+        let m = g.len() / 2;
+        if g.len() % 2 == 1 {
+            g[m]
+        } else {
+            0.5 * (g[m - 1] + g[m])
+        }
+    };
+    // Mean absolute deviation about the median, scaled to a sigma (sqrt(pi / 2) for a
+    // Gaussian): the median absolute deviation would collapse to 0 on a thin cylinder's few
+    // columns of equal normals.
+    const MEAN_ABS_DEV_TO_SIGMA: f64 = 1.2533;
+    let spread = |g: &[f64]| -> (f64, f64) {
+        let m = median(g);
+        let mean_dev = g.iter().map(|x| (x - m).abs()).sum::<f64>() / g.len() as f64;
+        (m, MEAN_ABS_DEV_TO_SIGMA * mean_dev)
+    };
+    let ((m1, sp1), (m2, sp2)) = (spread(&t[..cut]), spread(&t[cut..]));
+    let separation = m2 - m1;
+    if separation.is_nan() || separation <= 0.0 {
+        return f64::INFINITY;
+    }
+    sp1.max(sp2) / separation
+}
+
 /// A region while grouping: pixels, core moments, current model.
 #[derive(Clone, Debug)]
 struct Work {
@@ -209,6 +276,20 @@ impl Ctx<'_> {
         }
         let p = self.params;
         let f = p.model_accept_factor;
+        // Two tight clusters of local normals are two planes meeting at a crease (its roof
+        // pixels missed by the window, the faces joined through a few flat pixels of the
+        // crease), which a cylinder or sphere fits within noise on a small object (a 0.1 m body
+        // at 10 m): refused, so that the region is split into its planes.
+        if p.crease_spread_ratio > 0.0 {
+            let normals: Vec<Vector3<f64>> = pixels
+                .iter()
+                .step_by(pixels.len().div_ceil(CURVED_SAMPLE).max(1))
+                .map(|&q| self.local.normals[q as usize])
+                .collect();
+            if two_group_spread_ratio(&normals) < p.crease_spread_ratio {
+                return None;
+            }
+        }
         // Points, rays and sigmas of a pixel set.
         let gather = |pix: &[u32]| Gathered {
             points: pix.iter().map(|&q| self.cloud.points[q as usize]).collect(),
@@ -315,6 +396,19 @@ impl Ctx<'_> {
         }
         let fit = self.curved_fit(pixels)?;
         Some((fit.model, Some(fit)))
+    }
+
+    /// True when the plane of the moments `m` is seen edge-on: the cosine of its incidence at
+    /// the centroid (`|n . c| / |c|`, the scanner at the origin) is below that of
+    /// `max_incidence_angle_rad`, beyond which phase 1 treats range changes as steps. Such a
+    /// "plane" is the points of a scan line (a column of one azimuth lies in a plane through
+    /// the scanner), not a surface.
+    fn edge_on(&self, m: &Moments) -> bool {
+        let Some((_, d, _, _)) = m.plane(&self.cloud.origin, self.params.residual_floor_m) else {
+            return false;
+        };
+        let c = m.s / m.n + self.cloud.origin;
+        d.abs() < self.params.max_incidence_angle_rad.cos() * c.norm()
     }
 
     #[inline]
@@ -784,12 +878,71 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
     comp
 }
 
+/// Grows the regions into the unlabelled valid pixels next to them for at most `iterations`
+/// rounds (step 4 of [`group`]): a pixel joins the neighbouring region whose model it is
+/// nearest, in predicted sigmas, when within `boundary_sigma_factor` and across no jump; its
+/// index is appended to the region's pixels and `labels` updated.
+#[inline(never)]
+fn reclaim(ctx: &Ctx, regions: &mut [Work], labels: &mut [u32], iterations: usize) {
+    let n = labels.len();
+    let kb = ctx.params.boundary_sigma_factor;
+    let mut frontier: Vec<usize> = Vec::new();
+    for q in 0..n {
+        if labels[q] == 0 && ctx.cloud.valid[q] && ctx.neighbours(q).any(|nb| labels[nb] != 0) {
+            frontier.push(q);
+        }
+    }
+    let mut in_frontier = vec![false; n];
+    for _ in 0..iterations {
+        let mut claims: Vec<(usize, u32)> = Vec::new();
+        for &q in &frontier {
+            let x = ctx.cloud.points[q];
+            let mut best: Option<(f64, u32)> = None;
+            for nb in ctx.neighbours(q) {
+                let l = labels[nb];
+                if l == 0 || ctx.jump_between(q, nb) {
+                    continue;
+                }
+                let model = &regions[l as usize - 1].model;
+                let dist = model.distance(&x);
+                let score = dist * dist / ctx.var_perp(q, &model.normal_at(&x));
+                if score <= kb * kb && best.is_none_or(|(s, _)| score < s) {
+                    best = Some((score, l));
+                }
+            }
+            if let Some((_, l)) = best {
+                claims.push((q, l));
+            }
+        }
+        if claims.is_empty() {
+            break;
+        }
+        for &(q, l) in &claims {
+            labels[q] = l;
+            regions[l as usize - 1].pixels.push(q as u32);
+        }
+        frontier.clear();
+        for &(q, _) in &claims {
+            for nb in ctx.neighbours(q) {
+                if labels[nb] == 0 && ctx.cloud.valid[nb] && !in_frontier[nb] {
+                    in_frontier[nb] = true;
+                    frontier.push(nb);
+                }
+            }
+        }
+        for &q in &frontier {
+            in_frontier[q] = false;
+        }
+    }
+}
+
 /// Grouping of phase-1 states into surfaces.
 pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
     let (w, h) = (ctx.frame.width, ctx.frame.height);
     let n = w * h;
     let p = ctx.params;
     let min_px = p.min_surface_pixels as usize;
+    let min_core = p.min_core_pixels.min(p.min_surface_pixels) as usize;
 
     // 1. Smooth components of flat pixels.
     let mut comp = smooth_components(ctx, scratch);
@@ -805,14 +958,28 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
             scratch.comp_start[ci + 1] as usize,
         );
         let pix = &scratch.comp_pixels[a..b];
-        if pix.len() < min_px {
+        if pix.len() < min_core {
             noise_regions += 1;
             noise_pix.extend_from_slice(pix);
             continue;
         }
+        // A component below min_surface_pixels is a candidate (a small facet whose window
+        // straddles its rims, or a face cut by noise into pieces that merge below): a plane or
+        // noise, as too few points support a curved model or a split.
+        let small = pix.len() < min_px;
         let m = scratch.comp_moments[ci + 1];
-        if let Some((model, curved)) = ctx.classify(pix, &m, true) {
+        if small && ctx.edge_on(&m) {
+            noise_regions += 1;
+            noise_pix.extend_from_slice(pix);
+            continue;
+        }
+        if let Some((model, curved)) = ctx.classify(pix, &m, !small) {
             regions.push(make_work(ctx, pix.to_vec(), m, model, curved, false));
+            continue;
+        }
+        if small {
+            noise_regions += 1;
+            noise_pix.extend_from_slice(pix);
             continue;
         }
         let pieces = split_planes(
@@ -825,7 +992,7 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
             &mut scratch.keys,
         );
         for (piece, m) in pieces {
-            if piece.len() < min_px {
+            if piece.len() < min_core || (piece.len() < min_px && ctx.edge_on(&m)) {
                 noise_regions += 1;
                 noise_pix.extend_from_slice(&piece);
                 continue;
@@ -1027,59 +1194,54 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
     }
 
     // 4. Reclaim boundary pixels (non-flat, or noise) that fit a neighbouring surface, growing
-    //    from the surfaces' frontiers.
-    let mut labels = match cached {
+    //    from the surfaces' frontiers; then the size test on the final regions. A region below
+    //    min_surface_pixels is noise, and the boundary pixels it took go back to the others:
+    //    the reclaim is redone from the flat cores without it.
+    let mut base_labels = match cached {
         Some((labels, _)) => labels,
         None => label_of(&regions, n),
     };
-    let kb = p.boundary_sigma_factor;
-    let mut frontier: Vec<usize> = Vec::new();
-    for q in 0..n {
-        if labels[q] == 0 && ctx.cloud.valid[q] && ctx.neighbours(q).any(|nb| labels[nb] != 0) {
-            frontier.push(q);
-        }
-    }
-    let mut in_frontier = vec![false; n];
-    for _ in 0..p.boundary_growth_px as usize + win.extra_px {
-        let mut claims: Vec<(usize, u32)> = Vec::new();
-        for &q in &frontier {
-            let x = ctx.cloud.points[q];
-            let mut best: Option<(f64, u32)> = None;
-            for nb in ctx.neighbours(q) {
-                let l = labels[nb];
-                if l == 0 || ctx.jump_between(q, nb) {
-                    continue;
-                }
-                let model = &regions[l as usize - 1].model;
-                let dist = model.distance(&x);
-                let score = dist * dist / ctx.var_perp(q, &model.normal_at(&x));
-                if score <= kb * kb && best.is_none_or(|(s, _)| score < s) {
-                    best = Some((score, l));
-                }
-            }
-            if let Some((_, l)) = best {
-                claims.push((q, l));
-            }
-        }
-        if claims.is_empty() {
+    let mut base_len: Vec<usize> = regions.iter().map(|r| r.pixels.len()).collect();
+    let growth = p.boundary_growth_px as usize + win.extra_px;
+    let mut labels = base_labels.clone();
+    reclaim(ctx, &mut regions, &mut labels, growth);
+    // Each pass drops at least one region; after the third redo, the few left below the size
+    // (that lost boundary pixels to a neighbour grown through a dropped one) are dropped
+    // without another reclaim.
+    for pass in 0..4 {
+        if regions.iter().all(|r| r.pixels.len() >= min_px) {
             break;
         }
-        for &(q, l) in &claims {
-            labels[q] = l;
-            regions[l as usize - 1].pixels.push(q as u32);
-        }
-        frontier.clear();
-        for &(q, _) in &claims {
-            for nb in ctx.neighbours(q) {
-                if labels[nb] == 0 && ctx.cloud.valid[nb] && !in_frontier[nb] {
-                    in_frontier[nb] = true;
-                    frontier.push(nb);
-                }
+        let redo = pass < 3;
+        let mut new_label = vec![0u32; regions.len() + 1];
+        let mut kept: Vec<Work> = Vec::with_capacity(regions.len());
+        let mut kept_len: Vec<usize> = Vec::with_capacity(regions.len());
+        for (k, mut r) in regions.into_iter().enumerate() {
+            if r.pixels.len() < min_px {
+                noise_regions += 1;
+                noise_pix.extend_from_slice(&r.pixels[..base_len[k]]);
+                continue;
             }
+            if redo {
+                r.pixels.truncate(base_len[k]);
+            }
+            kept.push(r);
+            kept_len.push(base_len[k]);
+            new_label[k + 1] = kept.len() as u32;
         }
-        for &q in &frontier {
-            in_frontier[q] = false;
+        regions = kept;
+        base_len = kept_len;
+        if !redo {
+            for l in labels.iter_mut() {
+                *l = new_label[*l as usize];
+            }
+            break;
         }
+        for l in base_labels.iter_mut() {
+            *l = new_label[*l as usize];
+        }
+        labels.copy_from_slice(&base_labels);
+        reclaim(ctx, &mut regions, &mut labels, growth);
     }
     for r in &mut regions {
         r.first = r.pixels.iter().copied().min().unwrap_or(r.first);
@@ -1251,6 +1413,39 @@ mod tests {
             && (a.s - b.s).norm() <= 1e-9 * (1.0 + b.s.norm())
             && (a.ss - b.ss).norm() <= 1e-9 * scale
             && (a.rr - b.rr).norm() <= 1e-9 * scale
+    }
+
+    #[test]
+    fn two_group_spread_ratio_laws() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        use rand_distr::{Distribution, StandardNormal};
+        // Uniform arc of 1.2 rad (a cylinder's normals): 1.2533 (S/8) / (S/2) = 0.313; the
+        // projection on the chord is not quite uniform (sin), 0.02 allows it and 2000 samples.
+        let arc: Vec<Vector3<f64>> = (0..2000)
+            .map(|k| {
+                let t = -0.6 + 1.2 * (k as f64 + 0.5) / 2000.0;
+                Vector3::new(t.sin(), 0.0, -t.cos())
+            })
+            .collect();
+        let r = two_group_spread_ratio(&arc);
+        assert!((r - 0.313).abs() < 0.02, "arc {r}");
+        // Two clusters (150 and 60 normals, 90 deg apart, sigma 0.05 rad per axis): s / D =
+        // 0.05 / (pi / 2) = 0.032 within 30 % (sampling of 60).
+        let mut two = Vec::new();
+        for (n, base) in [
+            (150, Vector3::new(0.0, 0.0, -1.0)),
+            (60, Vector3::new(-1.0, 0.0, 0.0)),
+        ] {
+            for _ in 0..n {
+                let e: [f64; 3] = [0, 1, 2].map(|_| StandardNormal.sample(&mut rng));
+                two.push((base + Vector3::from(e) * 0.05).normalize());
+            }
+        }
+        let r = two_group_spread_ratio(&two);
+        let law = 0.05 / std::f64::consts::FRAC_PI_2;
+        assert!((r - law).abs() < 0.3 * law, "clusters {r} vs {law}");
+        // Too few to split.
+        assert!(two_group_spread_ratio(&arc[..5]).is_infinite());
     }
 
     #[test]

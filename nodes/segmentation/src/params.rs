@@ -61,8 +61,27 @@ pub struct SegmentationParams {
     /// Largest cylinder or sphere radius accepted [m]; beyond it a surface is treated as planar
     /// pieces. Default 50.0.
     pub max_curved_radius_m: f64,
-    /// Smallest number of pixels of a surface; smaller regions are reported as noise. Default 30.
+    /// A cylinder or sphere is refused for a region whose local normals form two tight groups
+    /// [-]: when, for the best split of the normals in two, the larger robust spread of a group
+    /// is below this fraction of the distance between the groups' medians. Two tight groups
+    /// are two planes meeting at a crease (joined through a few flat pixels across it), which
+    /// a curved model fits within noise on a small object (a 0.1 m body at 10 m); the region
+    /// is then split into planes. A curved surface's normals sweep continuously: a uniform arc
+    /// of a cylinder gives 0.31, a 0.05 m tube at 10 m 0.22; two faces of a 0.1 m cubesat
+    /// body at 10 m with 7 mm noise 0.05-0.27, median 0.09, 95 % below 0.19 (measured).
+    /// 0 disables. 0..=0.3. Default 0.2.
+    pub crease_spread_ratio: f64,
+    /// Smallest number of pixels of a surface [px], counted on the final region (its flat core,
+    /// merged pieces and the boundary pixels it reclaimed); smaller regions are reported as
+    /// noise. Default 30.
     pub min_surface_pixels: u32,
+    /// Fewest flat pixels of a smooth component (or of a piece of a split one) that is kept as a
+    /// candidate surface [px]: it may merge with neighbours and reclaim boundary pixels, and
+    /// becomes a surface only if it then has `min_surface_pixels`. A facet 5-8 px wide has few
+    /// flat pixels (the fit window straddles its rims), so judging it by its flat core alone
+    /// drops it. Below `min_core_pixels` a component is noise at once. Components smaller than
+    /// `min_surface_pixels` are tried as planes only. 3..=min_surface_pixels. Default 10.
+    pub min_core_pixels: u32,
     /// How many pixels surfaces grow back into their boundary (non-flat) pixels, with the
     /// `window_radius_px` window; a window enlarged by `window_half_angle_rad` widens the
     /// discontinuity band, and the growth with it. Default 3.
@@ -105,7 +124,9 @@ impl Default for SegmentationParams {
             fit_cylinders: true,
             fit_spheres: true,
             max_curved_radius_m: 50.0,
+            crease_spread_ratio: 0.2,
             min_surface_pixels: 30,
+            min_core_pixels: 10,
             boundary_growth_px: 3,
             boundary_sigma_factor: 4.0,
             adjacency_max_gap_px: 3,
@@ -233,6 +254,12 @@ impl SegmentationParams {
             p.max_curved_radius_m > 0.0,
             "> 0 m",
         )?;
+        check_f(
+            "crease_spread_ratio",
+            p.crease_spread_ratio,
+            (0.0..=0.3).contains(&p.crease_spread_ratio),
+            "0..=0.3",
+        )?;
         check_u(
             "min_surface_pixels",
             p.min_surface_pixels,
@@ -240,6 +267,13 @@ impl SegmentationParams {
             1_000_000,
             "3..=1000000",
         )?;
+        if p.min_core_pixels < 3 || p.min_core_pixels > p.min_surface_pixels {
+            return Err(SegmentationError::Parameter {
+                name: "min_core_pixels",
+                value: p.min_core_pixels.to_string(),
+                allowed: "3..=min_surface_pixels",
+            });
+        }
         check_u("boundary_growth_px", p.boundary_growth_px, 0, 16, "0..=16")?;
         check_f(
             "boundary_sigma_factor",
