@@ -45,6 +45,11 @@ pose_kalman:
     # their covariance, and the rate and velocity learnt from them are forgotten quickly. Default 1e-3.
     # Range (0, 10].
     initial_angular_accel_noise_radps2_per_sqrt_hz: 1.0e-3
+    # 1-sigma of a measurement's effective time within its frame [s]: the surfaces of a pose are scanned
+    # at different instants of the raster, so the filter adds measurement_time_sigma_s^2 * a a^T to each
+    # measurement's rotation covariance (a: the predicted attitude rate in the filter frame [rad/s]).
+    # Default 0.026 (0.09 s scan of the 10 Hz scanner, uniform: 0.09/sqrt(12)). 0 disables. Range [0, 1].
+    measurement_time_sigma_s: 0.026
     # Initial 1-sigma of the relative velocity per axis [m/s]. Default 3 (Table 1 range rate up to
     # +/-20 ft/s = 6.1 m/s at 2 sigma: a fast first approach is not gated away). Range (0, 100].
     initial_velocity_sigma_mps: 3.0
@@ -96,8 +101,10 @@ pose_kalman:
     converged_angular_rate_sigma_radps: 5.0e-3
     # ... and the last this many accepted full-pose measurements had innovations (squared Mahalanobis
     # distance) within converged_innovation_chi2: the state agrees with the data, not only a small
-    # covariance. 0 disables. Default 10 (1 s at 10 Hz). Range [0, 1000].
-    converged_consistent_measurements: 10
+    # covariance; until then the initial angular noise lets the rate forget the start-up frames. 0 disables.
+    # Default 30 (3 s at 10 Hz: the time 0.04 deg frames need to give the rate to 0.01 deg/s per axis,
+    # sqrt(12) sigma_a / (sqrt(N) T) = 0.01 deg/s at T = 2.7 s). Range [0, 1000].
+    converged_consistent_measurements: 30
     # Chi-square 6 dof bound of those innovations; 16.812 is p = 0.99. Range (0, 1e9].
     converged_innovation_chi2: 16.812
     # Re-acquisition after this many consecutive gated measurements: a fresh track started from them

@@ -734,6 +734,24 @@ impl PoseFilter {
         Some(fresh)
     }
 
+    /// The attitude error of a pose measured at an uncertain instant of its frame
+    /// ([`Params::measurement_time_sigma_s`]): the attitude moves at `a = R w - omega_ref` (filter axes,
+    /// rad/s), so a time error `δt` of 1σ `σt` is a rotation error `a δt` of covariance
+    /// `σt² E[a aᵀ] = σt² (â âᵀ + R P_ww Rᵀ)`, with `â` from the predicted attitude and rate `x` and
+    /// `P_ww` the rate covariance (body axes); it is added to the rotation block of `r` (reference axes, as
+    /// the filter's attitude error). While the rate is unknown (a new track) the term is isotropic,
+    /// `σt² P_ww`; once it is known, it is along the spin axis.
+    fn add_timing_covariance(&self, r: &mut Matrix6<f64>, x: &Nominal, p_ww: &Matrix3<f64>) {
+        let ts2 = self.params.measurement_time_sigma_s.powi(2);
+        if ts2 == 0.0 {
+            return;
+        }
+        let rot: Matrix3<f64> = *x.attitude.to_rotation_matrix().matrix();
+        let a = rot * x.inertial_rate_radps - self.model.reference_rate();
+        let mut block = r.fixed_view_mut::<3, 3>(3, 3);
+        block += (a * a.transpose() + rot * p_ww * rot.transpose()) * ts2;
+    }
+
     /// Variance factor applied to the measurement covariance in state `s`.
     fn r_scale(&self, s: Option<&State>) -> f64 {
         self.params.measurement_covariance_scale * s.map_or(1.0, |s| s.noise_scale)
@@ -791,7 +809,17 @@ impl PoseFilter {
         let rel_zero = att.inverse() * self.model.reference_rate();
         let noise_scale = previous.map_or(1.0, |s| s.noise_scale);
         let nis = previous.map_or_else(Vec::new, |s| s.nis.clone());
-        let r = m.r * (self.params.measurement_covariance_scale * noise_scale);
+        let mut r = m.r * (self.params.measurement_covariance_scale * noise_scale);
+        let x = Nominal {
+            position_m: pos,
+            velocity_mps: Vector3::zeros(),
+            attitude: att,
+            inertial_rate_radps: rel_zero,
+        };
+        let sw = self.params.initial_angular_rate_sigma_radps.powi(2);
+        if !m.position_only {
+            self.add_timing_covariance(&mut r, &x, &(Matrix3::identity() * sw));
+        }
         let mut p = Cov12::zeros();
         for (i, a) in [0usize, 1, 2, 6, 7, 8].iter().enumerate() {
             for (j, b) in [0usize, 1, 2, 6, 7, 8].iter().enumerate() {
@@ -806,19 +834,13 @@ impl PoseFilter {
                 .copy_from(&(Matrix3::identity() * UNKNOWN_ATTITUDE_VARIANCE_RAD2));
         }
         let sv = self.params.initial_velocity_sigma_mps.powi(2);
-        let sw = self.params.initial_angular_rate_sigma_radps.powi(2);
         for i in 0..3 {
             p[(3 + i, 3 + i)] = sv;
             p[(9 + i, 9 + i)] = sw;
         }
         State {
             t_s: m.stamp_s,
-            x: Nominal {
-                position_m: pos,
-                velocity_mps: Vector3::zeros(),
-                attitude: att,
-                inertial_rate_radps: rel_zero,
-            },
+            x,
             p,
             last_accepted_s: m.stamp_s,
             accepted_since_init: 1,
@@ -853,7 +875,9 @@ impl PoseFilter {
         let (_, att) = m.candidates[0];
         s.x.attitude = att;
         s.x.inertial_rate_radps = att.inverse() * self.model.reference_rate();
-        let r = m.r * self.r_scale(Some(s));
+        let sw = self.params.initial_angular_rate_sigma_radps.powi(2);
+        let mut r = m.r * self.r_scale(Some(s));
+        self.add_timing_covariance(&mut r, &s.x, &(Matrix3::identity() * sw));
         for i in 6..12 {
             for j in 0..12 {
                 s.p[(i, j)] = 0.0;
@@ -862,7 +886,6 @@ impl PoseFilter {
         }
         s.p.fixed_view_mut::<3, 3>(6, 6)
             .copy_from(&r.fixed_view::<3, 3>(3, 3));
-        let sw = self.params.initial_angular_rate_sigma_radps.powi(2);
         for i in 9..12 {
             s.p[(i, i)] = sw;
         }
@@ -963,7 +986,9 @@ impl PoseFilter {
         for (i, r) in IDX.iter().enumerate() {
             hph.set_row(i, &pht.row(*r));
         }
-        let r_eff = m.r * self.r_scale(Some(&s));
+        let mut r_eff = m.r * self.r_scale(Some(&s));
+        let p_ww: Matrix3<f64> = s.p.fixed_view::<3, 3>(9, 9).into_owned();
+        self.add_timing_covariance(&mut r_eff, &s.x, &p_ww);
         let mut sm = hph + r_eff;
         symmetrise(&mut sm);
         let chol = sm.cholesky().ok_or(Rejection::Numerical(

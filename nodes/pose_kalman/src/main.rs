@@ -71,6 +71,7 @@ impl NodeParams for NodeConfig {
             "lateral_accel_noise_mps2_per_sqrt_hz",
             "angular_accel_noise_radps2_per_sqrt_hz",
             "initial_angular_accel_noise_radps2_per_sqrt_hz",
+            "measurement_time_sigma_s",
             "initial_velocity_sigma_mps",
             "initial_angular_rate_sigma_radps",
             "mahalanobis_gate_chi2",
@@ -810,7 +811,12 @@ mod tests {
 
     #[test]
     fn messages_round_trip_the_measurement() {
-        let params = Params::default();
+        // Without the scan-timing term, which adds the unknown initial rate's share to a new track's
+        // attitude covariance: the covariance must come back as sent.
+        let params = Params {
+            measurement_time_sigma_s: 0.0,
+            ..Params::default()
+        };
         let mut f = PoseFilter::new(&params).unwrap();
         let q = UnitQuaternion::from_euler_angles(0.1, -0.4, 2.9);
         let m = pose_msg(100.0, q);

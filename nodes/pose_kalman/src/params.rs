@@ -99,6 +99,15 @@ pub struct Params {
     /// 0.087 deg/s at convergence against a reported 1σ of 0.044), with 1e-3 the reported 1σ covers it
     /// (0.078) and it is gone ~2 s sooner. Range (0, 10].
     pub initial_angular_accel_noise_radps2_per_sqrt_hz: f64,
+    /// 1-sigma of a measurement's effective time within its frame [s]: the surfaces a pose is fitted to
+    /// are scanned at different instants of the frame's raster, so the pose belongs to an instant near,
+    /// not at, the mid-scan stamp. The filter adds the attitude this uncertainty implies,
+    /// `measurement_time_sigma_s² · a aᵀ` with `a` the predicted rate of the target's attitude in the
+    /// filter frame [rad/s], to each measurement's rotation covariance (a tumbling target's frames are
+    /// then weighted by their true attitude error along the spin axis). Default 0.026 (the 10 Hz
+    /// scanner's 0.09 s scan, uniform: 0.09/√12; fast_tumble's 6 deg/s then adds 0.16 deg 1σ along the
+    /// spin axis, where its frames are off by up to 0.33 deg). 0 disables. Range [0, 1].
+    pub measurement_time_sigma_s: f64,
     /// 1-sigma of the initial relative velocity, per axis [m/s]. Default 3 (Table 1 range rate up to
     /// ±20 ft/s = 6.1 m/s at 2σ). Range (0, 100].
     pub initial_velocity_sigma_mps: f64,
@@ -166,8 +175,13 @@ pub struct Params {
     /// are not counted and do not break the run) each had a squared Mahalanobis innovation distance within
     /// `converged_innovation_chi2`. A covariance that has shrunk on measurements the state does not in fact
     /// agree with (biased start-up frames absorbed into a wrong rate) shows as inconsistent innovations, and
-    /// the estimate is not reported converged until they are consistent again. 0 disables. Default 10 (1 s
-    /// at 10 Hz). Range [0, 1000].
+    /// the estimate is not reported converged until they are consistent again. Until then the start-up
+    /// angular noise (`initial_angular_accel_noise_radps2_per_sqrt_hz`) applies, so the run is also the
+    /// time the rate has to forget the start-up frames and learn from consistent ones. 0 disables.
+    /// Default 30 (3 s at 10 Hz): the body rate of a line through N frames of 1σ `σa` over T seconds
+    /// has 1σ `√12 σa / (√N T)`, 0.01 deg/s per axis after T = 2.7 s for σa = 0.04 deg at 10 Hz
+    /// (fast_tumble 30 s, attitude rate RMS over every converged sample: 10 → 0.0278 deg/s,
+    /// 20 → 0.0084, 30 → 0.0054). Range [0, 1000].
     pub converged_consistent_measurements: u32,
     /// Innovation bound of `converged_consistent_measurements`, squared Mahalanobis distance, chi-square
     /// 6 dof; 16.812 is p = 0.99. Range (0, 1e9].
@@ -204,6 +218,7 @@ impl Default for Params {
             lateral_accel_noise_mps2_per_sqrt_hz: 1.0e-3,
             initial_angular_accel_noise_radps2_per_sqrt_hz: 1.0e-3,
             angular_accel_noise_radps2_per_sqrt_hz: 1e-4,
+            measurement_time_sigma_s: 0.026,
             initial_velocity_sigma_mps: 3.0,
             initial_angular_rate_sigma_radps: 0.1,
             mahalanobis_gate_chi2: 22.458,
@@ -221,7 +236,7 @@ impl Default for Params {
             tracking_after_measurements: 3,
             converged_velocity_sigma_mps: 0.06,
             converged_angular_rate_sigma_radps: 5e-3,
-            converged_consistent_measurements: 10,
+            converged_consistent_measurements: 30,
             converged_innovation_chi2: 16.812,
             reacquire_after_gated: 5,
             position_only_gate_chi2: 16.266,
@@ -321,6 +336,13 @@ impl Params {
             v,
             v > 0.0 && v <= 10.0,
             "(0, 10]",
+        )?;
+        let v = self.measurement_time_sigma_s;
+        check(
+            "measurement_time_sigma_s",
+            v,
+            (0.0..=1.0).contains(&v),
+            "[0, 1]",
         )?;
         let v = self.initial_velocity_sigma_mps;
         check(

@@ -96,6 +96,8 @@ fn nees_case(model: ProcessModel, filter_model: ProcessModel) -> (f64, usize, f6
         angular_accel_noise_radps2_per_sqrt_hz: 0.005,
         initial_velocity_sigma_mps: 0.1,
         initial_angular_rate_sigma_radps: 0.05,
+        // The simulated measurements have no scan-timing error: no timing term.
+        measurement_time_sigma_s: 0.0,
         ..Params::default()
     };
     let [r, p, y] = params.lvlh_from_reference_rpy_rad;

@@ -388,6 +388,9 @@ fn unconfirmed_track_restarts_when_the_noise_scale_is_learnt() {
         // Isotropic, one angular noise throughout: the noise of the simulated truth.
         lateral_accel_noise_mps2_per_sqrt_hz: 0.002,
         initial_angular_accel_noise_radps2_per_sqrt_hz: 1.0e-4,
+        // The 6 s run checks the restart, not the start-up window (tests/startup.rs): the former 1 s
+        // consistent run, so the restarted track is tracking by the end.
+        converged_consistent_measurements: 10,
         ..Params::default()
     };
     let mut f = PoseFilter::new(&params).unwrap();
