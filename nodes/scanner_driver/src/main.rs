@@ -19,7 +19,7 @@ use fts_msgs::sensor_msgs::{Image, Imu, PointCloud2};
 use fts_node::{NodeParams, Qos};
 use scanner_driver::ScannerParams;
 use scanner_driver::backend::{ScannerBackend, SimulatedScanner};
-use scanner_driver::messages::{frame_messages, static_transforms};
+use scanner_driver::messages::{frame_messages, point_cloud, static_transforms};
 use scanner_driver::scenario::Scenario;
 use scanner_driver::sim::Simulator;
 use serde::{Deserialize, Serialize};
@@ -210,6 +210,7 @@ fn main() -> ExitCode {
                     // What the pipeline waits for goes out first; the point cloud (1.5 MB at
                     // 256x256, and its conversion) after it.
                     let msgs = frame_messages(&frame, stamp, &p.frames, false);
+                    let header = msgs.range.header.clone();
                     let mut results = vec![
                         range_pub.publish(msgs.range),
                         refl_pub.publish(msgs.reflectance),
@@ -217,10 +218,8 @@ fn main() -> ExitCode {
                         info_pub.publish(msgs.scan_info),
                     ];
                     let pipeline_published = t_pub.elapsed().as_secs_f64();
-                    if let Some(pp) = &points_pub
-                        && let Some(pc) = frame_messages(&frame, stamp, &p.frames, true).points
-                    {
-                        results.push(pp.publish(pc));
+                    if let Some(pp) = &points_pub {
+                        results.push(pp.publish(point_cloud(&frame, header)));
                     }
                     if backend.has_truth() {
                         results.push(truth_pub.publish(msgs.truth));

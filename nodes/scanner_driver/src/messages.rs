@@ -63,6 +63,49 @@ fn transform(header: Header, child: &str, iso: &Isometry3<f64>) -> TransformStam
     }
 }
 
+/// The frame's point cloud (x y z in the reference frame \[m\], reflectance, range_sigma \[m\],
+/// t \[s\] after `header.stamp`; NaN x y z for no return), on its own so that a node can send it after
+/// the images the pipeline waits for without converting them a second time.
+pub fn point_cloud(frame: &Frame, header: Header) -> PointCloud2 {
+    let (w, h) = (frame.raster.width as u32, frame.raster.height as u32);
+    let r = &frame.raster;
+    let mut data = Vec::with_capacity((w * h * POINT_STEP) as usize);
+    for i in 0..r.height {
+        let q = frame.row_reference_from_scanner[i];
+        for j in 0..r.width {
+            let k = i * r.width + j;
+            let range = frame.range_m[k];
+            let p = if range.is_nan() {
+                nalgebra::Vector3::repeat(f64::NAN)
+            } else {
+                q * (r.direction(i, j) * range as f64)
+            };
+            let t = r.pixel_time_offset_s(i, j);
+            for v in [
+                p.x as f32,
+                p.y as f32,
+                p.z as f32,
+                frame.reflectance[k],
+                frame.range_sigma_m[k],
+                t as f32,
+            ] {
+                data.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+    }
+    PointCloud2 {
+        header,
+        height: h,
+        width: w,
+        fields: point_fields(),
+        is_bigendian: false,
+        point_step: POINT_STEP,
+        row_step: POINT_STEP * w,
+        data,
+        is_dense: frame.stats.valid_pixels as usize == r.width * r.height,
+    }
+}
+
 /// Convert a frame; `stamp` is the ROS time of `frame.stamp_s`.
 pub fn frame_messages(
     frame: &Frame,
@@ -105,43 +148,7 @@ pub fn frame_messages(
         valid_pixels: frame.stats.valid_pixels,
         gated_pixels: frame.stats.gated_pixels,
     };
-    let points = with_points.then(|| {
-        let mut data = Vec::with_capacity((w * h * POINT_STEP) as usize);
-        for i in 0..r.height {
-            let q = frame.row_reference_from_scanner[i];
-            for j in 0..r.width {
-                let k = i * r.width + j;
-                let range = frame.range_m[k];
-                let p = if range.is_nan() {
-                    nalgebra::Vector3::repeat(f64::NAN)
-                } else {
-                    q * (r.direction(i, j) * range as f64)
-                };
-                let t = r.pixel_time_offset_s(i, j);
-                for v in [
-                    p.x as f32,
-                    p.y as f32,
-                    p.z as f32,
-                    frame.reflectance[k],
-                    frame.range_sigma_m[k],
-                    t as f32,
-                ] {
-                    data.extend_from_slice(&v.to_le_bytes());
-                }
-            }
-        }
-        PointCloud2 {
-            header: header.clone(),
-            height: h,
-            width: w,
-            fields: point_fields(),
-            is_bigendian: false,
-            point_step: POINT_STEP,
-            row_step: POINT_STEP * w,
-            data,
-            is_dense: frame.stats.valid_pixels as usize == r.width * r.height,
-        }
-    });
+    let points = with_points.then(|| point_cloud(frame, header.clone()));
     let t = &frame.truth;
     let truth = Odometry {
         header: header.clone(),
