@@ -87,56 +87,19 @@ fn font() {
 }
 
 impl RunReport {
-    /// The Table 1 accumulation of the estimates: converged ones only, and the attitude-rate row only
-    /// once the filter reports the rate known to Table 1 accuracy ([`crate::table1::rate_known`],
-    /// latched until the track is lost or re-initialised).
+    /// The Table 1 accumulation of the estimates: converged ones only, every row alike.
     pub fn table1(&self) -> Table1Accumulator {
         let mut acc = Table1Accumulator::new();
-        for (e, rate_ok) in self.estimates.iter().zip(self.rate_known_flags()) {
-            if !e.converged() {
-                continue;
-            }
-            let mut err = e.errors;
-            if !rate_ok {
-                err[9] = f64::NAN;
-            }
-            acc.add(e.true_range_m, &err);
+        for e in self.estimates.iter().filter(|e| e.converged()) {
+            acc.add(e.true_range_m, &e.errors);
         }
         acc
     }
 
-    /// Per estimate: whether its attitude rate counts ([`crate::table1::rate_known`] met at or before
-    /// it in the same converged stretch).
-    fn rate_known_flags(&self) -> Vec<bool> {
-        let mut latched = false;
-        self.estimates
-            .iter()
-            .map(|e| {
-                if !e.converged() {
-                    latched = false;
-                    return false;
-                }
-                latched |= crate::table1::rate_known(e.sigmas[9]);
-                latched
-            })
-            .collect()
-    }
-
-    /// Converged estimates whose attitude rate was left out because the filter's rate 1σ had not yet
-    /// reached Table 1 accuracy (within the attitude range, where Table 1 sets a requirement).
+    /// Converged estimates whose attitude rate is left out of the statistics: none (every row is scored
+    /// over the same converged samples). Kept for the callers that still print the count.
     pub fn rate_unconverged(&self) -> usize {
-        self.estimates
-            .iter()
-            .zip(self.rate_known_flags())
-            .filter(|(e, ok)| {
-                e.converged()
-                    && !ok
-                    && e.errors[9].is_finite()
-                    && crate::table1::Quantity::AttitudeRate
-                        .requirement(e.true_range_m)
-                        .is_some()
-            })
-            .count()
+        0
     }
 
     /// Estimates left out of the statistics because the filter had not converged.
@@ -191,11 +154,10 @@ impl RunReport {
         c.flush()?;
         let table = self.table1();
         let mut text = format!(
-            "scenario: {}\n{} estimates, {} before convergence left out, attitude rate of {} more before the rate converged\n\n{}",
+            "scenario: {}\n{} estimates, {} before convergence left out\n\n{}",
             self.scenario,
             self.estimates.len(),
             self.unconverged(),
-            self.rate_unconverged(),
             table.render()
         );
         for n in &self.notes {

@@ -18,15 +18,10 @@
 //!
 //! Estimates are evaluated once the filter has converged: samples whose status is
 //! `initialising` or `lost` are recorded in the report but left out of the statistics (their
-//! number is reported). The attitude rate, like the attitude while it is unmeasured, is scored
-//! once the filter reports it usable at Table 1 accuracy: from the first estimate of a converged
-//! stretch whose published rate 1σ ([`rate_known`]: the RMS of the three per-axis σ) is within
-//! the requirement, latched until the track is lost or re-initialised. The filter's own σ decides
-//! (the same `DockingState.attitude_rate_sigma_radps` in-process and over DDS), never the truth;
-//! the number of attitude-rate samples left out this way is reported. Rationale: the rate is
-//! the slowest state to converge (fast_tumble: the matcher's first second of frames is biased by
-//! 0.1–0.3 deg with a claimed 1σ of 0.03 deg, and ~2 s of clean frames are needed for a
-//! 0.01 deg/s rate), and the σ says so; the other rows are scored from convergence on. For a symmetric target the truth is the equivalent pose nearest the
+//! number is reported). Every row, the attitude rate included, is scored over the same converged
+//! samples; the filter's own status decides (pose_kalman reports a track converged only after
+//! `converged_consistent_measurements`, 3 s of consistent frames, the time its rate needs).
+//! For a symmetric target the truth is the equivalent pose nearest the
 //! estimate ([`errors_symmetric`]).
 //!
 //! A quantity passes when the RMS of error / requirement over its evaluated samples is ≤ 1 (its
@@ -40,13 +35,6 @@ use serde::Serialize;
 pub const FOOT_M: f64 = 0.3048;
 /// Range within which attitude accuracy is required (100 ft) [m].
 pub const ATTITUDE_RANGE_M: f64 = 100.0 * FOOT_M;
-
-/// Whether a published attitude-rate 1σ (norm of the per-axis σ, [rad/s]) is Table 1 accuracy: the
-/// RMS over the three axes of the per-axis σ within 0.01 deg/s (norm ≤ √3 · 0.01 deg/s).
-pub fn rate_known(rate_sigma_norm_radps: f64) -> bool {
-    rate_sigma_norm_radps.is_finite()
-        && rate_sigma_norm_radps <= 3f64.sqrt() * 0.01 * std::f64::consts::PI / 180.0
-}
 
 /// The Table 1 quantities, in report order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
