@@ -268,6 +268,7 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
     );
     let matcher = Matcher::new(cfg.matching.clone(), models)?;
     let mut filter = PoseFilter::new(&cfg.filter)?;
+    let mut segmenter = segmentation::Segmenter::new(cfg.segmentation.clone())?;
     // The platform attitude as the pose_kalman node gets it: /tf (odom -> base_link per frame) and the
     // static mount base_link -> scanner_optical_frame (/tf_static; one composed transform here).
     let mut platform = PlatformTransforms::new(
@@ -312,7 +313,7 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
             &msgs.reflectance,
             &msgs.scan_info,
         )
-        .and_then(|rf| segmentation::segment(&rf, &cfg.segmentation));
+        .and_then(|rf| segmenter.segment(&rf));
         let t_seg = Instant::now();
         out.latency
             .segmentation

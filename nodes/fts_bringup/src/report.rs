@@ -96,12 +96,6 @@ impl RunReport {
         acc
     }
 
-    /// Converged estimates whose attitude rate is left out of the statistics: none (every row is scored
-    /// over the same converged samples). Kept for the callers that still print the count.
-    pub fn rate_unconverged(&self) -> usize {
-        0
-    }
-
     /// Estimates left out of the statistics because the filter had not converged.
     pub fn unconverged(&self) -> usize {
         self.estimates.iter().filter(|e| !e.converged()).count()

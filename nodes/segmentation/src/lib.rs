@@ -130,6 +130,16 @@ impl Segmenter {
         &self.params
     }
 
+    /// Replaces the parameters (e.g. after `ros2 param set`), keeping the buffers.
+    ///
+    /// # Errors
+    /// [`SegmentationError::Parameter`] for parameters out of range; the old ones are kept.
+    pub fn set_params(&mut self, params: SegmentationParams) -> Result<(), SegmentationError> {
+        params.validate()?;
+        self.params = params;
+        Ok(())
+    }
+
     /// Segments one frame (phases 1 and 2).
     ///
     /// # Errors

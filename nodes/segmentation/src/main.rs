@@ -15,7 +15,7 @@ use fts_msgs::sensor_msgs::Image;
 use fts_msgs::std_msgs::Header;
 use fts_node::{NodeParams, Qos};
 use segmentation::assembler::{FrameAssembler, TopicMessage};
-use segmentation::{RangeFrame, SegmentationError, SegmentationParams, segment_validated};
+use segmentation::{RangeFrame, SegmentationError, SegmentationParams, Segmenter};
 use serde::{Deserialize, Serialize};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -72,6 +72,9 @@ fn main() -> ExitCode {
         let diagnostics = node.diagnostics();
         let mut assembler = FrameAssembler::new(node.params().0.max_pending_frames as usize);
         let mut reported = assembler.counters;
+        // Keeps the per-frame buffers of both phases between frames (~1.5 ms of allocation and
+        // zeroing per 256x256 frame otherwise).
+        let mut segmenter = Segmenter::new(node.params().0)?;
         loop {
             let msg = tokio::select! {
                 m = range_sub.recv() => TopicMessage::Range(m),
@@ -109,8 +112,14 @@ fn main() -> ExitCode {
             // the frame was complete here: the scanner's publishing and the transport [s].
             let scan_end_s = range.header.stamp.as_secs_f64() + 0.5 * info.scan_duration_s;
             let received_s = node.now().as_secs_f64() - scan_end_s;
+            if segmenter.params() != &params {
+                // The node validated them when they were set; a failure keeps the old ones.
+                if let Err(e) = segmenter.set_params(params) {
+                    diagnostics.warn("parameters", e.to_string());
+                }
+            }
             let result = RangeFrame::from_messages(&range, &sigma, &refl, &info)
-                .and_then(|f| segment_validated(&f, &params));
+                .and_then(|f| segmenter.segment(&f));
             let seg = match result {
                 Ok(seg) => seg,
                 Err(e) => {

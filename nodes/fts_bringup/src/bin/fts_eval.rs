@@ -163,9 +163,8 @@ fn main() -> ExitCode {
                 );
                 println!("{}", r.report.table1().render());
                 println!(
-                    "left out: {} estimates before convergence; attitude rate of {} more before the filter's rate 1σ reached Table 1 accuracy",
-                    r.report.unconverged(),
-                    r.report.rate_unconverged()
+                    "left out: {} estimates before convergence (every row is scored over the converged ones)",
+                    r.report.unconverged()
                 );
                 for l in r.latency_lines() {
                     println!("{l}");

@@ -238,9 +238,8 @@ fn main() -> ExitCode {
             monitor.report.table1().render()
         );
         println!(
-            "left out: {} estimates before convergence; attitude rate of {} more before the filter's rate 1σ reached Table 1 accuracy",
-            monitor.report.unconverged(),
-            monitor.report.rate_unconverged()
+            "left out: {} estimates before convergence (every row is scored over the converged ones)",
+            monitor.report.unconverged()
         );
         if monitor.unpaired_truth > 0 {
             println!(
