@@ -102,6 +102,7 @@ pose_kalman:
     # ... and the last this many accepted full-pose measurements had innovations (squared Mahalanobis
     # distance) within converged_innovation_chi2: the state agrees with the data, not only a small
     # covariance; until then the initial angular noise lets the rate forget the start-up frames. 0 disables.
+    # A lone measurement rejected by the gate (an outlier frame) does not break the run; two in a row do.
     # Default 30 (3 s at 10 Hz: the time 0.04 deg frames need to give the rate to 0.01 deg/s per axis,
     # sqrt(12) sigma_a / (sqrt(N) T) = 0.01 deg/s at T = 2.7 s). Range [0, 1000].
     converged_consistent_measurements: 30

@@ -679,7 +679,10 @@ impl PoseFilter {
                                 self.adapt(&mut kept, mahalanobis_d2);
                             }
                             kept.consecutive_gated = kept.consecutive_gated.saturating_add(1);
-                            if !m.position_only {
+                            // A lone outlier rejected by the gate (a flipped or mis-identified frame)
+                            // says nothing against the state and leaves the consistency run alone;
+                            // a second in a row may be the state going wrong, and restarts it.
+                            if !m.position_only && kept.consecutive_gated > 1 {
                                 kept.consistent_run = 0;
                             }
                             if let Some(fresh) = self.reacquire(&kept, recent, m) {

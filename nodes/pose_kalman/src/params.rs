@@ -173,7 +173,8 @@ pub struct Params {
     pub converged_angular_rate_sigma_radps: f64,
     /// Convergence, consistency: the last this many accepted full-pose measurements (position-only ones
     /// are not counted and do not break the run) each had a squared Mahalanobis innovation distance within
-    /// `converged_innovation_chi2`. A covariance that has shrunk on measurements the state does not in fact
+    /// `converged_innovation_chi2`; a lone measurement rejected by the gate (an outlier frame) does not
+    /// break it either, two rejected in a row do. A covariance that has shrunk on measurements the state does not in fact
     /// agree with (biased start-up frames absorbed into a wrong rate) shows as inconsistent innovations, and
     /// the estimate is not reported converged until they are consistent again. Until then the start-up
     /// angular noise (`initial_angular_accel_noise_radps2_per_sqrt_hz`) applies, so the run is also the

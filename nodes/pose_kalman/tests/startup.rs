@@ -134,3 +134,67 @@ fn rate_is_known_when_the_track_is_reported_converged() {
         worst_new.to_degrees()
     );
 }
+
+/// Runs `duration_s` of a clean 6 deg/s tumble at 10 Hz in which the frames `outlier(k)` are 180 deg
+/// flipped about the target's body x axis (a mis-matched frame, gated by the filter); returns the time of
+/// the first `tracking` estimate.
+fn converged_at(seed: u64, duration_s: f64, outlier: impl Fn(usize) -> bool) -> Option<f64> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut f = PoseFilter::new(&Params::default()).unwrap();
+    let w = Vector3::new(1.0, 0.5, -0.8).normalize() * 6f64.to_radians();
+    let q0 = UnitQuaternion::from_euler_angles(0.4, -0.3, 1.2);
+    let p = Vector3::new(0.5, -0.2, 20.0);
+    let mut cov = [0.0; 36];
+    for i in 0..3 {
+        cov[i * 7] = POS_SIGMA_M * POS_SIGMA_M;
+        cov[(i + 3) * 7] = ROT_SIGMA_RAD * ROT_SIGMA_RAD;
+    }
+    let flip = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    for k in 0..(duration_s / DT_S).round() as usize {
+        let t = DT_S * k as f64;
+        let mut truth_q = q0 * so3::exp(&(w * t));
+        if k > 0 && outlier(k) {
+            truth_q *= flip;
+        }
+        let q = so3::exp(&(gauss3(&mut rng) * ROT_SIGMA_RAD)) * truth_q;
+        let _ = f.process(&PoseMeasurement {
+            stamp_s: t,
+            pose: Pose::new(p + gauss3(&mut rng) * POS_SIGMA_M, q),
+            covariance: cov,
+            equivalent_poses: vec![],
+            odom_from_reference: None,
+        });
+        if f.estimate(t).is_some_and(|e| e.status == Status::Tracking) {
+            return Some(t);
+        }
+    }
+    None
+}
+
+/// Law (consistency run and outliers): a lone gated outlier (cooperative_targets: ~1 frame in 6 flipped
+/// by the retro-reflector glints) does not restart the run of `converged_consistent_measurements` (30)
+/// consistent frames, so with every 6th frame an outlier the track converges after 30 accepted frames,
+/// i.e. within 30 · 6/5 + 10 (start-up) frames = 4.6 s; two outliers in a row do restart it, so with
+/// pairs of outliers every 6 frames (runs of 4) it never converges. Restarting on every gated frame
+/// (the former rule) never converged in the first case either.
+#[test]
+fn lone_gated_outliers_do_not_hold_back_convergence_but_repeated_ones_do() {
+    for seed in 0..4 {
+        let t = converged_at(seed, 10.0, |k| k % 6 == 0);
+        assert!(
+            t.is_some_and(|t| t <= 4.6),
+            "seed {seed}: lone outliers, converged at {t:?}"
+        );
+        let t = converged_at(seed, 10.0, |k| k % 6 == 0 || k % 6 == 1);
+        assert!(
+            t.is_none(),
+            "seed {seed}: paired outliers, converged at {t:?}"
+        );
+        // Without outliers: 30 frames plus the start-up.
+        let t = converged_at(seed, 10.0, |_| false);
+        assert!(
+            t.is_some_and(|t| (2.9..=4.0).contains(&t)),
+            "seed {seed}: clean, converged at {t:?}"
+        );
+    }
+}
