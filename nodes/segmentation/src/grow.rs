@@ -6,6 +6,7 @@
 //! size threshold are noise; finally surfaces reclaim the boundary pixels that fit them.
 
 use crate::SegmentationParams;
+use crate::features::edge_contacts;
 use crate::fit::{
     FitData, Moments, SurfaceFit, SurfaceModel, fit_cylinder, fit_plane_pixels, fit_sphere,
     refine_cylinder, refine_sphere,
@@ -56,7 +57,9 @@ pub struct Contact {
 }
 
 /// Contacts between differently labelled pixels, keyed by (smaller label, larger label); the
-/// contact's `a` pixel belongs to the smaller label.
+/// contact's `a` pixel belongs to the smaller label. The plain row and column scans: the reference
+/// that [`crate::features::edge_contacts`] (one sequential sweep, what the grouping and the feature
+/// map use) is tested equal to.
 pub fn contacts(
     labels: &[u32],
     valid: &[bool],
@@ -1030,7 +1033,7 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
     loop {
         let (labels, cts) = cached.take().unwrap_or_else(|| {
             let labels = label_of(&regions, n);
-            let cts = contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
+            let cts = edge_contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
             (labels, cts)
         });
         let mut pairs: Vec<((u32, u32), usize)> = cts
@@ -1133,7 +1136,7 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
     loop {
         let (labels, cts) = cached.take().unwrap_or_else(|| {
             let labels = label_of(&regions, n);
-            let cts = contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
+            let cts = edge_contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
             (labels, cts)
         });
         let mut occluded_by: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
