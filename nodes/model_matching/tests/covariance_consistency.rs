@@ -10,19 +10,27 @@
 #![allow(clippy::unwrap_used)]
 mod common;
 
+use model_matching::matcher::ScanMotion;
 use model_matching::{MatchParams, Matcher, prepare_library};
 use nalgebra::Vector6;
 
 /// NEES of the matched frames of a scenario, one frame every `dt` seconds.
-fn scenario_nees(params: MatchParams, scenario: &str, frames: usize, dt: f64) -> Vec<f64> {
+fn scenario_nees(
+    params: MatchParams,
+    scenario: &str,
+    frames: usize,
+    dt: f64,
+    motion: bool,
+) -> Vec<f64> {
     let m = Matcher::new(params, prepare_library(&common::library(), &[]).unwrap()).unwrap();
     let path = format!(
         "{}/../../config/scenarios/{scenario}",
         env!("CARGO_MANIFEST_DIR")
     );
     let scenario = scanner_driver::scenario::Scenario::load(&path).unwrap();
-    let mut sim =
-        scanner_driver::Simulator::new(scanner_driver::ScannerParams::default(), scenario).unwrap();
+    let sp = scanner_driver::ScannerParams::default();
+    let elevation_scan_rate_rad_s = sp.fov_elevation_rad * sp.frame_rate_hz / sp.scan_duty;
+    let mut sim = scanner_driver::Simulator::new(sp, scenario).unwrap();
     let fp = scanner_driver::params::FrameParams::default();
     let seg = segmentation::SegmentationParams::default();
     let mut nees = Vec::new();
@@ -48,7 +56,12 @@ fn scenario_nees(params: MatchParams, scenario: &str, frames: usize, dt: f64) ->
         let range =
             model_matching::convert::range_frame_from_msgs(&msg.range, &msg.scan_info).unwrap();
         let truth = &frame.truth;
-        let out = m.match_frame(&scene, Some(&range), None);
+        let scan_motion = ScanMotion {
+            velocity_m_s: truth.optical_from_target.rotation * truth.linear_velocity_m_s,
+            elevation_scan_rate_rad_s,
+        };
+        let out =
+            m.match_frame_in_motion(&scene, Some(&range), None, motion.then_some(&scan_motion));
         let Some(b) = out
             .best
             .filter(|b| out.matched && b.model_id == truth.model_id)
@@ -71,7 +84,8 @@ fn scenario_nees(params: MatchParams, scenario: &str, frames: usize, dt: f64) ->
         let dr = (est.rotation * t_true.rotation.inverse()).scaled_axis();
         let e = Vector6::new(dt.x, dt.y, dt.z, dr.x, dr.y, dr.z);
         let inv = b.covariance.try_inverse().unwrap();
-        nees.push((e.transpose() * inv * e)[(0, 0)]);
+        let n = (e.transpose() * inv * e)[(0, 0)];
+        nees.push(n);
     }
     nees
 }
@@ -101,7 +115,7 @@ const NEES_MEDIAN_BOUNDS: std::ops::RangeInclusive<f64> = (5.35 / 3.0)..=(5.35 *
 
 #[test]
 fn pose_covariance_is_consistent_with_the_errors_on_a_tumbling_target() {
-    let nees = scenario_nees(MatchParams::default(), "fast_tumble.yaml", 30, 0.7);
+    let nees = scenario_nees(MatchParams::default(), "fast_tumble.yaml", 30, 0.7, false);
     assert!(nees.len() >= 25, "only {} frames matched", nees.len());
     let med = median(&nees);
     eprintln!("median NEES {med:.2}: {nees:.1?}");
@@ -116,6 +130,7 @@ fn pose_covariance_is_consistent_with_the_errors_on_a_tumbling_target() {
         "fast_tumble.yaml",
         30,
         0.7,
+        false,
     ));
     assert!(
         !NEES_MEDIAN_BOUNDS.contains(&old),
@@ -126,7 +141,7 @@ fn pose_covariance_is_consistent_with_the_errors_on_a_tumbling_target() {
 #[test]
 fn pose_covariance_is_consistent_on_docking_and_strut_retrieval() {
     for scenario in ["docking_approach.yaml", "strut_retrieval.yaml"] {
-        let nees = scenario_nees(MatchParams::default(), scenario, 30, 0.7);
+        let nees = scenario_nees(MatchParams::default(), scenario, 30, 0.7, false);
         assert!(
             nees.len() >= 25,
             "{scenario}: only {} frames matched",
@@ -139,4 +154,34 @@ fn pose_covariance_is_consistent_on_docking_and_strut_retrieval() {
             "{scenario}: median NEES {med:.2} outside {NEES_MEDIAN_BOUNDS:?}"
         );
     }
+}
+
+/// docking_demo closes on a 30 s glideslope (|Ṙ|/R = 1/30 s⁻¹): the row-by-row scan tilts every
+/// surface by `v_l / (R ω)` = 8.5 mrad about the optical x axis (`scan_motion_covariance`), an
+/// attitude error common to all samples of a frame that the fit and the floors cannot see. With the
+/// relative velocity known (here the simulator's truth, as the tracker's estimate would give it:
+/// range rate within 0.01 m/s) the covariance includes it and the law holds; without it the
+/// covariance is overconfident on that axis and the median NEES exceeds the upper bound.
+#[test]
+fn pose_covariance_is_consistent_on_the_fast_glideslope_with_the_scan_motion_known() {
+    let nees = scenario_nees(MatchParams::default(), "docking_demo.yaml", 30, 0.7, true);
+    assert!(nees.len() >= 25, "only {} frames matched", nees.len());
+    let med = median(&nees);
+    eprintln!("docking_demo with scan motion: median NEES {med:.2}");
+    assert!(
+        NEES_MEDIAN_BOUNDS.contains(&med),
+        "median NEES {med:.2} outside {NEES_MEDIAN_BOUNDS:?}"
+    );
+    let without = median(&scenario_nees(
+        MatchParams::default(),
+        "docking_demo.yaml",
+        30,
+        0.7,
+        false,
+    ));
+    eprintln!("docking_demo without scan motion: median NEES {without:.2}");
+    assert!(
+        without > *NEES_MEDIAN_BOUNDS.end(),
+        "without the scan-motion term the median NEES {without:.2} should exceed the bound"
+    );
 }
