@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{Truth, chi2_quantile, error12, gauss3};
+use common::{Truth, chi2_quantile, diagonal_pose_covariance, error12, gauss3};
 use nalgebra::{UnitQuaternion, Vector3};
 use pose_kalman::{Params, Pose, PoseFilter, PoseMeasurement, Status, so3};
 use rand::SeedableRng;
@@ -29,11 +29,7 @@ fn run(seed: u64, params: &Params) -> (Vec<(f64, f64, f64)>, Option<f64>) {
     let w = Vector3::new(1.0, 0.5, -0.8).normalize() * 6f64.to_radians();
     let q0 = UnitQuaternion::from_euler_angles(0.4, -0.3, 1.2);
     let p = Vector3::new(0.5, -0.2, 30.0);
-    let mut cov = [0.0; 36];
-    for i in 0..3 {
-        cov[i * 7] = POS_SIGMA_M * POS_SIGMA_M;
-        cov[(i + 3) * 7] = ROT_SIGMA_RAD * ROT_SIGMA_RAD;
-    }
+    let cov = diagonal_pose_covariance(POS_SIGMA_M, ROT_SIGMA_RAD);
     let mut out = Vec::new();
     let mut first = None;
     for k in 0..120 {
@@ -144,11 +140,7 @@ fn converged_at(seed: u64, duration_s: f64, outlier: impl Fn(usize) -> bool) -> 
     let w = Vector3::new(1.0, 0.5, -0.8).normalize() * 6f64.to_radians();
     let q0 = UnitQuaternion::from_euler_angles(0.4, -0.3, 1.2);
     let p = Vector3::new(0.5, -0.2, 20.0);
-    let mut cov = [0.0; 36];
-    for i in 0..3 {
-        cov[i * 7] = POS_SIGMA_M * POS_SIGMA_M;
-        cov[(i + 3) * 7] = ROT_SIGMA_RAD * ROT_SIGMA_RAD;
-    }
+    let cov = diagonal_pose_covariance(POS_SIGMA_M, ROT_SIGMA_RAD);
     let flip = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
     for k in 0..(duration_s / DT_S).round() as usize {
         let t = DT_S * k as f64;

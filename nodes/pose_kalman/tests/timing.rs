@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{Truth, chi2_quantile, error12, gauss3};
+use common::{Truth, chi2_quantile, diagonal_pose_covariance, error12, gauss3};
 use nalgebra::{UnitQuaternion, Vector3};
 use pose_kalman::{Params, Pose, PoseFilter, PoseMeasurement, so3};
 use rand::{Rng, SeedableRng};
@@ -36,11 +36,7 @@ fn rate_nees(seed: u64, time_sigma_s: f64) -> f64 {
     let w = Vector3::new(1.0, 0.5, -0.8).normalize() * 6f64.to_radians();
     let q0 = UnitQuaternion::from_euler_angles(0.4, -0.3, 1.2);
     let p = Vector3::new(0.5, -0.2, 30.0);
-    let mut cov = [0.0; 36];
-    for i in 0..3 {
-        cov[i * 7] = POS_SIGMA_M * POS_SIGMA_M;
-        cov[(i + 3) * 7] = ROT_SIGMA_RAD * ROT_SIGMA_RAD;
-    }
+    let cov = diagonal_pose_covariance(POS_SIGMA_M, ROT_SIGMA_RAD);
     let mut t = 0.0;
     for k in 0..=50 {
         t = 0.1 * k as f64;

@@ -24,6 +24,17 @@ pub fn gauss3<R: Rng>(rng: &mut R) -> Vector3<f64> {
     )
 }
 
+/// A PoseWithCovariance covariance (row-major 6x6, x y z then rotation) with `pos_sigma_m` [m] on each
+/// position axis and `rot_sigma_rad` [rad] on each rotation axis, uncorrelated.
+pub fn diagonal_pose_covariance(pos_sigma_m: f64, rot_sigma_rad: f64) -> [f64; 36] {
+    let mut cov = [0.0; 36];
+    for i in 0..3 {
+        cov[i * 7] = pos_sigma_m * pos_sigma_m;
+        cov[(i + 3) * 7] = rot_sigma_rad * rot_sigma_rad;
+    }
+    cov
+}
+
 /// Propagates the truth by `dt` with white accelerations of the given amplitude spectral densities,
 /// integrated in `substeps` (Euler–Maruyama on the rates, exact integration of position and attitude over
 /// each substep).
