@@ -10,26 +10,8 @@
 #![allow(missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use scanner_driver::scenario::Scenario;
-use scanner_driver::{ScannerParams, Simulator};
-use segmentation::{RangeFrame, SegmentationParams, eval_scanner, frame, local};
+use segmentation::{SegmentationParams, eval_scanner, frame, local};
 use std::hint::black_box;
-
-fn scanner_frame(w: u32, h: u32) -> Option<RangeFrame> {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../config/scenarios/docking_approach.yaml"
-    );
-    let scenario = Scenario::load(path).ok()?;
-    let sp = ScannerParams {
-        width: w,
-        height: h,
-        ..ScannerParams::default()
-    };
-    let mut sim = Simulator::new(sp, scenario).ok()?;
-    let f = sim.generate(300.0);
-    eval_scanner::range_frame_of(&f).ok().map(|(rf, _)| rf)
-}
 
 /// FNV-1a over bytes.
 fn fnv(bytes: impl IntoIterator<Item = u8>) -> u64 {
@@ -89,7 +71,7 @@ fn fingerprint(name: &str, cloud: &frame::Cloud, fits: &local::LocalFits) {
 fn bench_phase1(c: &mut Criterion) {
     let params = SegmentationParams::default();
     for (w, h) in [(256u32, 256u32), (640, 480)] {
-        let Some(f) = scanner_frame(w, h) else {
+        let Some(f) = eval_scanner::docking_approach_frame(w, h) else {
             eprintln!("scanner frame {w}x{h} could not be rendered; skipped");
             continue;
         };

@@ -10,8 +10,6 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use scanner_driver::scenario::Scenario;
-use scanner_driver::{ScannerParams, Simulator};
 use segmentation::synthetic::{Camera, Primitive, Scene, render};
 use segmentation::{
     RangeFrame, SegmentationParams, Segmenter, eval_scanner, frame, local, segment,
@@ -41,28 +39,12 @@ fn synthetic_frame(w: usize, h: usize) -> RangeFrame {
     render(&scene(), &cam, &mut ChaCha8Rng::seed_from_u64(1)).frame
 }
 
-fn scanner_frame(w: u32, h: u32) -> Option<RangeFrame> {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../config/scenarios/docking_approach.yaml"
-    );
-    let scenario = Scenario::load(path).ok()?;
-    let sp = ScannerParams {
-        width: w,
-        height: h,
-        ..ScannerParams::default()
-    };
-    let mut sim = Simulator::new(sp, scenario).ok()?;
-    let f = sim.generate(300.0);
-    eval_scanner::range_frame_of(&f).ok().map(|(rf, _)| rf)
-}
-
 fn bench(c: &mut Criterion) {
     let params = SegmentationParams::default();
     let mut frames: Vec<(String, RangeFrame)> = Vec::new();
     for (w, h) in [(256usize, 256usize), (640, 480)] {
         frames.push((format!("{w}x{h}"), synthetic_frame(w, h)));
-        match scanner_frame(w as u32, h as u32) {
+        match eval_scanner::docking_approach_frame(w as u32, h as u32) {
             Some(f) => frames.push((format!("scanner_{w}x{h}"), f)),
             None => eprintln!("scanner frame {w}x{h} could not be rendered; skipped"),
         }
@@ -86,7 +68,7 @@ fn bench(c: &mut Criterion) {
 fn bench_states_reuse(c: &mut Criterion) {
     let params = SegmentationParams::default();
     for (w, h) in [(256u32, 256u32), (640, 480)] {
-        let Some(f) = scanner_frame(w, h) else {
+        let Some(f) = eval_scanner::docking_approach_frame(w, h) else {
             continue;
         };
         let mut cloud = frame::Cloud::default();
@@ -107,7 +89,7 @@ fn bench_states_reuse(c: &mut Criterion) {
 fn bench_segment_reuse(c: &mut Criterion) {
     let params = SegmentationParams::default();
     for (w, h) in [(256u32, 256u32), (640, 480)] {
-        let Some(f) = scanner_frame(w, h) else {
+        let Some(f) = eval_scanner::docking_approach_frame(w, h) else {
             continue;
         };
         let Ok(mut segmenter) = Segmenter::new(params.clone()) else {

@@ -3,8 +3,6 @@
 //! `perf record` or quick before/after checks.
 //! `cargo run --release -p segmentation --example profile -- WIDTH HEIGHT ITERATIONS`
 //! (`STATES=0` skips the phase-1 loop).
-use scanner_driver::scenario::Scenario;
-use scanner_driver::{ScannerParams, Simulator};
 use segmentation::{SegmentationParams, Segmenter, eval_scanner, frame, local};
 use std::time::Instant;
 
@@ -18,26 +16,8 @@ fn main() {
     } else {
         iters
     };
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../config/scenarios/docking_approach.yaml"
-    );
-    let Ok(scenario) = Scenario::load(path) else {
-        eprintln!("cannot load {path}");
-        return;
-    };
-    let sp = ScannerParams {
-        width: w,
-        height: h,
-        ..ScannerParams::default()
-    };
-    let Ok(mut sim) = Simulator::new(sp, scenario) else {
-        eprintln!("cannot build the simulator");
-        return;
-    };
-    let f = sim.generate(300.0);
-    let Ok((rf, _)) = eval_scanner::range_frame_of(&f) else {
-        eprintln!("cannot convert the frame");
+    let Some(rf) = eval_scanner::docking_approach_frame(w, h) else {
+        eprintln!("cannot render the docking_approach frame at {w}x{h}");
         return;
     };
     let params = SegmentationParams::default();

@@ -60,6 +60,25 @@ pub fn truth_plane_normals(frame: &Frame) -> BTreeMap<u16, Vector3<f64>> {
         .collect()
 }
 
+/// The benchmark and profiling frame: scenario `config/scenarios/docking_approach.yaml` (the box
+/// satellite close up) at t = 300 s, rendered by scanner_driver at `width` x `height` with its default
+/// parameters otherwise, as the node receives it. `None` when the scenario cannot be loaded or the
+/// raster is refused (e.g. a zero size).
+pub fn docking_approach_frame(width: u32, height: u32) -> Option<RangeFrame> {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/scenarios/docking_approach.yaml"
+    );
+    let scenario = scanner_driver::scenario::Scenario::load(path).ok()?;
+    let sp = scanner_driver::ScannerParams {
+        width,
+        height,
+        ..scanner_driver::ScannerParams::default()
+    };
+    let mut sim = scanner_driver::Simulator::new(sp, scenario).ok()?;
+    range_frame_of(&sim.generate(300.0)).ok().map(|(rf, _)| rf)
+}
+
 /// Converts a simulated `frame` to the scanner's messages and back into a [`RangeFrame`]
 /// (exactly what the node receives), with the ground-truth labels of `/fts/sim/labels`.
 ///

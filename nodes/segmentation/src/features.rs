@@ -1310,15 +1310,6 @@ mod tests {
 
     /// A scanner_driver frame of `docking_approach` at t = 300 s, 256 x 256.
     fn scanner_frame() -> RangeFrame {
-        use scanner_driver::scenario::Scenario;
-        use scanner_driver::{ScannerParams, Simulator};
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../config/scenarios/docking_approach.yaml"
-        );
-        let scenario = Scenario::load(path).unwrap();
-        let mut sim = Simulator::new(ScannerParams::default(), scenario).unwrap();
-        let f = sim.generate(300.0);
-        crate::eval_scanner::range_frame_of(&f).unwrap().0
+        crate::eval_scanner::docking_approach_frame(256, 256).unwrap()
     }
 }
