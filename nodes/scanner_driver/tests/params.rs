@@ -91,6 +91,7 @@ fn every_shipped_scenario_loads() {
         "long_range_acquisition",
         "cooperative_targets",
         "hemisphere_sweep",
+        "wide_bearing",
         "docking_demo",
     ] {
         let s = Scenario::load(repo().join(format!("config/scenarios/{name}.yaml"))).unwrap();
