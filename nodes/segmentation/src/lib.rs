@@ -160,14 +160,6 @@ pub fn segment(
     params: &SegmentationParams,
 ) -> Result<Segmentation, SegmentationError> {
     params.validate()?;
-    segment_validated(frame, params)
-}
-
-/// [`segment`] with parameters already validated (saves the check per frame in the node).
-pub fn segment_validated(
-    frame: &RangeFrame,
-    params: &SegmentationParams,
-) -> Result<Segmentation, SegmentationError> {
     segment_with(frame, params, &mut Buffers::default())
 }
 
