@@ -259,15 +259,12 @@ pub fn back_project_into(frame: &RangeFrame, cloud: &mut Cloud) {
         row_ray_basis,
         column_sin_cos,
     } = cloud;
-    // Each pixel is written once, by a push (clearing keeps the allocation of a previous frame).
-    rays.clear();
-    points.clear();
-    valid.clear();
-    sigma.clear();
-    rays.reserve(n);
-    points.reserve(n);
-    valid.reserve(n);
-    sigma.reserve(n);
+    // Every pixel is written below; resizing keeps the allocation of a previous frame (the
+    // stale values are overwritten, the loop then has no capacity checks and vectorises).
+    rays.resize(n, Vector3::zeros());
+    points.resize(n, Vector3::zeros());
+    valid.resize(n, false);
+    sigma.resize(n, 0.0);
     column_sin_cos.clear();
     column_sin_cos.extend(frame.column_azimuth_rad.iter().map(|a| a.sin_cos()));
     row_ray_basis.clear();
@@ -291,9 +288,13 @@ pub fn back_project_into(frame: &RangeFrame, cloud: &mut Cloud) {
         let row = i * w..(i + 1) * w;
         let pixels = frame.range_m[row.clone()]
             .iter()
-            .zip(&frame.range_sigma_m[row])
-            .zip(column_sin_cos.iter());
-        for ((&r, &sr), &(sa, ca)) in pixels {
+            .zip(&frame.range_sigma_m[row.clone()])
+            .zip(column_sin_cos.iter())
+            .zip(rays[row.clone()].iter_mut())
+            .zip(points[row.clone()].iter_mut())
+            .zip(valid[row.clone()].iter_mut())
+            .zip(sigma[row].iter_mut());
+        for ((((((&r, &sr), &(sa, ca)), ray_out), p_out), v_out), s_out) in pixels {
             let ray = Vector3::new(
                 sa * a.x + ca * b.x + c.x,
                 sa * a.y + ca * b.y + c.y,
@@ -307,14 +308,14 @@ pub fn back_project_into(frame: &RangeFrame, cloud: &mut Cloud) {
                 if v { ray.y * rf } else { 0.0 },
                 if v { ray.z * rf } else { 0.0 },
             );
-            rays.push(ray);
-            points.push(p);
-            valid.push(v);
-            sigma.push(if v & sr.is_finite() & (sr >= 0.0) {
+            *ray_out = ray;
+            *p_out = p;
+            *v_out = v;
+            *s_out = if v & sr.is_finite() & (sr >= 0.0) {
                 sr as f64
             } else {
                 0.0
-            });
+            };
             sx += p.x;
             sy += p.y;
             sz += p.z;
