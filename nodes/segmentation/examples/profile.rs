@@ -2,7 +2,7 @@
 //! and prints the mean time per frame of phase 1 alone and of the whole pipeline, for
 //! `perf record` or quick before/after checks.
 //! `cargo run --release -p segmentation --example profile -- WIDTH HEIGHT ITERATIONS`
-//! (`STATES=0` skips the phase-1 loop).
+//! (`STATES=0` skips the phase-1 loop; `FINGERPRINT=1` prints a hash of the result instead).
 use segmentation::{SegmentationParams, Segmenter, eval_scanner, frame, local};
 use std::time::Instant;
 
@@ -35,6 +35,26 @@ fn main() {
     let Ok(mut seg) = Segmenter::new(params.clone()) else {
         return;
     };
+    // FINGERPRINT=1: an FNV-1a hash of the whole result (its Debug text: labels, surfaces,
+    // edges, vertices...), to check that a speed-up leaves the output byte-identical.
+    if std::env::var("FINGERPRINT").is_ok_and(|v| v == "1") {
+        match seg.segment(&rf) {
+            Ok(s) => {
+                let text = format!("{s:?}");
+                let hash = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+                    (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+                });
+                println!(
+                    "{w}x{h}: fingerprint {hash:016x} ({} surfaces, {} edges, {} vertices)",
+                    s.surfaces.len(),
+                    s.edges.len(),
+                    s.vertices.len()
+                );
+            }
+            Err(e) => eprintln!("{e}"),
+        }
+        return;
+    }
     let t0 = Instant::now();
     let mut surfaces = 0;
     for _ in 0..iters {

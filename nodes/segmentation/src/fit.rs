@@ -689,6 +689,67 @@ impl Moments {
     }
 }
 
+/// [`Moments`] while they are summed: the upper triangles of the two symmetric matrices only
+/// (16 sums, not 22; each entry the same products added in the same order as by
+/// [`Moments::add`], so that [`MomentSum::moments`] equals the `Moments` of the same points bit
+/// for bit).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct MomentSum {
+    /// Number of points.
+    n: f64,
+    /// Sum of x.
+    s: [f64; 3],
+    /// Upper triangle of the sum of x x^T: (0,0), (0,1), (1,1), (0,2), (1,2), (2,2).
+    ss: [f64; 6],
+    /// The same of the sum of sigma_r^2 ray ray^T.
+    rr: [f64; 6],
+}
+
+impl MomentSum {
+    /// Adds one point `x` (already relative to the origin) with unit ray and range sigma.
+    #[inline(always)]
+    pub(crate) fn add(&mut self, x: &Vector3<f64>, ray: &Vector3<f64>, sigma: f64) {
+        let s2 = sigma * sigma;
+        self.n += 1.0;
+        let (x0, x1, x2) = (x.x, x.y, x.z);
+        let (r0, r1, r2) = (ray.x, ray.y, ray.z);
+        self.s[0] += x0;
+        self.s[1] += x1;
+        self.s[2] += x2;
+        let xx = [x0 * x0, x0 * x1, x1 * x1, x0 * x2, x1 * x2, x2 * x2];
+        let rr = [r0 * r0, r0 * r1, r1 * r1, r0 * r2, r1 * r2, r2 * r2];
+        for k in 0..6 {
+            self.ss[k] += xx[k];
+            self.rr[k] += rr[k] * s2;
+        }
+    }
+
+    /// Adds the moments of another set (as [`Moments::merged`], entry by entry).
+    #[inline]
+    pub(crate) fn add_moments(&mut self, o: &Moments) {
+        const UPPER: [(usize, usize); 6] = [(0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2)];
+        self.n += o.n;
+        for k in 0..3 {
+            self.s[k] += o.s[k];
+        }
+        for (k, &(a, b)) in UPPER.iter().enumerate() {
+            self.ss[k] += o.ss[(a, b)];
+            self.rr[k] += o.rr[(a, b)];
+        }
+    }
+
+    /// The full moments (lower triangles mirrored).
+    pub(crate) fn moments(&self) -> Moments {
+        let sym = |u: &[f64; 6]| Matrix3::new(u[0], u[1], u[3], u[1], u[2], u[4], u[3], u[4], u[5]);
+        Moments {
+            n: self.n,
+            s: Vector3::new(self.s[0], self.s[1], self.s[2]),
+            ss: sym(&self.ss),
+            rr: sym(&self.rr),
+        }
+    }
+}
+
 /// Weighted least-squares plane of the pixels `idx` of `points` in one pass: weights from the
 /// noise model along the initial normal `n0` (`1 / ((sigma_r n0.ray)^2 + floor^2)`), the
 /// covariance of `[nx, ny, nz, d]` from the information matrix (inflated by the reduced
@@ -1213,6 +1274,30 @@ mod tests {
                 fit_plane_pixels_reference(&idx, &pts, &rays, &sig, &origin, &m, &n0, 0.0005);
             assert!(fast.is_some() || idx.len() < 3);
             assert_eq!(fast, reference, "{n} points");
+        }
+    }
+
+    /// The upper-triangle sums are the full outer-product moments bit for bit (the same
+    /// products in the same order; the lower triangle is the upper one since `a b = b a`).
+    #[test]
+    fn moment_sum_equals_moments_bit_for_bit() {
+        let mut rng = StdRng::seed_from_u64(29);
+        for n in [0usize, 1, 5, 1000] {
+            let (pts, rays, sig) = noisy(&mut rng, n, |u, v| {
+                Vector3::new(u - 0.5, 0.3 * (v - 0.5), 4.0 + u * v)
+            });
+            let origin = Vector3::new(0.2, -0.1, 3.0);
+            let (mut full, mut upper) = (Moments::ZERO, MomentSum::default());
+            for k in 0..n {
+                let x = pts[k] - origin;
+                full.add(&x, &rays[k], sig[k]);
+                upper.add(&x, &rays[k], sig[k]);
+            }
+            assert_eq!(upper.moments(), full, "{n} points");
+            // Adding a set's moments is `merged`.
+            let mut twice = upper;
+            twice.add_moments(&full);
+            assert_eq!(twice.moments(), full.merged(&full), "{n} points, merged");
         }
     }
 }

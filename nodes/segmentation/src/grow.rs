@@ -8,8 +8,8 @@
 use crate::SegmentationParams;
 use crate::features::edge_contacts;
 use crate::fit::{
-    FitData, Moments, SurfaceFit, SurfaceModel, fit_cylinder, fit_plane_pixels, fit_sphere,
-    refine_cylinder, refine_sphere,
+    FitData, MomentSum, Moments, SurfaceFit, SurfaceModel, fit_cylinder, fit_plane_pixels,
+    fit_sphere, refine_cylinder, refine_sphere,
 };
 use crate::frame::{Cloud, RangeFrame};
 use crate::local::{LocalFits, STATE_FLAT, jump_threshold};
@@ -420,7 +420,9 @@ impl Ctx<'_> {
         s * s + self.params.residual_floor_m * self.params.residual_floor_m
     }
 
-    #[inline]
+    /// True when the range jumps between the 4-neighbours `p` and `q` (the reference of
+    /// [`Ctx::neighbours_jump`] and the smooth test's flag).
+    #[cfg(test)]
     fn jump_between(&self, p: usize, q: usize) -> bool {
         let w = self.frame.width;
         let (a, b) = if p < q { (p, q) } else { (q, p) };
@@ -447,6 +449,24 @@ impl Ctx<'_> {
         .flatten()
     }
 
+    /// The 4-neighbours of `p` with the jump flag between `p` and each (as
+    /// [`Ctx::jump_between`], from the pixel's row and column computed once).
+    #[inline]
+    fn neighbours_jump(&self, p: usize) -> impl Iterator<Item = (usize, bool)> + use<'_> {
+        let (w, h) = (self.frame.width, self.frame.height);
+        let i = p / w;
+        let j = p - i * w;
+        let (right, down) = (&self.local.jump_right, &self.local.jump_down);
+        [
+            (j > 0).then(|| (p - 1, right[p - 1])),
+            (j + 1 < w).then(|| (p + 1, right[p])),
+            (i > 0).then(|| (p - w, down[p - w])),
+            (i + 1 < h).then(|| (p + w, down[p])),
+        ]
+        .into_iter()
+        .flatten()
+    }
+
     /// True when `p` and `q` carry the plane of one fast-path cell of phase 1 (one plane
     /// within noise, no jump: smooth without testing).
     #[inline]
@@ -455,11 +475,18 @@ impl Ctx<'_> {
         c != 0 && c == self.local.plane_cell[q]
     }
 
-    /// Smooth pairwise connection between two adjacent flat pixels.
-    #[inline]
+    /// Smooth pairwise connection between two adjacent flat pixels (the flood fill's test in
+    /// the reference of [`smooth_components`]).
+    #[cfg(test)]
     fn smooth(&self, p: usize, q: usize, cos_tau: f64) -> bool {
+        self.smooth_across(p, q, self.jump_between(p, q), cos_tau)
+    }
+
+    /// [`Ctx::smooth`] with the jump flag between the pixels given (`jump_between(p, q)`).
+    #[inline]
+    fn smooth_across(&self, p: usize, q: usize, jump: bool, cos_tau: f64) -> bool {
         let (np, nq) = (self.local.normals[p], self.local.normals[q]);
-        if self.jump_between(p, q) {
+        if jump {
             return false;
         }
         let dot = np.dot(&nq);
@@ -571,7 +598,7 @@ fn split_planes(
     let w = ctx.frame.width;
     let mut pieces = Vec::new();
     let mut stack = Vec::new();
-    let add = |p: usize, m: &mut Moments| {
+    let add = |p: usize, m: &mut MomentSum| {
         m.add(
             &(ctx.cloud.points[p] - ctx.cloud.origin),
             &ctx.cloud.rays[p],
@@ -582,7 +609,7 @@ fn split_planes(
     let take = |q: usize,
                 member: &mut [u32],
                 piece: &mut Vec<u32>,
-                m: &mut Moments,
+                m: &mut MomentSum,
                 stack: &mut Vec<usize>| {
         let c = plane_cell[q];
         if solid(c) {
@@ -605,7 +632,7 @@ fn split_planes(
                     }
                 }
             }
-            *m = m.merged(&cell.moments);
+            m.add_moments(&cell.moments);
         } else {
             member[q] = 0;
             piece.push(q as u32);
@@ -622,17 +649,17 @@ fn split_planes(
         let mut n = ctx.local.normals[s];
         let mut d = n.dot(&ctx.cloud.points[s]);
         let mut piece = Vec::new();
-        let mut m = Moments::default();
+        let mut m = MomentSum::default();
         let mut next_refit = 16usize;
         stack.clear();
         take(s, member, &mut piece, &mut m, &mut stack);
         while let Some(p) = stack.pop() {
-            for q in ctx.neighbours(p) {
+            for (q, jump) in ctx.neighbours_jump(p) {
                 if member[q] != tag {
                     continue;
                 }
                 if !ctx.same_plane_cell(p, q) {
-                    if ctx.jump_between(p, q) {
+                    if jump {
                         continue;
                     }
                     let dist = n.dot(&ctx.cloud.points[q]) - d;
@@ -654,14 +681,14 @@ fn split_planes(
                     while piece.len() >= next_refit {
                         next_refit *= 2;
                     }
-                    if let Some((nn, dd, _, _)) = m.plane(&ctx.cloud.origin, 0.0) {
+                    if let Some((nn, dd, _, _)) = m.moments().plane(&ctx.cloud.origin, 0.0) {
                         n = nn;
                         d = dd;
                     }
                 }
             }
         }
-        pieces.push((piece, m));
+        pieces.push((piece, m.moments()));
     }
     pieces
 }
@@ -729,6 +756,14 @@ pub struct Scratch {
     cell_key: Vec<u64>,
     /// Seed keys of the plane splitting.
     keys: Vec<u64>,
+    /// Runs of the components (raster order).
+    runs: Vec<Run>,
+    /// Moments of each component's pixels outside of cells, while summed.
+    comp_sums: Vec<MomentSum>,
+    /// Moments of each cell, while summed.
+    cell_sums: Vec<MomentSum>,
+    /// Component of each cell.
+    cell_comp: Vec<u32>,
 }
 
 #[inline]
@@ -741,12 +776,30 @@ fn uf_find(parent: &mut [u32], mut x: u32) -> u32 {
     x
 }
 
+/// A run of consecutive flat pixels of one row in one smooth component: all of one fast-path
+/// cell (`cell` its id), or all outside of cells (`cell` 0).
+#[derive(Clone, Copy, Debug)]
+struct Run {
+    start: u32,
+    len: u32,
+    comp: u32,
+    cell: u32,
+}
+
 /// Smooth components of flat pixels (step 1 of [`group`]): pixels of one fast-path cell are
 /// one node of a union-find (connected without tests, as in the flood fill it replaces);
-/// other 4-neighbour pairs of flat pixels are joined when [`Ctx::smooth`] holds. One raster
-/// pass for the unions, one to number the components by their first pixel in raster order
-/// (the flood fill's order), a counting pass for their pixel lists (raster order within each)
-/// and their moments. Returns the component of every pixel (1-based, 0 = not flat).
+/// other 4-neighbour pairs of flat pixels are joined when [`Ctx::smooth`] holds. Returns the
+/// component of every pixel (1-based, 0 = not flat), numbered by their first pixel in raster
+/// order (the flood fill's order), with their pixel lists (raster order within each) and
+/// moments in `scratch`.
+///
+/// # Performance
+/// The rows are walked by runs of one cell: inside a run no pair is tested, and the pairs to
+/// the row below only where the cell ends there (the unions are in another order than a pixel
+/// by pixel walk, which changes the union-find's trees but not its components: a pair is only
+/// tested when its pixels are not yet connected). The numbering pass records the runs of each
+/// component, so the pass that lists the pixels and sums the moments (upper triangles only,
+/// [`MomentSum`]) reads no state or cell id again.
 #[inline(never)]
 fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
     let (w, h) = (ctx.frame.width, ctx.frame.height);
@@ -767,6 +820,8 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
             p as u32
         }
     };
+    // Joins p and its right (q = p + 1) or lower (q = p + w) neighbour.
+    let (jump_right, jump_down) = (&ctx.local.jump_right, &ctx.local.jump_down);
     let join = |parent: &mut Vec<u32>, p: usize, q: usize| {
         if states[q] != STATE_FLAT {
             return;
@@ -776,25 +831,74 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
             return;
         }
         let (rp, rq) = (uf_find(parent, node(p)), uf_find(parent, node(q)));
-        if rp != rq && ctx.smooth(p, q, cos_tau) {
+        let jump = if q == p + 1 {
+            jump_right[p]
+        } else {
+            jump_down[p]
+        };
+        if rp != rq && ctx.smooth_across(p, q, jump, cos_tau) {
             let (a, b) = if rp < rq { (rp, rq) } else { (rq, rp) };
             parent[b as usize] = a;
         }
     };
+    // End (exclusive column) of the run of cell `c` starting at column `j` of the row at `row`.
+    let run_end = |row: usize, j: usize, c: u32| {
+        let mut e = j + 1;
+        while e < w && cells[row + e] == c {
+            e += 1;
+        }
+        e
+    };
+    // 1. Unions.
     for i in 0..h {
-        for j in 0..w {
-            let p = i * w + j;
-            if states[p] != STATE_FLAT {
+        let row = i * w;
+        let mut j = 0;
+        while j < w {
+            let p = row + j;
+            let c = cells[p];
+            if c == 0 {
+                if states[p] == STATE_FLAT {
+                    if j + 1 < w {
+                        join(parent, p, p + 1);
+                    }
+                    if i + 1 < h {
+                        join(parent, p, p + w);
+                    }
+                }
+                j += 1;
                 continue;
             }
-            if j + 1 < w {
-                join(parent, p, p + 1);
+            let e = run_end(row, j, c);
+            let run = row + j..row + e;
+            if states[run.clone()].iter().all(|&s| s == STATE_FLAT) {
+                // Pairs inside the run are of one cell; so are those below it unless the cell
+                // ends at this row.
+                if e < w {
+                    join(parent, row + e - 1, row + e);
+                }
+                if i + 1 < h && cells[run.start + w..run.end + w].iter().any(|&d| d != c) {
+                    for p in run {
+                        join(parent, p, p + w);
+                    }
+                }
+            } else {
+                // A cell with a pixel that is not flat: pixel by pixel.
+                for p in run {
+                    if states[p] != STATE_FLAT {
+                        continue;
+                    }
+                    if p + 1 < row + w {
+                        join(parent, p, p + 1);
+                    }
+                    if i + 1 < h {
+                        join(parent, p, p + w);
+                    }
+                }
             }
-            if i + 1 < h {
-                join(parent, p, p + w);
-            }
+            j = e;
         }
     }
+    // 2. Numbering by first pixel, and the runs of each component.
     let comp_of_root = &mut scratch.comp_of_root;
     comp_of_root.clear();
     comp_of_root.resize(nodes, 0);
@@ -803,26 +907,49 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
     let counts = &mut scratch.comp_start;
     counts.clear();
     counts.push(0);
-    // Consecutive pixels of a row are mostly of one cell: its component is remembered.
-    let (mut last_cell, mut last_comp) = (0u32, 0u32);
-    for p in 0..n {
-        if states[p] != STATE_FLAT {
-            continue;
-        }
-        let cell = cells[p];
-        let c = if cell != 0 && cell == last_cell {
-            last_comp
-        } else {
+    let runs = &mut scratch.runs;
+    runs.clear();
+    for i in 0..h {
+        let row = i * w;
+        let mut j = 0;
+        while j < w {
+            let p = row + j;
+            if states[p] != STATE_FLAT {
+                j += 1;
+                continue;
+            }
+            let c = cells[p];
             let r = uf_find(parent, node(p)) as usize;
             if comp_of_root[r] == 0 {
                 counts.push(0);
                 comp_of_root[r] = (counts.len() - 1) as u32;
             }
-            (last_cell, last_comp) = (cell, comp_of_root[r]);
-            comp_of_root[r]
-        };
-        comp[p] = c;
-        counts[c as usize] += 1;
+            let id = comp_of_root[r];
+            let mut e = j + 1;
+            if c != 0 {
+                // The cell's flat pixels (all in the component of its node).
+                while e < w && cells[row + e] == c && states[row + e] == STATE_FLAT {
+                    e += 1;
+                }
+            } else {
+                while e < w
+                    && cells[row + e] == 0
+                    && states[row + e] == STATE_FLAT
+                    && uf_find(parent, (row + e) as u32) as usize == r
+                {
+                    e += 1;
+                }
+            }
+            comp[p..row + e].fill(id);
+            counts[id as usize] += (e - j) as u32;
+            runs.push(Run {
+                start: p as u32,
+                len: (e - j) as u32,
+                comp: id,
+                cell: c,
+            });
+            j = e;
+        }
     }
     // Exclusive prefix: counts[c] = first slot of component c.
     let mut acc = 0u32;
@@ -831,47 +958,62 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
         *c = acc;
         acc += v;
     }
+    // 3. Pixel lists and moments, run by run (raster order).
     let pixels = &mut scratch.comp_pixels;
     pixels.clear();
     pixels.resize(acc as usize, 0);
-    let moments = &mut scratch.comp_moments;
-    moments.clear();
-    moments.resize(counts.len(), Moments::default());
+    let comp_sums = &mut scratch.comp_sums;
+    comp_sums.clear();
+    comp_sums.resize(counts.len(), MomentSum::default());
+    let cell_sums = &mut scratch.cell_sums;
+    cell_sums.clear();
+    cell_sums.resize(max_cell + 1, MomentSum::default());
     let cell_tab = &mut scratch.cells;
     cell_tab.clear();
     cell_tab.resize(max_cell + 1, Cell::EMPTY);
     scratch.cell_key.clear();
     scratch.cell_key.resize(max_cell + 1, u64::MAX);
     // Which component each cell is in (its pixels are all in one).
-    let mut cell_comp = vec![0u32; max_cell + 1];
-    for i in 0..h {
-        for j in 0..w {
-            let p = i * w + j;
-            let c = comp[p] as usize;
-            if c == 0 {
-                continue;
-            }
-            pixels[counts[c] as usize] = p as u32;
-            counts[c] += 1;
-            let x = ctx.cloud.points[p] - ctx.cloud.origin;
-            let (ray, sigma) = (&ctx.cloud.rays[p], ctx.cloud.sigma[p]);
-            let id = cells[p] as usize;
-            if id == 0 {
-                moments[c].add(&x, ray, sigma);
-                continue;
-            }
+    let cell_comp = &mut scratch.cell_comp;
+    cell_comp.clear();
+    cell_comp.resize(max_cell + 1, 0);
+    let (points, rays, sigma, origin) = (
+        &ctx.cloud.points,
+        &ctx.cloud.rays,
+        &ctx.cloud.sigma,
+        &ctx.cloud.origin,
+    );
+    for run in runs.iter() {
+        let (start, len, c) = (run.start as usize, run.len as usize, run.comp as usize);
+        let slot = counts[c] as usize;
+        for (k, v) in pixels[slot..slot + len].iter_mut().enumerate() {
+            *v = (start + k) as u32;
+        }
+        counts[c] += len as u32;
+        let sums = if run.cell == 0 {
+            &mut comp_sums[c]
+        } else {
+            let id = run.cell as usize;
+            let (i, j) = ((start / w) as u32, (start % w) as u32);
             let cell = &mut cell_tab[id];
-            cell.r0 = cell.r0.min(i as u32);
-            cell.r1 = cell.r1.max(i as u32 + 1);
-            cell.c0 = cell.c0.min(j as u32);
-            cell.c1 = cell.c1.max(j as u32 + 1);
-            cell.count += 1;
-            cell.moments.add(&x, ray, sigma);
+            cell.r0 = cell.r0.min(i);
+            cell.r1 = cell.r1.max(i + 1);
+            cell.c0 = cell.c0.min(j);
+            cell.c1 = cell.c1.max(j + len as u32);
+            cell.count += len as u32;
             cell_comp[id] = c as u32;
+            &mut cell_sums[id]
+        };
+        for q in start..start + len {
+            sums.add(&(points[q] - origin), &rays[q], sigma[q]);
         }
     }
-    for (id, cell) in cell_tab.iter().enumerate() {
+    let moments = &mut scratch.comp_moments;
+    moments.clear();
+    moments.extend(comp_sums.iter().map(MomentSum::moments));
+    for (id, cell) in cell_tab.iter_mut().enumerate() {
         if cell.count > 0 {
+            cell.moments = cell_sums[id].moments();
             let c = cell_comp[id] as usize;
             moments[c] = moments[c].merged(&cell.moments);
         }
@@ -889,10 +1031,22 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
 fn reclaim(ctx: &Ctx, regions: &mut [Work], labels: &mut [u32], iterations: usize) {
     let n = labels.len();
     let kb = ctx.params.boundary_sigma_factor;
+    let (w, h) = (ctx.frame.width, ctx.frame.height);
+    let valid = &ctx.cloud.valid;
+    // Unlabelled valid pixels next to a labelled one, in raster order.
     let mut frontier: Vec<usize> = Vec::new();
-    for q in 0..n {
-        if labels[q] == 0 && ctx.cloud.valid[q] && ctx.neighbours(q).any(|nb| labels[nb] != 0) {
-            frontier.push(q);
+    for i in 0..h {
+        for j in 0..w {
+            let q = i * w + j;
+            if labels[q] == 0
+                && valid[q]
+                && ((j > 0 && labels[q - 1] != 0)
+                    || (j + 1 < w && labels[q + 1] != 0)
+                    || (i > 0 && labels[q - w] != 0)
+                    || (i + 1 < h && labels[q + w] != 0))
+            {
+                frontier.push(q);
+            }
         }
     }
     let mut in_frontier = vec![false; n];
@@ -901,9 +1055,9 @@ fn reclaim(ctx: &Ctx, regions: &mut [Work], labels: &mut [u32], iterations: usiz
         for &q in &frontier {
             let x = ctx.cloud.points[q];
             let mut best: Option<(f64, u32)> = None;
-            for nb in ctx.neighbours(q) {
+            for (nb, jump) in ctx.neighbours_jump(q) {
                 let l = labels[nb];
-                if l == 0 || ctx.jump_between(q, nb) {
+                if l == 0 || jump {
                     continue;
                 }
                 let model = &regions[l as usize - 1].model;
