@@ -704,6 +704,79 @@ impl UnionFind {
     }
 }
 
+/// Contacts keyed by (smaller label, larger label), as [`edge_contacts`] gives them.
+type Contacts = BTreeMap<(u32, u32), Vec<Contact>>;
+
+/// Sorts `regions` (made of the old regions `sources[k]`, of `old_len` in all) by their first
+/// pixel; returns the new label of every old label (index 0, no region, maps to 0).
+fn sort_regions(regions: &mut Vec<Work>, sources: Vec<Vec<usize>>, old_len: usize) -> Vec<u32> {
+    let mut order: Vec<usize> = (0..regions.len()).collect();
+    order.sort_by_key(|&k| regions[k].first);
+    let mut map = vec![0u32; old_len + 1];
+    for (new, &k) in order.iter().enumerate() {
+        for &o in &sources[k] {
+            map[o + 1] = new as u32 + 1;
+        }
+    }
+    let mut slots: Vec<Option<Work>> = std::mem::take(regions).into_iter().map(Some).collect();
+    regions.extend(order.iter().filter_map(|&k| slots[k].take()));
+    map
+}
+
+/// Position of a contact in the sweep of [`edge_contacts`]: the horizontal ones in raster
+/// order, then the vertical ones column by column, rows ascending (each by its later pixel,
+/// which has at most one contact of each direction).
+#[inline]
+fn sweep_order(c: &Contact, w: usize) -> (bool, usize, usize) {
+    let p = c.a.max(c.b) as usize;
+    if c.horizontal {
+        (false, 0, p)
+    } else {
+        (true, p % w, p)
+    }
+}
+
+/// The contacts of the label image relabelled by `map` (old label -> new label, several old
+/// labels may become one): what [`edge_contacts`] gives on the relabelled image, since which
+/// pixels are labelled, and so which pixel pairs are consecutive along a row or column, does not
+/// change. Contacts within one new label are dropped; `a` is put on the smaller new label; lists
+/// of several old pairs are put back in the sweep's order.
+fn relabel_contacts(cts: Contacts, map: &[u32], w: usize) -> Contacts {
+    let mut out: BTreeMap<(u32, u32), (Vec<Contact>, usize)> = BTreeMap::new();
+    for ((la, lb), list) in cts {
+        let (na, nb) = (map[la as usize], map[lb as usize]);
+        if na == nb {
+            continue;
+        }
+        let (key, swap) = if na < nb {
+            ((na, nb), false)
+        } else {
+            ((nb, na), true)
+        };
+        let (v, sources) = out.entry(key).or_default();
+        *sources += 1;
+        if swap {
+            v.extend(list.into_iter().map(|c| Contact {
+                a: c.b,
+                b: c.a,
+                ..c
+            }));
+        } else if v.is_empty() {
+            *v = list;
+        } else {
+            v.extend(list);
+        }
+    }
+    out.into_iter()
+        .map(|(k, (mut v, sources))| {
+            if sources > 1 {
+                v.sort_unstable_by_key(|c| sweep_order(c, w));
+            }
+            (k, v)
+        })
+        .collect()
+}
+
 #[inline(never)]
 fn label_of(regions: &[Work], n: usize) -> Vec<u32> {
     let mut labels = vec![0u32; n];
@@ -1181,15 +1254,14 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
     let win = ctx.local.window;
     let core_gap = p.adjacency_max_gap_px as usize + 2 * win.hx.max(win.hy) + 1;
     let mut failed: std::collections::BTreeSet<(u32, usize, u32, usize)> = Default::default();
-    // Label image and contacts of the current regions, when still valid.
-    type Contacts = BTreeMap<(u32, u32), Vec<Contact>>;
-    let mut cached: Option<(Vec<u32>, Contacts)> = None;
+    // The label image of the regions before the merges, the current label of each of its
+    // labels, and the contacts of the current regions: a merge relabels the contacts (the
+    // pairs of consecutive labelled pixels do not change) instead of a new label image and
+    // sweep.
+    let mut labels = label_of(&regions, n);
+    let mut current: Vec<u32> = (0..=regions.len() as u32).collect();
+    let mut cts = edge_contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
     loop {
-        let (labels, cts) = cached.take().unwrap_or_else(|| {
-            let labels = label_of(&regions, n);
-            let cts = edge_contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
-            (labels, cts)
-        });
         let mut pairs: Vec<((u32, u32), usize)> = cts
             .iter()
             .filter(|(_, v)| {
@@ -1244,8 +1316,6 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
             }
         }
         if !merged_any {
-            // Labels and contacts still describe the regions: the next step starts from them.
-            cached = Some((labels, cts));
             break;
         }
         let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
@@ -1254,9 +1324,12 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
             groups.entry(r).or_default().push(k);
         }
         let old = std::mem::take(&mut regions);
+        // The old regions each new one is made of.
+        let mut sources: Vec<Vec<usize>> = Vec::with_capacity(groups.len());
         for (root, members) in groups {
             if members.len() == 1 {
                 regions.push(old[root].clone());
+                sources.push(members);
                 continue;
             }
             let pixels: Vec<u32> = members
@@ -1269,7 +1342,10 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
                 .collect();
             let first = members.iter().map(|&m| old[m].first).min().unwrap_or(0);
             let Some((moments, model, curved, facet)) = new_models.remove(&root) else {
+                // (Not reached: every group of several is a merge with a model.) The other
+                // members' pixels lose their label: contacts and labels anew.
                 regions.push(old[root].clone());
+                sources.push(vec![root]);
                 continue;
             };
             regions.push(Work {
@@ -1281,18 +1357,25 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
                 curved,
                 facet,
             });
+            sources.push(members);
         }
-        regions.sort_by_key(|r| r.first);
+        let kept = sources.iter().map(Vec::len).sum::<usize>() == old.len();
+        let map = sort_regions(&mut regions, sources, old.len());
+        if kept {
+            cts = relabel_contacts(cts, &map, w);
+            for l in current.iter_mut() {
+                *l = map[*l as usize];
+            }
+        } else {
+            labels = label_of(&regions, n);
+            current = (0..=regions.len() as u32).collect();
+            cts = edge_contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
+        }
     }
 
     // 3b. Planes split by an occluder: two regions both occluded (step contacts, the other
     //     surface in front) by the same surface, whose union is one accepted plane.
     loop {
-        let (labels, cts) = cached.take().unwrap_or_else(|| {
-            let labels = label_of(&regions, n);
-            let cts = edge_contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
-            (labels, cts)
-        });
         let mut occluded_by: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
         for (&(a, b), v) in &cts {
             let jumps = v
@@ -1337,9 +1420,9 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
             }
         }
         let Some((a, b, m, model)) = merged else {
-            cached = Some((labels, cts));
             break;
         };
+        let old_len = regions.len();
         let rb = regions.remove(b);
         let ra = &mut regions[a];
         ra.pixels.extend_from_slice(&rb.pixels);
@@ -1347,17 +1430,31 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
         ra.first = ra.first.min(rb.first);
         ra.moments = m;
         ra.model = model;
-        regions.sort_by_key(|r| r.first);
+        // (a < b: the backs of a front are in ascending order.)
+        let sources = (0..regions.len())
+            .map(|k| match k {
+                k if k == a => vec![a, b],
+                k if k < b => vec![k],
+                k => vec![k + 1],
+            })
+            .collect();
+        let map = sort_regions(&mut regions, sources, old_len);
+        cts = relabel_contacts(cts, &map, w);
+        for l in current.iter_mut() {
+            *l = map[*l as usize];
+        }
     }
 
     // 4. Reclaim boundary pixels (non-flat, or noise) that fit a neighbouring surface, growing
     //    from the surfaces' frontiers; then the size test on the final regions. A region below
     //    min_surface_pixels is noise, and the boundary pixels it took go back to the others:
     //    the reclaim is redone from the flat cores without it.
-    let mut base_labels = match cached {
-        Some((labels, _)) => labels,
-        None => label_of(&regions, n),
-    };
+    let mut base_labels = labels;
+    if current.iter().enumerate().any(|(k, &l)| l != k as u32) {
+        for l in base_labels.iter_mut() {
+            *l = current[*l as usize];
+        }
+    }
     let mut base_len: Vec<usize> = regions.iter().map(|r| r.pixels.len()).collect();
     let growth = p.boundary_growth_px as usize + win.extra_px;
     let mut labels = base_labels.clone();
@@ -1620,6 +1717,41 @@ mod tests {
                 assert!(close(&scratch.comp_moments[k + 1], &moments_of(ctx, pix)));
             }
         });
+    }
+
+    /// Relabelled contacts are the contacts of the relabelled image (merges of neighbours,
+    /// labels renumbered in reverse so that pairs swap their sides), in the same order.
+    #[test]
+    fn relabelled_contacts_are_the_contacts_of_the_relabelled_image() {
+        let mut merged_lists = 0usize;
+        for_each_frame(|ctx| {
+            let (w, h) = (ctx.frame.width, ctx.frame.height);
+            let mut scratch = Scratch::default();
+            let comp = smooth_components(ctx, &mut scratch);
+            let k = scratch.comp_start.len() as u32 - 1;
+            for gap in [0usize, 9] {
+                let cts = edge_contacts(&comp, &ctx.cloud.valid, w, h, gap);
+                // Labels 2m - 1 and 2m become one; new labels in reverse order.
+                let map: Vec<u32> = (0..=k)
+                    .map(|l| {
+                        if l == 0 {
+                            0
+                        } else {
+                            k.div_ceil(2) - (l - 1) / 2
+                        }
+                    })
+                    .collect();
+                let relabelled: Vec<u32> = comp.iter().map(|&l| map[l as usize]).collect();
+                let fresh = edge_contacts(&relabelled, &ctx.cloud.valid, w, h, gap);
+                merged_lists += fresh.len();
+                let fast = relabel_contacts(cts, &map, w);
+                assert_eq!(format!("{fast:?}"), format!("{fresh:?}"), "gap {gap}");
+            }
+        });
+        assert!(
+            merged_lists > 10,
+            "too few contacts to compare ({merged_lists})"
+        );
     }
 
     #[test]
