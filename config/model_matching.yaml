@@ -61,13 +61,20 @@ model_matching:
     duplicate_pose_distance_m: 0.1
     # Minimum angle of a feature-point triangle in the three-point construction [rad].
     min_triangle_angle_rad: 0.05
-    # Honest pose covariance: the point-fit information counts N / point_fit_correlation_samples
-    # independent range samples (errors are correlated over patches), plus a model-error floor added per
-    # axis: position pose_position_floor_m + pose_position_floor_fraction * range [m], attitude [rad].
-    point_fit_correlation_samples: 2.0
-    pose_position_floor_m: 0.001
+    # Honest pose covariance: the point-fit information (robust noise scale) counts
+    # N / point_fit_correlation_samples independent range samples (errors are correlated over patches),
+    # plus a model-error floor added per axis: position pose_position_floor_m +
+    # pose_position_floor_fraction * range [m], attitude [rad]. Calibrated on the simulated scenarios
+    # after the scan-motion de-skew (single-frame NEES median 3.8-6.4); the floors are 0 because the
+    # simulated target is the model: set them to a real target's model mismatch.
+    point_fit_correlation_samples: 1.0
+    pose_position_floor_m: 0.0
     pose_position_floor_fraction: 0.0
-    pose_attitude_floor_rad: 0.0003
+    pose_attitude_floor_rad: 0.0
+    # Acquisition (no prediction, nothing to de-skew the scan with): each velocity component of the
+    # target relative to the scanner taken uniform in +- this [m/s], its scan-motion pose error added to
+    # the covariance (tracking de-skews with the prediction's velocity instead). >= 0, 0 = off.
+    acquisition_max_relative_speed_m_s: 0.7
     # Coarse centroid measurement of an unresolved target when no model matches (long-range
     # acquisition; published as matched=false, mode=centroid, rotation variance 1e6: docs/architecture.md).
     coarse:

@@ -86,6 +86,10 @@ pub fn median_p99(v: &[f64]) -> (f64, f64) {
     (q(0.5), q(0.99))
 }
 
+/// One single-frame measurement's error vector and reported 1σ per axis (x, y, z [m]; rotation x,
+/// y, z [rad]).
+pub type AxisSample = (nalgebra::Vector6<f64>, nalgebra::Vector6<f64>);
+
 /// Result of a run.
 #[derive(Clone, Debug, Default)]
 pub struct PipelineResult {
@@ -108,6 +112,9 @@ pub struct PipelineResult {
     pub measurement_nees: Vec<f64>,
     /// Single-frame measurement errors against truth: (position [m], attitude [rad]).
     pub measurement_errors: Vec<(f64, f64)>,
+    /// Single-frame error vectors against truth (x, y, z [m]; rotation vector x, y, z [rad], scanner
+    /// optical frame) with the reported 1σ of each axis (square roots of the covariance diagonal).
+    pub measurement_error_axes: Vec<AxisSample>,
     /// Frames measured by the coarse centroid (no model match; position only).
     pub coarse_measurements: usize,
     /// NEES (3 dof: about 3 when honest) of each coarse centroid against the true target origin.
@@ -154,6 +161,45 @@ impl PipelineResult {
             mean_nees,
             nees_med
         ));
+        if !self.measurement_error_axes.is_empty() {
+            let axis_median = |f: &dyn Fn(&AxisSample) -> f64| {
+                median_p99(
+                    &self
+                        .measurement_error_axes
+                        .iter()
+                        .map(f)
+                        .collect::<Vec<_>>(),
+                )
+                .0
+            };
+            let mean: Vec<f64> = (0..6).map(|i| axis_median(&|e| e.0[i])).collect();
+            let sigma_med: Vec<f64> = (0..6).map(|i| axis_median(&|e| e.1[i])).collect();
+            // Robust per-axis scale of error/sigma (median |z| / 0.6745): 1 for an honest sigma.
+            let z_rms: Vec<f64> = (0..6)
+                .map(|i| axis_median(&|e| (e.0[i] / e.1[i]).abs()) / 0.6745)
+                .collect();
+            out.push(format!(
+                "single-frame error median (scanner x, y, z): position {:.2} {:.2} {:.2} mm, attitude {:.2} {:.2} {:.2} mrad; reported 1 sigma median {:.2} {:.2} {:.2} mm, {:.2} {:.2} {:.2} mrad; robust error/sigma scale {:.2} {:.2} {:.2}, {:.2} {:.2} {:.2} (honest: 1)",
+                mean[0] * 1e3,
+                mean[1] * 1e3,
+                mean[2] * 1e3,
+                mean[3] * 1e3,
+                mean[4] * 1e3,
+                mean[5] * 1e3,
+                sigma_med[0] * 1e3,
+                sigma_med[1] * 1e3,
+                sigma_med[2] * 1e3,
+                sigma_med[3] * 1e3,
+                sigma_med[4] * 1e3,
+                sigma_med[5] * 1e3,
+                z_rms[0],
+                z_rms[1],
+                z_rms[2],
+                z_rms[3],
+                z_rms[4],
+                z_rms[5],
+            ));
+        }
         if self.coarse_measurements > 0 {
             let (nees_med, _) = median_p99(&self.coarse_nees);
             let (err_med, err_p99) = median_p99(&self.coarse_errors);
@@ -346,6 +392,7 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
                     e.state.position_m.into(),
                     e.state.attitude,
                 ),
+                motion: Some(scan_motion(&e, motion.as_ref())),
             })
         });
         let range_frame = range_frame_from_msgs(&msgs.range, &msgs.scan_info).ok();
@@ -420,6 +467,8 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
                     if let Some(inv) = cov.try_inverse() {
                         out.measurement_nees.push((e.transpose() * inv * e)[(0, 0)]);
                     }
+                    out.measurement_error_axes
+                        .push((e, cov.diagonal().map(|v| v.max(0.0).sqrt())));
                     out.measurement_errors.push((dp.norm(), dth.norm()));
                 }
                 if filter
@@ -493,6 +542,35 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
     let lines = out.latency_lines();
     out.report.notes.extend(lines);
     Ok(out)
+}
+
+/// The filter's estimate of the target's motion during the scan, for the matcher's de-skew, in the
+/// frame the row-corrected points are in: reference axes held at their stamp orientation (the
+/// `row_reference_from_scanner` correction undoes the platform's turn), origin at the scanner. The
+/// estimate is relative to the turning reference frame; the platform's rate `ω_p` (odom axes, from
+/// `platform`) adds `ω_p × p` to the velocity and `ω_p` to the angular velocity. The velocity is
+/// error-state block 3..6, the angular velocity `R ω_rel` from the body-axes rate (block 9..12,
+/// rotated), with their covariance (the attitude error's share in `R ω` is second order and left
+/// out; the platform motion is exact, as TF carries no covariance).
+fn scan_motion(
+    e: &pose_kalman::Estimate,
+    platform: Option<&pose_kalman::PlatformMotion>,
+) -> model_matching::deskew::TargetMotion {
+    let r = e.state.attitude.to_rotation_matrix().into_inner();
+    let mut g = nalgebra::SMatrix::<f64, 6, 12>::zeros();
+    g.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&nalgebra::Matrix3::identity());
+    g.fixed_view_mut::<3, 3>(3, 9).copy_from(&r);
+    let w_platform = platform.map_or_else(Vector3::zeros, |m| {
+        m.odom_from_reference.rotation.inverse() * m.angular_velocity_radps
+    });
+    let p = e.state.position_m;
+    model_matching::deskew::TargetMotion {
+        origin_m: p.into(),
+        velocity_m_s: e.state.velocity_mps + w_platform.cross(&p),
+        angular_velocity_rad_s: r * e.relative_rate_radps() + w_platform,
+        covariance: g * e.covariance * g.transpose(),
+    }
 }
 
 #[cfg(test)]

@@ -46,6 +46,7 @@ fn bench(c: &mut Criterion) {
     let prediction = Prediction {
         model_id: "box_satellite".into(),
         scanner_from_target: predicted,
+        motion: None,
     };
     let tracked = matcher.match_frame(&scene, Some(&frame.range), Some(&prediction));
     assert!(

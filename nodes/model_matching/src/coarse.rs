@@ -427,6 +427,9 @@ mod tests {
             row_elevation_rad: angles.iter().rev().copied().collect(),
             row_reference_from_scanner: Vec::new(),
             range_m: vec![f32::NAN; n * n],
+            row_time_offset_s: Vec::new(),
+            column_time_offset_s: Vec::new(),
+            deskew: None,
         };
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let noise = Normal::new(0.0, sigma).unwrap();

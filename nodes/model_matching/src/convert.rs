@@ -246,6 +246,9 @@ pub fn range_frame_from_msgs(range: &Image, info: &ScanInfo) -> Result<RangeFram
         row_elevation_rad: info.row_elevation_rad.clone(),
         row_reference_from_scanner: rows,
         range_m: pixels,
+        row_time_offset_s: info.row_time_offset_s.clone(),
+        column_time_offset_s: info.column_time_offset_s.clone(),
+        deskew: None,
     };
     frame
         .validate()
@@ -343,7 +346,8 @@ pub fn seconds(t: &fts_msgs::builtin_interfaces::Time) -> f64 {
 }
 
 /// A tracking prediction from pose_kalman's odometry (`scanner_from_target` with the target's twist in
-/// the target frame), extrapolated at constant velocity to `stamp_s`. `None` when the odometry is not
+/// the target frame), extrapolated at constant velocity to `stamp_s`, with the twist in reference axes
+/// as the scan motion to de-skew with. `None` when the odometry is not
 /// in `frame_id`, not finite, or older (or newer) than `max_age_s`.
 pub fn prediction_from_odometry(
     odom: &fts_msgs::nav_msgs::Odometry,
@@ -371,9 +375,25 @@ pub fn prediction_from_odometry(
     // Twist in the child (target) frame: p' = p + R v dt, R' = R exp(w dt).
     let translation = pose.translation.vector + pose.rotation * v * dt;
     let rotation = pose.rotation * nalgebra::UnitQuaternion::from_scaled_axis(w * dt);
+    // The scan motion in reference axes: both twist parts are in target axes (the angular one relative
+    // to the reference frame, pose_kalman's `Estimate::body_twist`), the covariance rotated blockwise.
+    let r = rotation.to_rotation_matrix().into_inner();
+    let mut rr = nalgebra::Matrix6::zeros();
+    rr.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+    rr.fixed_view_mut::<3, 3>(3, 3).copy_from(&r);
+    let twist_cov = nalgebra::Matrix6::from_row_slice(&odom.twist.covariance);
+    let motion = crate::deskew::TargetMotion {
+        origin_m: translation.into(),
+        velocity_m_s: r * v,
+        angular_velocity_rad_s: r * w,
+        covariance: rr * twist_cov * rr.transpose(),
+    };
     Some(crate::matcher::Prediction {
         model_id: model_id.to_string(),
         scanner_from_target: nalgebra::Isometry3::from_parts(translation.into(), rotation),
+        // A twist covariance that is not finite or marks a part unmeasured (pose_kalman's 1e6 variance
+        // before the attitude is known) gives no de-skew: the acquisition prior covers it.
+        motion: (motion.is_finite() && (0..6).all(|i| twist_cov[(i, i)] < 1.0)).then_some(motion),
     })
 }
 

@@ -14,6 +14,7 @@
 //! | [`model`] | model library prepared for matching (pairwise tables, mesh) | section 4 |
 //! | [`matcher`] | interpretation tree, acquisition and tracking, scoring | section 4 |
 //! | [`fit`] | pose hypothesis and least-squares refinement, covariance | section 2 |
+//! | [`deskew`] | the target's own motion during the scan undone (points and feature map) | — |
 //! | [`verify`] | verification against the range points, point-to-plane refinement | — |
 //! | [`learn`] | models learnt from range data taken at known poses | section 4 ("in the future") |
 //! | [`synthetic`] | ideal feature maps and range frames of a model (tests, benches) | — |
@@ -22,6 +23,7 @@
 
 pub mod coarse;
 pub mod convert;
+pub mod deskew;
 pub mod evaluation;
 pub mod fit;
 pub mod learn;

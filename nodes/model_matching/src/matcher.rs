@@ -25,13 +25,14 @@
 //! * Every model gets a score; the best is the identification, the second the runner-up. No match
 //!   comes with a reason.
 
+use crate::deskew::{TargetMotion, deskew_scene, residual_covariance, unknown_motion_covariance};
 use crate::fit::{FitSigmas, Pairing, fit_pose};
 use crate::model::{MatchModel, ModelFaceKind, angle, folded_angle};
 use crate::params::MatchParams;
 use crate::scene::{EdgeType, RangeFrame, Scene, SceneSurface, SurfaceKind};
 use crate::verify::{FrameSamples, Verification, VerifySettings, refine_on_points, verify};
 use fts_models::Convexity;
-use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3};
+use nalgebra::{Isometry3, Matrix6, Point3};
 
 /// Search mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -59,18 +60,10 @@ pub struct Prediction {
     pub model_id: String,
     /// Predicted `scanner_from_target` at the feature map's stamp.
     pub scanner_from_target: Isometry3<f64>,
-}
-
-/// Relative motion of the target during the scan (from the tracker), for the scan-motion term of
-/// the reported covariance ([`scan_motion_covariance`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ScanMotion {
-    /// Velocity of the target origin relative to the scanner, in scanner optical axes
-    /// (x right, y down, z forward) \[m/s\].
-    pub velocity_m_s: Vector3<f64>,
-    /// Elevation swept by the slow (row) scan per second: the elevation field of view over the
-    /// scan time of one frame \[rad/s\], > 0.
-    pub elevation_scan_rate_rad_s: f64,
+    /// The target's predicted motion relative to the reference frame, when known: the range points
+    /// and the feature map are then de-skewed to the stamp ([`crate::deskew`]) before matching, and
+    /// only the motion's uncertainty enters the covariance.
+    pub motion: Option<TargetMotion>,
 }
 
 /// One scene-surface to model-face correspondence of a result.
@@ -484,25 +477,38 @@ impl Matcher {
 
     /// Match one frame. With a fresh `prediction` of a library model the search is seeded (tracking);
     /// otherwise, or when the seeded search fails and fallback is enabled, exhaustive (acquisition).
+    ///
+    /// With the prediction's motion known and a range frame with pixel times, the feature map and the
+    /// range points are first moved to the stamp ([`crate::deskew`]) and the covariance includes the
+    /// pose error the motion's uncertainty leaves ([`crate::deskew::residual_covariance`]); without
+    /// it, the scan-motion error of a target moving at up to `acquisition_max_relative_speed_m_s`.
     pub fn match_frame(
         &self,
         scene: &Scene,
         range: Option<&RangeFrame>,
         prediction: Option<&Prediction>,
     ) -> MatchOutcome {
-        self.match_frame_in_motion(scene, range, prediction, None)
-    }
-
-    /// [`Matcher::match_frame`] with the target's relative motion during the scan known: the
-    /// reported covariance then includes the scan-motion distortion ([`scan_motion_covariance`]).
-    /// The pose and the identification are the same as without it.
-    pub fn match_frame_in_motion(
-        &self,
-        scene: &Scene,
-        range: Option<&RangeFrame>,
-        prediction: Option<&Prediction>,
-        motion: Option<&ScanMotion>,
-    ) -> MatchOutcome {
+        let motion = prediction
+            .and_then(|p| p.motion)
+            .filter(|m| m.is_finite() && range.is_some_and(RangeFrame::has_timing));
+        let deskewed = match (motion, range) {
+            (Some(m), Some(f)) => Some((
+                deskew_scene(scene, f, &m),
+                RangeFrame {
+                    deskew: Some(m),
+                    ..f.clone()
+                },
+            )),
+            _ => None,
+        };
+        let (scene, range) = match &deskewed {
+            Some((s, f)) => (s, Some(f)),
+            None => (scene, range),
+        };
+        let motion_covariance = motion.map_or_else(
+            || unknown_motion_covariance(self.params.acquisition_max_relative_speed_m_s),
+            |m| m.covariance,
+        );
         if let Some(pred) = prediction
             && let Some(m) = self.models.iter().find(|m| m.id == pred.model_id)
         {
@@ -512,14 +518,21 @@ impl Matcher {
                 &[m],
                 Some(&pred.scanner_from_target),
                 Mode::Tracking,
-                motion,
+                &motion_covariance,
             );
             if out.matched || !self.params.tracking_fallback_to_acquisition {
                 return out;
             }
         }
         let all: Vec<&MatchModel> = self.models.iter().collect();
-        self.run(scene, range, &all, None, Mode::Acquisition, motion)
+        self.run(
+            scene,
+            range,
+            &all,
+            None,
+            Mode::Acquisition,
+            &motion_covariance,
+        )
     }
 
     fn run(
@@ -529,7 +542,7 @@ impl Matcher {
         models: &[&MatchModel],
         seed: Option<&Isometry3<f64>>,
         mode: Mode,
-        motion: Option<&ScanMotion>,
+        motion_covariance: &Matrix6<f64>,
     ) -> MatchOutcome {
         let p = &self.params;
         let no = |reason: String,
@@ -780,7 +793,9 @@ impl Matcher {
                     score,
                     pose,
                     covariance: honest_covariance(&cov, &pose, p)
-                        + motion.map_or_else(Matrix6::zeros, |m| scan_motion_covariance(&pose, m)),
+                        + range.map_or_else(Matrix6::zeros, |f| {
+                            residual_covariance(&pose, f, motion_covariance)
+                        }),
                     equivalent_poses: model.equivalent_poses(&pose),
                     correspondences,
                     feature_points: model
@@ -918,8 +933,8 @@ pub fn same_pose(
 /// `diag(σp² I₃, σa² I₃)` with `σp = pose_position_floor_m + pose_position_floor_fraction · range`
 /// and `σa = pose_attitude_floor_rad` (errors that do not average out over the samples: mesh chord
 /// error, model mismatch). Independent of the fit, so the sum is a valid covariance of the total
-/// error. The scan-motion distortion of a closing target is not in it: it needs the relative
-/// velocity ([`scan_motion_covariance`], added by [`Matcher::match_frame_in_motion`]).
+/// error. The scan-motion error is not in it: [`crate::deskew::residual_covariance`], added by
+/// [`Matcher::match_frame`].
 pub fn honest_covariance(
     fit: &Matrix6<f64>,
     pose: &Isometry3<f64>,
@@ -933,46 +948,5 @@ pub fn honest_covariance(
         cov[(i, i)] += sp * sp;
         cov[(i + 3, i + 3)] += sa * sa;
     }
-    cov
-}
-
-/// Covariance of the scan-motion distortion of the attitude (scanner-frame rotation vector block;
-/// zero elsewhere) for a target moving at `motion.velocity_m_s` relative to the scanner.
-///
-/// The rows are scanned one after another, top first, at `ω = elevation_scan_rate_rad_s`: a point
-/// at an elevation `δe` below the target's centre is seen `δe / ω` later, displaced by the
-/// velocity times that. The line-of-sight component `v_l` of the velocity thus moves the range of
-/// each row by `v_l · y / (R ω)` for a point `y = R δe` below the centre: every surface appears
-/// tilted by `v_l / (R ω)` [rad] about the axis perpendicular to the line of sight and to the
-/// elevation sweep. No rigid pose absorbs this shear otherwise, so the fit reports it as an
-/// attitude error that does not average out over the samples (on a glideslope `v_l / R` is the
-/// inverse time constant: 8 mrad for 30 s with the 20°, 0.09 s scan, measured −7.9 ± 0.8 mrad on
-/// docking_demo). The in-plane velocity components only shear and stretch the surfaces within
-/// their planes, which the point-to-plane fit does not see; they are not included.
-///
-/// Returns zeros for a target at the origin or a non-positive / non-finite scan rate.
-pub fn scan_motion_covariance(pose: &Isometry3<f64>, motion: &ScanMotion) -> Matrix6<f64> {
-    let t = pose.translation.vector;
-    let range_m = t.norm();
-    let w = motion.elevation_scan_rate_rad_s;
-    let mut cov = Matrix6::zeros();
-    if !(range_m > 0.0
-        && w > 0.0
-        && w.is_finite()
-        && motion.velocity_m_s.iter().all(|x| x.is_finite()))
-    {
-        return cov;
-    }
-    let los = t / range_m;
-    // The elevation sweep direction at the target: optical up (−y) perpendicular to the line of sight.
-    let up = Vector3::new(0.0, -1.0, 0.0);
-    let sweep = up - los * up.dot(&los);
-    let Some(sweep) = sweep.try_normalize(1e-9) else {
-        return cov;
-    };
-    let axis = los.cross(&sweep);
-    let tilt_rad = motion.velocity_m_s.dot(&los) / (range_m * w);
-    let block: Matrix3<f64> = axis * axis.transpose() * (tilt_rad * tilt_rad);
-    cov.fixed_view_mut::<3, 3>(3, 3).copy_from(&block);
     cov
 }

@@ -131,8 +131,12 @@ pub enum ModelPrepError {
     },
 }
 
-/// Chord error of the triangulation used for verification [m].
-pub const MESH_CHORD_ERROR_M: f64 = 0.005;
+/// Chord error of the triangulation used for verification and the point-to-plane refinement [m].
+/// 0.5 mm (was 5 mm): the facets of a coarser mesh lie inside the curved surfaces by up to the chord
+/// error (2/3 of it on average), a model error the point fit turns into a pose bias: truss_strut's
+/// 0.1 m tube (10 facets at 5 mm) was fitted 2.9 mm off on strut_retrieval, every frame the same.
+/// At 0.5 mm the tube has 32 facets and the bias is below 0.1 mm.
+pub const MESH_CHORD_ERROR_M: f64 = 0.0005;
 
 impl MatchModel {
     /// Prepare a model.

@@ -83,22 +83,38 @@ pub struct MatchParams {
     /// Minimum angle between the edges of a feature-point triangle (three-point construction) [rad].
     /// Default 0.05.
     pub min_triangle_angle_rad: f64,
-    /// Honest covariance: number of verification samples whose range errors are correlated (segmentation
-    /// boundaries, scan-motion distortion, mesh chord error, model mismatch act on patches, not on single
-    /// pixels). The point-to-plane information is divided by it, i.e. the fit counts
-    /// `N_eff = N / point_fit_correlation_samples` independent samples [-, >= 1]. Default 2
-    /// (calibrated with fts_eval together with the floors below, see the README).
+    /// Honest covariance: number of verification samples whose range errors are correlated (mixed
+    /// pixels along segmentation boundaries and edges act on patches, not on single pixels). The
+    /// point-to-plane information (noise scale from the median absolute residual) is divided by it,
+    /// i.e. the fit counts `N_eff = N / point_fit_correlation_samples` independent samples [-, >= 1].
+    /// Default 1 (independent samples: the median-absolute-residual scale leaves out the mixed pixels
+    /// whose correlated errors the old mean-square scale needed 2 for), calibrated with fts_eval after
+    /// the scan-motion de-skew and the 0.5 mm mesh (2026-12-16, 30 s: single-frame NEES median
+    /// docking_approach 4.3, docking_demo 4.5, fast_tumble 5.7, strut_retrieval 3.8, hemisphere_sweep
+    /// 4.5, wide_bearing 6.4; honest 5.35).
     pub point_fit_correlation_samples: f64,
     /// Honest covariance: 1-sigma model-error floor on each position axis, added to the fit covariance
-    /// (mesh/model mismatch that no number of samples averages away) [m]. Default 0.001.
+    /// (mesh/model mismatch that no number of samples averages away) [m]. Default 0: with the de-skew
+    /// and the 0.5 mm verification mesh the simulated scenarios show no error the fit does not
+    /// explain (a 0.2 mm floor already makes hemisphere_sweep's NEES 0.5). Set it to the real target's
+    /// model mismatch.
     pub pose_position_floor_m: f64,
     /// Range-proportional part of the position floor: `pose_position_floor_m +
-    /// pose_position_floor_fraction * range` (scan-motion distortion, beam footprint) [-]. Default 0
-    /// (the simulated scenarios at 5-40 m show no range trend beyond the absolute floor).
+    /// pose_position_floor_fraction * range` (beam footprint) [-]. Default 0 (no range trend in the
+    /// simulated scenarios at 5-90 m).
     pub pose_position_floor_fraction: f64,
     /// Honest covariance: 1-sigma model-error floor on each rotation axis, added to the fit covariance
-    /// [rad]. Default 0.0003 (0.017 deg).
+    /// [rad]. Default 0 (as `pose_position_floor_m`: nothing left to cover in simulation once the
+    /// scan-motion tilt, which the old 0.0003 partly covered, is de-skewed).
     pub pose_attitude_floor_rad: f64,
+    /// Scan motion without a prediction (acquisition, nothing to de-skew with): each component of the
+    /// target's velocity relative to the scanner is taken as uniform in ± this [m/s], and the pose
+    /// error it causes during the scan ([`crate::deskew::residual_covariance`]) is added to the
+    /// reported covariance. With a prediction the points are de-skewed and only the prediction's
+    /// velocity uncertainty is added. Default 0.7 (docking_demo's 30 s glideslope closes at 0.67 m/s
+    /// at 20 m; the slowest scenarios at 0.05 m/s are over-covered, which costs acquisition frames
+    /// only). 0 disables the term.
+    pub acquisition_max_relative_speed_m_s: f64,
     /// Coarse centroid measurement of an unresolved target when no model matches (long range).
     pub coarse: crate::coarse::CoarseParams,
 }
@@ -138,10 +154,11 @@ impl Default for MatchParams {
             duplicate_pose_angle_rad: 0.05,
             duplicate_pose_distance_m: 0.1,
             min_triangle_angle_rad: 0.05,
-            point_fit_correlation_samples: 2.0,
-            pose_position_floor_m: 0.001,
+            point_fit_correlation_samples: 1.0,
+            pose_position_floor_m: 0.0,
             pose_position_floor_fraction: 0.0,
-            pose_attitude_floor_rad: 0.0003,
+            pose_attitude_floor_rad: 0.0,
+            acquisition_max_relative_speed_m_s: 0.7,
             coarse: crate::coarse::CoarseParams::default(),
         }
     }
@@ -326,6 +343,10 @@ impl MatchParams {
             self.pose_position_floor_fraction,
         )?;
         nonneg("pose_attitude_floor_rad", self.pose_attitude_floor_rad)?;
+        nonneg(
+            "acquisition_max_relative_speed_m_s",
+            self.acquisition_max_relative_speed_m_s,
+        )?;
         Ok(())
     }
 

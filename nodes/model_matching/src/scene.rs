@@ -129,6 +129,15 @@ pub struct RangeFrame {
     pub row_reference_from_scanner: Vec<UnitQuaternion<f64>>,
     /// Range [m], row-major, NaN = no return.
     pub range_m: Vec<f32>,
+    /// Time of each row after the stamp [s] (`ScanInfo.row_time_offset_s`); empty = unknown (no
+    /// de-skew possible).
+    pub row_time_offset_s: Vec<f64>,
+    /// Time of each column after its row's time [s] (`ScanInfo.column_time_offset_s`); empty =
+    /// unknown.
+    pub column_time_offset_s: Vec<f64>,
+    /// When set, [`RangeFrame::ray`] moves every return to the stamp with this motion
+    /// ([`crate::deskew`]); [`RangeFrame::direction`] and [`RangeFrame::range`] stay raw.
+    pub deskew: Option<crate::deskew::TargetMotion>,
 }
 
 /// Why a range frame is unusable.
@@ -182,6 +191,18 @@ impl RangeFrame {
             self.height,
         )?;
         check("range_m", self.range_m.len(), self.width * self.height)?;
+        if !(self.row_time_offset_s.is_empty() && self.column_time_offset_s.is_empty()) {
+            check(
+                "row_time_offset_s",
+                self.row_time_offset_s.len(),
+                self.height,
+            )?;
+            check(
+                "column_time_offset_s",
+                self.column_time_offset_s.len(),
+                self.width,
+            )?;
+        }
         if !self.row_reference_from_scanner.is_empty() {
             check(
                 "row_reference_from_scanner",
@@ -192,6 +213,8 @@ impl RangeFrame {
         for (what, v) in [
             ("column_azimuth_rad", &self.column_azimuth_rad),
             ("row_elevation_rad", &self.row_elevation_rad),
+            ("row_time_offset_s", &self.row_time_offset_s),
+            ("column_time_offset_s", &self.column_time_offset_s),
         ] {
             if let Some(index) = v.iter().position(|x| !x.is_finite()) {
                 return Err(RangeFrameError::NotFinite { what, index });
@@ -224,6 +247,26 @@ impl RangeFrame {
     pub fn range(&self, row: usize, col: usize) -> Option<f64> {
         let r = f64::from(self.range_m[row * self.width + col]);
         (r.is_finite() && r > 0.0).then_some(r)
+    }
+
+    /// Direction and range of pixel (row, col) as the matcher uses them: raw, or with
+    /// [`RangeFrame::deskew`] set and a return, the point moved back to the stamp (its direction and
+    /// distance from the sensor). The range is `None` for no return.
+    pub fn ray(&self, row: usize, col: usize) -> (Vector3<f64>, Option<f64>) {
+        let d = self.direction(row, col);
+        let Some(r) = self.range(row, col) else {
+            return (d, None);
+        };
+        let Some(m) = &self.deskew else {
+            return (d, Some(r));
+        };
+        let p = m.deskew_point(&nalgebra::Point3::from(d * r), self.pixel_time_s(row, col));
+        let n = p.coords.norm();
+        if n > 0.0 && n.is_finite() {
+            (p.coords / n, Some(n))
+        } else {
+            (d, Some(r))
+        }
     }
 
     /// Number of pixels with a return.

@@ -79,6 +79,9 @@ impl SyntheticScanner {
             row_elevation_rad: el,
             row_reference_from_scanner: Vec::new(),
             range_m: vec![f32::NAN; self.width * self.height],
+            row_time_offset_s: Vec::new(),
+            column_time_offset_s: Vec::new(),
+            deskew: None,
         }
     }
 

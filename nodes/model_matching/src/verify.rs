@@ -185,14 +185,14 @@ pub fn verify(
     let mut face_acc: Vec<(u16, usize, f64)> = Vec::new();
     let mut classify =
         |r: usize, c: usize, keep: bool, counts: &mut Counts, v: &mut Verification| {
-            let d = frame.direction(r, c);
+            let (d, measured) = frame.ray(r, c);
             let db = inv.rotation * d;
             let ray = Ray::new(
                 o,
                 parry3d::math::Vector::new(db.x as f32, db.y as f32, db.z as f32),
             );
             let hit = composite.cast_local_ray(&ray, 1.0e4, false);
-            match (hit, frame.range(r, c)) {
+            match (hit, measured) {
                 (Some((tri, toi)), Some(meas)) => {
                     let pred = f64::from(toi);
                     let tol = s.range_tolerance_m + s.range_tolerance_fraction * pred;
@@ -332,7 +332,7 @@ pub fn refine_on_points(
     for _ in 0..iterations.max(1) {
         let mut h = Matrix6::zeros();
         let mut g = Vector6::zeros();
-        let mut ss = 0.0;
+        let mut abs_res = Vec::with_capacity(planes.len());
         for (n, c, x) in &planes {
             let ns = pose.rotation * n;
             let w = x.coords - pose.translation.vector;
@@ -342,9 +342,20 @@ pub fn refine_on_points(
             let j = Vector6::new(jt.x, jt.y, jt.z, jr.x, jr.y, jr.z);
             h += j * j.transpose();
             g += j * r;
-            ss += r * r;
+            abs_res.push(r.abs());
         }
-        sigma2 = ss / (planes.len().saturating_sub(6).max(1)) as f64;
+        // Robust noise scale (1.4826 MAD, corrected for the 6 fitted parameters): the inlier band
+        // (5 cm + 0.2 % of the range) lets in mixed pixels at the silhouette and across edges, whose
+        // few large residuals would inflate a mean-square scale several-fold at long range while
+        // hardly moving the fit.
+        let mid = abs_res.len() / 2;
+        let mad = if abs_res.is_empty() {
+            0.0
+        } else {
+            *abs_res.select_nth_unstable_by(mid, f64::total_cmp).1
+        };
+        let dof = planes.len() as f64 / (planes.len().saturating_sub(6).max(1)) as f64;
+        sigma2 = (1.4826 * mad).powi(2) * dof;
         info = h;
         let damped = h + Matrix6::identity() * (1e-9 * h.trace().max(1e-12));
         let step = damped.lu().solve(&(-g))?;

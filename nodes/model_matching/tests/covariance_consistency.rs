@@ -3,15 +3,15 @@
 //! log(R_meas·R_true⁻¹) in the scanner frame, the `PoseWithCovariance` convention) is χ²(6), so the
 //! mean over N independent frames is χ²(6N)/N with mean 6.
 //!
-//! The frames come from the scanner simulator (AMCW noise, scan-motion distortion of a tumbling target,
-//! mesh facets) and the real segmentation library, the same chain as the end-to-end harness: their
-//! errors are correlated across pixels, so a covariance that counts every range point as independent is
-//! overconfident by one to two orders of magnitude in NEES and fails the upper bound.
+//! The frames come from the scanner simulator (AMCW noise, scan-motion distortion of a moving target,
+//! mesh facets) and the real segmentation library, the same chain as the end-to-end harness. The
+//! matcher is given the target's motion as the tracker would (here the simulator's truth; pose_kalman's
+//! estimate is within 0.01 m/s), so it de-skews the scan ([`model_matching::deskew`]).
 #![allow(clippy::unwrap_used)]
 mod common;
 
-use model_matching::matcher::ScanMotion;
-use model_matching::{MatchParams, Matcher, prepare_library};
+use model_matching::deskew::TargetMotion;
+use model_matching::{MatchParams, Matcher, Prediction, prepare_library};
 use nalgebra::Vector6;
 
 /// NEES of the matched frames of a scenario, one frame every `dt` seconds.
@@ -20,7 +20,7 @@ fn scenario_nees(
     scenario: &str,
     frames: usize,
     dt: f64,
-    motion: bool,
+    deskew: bool,
 ) -> Vec<f64> {
     let m = Matcher::new(params, prepare_library(&common::library(), &[]).unwrap()).unwrap();
     let path = format!(
@@ -29,7 +29,6 @@ fn scenario_nees(
     );
     let scenario = scanner_driver::scenario::Scenario::load(&path).unwrap();
     let sp = scanner_driver::ScannerParams::default();
-    let elevation_scan_rate_rad_s = sp.fov_elevation_rad * sp.frame_rate_hz / sp.scan_duty;
     let mut sim = scanner_driver::Simulator::new(sp, scenario).unwrap();
     let fp = scanner_driver::params::FrameParams::default();
     let seg = segmentation::SegmentationParams::default();
@@ -56,12 +55,20 @@ fn scenario_nees(
         let range =
             model_matching::convert::range_frame_from_msgs(&msg.range, &msg.scan_info).unwrap();
         let truth = &frame.truth;
-        let scan_motion = ScanMotion {
-            velocity_m_s: truth.optical_from_target.rotation * truth.linear_velocity_m_s,
-            elevation_scan_rate_rad_s,
+        // Tracking with the true pose as the prediction: with `deskew` its motion is known (the scan is
+        // de-skewed), otherwise not (the acquisition prior on the motion applies).
+        let r = truth.optical_from_target.rotation;
+        let prediction = Prediction {
+            model_id: truth.model_id.clone(),
+            scanner_from_target: truth.optical_from_target,
+            motion: deskew.then(|| TargetMotion {
+                origin_m: truth.optical_from_target.translation.vector.into(),
+                velocity_m_s: r * truth.linear_velocity_m_s,
+                angular_velocity_rad_s: r * truth.angular_velocity_rad_s,
+                covariance: nalgebra::Matrix6::zeros(),
+            }),
         };
-        let out =
-            m.match_frame_in_motion(&scene, Some(&range), None, motion.then_some(&scan_motion));
+        let out = m.match_frame(&scene, Some(&range), Some(&prediction));
         let Some(b) = out
             .best
             .filter(|b| out.matched && b.model_id == truth.model_id)
@@ -96,26 +103,28 @@ fn median(v: &[f64]) -> f64 {
     s[s.len() / 2]
 }
 
-/// The covariance of the colleague's first version: every range point independent, no model floor.
-fn point_fit_only() -> MatchParams {
+/// The covariance before the de-skew: every scan-motion term off, the floors and correlation count
+/// calibrated then (point fit counted as 2 correlated samples, 1 mm and 0.3 mrad floors).
+fn before_deskew() -> MatchParams {
     MatchParams {
-        point_fit_correlation_samples: 1.0,
-        pose_position_floor_m: 0.0,
-        pose_position_floor_fraction: 0.0,
-        pose_attitude_floor_rad: 0.0,
+        point_fit_correlation_samples: 2.0,
+        pose_position_floor_m: 0.001,
+        pose_attitude_floor_rad: 0.0003,
+        acquisition_max_relative_speed_m_s: 0.0,
         ..MatchParams::default()
     }
 }
 
-/// Median NEES within a factor 3 of the χ²(6) median 5.35, i.e. the 1-sigma scale is right within
-/// √3. The factor is the calibration tolerance: the floors are fitted on three scenarios, and with
-/// 30 frames the sample median of an honest χ²(6) lies in [3.3, 8.0] with probability 0.99, so an
-/// honest covariance passes with margin while one overconfident by 2× in sigma (NEES ×4) does not.
-const NEES_MEDIAN_BOUNDS: std::ops::RangeInclusive<f64> = (5.35 / 3.0)..=(5.35 * 3.0);
+/// Median NEES within a factor 2 of the χ²(6) median 5.35, i.e. the 1-sigma scale is right within
+/// √2. With 30 frames the sample median of an honest χ²(6) lies in [3.3, 8.0] with probability 0.99;
+/// the extra margin is the calibration tolerance (one correlation count for every scenario). The
+/// covariance before the de-skew (floors sized to hide part of the scan-motion tilt, 2 correlated
+/// samples, no scan-motion term) is overconfident by a factor 17 in NEES on the fast glideslope.
+const NEES_MEDIAN_BOUNDS: std::ops::RangeInclusive<f64> = (5.35 / 2.0)..=(5.35 * 2.0);
 
 #[test]
 fn pose_covariance_is_consistent_with_the_errors_on_a_tumbling_target() {
-    let nees = scenario_nees(MatchParams::default(), "fast_tumble.yaml", 30, 0.7, false);
+    let nees = scenario_nees(MatchParams::default(), "fast_tumble.yaml", 30, 0.7, true);
     assert!(nees.len() >= 25, "only {} frames matched", nees.len());
     let med = median(&nees);
     eprintln!("median NEES {med:.2}: {nees:.1?}");
@@ -123,25 +132,14 @@ fn pose_covariance_is_consistent_with_the_errors_on_a_tumbling_target() {
         NEES_MEDIAN_BOUNDS.contains(&med),
         "median NEES {med:.2} outside {NEES_MEDIAN_BOUNDS:?}"
     );
-    // The law can fail: the point-fit-only covariance is overconfident by more than an order of
-    // magnitude in NEES on the same frames.
-    let old = median(&scenario_nees(
-        point_fit_only(),
-        "fast_tumble.yaml",
-        30,
-        0.7,
-        false,
-    ));
-    assert!(
-        !NEES_MEDIAN_BOUNDS.contains(&old),
-        "point-fit-only median NEES {old:.2}"
-    );
+    // The law can fail: see the glideslope test (the covariance before the de-skew is overconfident
+    // there by a factor 17 in NEES).
 }
 
 #[test]
 fn pose_covariance_is_consistent_on_docking_and_strut_retrieval() {
     for scenario in ["docking_approach.yaml", "strut_retrieval.yaml"] {
-        let nees = scenario_nees(MatchParams::default(), scenario, 30, 0.7, false);
+        let nees = scenario_nees(MatchParams::default(), scenario, 30, 0.7, true);
         assert!(
             nees.len() >= 25,
             "{scenario}: only {} frames matched",
@@ -157,31 +155,31 @@ fn pose_covariance_is_consistent_on_docking_and_strut_retrieval() {
 }
 
 /// docking_demo closes on a 30 s glideslope (|Ṙ|/R = 1/30 s⁻¹): the row-by-row scan tilts every
-/// surface by `v_l / (R ω)` = 8.5 mrad about the optical x axis (`scan_motion_covariance`), an
-/// attitude error common to all samples of a frame that the fit and the floors cannot see. With the
-/// relative velocity known (here the simulator's truth, as the tracker's estimate would give it:
-/// range rate within 0.01 m/s) the covariance includes it and the law holds; without it the
-/// covariance is overconfident on that axis and the median NEES exceeds the upper bound.
+/// surface by `v_l / (R ω)` = 8.6 mrad about the optical x axis, an attitude error common to all
+/// samples of a frame that the fit and the floors cannot see. De-skewed with the relative motion
+/// known the law holds; without the de-skew and without a scan-motion term (the matcher before
+/// the de-skew) the covariance is overconfident on that axis and the median NEES exceeds the upper
+/// bound.
 #[test]
-fn pose_covariance_is_consistent_on_the_fast_glideslope_with_the_scan_motion_known() {
+fn pose_covariance_is_consistent_on_the_fast_glideslope_once_de_skewed() {
     let nees = scenario_nees(MatchParams::default(), "docking_demo.yaml", 30, 0.7, true);
     assert!(nees.len() >= 25, "only {} frames matched", nees.len());
     let med = median(&nees);
-    eprintln!("docking_demo with scan motion: median NEES {med:.2}");
+    eprintln!("docking_demo de-skewed: median NEES {med:.2}");
     assert!(
         NEES_MEDIAN_BOUNDS.contains(&med),
         "median NEES {med:.2} outside {NEES_MEDIAN_BOUNDS:?}"
     );
     let without = median(&scenario_nees(
-        MatchParams::default(),
+        before_deskew(),
         "docking_demo.yaml",
         30,
         0.7,
         false,
     ));
-    eprintln!("docking_demo without scan motion: median NEES {without:.2}");
+    eprintln!("docking_demo before the de-skew: median NEES {without:.2}");
     assert!(
         without > *NEES_MEDIAN_BOUNDS.end(),
-        "without the scan-motion term the median NEES {without:.2} should exceed the bound"
+        "without the de-skew the median NEES {without:.2} should exceed the bound"
     );
 }

@@ -125,6 +125,7 @@ fn tracking_is_seeded_and_falls_back_to_acquisition() {
         Some(&Prediction {
             model_id: "box_satellite".into(),
             scanner_from_target: near,
+            motion: None,
         }),
     );
     assert!(out.matched && out.mode == Mode::Tracking, "{}", out.reason);
@@ -141,6 +142,7 @@ fn tracking_is_seeded_and_falls_back_to_acquisition() {
         Some(&Prediction {
             model_id: "box_satellite".into(),
             scanner_from_target: far,
+            motion: None,
         }),
     );
     assert!(
