@@ -453,15 +453,25 @@ impl Ctx<'_> {
     /// [`Ctx::jump_between`], from the pixel's row and column computed once).
     #[inline]
     fn neighbours_jump(&self, p: usize) -> impl Iterator<Item = (usize, bool)> + use<'_> {
+        self.neighbours_jump_at(p, p / self.frame.width)
+            .map(|(q, _, jump)| (q, jump))
+    }
+
+    /// [`Ctx::neighbours_jump`] of pixel `p` in row `i`, with the row of each neighbour.
+    #[inline]
+    fn neighbours_jump_at(
+        &self,
+        p: usize,
+        i: usize,
+    ) -> impl Iterator<Item = (usize, usize, bool)> + use<'_> {
         let (w, h) = (self.frame.width, self.frame.height);
-        let i = p / w;
         let j = p - i * w;
         let (right, down) = (&self.local.jump_right, &self.local.jump_down);
         [
-            (j > 0).then(|| (p - 1, right[p - 1])),
-            (j + 1 < w).then(|| (p + 1, right[p])),
-            (i > 0).then(|| (p - w, down[p - w])),
-            (i + 1 < h).then(|| (p + w, down[p])),
+            (j > 0).then(|| (p - 1, i, right[p - 1])),
+            (j + 1 < w).then(|| (p + 1, i, right[p])),
+            (i > 0).then(|| (p - w, i - 1, down[p - w])),
+            (i + 1 < h).then(|| (p + w, i + 1, down[p])),
         ]
         .into_iter()
         .flatten()
@@ -574,28 +584,36 @@ fn split_planes(
     let solid = |c: u32| c != 0 && cells[c as usize].solid();
     keyed.clear();
     let mut cells_in: Vec<u32> = Vec::new();
+    // A solid cell's pixels are all in the component (one union-find node): its key is the
+    // lowest of its rectangle, read row by row.
     for &a in pixels {
         let c = plane_cell[a as usize];
-        let k = seed_key(ctx, a);
         if solid(c) {
             let slot = &mut cell_key[c as usize];
             if *slot == u64::MAX {
                 cells_in.push(c);
+                *slot = 0;
             }
-            *slot = (*slot).min(k);
         } else {
-            keyed.push(k);
+            keyed.push(seed_key(ctx, a));
         }
     }
+    let w = ctx.frame.width;
     for &c in &cells_in {
-        keyed.push(cell_key[c as usize]);
+        let cell = &cells[c as usize];
+        let mut lowest = u64::MAX;
+        for r in cell.r0 as usize..cell.r1 as usize {
+            for a in r * w + cell.c0 as usize..r * w + cell.c1 as usize {
+                lowest = lowest.min(seed_key(ctx, a as u32));
+            }
+        }
+        keyed.push(lowest);
         cell_key[c as usize] = u64::MAX;
     }
     keyed.sort_unstable();
     let tau0 = ctx.params.grow_normal_angle_rad;
     let cos_tau = tau0.cos();
     let k = ctx.params.grow_distance_sigma_factor;
-    let w = ctx.frame.width;
     let mut pieces = Vec::new();
     let mut stack = Vec::new();
     let add = |p: usize, m: &mut MomentSum| {
@@ -607,10 +625,11 @@ fn split_planes(
     };
     // Takes pixel q (and its whole cell) into the piece.
     let take = |q: usize,
+                row: usize,
                 member: &mut [u32],
                 piece: &mut Vec<u32>,
                 m: &mut MomentSum,
-                stack: &mut Vec<usize>| {
+                stack: &mut Vec<(usize, usize)>| {
         let c = plane_cell[q];
         if solid(c) {
             let cell = &cells[c as usize];
@@ -624,11 +643,11 @@ fn split_planes(
                 member[r * w + c0..r * w + c1].fill(0);
                 piece.extend((r * w + c0..r * w + c1).map(|p| p as u32));
                 if r == r0 || r + 1 == r1 {
-                    stack.extend(r * w + c0..r * w + c1);
+                    stack.extend((r * w + c0..r * w + c1).map(|p| (p, r)));
                 } else {
-                    stack.push(r * w + c0);
+                    stack.push((r * w + c0, r));
                     if c1 - c0 > 1 {
-                        stack.push(r * w + c1 - 1);
+                        stack.push((r * w + c1 - 1, r));
                     }
                 }
             }
@@ -637,7 +656,7 @@ fn split_planes(
             member[q] = 0;
             piece.push(q as u32);
             add(q, m);
-            stack.push(q);
+            stack.push((q, row));
         }
     };
     for &key in keyed.iter() {
@@ -652,9 +671,9 @@ fn split_planes(
         let mut m = MomentSum::default();
         let mut next_refit = 16usize;
         stack.clear();
-        take(s, member, &mut piece, &mut m, &mut stack);
-        while let Some(p) = stack.pop() {
-            for (q, jump) in ctx.neighbours_jump(p) {
+        take(s, s / w, member, &mut piece, &mut m, &mut stack);
+        while let Some((p, i)) = stack.pop() {
+            for (q, iq, jump) in ctx.neighbours_jump_at(p, i) {
                 if member[q] != tag {
                     continue;
                 }
@@ -676,7 +695,7 @@ fn split_planes(
                         }
                     }
                 }
-                take(q, member, &mut piece, &mut m, &mut stack);
+                take(q, iq, member, &mut piece, &mut m, &mut stack);
                 if piece.len() >= next_refit {
                     while piece.len() >= next_refit {
                         next_refit *= 2;
@@ -1323,28 +1342,38 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
             let r = uf.find(k);
             groups.entry(r).or_default().push(k);
         }
-        let old = std::mem::take(&mut regions);
-        // The old regions each new one is made of.
+        // The old regions (moved out as they are used) and those each new one is made of.
+        let old_len = regions.len();
+        let mut old: Vec<Option<Work>> =
+            std::mem::take(&mut regions).into_iter().map(Some).collect();
         let mut sources: Vec<Vec<usize>> = Vec::with_capacity(groups.len());
         for (root, members) in groups {
             if members.len() == 1 {
-                regions.push(old[root].clone());
+                regions.extend(old[root].take());
                 sources.push(members);
                 continue;
             }
+            let old_of = |m: usize| old[m].as_ref();
             let pixels: Vec<u32> = members
                 .iter()
-                .flat_map(|&m| old[m].pixels.iter().copied())
+                .filter_map(|&m| old_of(m))
+                .flat_map(|r| r.pixels.iter().copied())
                 .collect();
             let core: Vec<u32> = members
                 .iter()
-                .flat_map(|&m| old[m].core.iter().copied())
+                .filter_map(|&m| old_of(m))
+                .flat_map(|r| r.core.iter().copied())
                 .collect();
-            let first = members.iter().map(|&m| old[m].first).min().unwrap_or(0);
+            let first = members
+                .iter()
+                .filter_map(|&m| old_of(m))
+                .map(|r| r.first)
+                .min()
+                .unwrap_or(0);
             let Some((moments, model, curved, facet)) = new_models.remove(&root) else {
                 // (Not reached: every group of several is a merge with a model.) The other
                 // members' pixels lose their label: contacts and labels anew.
-                regions.push(old[root].clone());
+                regions.extend(old[root].take());
                 sources.push(vec![root]);
                 continue;
             };
@@ -1359,8 +1388,8 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
             });
             sources.push(members);
         }
-        let kept = sources.iter().map(Vec::len).sum::<usize>() == old.len();
-        let map = sort_regions(&mut regions, sources, old.len());
+        let kept = sources.iter().map(Vec::len).sum::<usize>() == old_len;
+        let map = sort_regions(&mut regions, sources, old_len);
         if kept {
             cts = relabel_contacts(cts, &map, w);
             for l in current.iter_mut() {
