@@ -175,7 +175,7 @@ fn segment_with(
         grow: scratch,
     } = buffers;
     frame::back_project_into(frame, cloud);
-    let valid_pixels = cloud.valid.iter().filter(|v| **v).count();
+    let (valid_pixels, sanitized_sigma_pixels) = valid_and_sanitized(frame);
     if valid_pixels == 0 {
         return Err(SegmentationError::AllInvalid);
     }
@@ -206,8 +206,21 @@ fn segment_with(
         noise_regions: grouping.noise_regions,
         noise_pixels: grouping.noise_pixels,
         valid_pixels: valid_pixels as u32,
-        sanitized_sigma_pixels: frame.sanitized_sigma_pixels() as u32,
+        sanitized_sigma_pixels: sanitized_sigma_pixels as u32,
     })
+}
+
+/// [`RangeFrame::valid_pixels`] and [`RangeFrame::sanitized_sigma_pixels`] in one pass without
+/// branches (the same tests: a finite range above 0; a sigma that is not finite or negative,
+/// i.e. not in [0, inf)).
+fn valid_and_sanitized(frame: &RangeFrame) -> (usize, usize) {
+    let (mut valid, mut sanitized) = (0usize, 0usize);
+    for (&r, &s) in frame.range_m.iter().zip(&frame.range_sigma_m) {
+        let v = r > 0.0 && r < f32::INFINITY;
+        valid += v as usize;
+        sanitized += (v && !(0.0..f32::INFINITY).contains(&s)) as usize;
+    }
+    (valid, sanitized)
 }
 
 #[cfg(test)]
@@ -242,5 +255,36 @@ mod tests {
             assert!(fresh.surfaces.len() >= 3);
             assert_eq!(format!("{reused:?}"), format!("{fresh:?}"));
         }
+    }
+
+    /// The fused counts are the frame's own, on ranges and sigmas of every kind (NaN, infinite,
+    /// negative, zero, -0).
+    #[test]
+    fn fused_counts_are_the_frames_counts() {
+        let scene = synthetic::Scene::box_on_wall();
+        let mut frame = synthetic::render(
+            &scene,
+            &synthetic::Camera::default(),
+            &mut StdRng::seed_from_u64(3),
+        )
+        .frame;
+        let odd = [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            -1.0,
+            0.0,
+            -0.0,
+            2.0,
+        ];
+        let n = frame.range_m.len();
+        for k in 0..n.min(7 * 7 * 20) {
+            frame.range_m[k] = odd[k % 7];
+            frame.range_sigma_m[k] = odd[(k / 7) % 7];
+        }
+        let (valid, sanitized) = valid_and_sanitized(&frame);
+        assert_eq!(valid, frame.valid_pixels());
+        assert_eq!(sanitized, frame.sanitized_sigma_pixels());
+        assert!(sanitized > 0 && valid < n);
     }
 }
