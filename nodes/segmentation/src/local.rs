@@ -192,23 +192,6 @@ pub fn smallest_eigen_fast(
     a22: f64,
     guess: &Vector3<f64>,
 ) -> Option<(f64, f64, Vector3<f64>)> {
-    let (ok, l3, l2, v) = smallest_eigen_lanes(a00, a01, a02, a11, a12, a22, guess);
-    ok.then_some((l3, l2, v))
-}
-
-/// [`smallest_eigen_fast`] without branches (the loops of many pixels vectorise): the flag is
-/// false where that returns `None` (the other values are then meaningless).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn smallest_eigen_lanes(
-    a00: f64,
-    a01: f64,
-    a02: f64,
-    a11: f64,
-    a12: f64,
-    a22: f64,
-    guess: &Vector3<f64>,
-) -> (bool, f64, f64, Vector3<f64>) {
     let j00 = a11 * a22 - a12 * a12;
     let j01 = a02 * a12 - a01 * a22;
     let j02 = a01 * a12 - a02 * a11;
@@ -226,10 +209,14 @@ fn smallest_eigen_lanes(
     // point windows of metres to millimetres, J^2 g stays far from under- and overflow).
     let v1 = mul(guess);
     let n1 = v1.norm_squared();
+    if n1.is_nan() || n1 <= 0.0 {
+        return None;
+    }
     let mut v = mul(&v1);
     let n2 = v.norm_squared();
-    // Not NaN, positive, and (n2) finite: comparisons with NaN are false.
-    let ok = (n1 > 0.0) & (n2 > 0.0) & (n2 < f64::INFINITY);
+    if n2.is_nan() || n2 <= 0.0 || !n2.is_finite() {
+        return None;
+    }
     v *= 1.0 / n2.sqrt();
     let l3 = (a00 * v.x * v.x
         + a11 * v.y * v.y
@@ -242,7 +229,7 @@ fn smallest_eigen_lanes(
     let prod = (m2 - l3 * s).max(0.0);
     let disc = (s * s - 4.0 * prod).max(0.0);
     let l2 = 0.5 * (s - disc.sqrt());
-    (ok, l3, l2, v)
+    Some((l3, l2, v))
 }
 
 /// Smallest eigenvalue and its unit eigenvector, plus the middle eigenvalue, of the symmetric
@@ -340,17 +327,12 @@ struct Strips {
     prefix: Vec<Channels>,
 }
 
-/// Reusable buffers of [`PixelFits::fit_region`] for a region `cw` columns wide. The row and
-/// window sums are channel-major (`[c * cw + k]` for channel c of the region's column k), so
-/// that they are added and decided many columns at a time.
+/// Reusable buffers of [`PixelFits::fit_region`].
 #[derive(Clone, Debug, Default)]
 struct FitScratch {
-    /// Prefix over columns of one image row's channels.
     prefix: Vec<Channels>,
-    /// Ring of the last 2 hy + 1 row sums: slot s at `[s * CH * cw..(s + 1) * CH * cw]`.
-    ring: Vec<f64>,
-    /// Window sums of the current row.
-    sums: Vec<f64>,
+    ring: Vec<Channels>,
+    sums: Vec<Channels>,
 }
 
 /// Clears `v` and fills it with `n` copies of `x` (keeps its allocation).
@@ -548,6 +530,48 @@ impl PixelFits<'_> {
         self.fit_region(r0, r1, c0, c1, &o, scratch, out);
     }
 
+    /// Prefix over the columns `c0 - hx..c1 + hx` (clipped by the image) of image row i's
+    /// channels about `o` (`prefix[0]` = 0).
+    #[inline(always)]
+    fn row_prefix(
+        &self,
+        i: usize,
+        c0: usize,
+        c1: usize,
+        o: &Vector3<f64>,
+        prefix: &mut Vec<Channels>,
+    ) {
+        let w = self.w;
+        let s0 = c0.saturating_sub(self.hx);
+        let s1 = (c1 + self.hx).min(w);
+        // Every entry is written below (no capacity check per pixel).
+        prefix.resize(s1 - s0 + 1, [0.0; CH]);
+        prefix[0] = [0.0; CH];
+        let mut acc = [0.0; CH];
+        let valid = &self.cloud.valid[i * w + s0..i * w + s1];
+        for (k, (&ok, dst)) in valid.iter().zip(prefix[1..].iter_mut()).enumerate() {
+            if ok {
+                let v = self.channels(i * w + s0 + k, o);
+                for c in 0..CH {
+                    acc[c] += v[c];
+                }
+            }
+            *dst = acc;
+        }
+    }
+
+    /// The prefix entries that bound the window of the region's column k: `(lo, hi)` with
+    /// the window sum `prefix[hi] - prefix[lo]`.
+    #[inline(always)]
+    fn window_bounds(&self, c0: usize, k: usize) -> (usize, usize) {
+        let s0 = c0.saturating_sub(self.hx);
+        let j = c0 + k;
+        (
+            j.saturating_sub(self.hx) - s0,
+            (j + self.hx + 1).min(self.w) - s0,
+        )
+    }
+
     /// Window sums of one image row for the columns c0..c1 (window clipped by the image).
     fn row_sums(
         &self,
@@ -556,32 +580,14 @@ impl PixelFits<'_> {
         c1: usize,
         o: &Vector3<f64>,
         prefix: &mut Vec<Channels>,
-        dst: &mut [f64],
+        dst: &mut [Channels],
     ) {
-        let w = self.w;
-        let s0 = c0.saturating_sub(self.hx);
-        let s1 = (c1 + self.hx).min(w);
-        prefix.clear();
-        let mut acc = [0.0; CH];
-        prefix.push(acc);
-        let valid = &self.cloud.valid[i * w + s0..i * w + s1];
-        for (k, &ok) in valid.iter().enumerate() {
-            if ok {
-                let v = self.channels(i * w + s0 + k, o);
-                for c in 0..CH {
-                    acc[c] += v[c];
-                }
-            }
-            prefix.push(acc);
-        }
-        let cw = c1 - c0;
-        for k in 0..cw {
-            let j = c0 + k;
-            let lo = j.saturating_sub(self.hx) - s0;
-            let hi = (j + self.hx + 1).min(w) - s0;
+        self.row_prefix(i, c0, c1, o, prefix);
+        for (k, d) in dst[..c1 - c0].iter_mut().enumerate() {
+            let (lo, hi) = self.window_bounds(c0, k);
             let (a, b) = (&prefix[lo], &prefix[hi]);
             for c in 0..CH {
-                dst[c * cw + k] = b[c] - a[c];
+                d[c] = b[c] - a[c];
             }
         }
     }
@@ -599,106 +605,78 @@ impl PixelFits<'_> {
         scratch: &mut FitScratch,
         out: &mut LocalFits,
     ) {
-        let (h, hy) = (self.h, self.hy);
+        let (w, h, hy) = (self.w, self.h, self.hy);
         let cw = c1 - c0;
         let ring_len = 2 * hy + 1;
-        let slot_len = CH * cw;
         let FitScratch { prefix, ring, sums } = scratch;
-        reset(ring, ring_len * slot_len, 0.0);
-        reset(sums, slot_len, 0.0);
+        reset(ring, ring_len * cw, [0.0; CH]);
+        reset(sums, cw, [0.0; CH]);
         let (mut lo, mut hi) = (r0.saturating_sub(hy), r0.saturating_sub(hy));
         for i in r0..r1 {
             let (want_lo, want_hi) = (i.saturating_sub(hy), (i + hy + 1).min(h));
+            if want_lo == lo + 1 && want_hi == hi + 1 && hi - lo == ring_len {
+                // The window slides by one row: the row leaving it and the row entering it share
+                // a ring slot, updated in one pass (per entry the same operations, in the same
+                // order, as subtracting the old row and then adding the new one).
+                let a = lo % ring_len * cw;
+                self.row_prefix(hi, c0, c1, o, prefix);
+                let slots = ring[a..a + cw].iter_mut().zip(sums.iter_mut());
+                for (k, (slot, s)) in slots.enumerate() {
+                    let (l, u) = self.window_bounds(c0, k);
+                    let (pa, pb) = (&prefix[l], &prefix[u]);
+                    for c in 0..CH {
+                        let new = pb[c] - pa[c];
+                        s[c] = (s[c] - slot[c]) + new;
+                        slot[c] = new;
+                    }
+                }
+                lo += 1;
+                hi += 1;
+            }
             while lo < want_lo {
-                let a = lo % ring_len * slot_len;
-                for (s, v) in sums.iter_mut().zip(&ring[a..a + slot_len]) {
-                    *s -= *v;
+                let a = lo % ring_len * cw;
+                for (s, v) in sums.iter_mut().zip(&ring[a..a + cw]) {
+                    for c in 0..CH {
+                        s[c] -= v[c];
+                    }
                 }
                 lo += 1;
             }
             while hi < want_hi {
-                let a = hi % ring_len * slot_len;
-                let slot = &mut ring[a..a + slot_len];
+                let a = hi % ring_len * cw;
+                let slot = &mut ring[a..a + cw];
                 self.row_sums(hi, c0, c1, o, prefix, slot);
                 for (s, v) in sums.iter_mut().zip(slot.iter()) {
-                    *s += *v;
+                    for c in 0..CH {
+                        s[c] += v[c];
+                    }
                 }
                 hi += 1;
             }
-            self.decide_row(i, c0, c1, sums, out);
+            // Every pixel of the region is written: a valid one by its fit, any other with the
+            // values of "no fit". The rays come from the row's basis (bit-identical to
+            // `cloud.rays`, whose 24 bytes a pixel would otherwise be read from memory).
+            let valid = &self.cloud.valid[i * w + c0..i * w + c1];
+            let [ba, bb, bc] = &self.cloud.row_ray_basis[i];
+            let cols = &self.cloud.column_sin_cos[c0..c1];
+            out.plane_cell[i * w + c0..i * w + c1].fill(0);
+            for (k, ((&ok, s), &(sa, ca))) in valid.iter().zip(sums.iter()).zip(cols).enumerate() {
+                let p = i * w + c0 + k;
+                if ok {
+                    let ray = Vector3::new(
+                        sa * ba.x + ca * bb.x + bc.x,
+                        sa * ba.y + ca * bb.y + bc.y,
+                        sa * ba.z + ca * bb.z + bc.z,
+                    );
+                    self.decide(p, s, &ray, out);
+                } else {
+                    out.states[p] = STATE_INVALID;
+                    no_plane(out, p, self.floor2);
+                }
+            }
         }
     }
 
-    /// Every output of row i, columns c0..c1, from the window sums `sums` (channel-major): a
-    /// valid pixel by its fit, any other with the values of "no fit" ([`PixelFits::decide`] for
-    /// each pixel, without branches). The rays come from the row's basis (bit-identical to
-    /// `cloud.rays`, whose 24 bytes a pixel would otherwise be read from memory).
-    #[inline(never)]
-    fn decide_row(&self, i: usize, c0: usize, c1: usize, sums: &[f64], out: &mut LocalFits) {
-        let cw = c1 - c0;
-        let span = i * self.w + c0..i * self.w + c1;
-        let ch = |c: usize| &sums[c * cw..(c + 1) * cw];
-        let (s0, s1, s2, s3) = (ch(0), ch(1), ch(2), ch(3));
-        let (s4, s5, s6, s7, s8, s9) = (ch(4), ch(5), ch(6), ch(7), ch(8), ch(9));
-        let (s10, s11) = (ch(10), ch(11));
-        let valid = &self.cloud.valid[span.clone()];
-        let cols = &self.cloud.column_sin_cos[c0..c1];
-        let [ba, bb, bc] = &self.cloud.row_ray_basis[i];
-        out.plane_cell[span.clone()].fill(0);
-        let states = &mut out.states[span.clone()];
-        let normals = &mut out.normals[span.clone()];
-        let residual = &mut out.residual_m2[span.clone()];
-        let expected_m2 = &mut out.expected_m2[span.clone()];
-        let normal_var = &mut out.normal_var_rad2[span];
-        let floor2 = self.floor2;
-        for k in 0..cw {
-            let (sa, ca) = cols[k];
-            let ray = Vector3::new(
-                sa * ba.x + ca * bb.x + bc.x,
-                sa * ba.y + ca * bb.y + bc.y,
-                sa * ba.z + ca * bb.z + bc.z,
-            );
-            let cnt = s0[k];
-            let inv = 1.0 / cnt;
-            let m = Vector3::new(s1[k] * inv, s2[k] * inv, s3[k] * inv);
-            let (eigen, l3, l2, v) = smallest_eigen_lanes(
-                s4[k] * inv - m.x * m.x,
-                s5[k] * inv - m.x * m.y,
-                s6[k] * inv - m.x * m.z,
-                s7[k] * inv - m.y * m.y,
-                s8[k] * inv - m.y * m.z,
-                s9[k] * inv - m.z * m.z,
-                &ray,
-            );
-            let nrm = if v.dot(&ray) > 0.0 { -v } else { v };
-            let cosi = nrm.dot(&ray).abs();
-            let expected = s10[k] * inv * cosi * cosi + floor2;
-            let nvar = expected / (cnt * l2.max(1e-300));
-            // A window whose points are (nearly) collinear has no plane: its in-plane spread
-            // must exceed the noise, as much as a full `window_radius_px` window's would (an
-            // enlarged window of N points determines its normal as well with N0/N of that).
-            let planar_support = l2 > self.support1 * (2.0 * l3).max(expected);
-            let flat = planar_support & (l3 <= self.flat_factor * expected);
-            let enough = cnt >= self.min_points;
-            let plane = valid[k] & enough & eigen;
-            let rough = if s11[k] > 0.5 { STATE_STEP } else { STATE_ROOF };
-            let state = if !enough {
-                STATE_STEP
-            } else if eigen & flat {
-                STATE_FLAT
-            } else {
-                rough
-            };
-            states[k] = if valid[k] { state } else { STATE_INVALID };
-            normals[k] = if plane { nrm } else { Vector3::zeros() };
-            residual[k] = if plane { l3 } else { f64::INFINITY };
-            expected_m2[k] = if plane { expected } else { floor2 };
-            normal_var[k] = if plane { nvar } else { f64::INFINITY };
-        }
-    }
-
-    /// The reference for [`PixelFits::decide_row`] (one pixel, with branches).
-    #[cfg(test)]
     /// The state of valid pixel `p` of unit ray `ray` from its window sums `s` (every output of
     /// `p` but `plane_cell` is written).
     #[inline]
@@ -860,7 +838,6 @@ pub fn local_fits_into(
 
 /// Writes the plane outputs of pixel `p` without a fit (as [`grow_outputs`]; not its state or
 /// `plane_cell`).
-#[cfg(test)]
 #[inline(always)]
 fn no_plane(out: &mut LocalFits, p: usize, floor2: f64) {
     out.normals[p] = Vector3::zeros();
@@ -1300,100 +1277,95 @@ mod tests {
     }
 
     #[test]
-    fn branch_free_row_decision_equals_the_per_pixel_decision() {
-        // Law: decide_row (a row of pixels at once, without branches) writes bit for bit what
-        // decide writes pixel by pixel, and "no fit" where a pixel has no return, for the sums
-        // of real windows and of degenerate ones: no point, too few points, collinear points.
-        let (w, h) = (60usize, 40usize);
-        let f = frame(w, h, 6);
-        let mut cloud = back_project(&f);
-        for p in [5, 77, 130, 20 * w + 7] {
-            cloud.valid[p] = false;
-        }
-        let jump_any: Vec<u8> = (0..w * h).map(|k| (k % 5 == 0) as u8).collect();
+    fn box_sum_fits_equal_direct_window_fits() {
+        // Brute-force reference: each pixel's window summed directly about the pixel's own
+        // point, then the same decision. fit_region's box sums (a row prefix about the region
+        // origin, a ring of row sums sliding down the image) agree to f64 rounding: the moments
+        // about an origin ~1 m from the points lose ~1e-16 x (1 m)^2 x (~100 summed terms) =
+        // 1e-14 m^2, against residuals of ~1e-6 m^2 (1 mm noise) and in-plane spreads of
+        // ~1e-4 m^2, hence 1e-12 m^2 + 1e-6 relative on the variances and 1e-6 on the normals.
+        // States must be identical (no window lies within 1e-6 of a threshold here).
+        let (w, h) = (70usize, 50usize);
+        let f = frame(w, h, 7);
+        let cloud = back_project(&f);
+        let jump_any: Vec<u8> = (0..w * h).map(|k| (k % 11 == 0) as u8).collect();
         let floor2 = 1e-6;
-        let pf = PixelFits {
-            w,
-            h,
-            hx: 2,
-            hy: 2,
-            min_points: 9.0,
-            floor2,
-            support1: 1.0,
-            flat_factor: 3.0,
-            cloud: &cloud,
-            jump_any: &jump_any,
-        };
-        let o = cloud.points[20 * w + 30];
-        let mut states_seen = [0usize; 4];
-        for i in [0usize, 1, 2, 20, 39] {
-            let mut sums = vec![0.0; CH * w];
-            let add = |sums: &mut [f64], j: usize, v: &Channels| {
-                for c in 0..CH {
-                    sums[c * w + j] += v[c];
-                }
+        for (hx, hy) in [(2usize, 2usize), (3, 2), (2, 4)] {
+            let pf = PixelFits {
+                w,
+                h,
+                hx,
+                hy,
+                min_points: 9.0,
+                floor2,
+                support1: 25.0 / ((2 * hx + 1) * (2 * hy + 1)) as f64,
+                flat_factor: 3.0,
+                cloud: &cloud,
+                jump_any: &jump_any,
             };
-            for j in 0..w {
-                for r in i.saturating_sub(2)..(i + 3).min(h) {
-                    for q in r * w + j.saturating_sub(2)..r * w + (j + 3).min(w) {
-                        if cloud.valid[q] {
-                            add(&mut sums, j, &pf.channels(q, &o));
-                        }
-                    }
-                }
-            }
-            // Three pixels with a return get degenerate sums: no point, four points, sixteen
-            // collinear points (exact dyadic moments: a rank-1 scatter matrix, whose adjugate
-            // is zero).
-            let degenerate: Vec<usize> =
-                (0..w).filter(|&j| cloud.valid[i * w + j]).take(3).collect();
-            assert_eq!(degenerate.len(), 3, "row {i} has too few returns");
-            let (none, few, line) = (degenerate[0], degenerate[1], degenerate[2]);
-            for c in 0..CH {
-                for j in [none, few, line] {
-                    sums[c * w + j] = 0.0;
-                }
-            }
-            for q in i * w..i * w + 4 {
-                add(&mut sums, few, &pf.channels(q, &cloud.points[q]));
-            }
-            for t in 0..16 {
-                let x = Vector3::new(t as f64 / 4.0, 0.0, 0.0);
-                let mut v = [0.0; CH];
-                v[..11].copy_from_slice(&point_moments(&x, 1e-3));
-                add(&mut sums, line, &v);
-            }
             let mut fast = LocalFits::default();
             grow_outputs(&mut fast, w * h, floor2);
             let mut reference = fast.clone();
-            pf.decide_row(i, 0, w, &sums, &mut fast);
-            for j in 0..w {
-                let p = i * w + j;
-                if cloud.valid[p] {
-                    let s: Channels = std::array::from_fn(|c| sums[c * w + j]);
+            pf.fit_region(
+                0,
+                h,
+                0,
+                w,
+                &cloud.origin,
+                &mut FitScratch::default(),
+                &mut fast,
+            );
+            let mut counts = [0usize; 4];
+            for i in 0..h {
+                for j in 0..w {
+                    let p = i * w + j;
+                    if !cloud.valid[p] {
+                        assert_eq!(fast.states[p], STATE_INVALID);
+                        assert!(fast.residual_m2[p].is_infinite());
+                        continue;
+                    }
+                    let o = cloud.points[p];
+                    let mut s = [0.0; CH];
+                    for r in i.saturating_sub(hy)..(i + hy + 1).min(h) {
+                        for c in j.saturating_sub(hx)..(j + hx + 1).min(w) {
+                            let q = r * w + c;
+                            if cloud.valid[q] {
+                                let v = pf.channels(q, &o);
+                                for k in 0..CH {
+                                    s[k] += v[k];
+                                }
+                            }
+                        }
+                    }
                     pf.decide(p, &s, &cloud.rays[p], &mut reference);
-                } else {
-                    reference.states[p] = STATE_INVALID;
-                    no_plane(&mut reference, p, floor2);
+                    assert_eq!(
+                        fast.states[p], reference.states[p],
+                        "hx {hx} hy {hy} ({i}, {j})"
+                    );
+                    counts[fast.states[p] as usize] += 1;
+                    for (a, b) in [
+                        (fast.residual_m2[p], reference.residual_m2[p]),
+                        (fast.expected_m2[p], reference.expected_m2[p]),
+                        (fast.normal_var_rad2[p], reference.normal_var_rad2[p]),
+                    ] {
+                        assert!(
+                            a == b || (a - b).abs() <= 1e-12 + 1e-6 * b.abs(),
+                            "hx {hx} hy {hy} ({i}, {j}): {a} vs {b}"
+                        );
+                    }
+                    if fast.states[p] == STATE_FLAT {
+                        let d = (fast.normals[p] - reference.normals[p]).norm();
+                        assert!(d <= 1e-6, "hx {hx} hy {hy} ({i}, {j}): normal off by {d}");
+                    }
                 }
-                assert_eq!(fast.states[p], reference.states[p], "row {i} col {j}");
-                let bits = |v: &Vector3<f64>| [v.x.to_bits(), v.y.to_bits(), v.z.to_bits()];
-                assert_eq!(bits(&fast.normals[p]), bits(&reference.normals[p]));
-                for (a, b) in [
-                    (fast.residual_m2[p], reference.residual_m2[p]),
-                    (fast.expected_m2[p], reference.expected_m2[p]),
-                    (fast.normal_var_rad2[p], reference.normal_var_rad2[p]),
-                ] {
-                    assert_eq!(a.to_bits(), b.to_bits(), "row {i} col {j}: {a} vs {b}");
-                }
-                states_seen[fast.states[p] as usize] += 1;
             }
-            assert_eq!(fast.states[i * w + none], STATE_STEP);
-            assert_eq!(fast.states[i * w + few], STATE_STEP);
-            assert!(fast.residual_m2[i * w + line].is_infinite());
+            // Flat and non-flat windows both occur (the comparison covers both decisions).
+            assert!(counts[STATE_FLAT as usize] > 100, "{counts:?}");
+            assert!(
+                counts[STATE_STEP as usize] + counts[STATE_ROOF as usize] > 10,
+                "{counts:?}"
+            );
         }
-        // Every state occurs (the comparison covers each branch of decide).
-        assert!(states_seen.iter().all(|&n| n > 0), "{states_seen:?}");
     }
 
     #[test]
