@@ -1125,19 +1125,30 @@ fn reclaim(ctx: &Ctx, regions: &mut [Work], labels: &mut [u32], iterations: usiz
     let kb = ctx.params.boundary_sigma_factor;
     let (w, h) = (ctx.frame.width, ctx.frame.height);
     let valid = &ctx.cloud.valid;
-    // Unlabelled valid pixels next to a labelled one, in raster order.
+    // Unlabelled valid pixels next to a labelled one, in raster order: row by row, the rows
+    // above and below as slices (a row of zeros beyond the image), the test without branches
+    // (a labelled pixel, most of them, is not taken whatever its neighbours).
     let mut frontier: Vec<usize> = Vec::new();
+    let zeros = vec![0u32; w];
     for i in 0..h {
+        let row = &labels[i * w..(i + 1) * w];
+        let up = if i > 0 {
+            &labels[(i - 1) * w..i * w]
+        } else {
+            &zeros[..]
+        };
+        let down = if i + 1 < h {
+            &labels[(i + 1) * w..(i + 2) * w]
+        } else {
+            &zeros[..]
+        };
+        let vrow = &valid[i * w..(i + 1) * w];
         for j in 0..w {
-            let q = i * w + j;
-            if labels[q] == 0
-                && valid[q]
-                && ((j > 0 && labels[q - 1] != 0)
-                    || (j + 1 < w && labels[q + 1] != 0)
-                    || (i > 0 && labels[q - w] != 0)
-                    || (i + 1 < h && labels[q + w] != 0))
-            {
-                frontier.push(q);
+            let left = if j > 0 { row[j - 1] } else { 0 };
+            let right = if j + 1 < w { row[j + 1] } else { 0 };
+            let near = (left | right | up[j] | down[j]) != 0;
+            if (row[j] == 0) & vrow[j] & near {
+                frontier.push(i * w + j);
             }
         }
     }

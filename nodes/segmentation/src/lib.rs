@@ -216,9 +216,13 @@ fn segment_with(
 fn valid_and_sanitized(frame: &RangeFrame) -> (usize, usize) {
     let (mut valid, mut sanitized) = (0usize, 0usize);
     for (&r, &s) in frame.range_m.iter().zip(&frame.range_sigma_m) {
-        let v = r > 0.0 && r < f32::INFINITY;
+        let v = (r > 0.0) & (r < f32::INFINITY);
         valid += v as usize;
-        sanitized += (v && !(0.0..f32::INFINITY).contains(&s)) as usize;
+        // Non-short-circuit `&` (not `Range::contains`): the loop then vectorises (1.5 % of
+        // the 640x480 pipeline with `contains`, 0.1 % so).
+        #[allow(clippy::manual_range_contains)]
+        let usable = (s >= 0.0) & (s < f32::INFINITY);
+        sanitized += (v & !usable) as usize;
     }
     (valid, sanitized)
 }
