@@ -211,8 +211,14 @@ fn tracking_ok(
         ) => {
             let n = pose.rotation * nm;
             let d = offset_m + n.dot(&pose.translation.vector);
+            // The centroid must also lie on the face at the prediction, not anywhere in its plane:
+            // coplanar faces (the two solar arrays of a box seen face-on) pass the normal and distance
+            // gates for each other, and a swapped pair pulls the fit 180 deg about their normal.
+            let in_face = (pose.inverse() * s.centroid - f.centroid).norm()
+                <= 2.0 * f.radius_of_gyration_m + p.tracking_distance_gate_m;
             angle(normal, &n) <= p.tracking_angle_gate_rad
                 && (n.dot(&s.centroid.coords) - d).abs() <= p.tracking_distance_gate_m
+                && in_face
         }
         (
             SurfaceKind::Cylinder { axis, point, .. },
@@ -631,26 +637,28 @@ impl Matcher {
                     .enumerate()
                     .filter_map(|(i, f)| f.map(|face| Pairing { scene: i, face }))
                     .collect();
-                let Some(fit) = fit_pose(
-                    &owned,
-                    model,
-                    &pairings,
-                    &sigmas,
-                    p.refinement_iterations,
-                    None,
-                )
-                .or_else(|| {
-                    seed.and_then(|s| {
-                        fit_pose(
-                            &owned,
-                            model,
-                            &pairings,
-                            &sigmas,
-                            p.refinement_iterations,
-                            Some(*s),
-                        )
-                    })
-                }) else {
+                // Tracking starts the fit at the prediction: surfaces whose normals are all nearly
+                // parallel (a box seen face-on with its arrays and docking port) leave the rotation
+                // about them free, and the three-point construction then lands on either side of it
+                // (cooperative_targets: 1 frame in 6 turned 180 deg about the line of sight with a
+                // perfect prediction).
+                let fit_from = |start: Option<Isometry3<f64>>| {
+                    fit_pose(
+                        &owned,
+                        model,
+                        &pairings,
+                        &sigmas,
+                        p.refinement_iterations,
+                        start,
+                    )
+                };
+                let fit = match seed {
+                    Some(s) => fit_from(Some(*s)).or_else(|| fit_from(None)),
+                    None => fit_from(None),
+                };
+                let Some(fit) =
+                    fit.filter(|f| seed.is_none_or(|s| near_prediction(model, s, &f.pose, p)))
+                else {
                     continue;
                 };
                 // Hidden faces cannot be seen: a matched face must face the sensor at the fitted pose.
@@ -765,6 +773,10 @@ impl Matcher {
                     }
                     None => (Verification::default(), false),
                 };
+                // The point refinement must not carry a tracked pose out of the gate either.
+                if seed.is_some_and(|sd| !near_prediction(model, sd, &pose, p)) {
+                    continue;
+                }
                 let score = if verified { ver.score } else { s.feature_score };
                 if best.as_ref().is_some_and(|b| b.score >= score) {
                     continue;
@@ -910,6 +922,22 @@ fn plane_residual(s: &SceneSurface, f: &crate::model::ModelFace, pose: &Isometry
         }
         _ => s.fit_rms_m,
     }
+}
+
+/// Tracking gate on the whole attitude: `pose` within `tracking_angle_gate_rad` of the prediction or
+/// of one of its symmetric equivalents. The per-face gates bound the normals only, which leaves the
+/// rotation about a normal shared by every visible face free.
+fn near_prediction(
+    model: &MatchModel,
+    prediction: &Isometry3<f64>,
+    pose: &Isometry3<f64>,
+    p: &MatchParams,
+) -> bool {
+    model
+        .equivalent_poses(prediction)
+        .iter()
+        .chain(std::iter::once(prediction))
+        .any(|e| e.rotation.angle_to(&pose.rotation) <= p.tracking_angle_gate_rad)
 }
 
 /// Whether two poses of `model` are the same up to its symmetry.

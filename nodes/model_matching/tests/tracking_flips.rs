@@ -1,0 +1,94 @@
+//! Law: tracking with a correct prediction does not return a pose turned far from it. On
+//! cooperative_targets the box satellite is seen nearly face-on at 20 m: every visible face (bus
+//! +x, both solar arrays, the docking port) has its normal near the line of sight, so the face
+//! normals leave the rotation about it free, and the two coplanar arrays pass the normal and
+//! distance gates for each other. The matcher used to fit every interpretation from the
+//! three-point construction and gate only the normals: 1 frame in 6 came out turned 180 deg about
+//! the line of sight with a perfect prediction (fts_eval: attitude error p99 179.99 deg, 53/300
+//! filter rejections). The same frames matched without a prediction show that the view is
+//! ambiguous for an unseeded fit.
+#![allow(clippy::unwrap_used)]
+mod common;
+
+use model_matching::deskew::TargetMotion;
+use model_matching::{MatchParams, Matcher, Prediction, prepare_library};
+
+#[test]
+fn tracking_with_a_correct_prediction_does_not_flip_a_face_on_box() {
+    let m = Matcher::new(
+        MatchParams::default(),
+        prepare_library(&common::library(), &[]).unwrap(),
+    )
+    .unwrap();
+    let path = format!(
+        "{}/../../config/scenarios/cooperative_targets.yaml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let scenario = scanner_driver::scenario::Scenario::load(&path).unwrap();
+    let mut sim =
+        scanner_driver::Simulator::new(scanner_driver::ScannerParams::default(), scenario).unwrap();
+    let fp = scanner_driver::params::FrameParams::default();
+    let seg = segmentation::SegmentationParams::default();
+    let (mut tracked, mut tracked_flips, mut unseeded_flips, mut worst) = (0, 0, 0, 0.0f64);
+    for k in 0..60 {
+        let t = 0.1 * k as f64;
+        let frame = sim.generate(t);
+        let stamp = fts_msgs::builtin_interfaces::Time {
+            sec: t.floor() as i32,
+            nanosec: ((t - t.floor()) * 1e9) as u32,
+        };
+        let msg = scanner_driver::messages::frame_messages(&frame, stamp, &fp, false);
+        let seg_frame = segmentation::RangeFrame::from_messages(
+            &msg.range,
+            &msg.range_sigma,
+            &msg.reflectance,
+            &msg.scan_info,
+        )
+        .unwrap();
+        let Ok(s) = segmentation::segment(&seg_frame, &seg) else {
+            continue;
+        };
+        let (scene, _) =
+            model_matching::convert::scene_from_feature_map(&s.to_feature_map()).unwrap();
+        let range =
+            model_matching::convert::range_frame_from_msgs(&msg.range, &msg.scan_info).unwrap();
+        let truth = &frame.truth;
+        let r = truth.optical_from_target.rotation;
+        let prediction = Prediction {
+            model_id: truth.model_id.clone(),
+            scanner_from_target: truth.optical_from_target,
+            motion: Some(TargetMotion {
+                origin_m: truth.optical_from_target.translation.vector.into(),
+                velocity_m_s: r * truth.linear_velocity_m_s,
+                angular_velocity_rad_s: r * truth.angular_velocity_rad_s,
+                covariance: nalgebra::Matrix6::zeros(),
+            }),
+        };
+        let error = |out: &model_matching::MatchOutcome| {
+            out.best
+                .as_ref()
+                .filter(|b| out.matched && b.model_id == truth.model_id)
+                .map(|b| b.pose.rotation.angle_to(&r))
+        };
+        let out = m.match_frame(&scene, Some(&range), Some(&prediction));
+        if let Some(e) = error(&out) {
+            tracked += 1;
+            worst = worst.max(e);
+            // Half a turn and more: a flip, not an inaccurate pose.
+            tracked_flips += usize::from(e > 1.5);
+        }
+        let unseeded = m.match_frame(&scene, Some(&range), None);
+        unseeded_flips += usize::from(error(&unseeded).is_some_and(|e| e > 1.5));
+    }
+    eprintln!(
+        "tracked {tracked}/60, flips tracked {tracked_flips}, unseeded {unseeded_flips}, worst tracked error {:.2} deg",
+        worst.to_degrees()
+    );
+    assert!(tracked >= 55, "only {tracked} of 60 frames tracked");
+    assert_eq!(tracked_flips, 0, "tracking flipped {tracked_flips} frames");
+    // The failure the test guards against exists on these frames: the unseeded fit flips some.
+    assert!(
+        unseeded_flips >= 1,
+        "no unseeded flip: the frames do not exercise the ambiguity"
+    );
+}
