@@ -392,7 +392,7 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
                     e.state.position_m.into(),
                     e.state.attitude,
                 ),
-                motion: Some(scan_motion(&e, motion.as_ref())),
+                motion: Some(scan_motion(&e)),
             })
         });
         let range_frame = range_frame_from_msgs(&msgs.range, &msgs.scan_info).ok();
@@ -544,31 +544,22 @@ pub fn run(cfg: &PipelineConfig) -> anyhow::Result<PipelineResult> {
     Ok(out)
 }
 
-/// The filter's estimate of the target's motion during the scan, for the matcher's de-skew, in the
-/// frame the row-corrected points are in: reference axes held at their stamp orientation (the
-/// `row_reference_from_scanner` correction undoes the platform's turn), origin at the scanner. The
-/// estimate is relative to the turning reference frame; the platform's rate `ω_p` (odom axes, from
-/// `platform`) adds `ω_p × p` to the velocity and `ω_p` to the angular velocity. The velocity is
-/// error-state block 3..6, the angular velocity `R ω_rel` from the body-axes rate (block 9..12,
-/// rotated), with their covariance (the attitude error's share in `R ω` is second order and left
-/// out; the platform motion is exact, as TF carries no covariance).
-fn scan_motion(
-    e: &pose_kalman::Estimate,
-    platform: Option<&pose_kalman::PlatformMotion>,
-) -> model_matching::deskew::TargetMotion {
+/// The filter's estimate of the target's motion relative to the scanner during the scan, for the
+/// matcher's de-skew (which adds the scanner's own turn from the frame's row corrections, as the
+/// model_matching node does with pose_kalman's odometry twist), in scanner optical axes at the
+/// stamp, origin at the scanner. The velocity is error-state block 3..6, the angular velocity
+/// `R ω_rel` from the body-axes rate (block 9..12, rotated), with their covariance (the attitude
+/// error's share in `R ω` is second order and left out).
+fn scan_motion(e: &pose_kalman::Estimate) -> model_matching::deskew::TargetMotion {
     let r = e.state.attitude.to_rotation_matrix().into_inner();
     let mut g = nalgebra::SMatrix::<f64, 6, 12>::zeros();
     g.fixed_view_mut::<3, 3>(0, 3)
         .copy_from(&nalgebra::Matrix3::identity());
     g.fixed_view_mut::<3, 3>(3, 9).copy_from(&r);
-    let w_platform = platform.map_or_else(Vector3::zeros, |m| {
-        m.odom_from_reference.rotation.inverse() * m.angular_velocity_radps
-    });
-    let p = e.state.position_m;
     model_matching::deskew::TargetMotion {
-        origin_m: p.into(),
-        velocity_m_s: e.state.velocity_mps + w_platform.cross(&p),
-        angular_velocity_rad_s: r * e.relative_rate_radps() + w_platform,
+        origin_m: e.state.position_m.into(),
+        velocity_m_s: e.state.velocity_mps,
+        angular_velocity_rad_s: r * e.relative_rate_radps(),
         covariance: g * e.covariance * g.transpose(),
     }
 }

@@ -64,6 +64,18 @@ impl TargetMotion {
         p - self.point_velocity(p) * t_s
     }
 
+    /// The motion relative to a scanner frame that turns at `scanner_rate_rad_s` (reference axes)
+    /// made relative to the reference frame (the scanner's axes held at the stamp): a body at rest
+    /// relative to the scanner moves at `ω_s × p` in held axes, so `v + ω_s × c` and `ω + ω_s`.
+    /// The tracker estimates the motion relative to the scanner; the rows are corrected to held axes.
+    pub fn relative_to_reference(&self, scanner_rate_rad_s: &Vector3<f64>) -> Self {
+        Self {
+            velocity_m_s: self.velocity_m_s + scanner_rate_rad_s.cross(&self.origin_m.coords),
+            angular_velocity_rad_s: self.angular_velocity_rad_s + scanner_rate_rad_s,
+            ..*self
+        }
+    }
+
     /// Whether every component is finite (a non-finite motion is ignored: no de-skew).
     pub fn is_finite(&self) -> bool {
         self.origin_m.iter().all(|x| x.is_finite())
@@ -118,6 +130,27 @@ impl RangeFrame {
         let tr = interpolate(&self.row_elevation_rad, &self.row_time_offset_s, el)?;
         let tc = interpolate(&self.column_azimuth_rad, &self.column_time_offset_s, az)?;
         Some(tr + tc)
+    }
+
+    /// The scanner's angular velocity during the scan, in reference axes \[rad/s\]: the mean rate of
+    /// the per-row egocentric correction, `log(q_last q_first⁻¹) / (t_last − t_first)` (`R(t) =
+    /// reference_from_scanner(t)` turns as `Ṙ = [ω]× R`). Zero for a frame without row corrections (no
+    /// platform rotation to undo); `None` without timing or for a single row.
+    pub fn scanner_rotation_rate_rad_s(&self) -> Option<Vector3<f64>> {
+        if !self.has_timing() || self.height < 2 {
+            return None;
+        }
+        let (Some(first), Some(last)) = (
+            self.row_reference_from_scanner.first(),
+            self.row_reference_from_scanner.last(),
+        ) else {
+            return Some(Vector3::zeros());
+        };
+        let dt = self.row_time_offset_s[self.height - 1] - self.row_time_offset_s[0];
+        if dt == 0.0 || !dt.is_finite() {
+            return None;
+        }
+        Some((last * first.inverse()).scaled_axis() / dt)
     }
 
     /// Elevation swept per second by the row scan \[rad/s\] (> 0), `None` without timing.
@@ -268,6 +301,70 @@ pub fn unknown_motion_covariance(max_speed_m_s: f64) -> Matrix6<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::UnitQuaternion;
+
+    /// A frame whose row corrections turn at a constant rate gives back that rate (the sign law
+    /// `Ṙ = [ω]× R`: a scanner-fixed vector `R(t) s` moves at `ω × R s`), and zero without rows.
+    #[test]
+    fn scanner_rate_from_row_corrections() {
+        let w = Vector3::new(2e-3, -1.1e-3, 0.7e-3);
+        let (height, width) = (40, 3);
+        let times: Vec<f64> = (0..height)
+            .map(|i| -0.045 + 0.09 * i as f64 / 39.0)
+            .collect();
+        let mut frame = RangeFrame {
+            width,
+            height,
+            column_azimuth_rad: vec![-0.01, 0.0, 0.01],
+            row_elevation_rad: (0..height).map(|i| 0.02 - 0.001 * i as f64).collect(),
+            row_reference_from_scanner: times
+                .iter()
+                .map(|t| UnitQuaternion::from_scaled_axis(w * *t))
+                .collect(),
+            range_m: vec![10.0; width * height],
+            row_time_offset_s: times.clone(),
+            column_time_offset_s: vec![0.0, 1e-4, 2e-4],
+            deskew: None,
+        };
+        let got = frame
+            .scanner_rotation_rate_rad_s()
+            .unwrap_or_else(Vector3::zeros);
+        assert!((got - w).norm() < 1e-12 * w.norm().max(1.0), "{got} vs {w}");
+        // The vector check of the sign: a scanner-fixed direction in reference axes moves at ω × d.
+        let s = Vector3::new(0.3, -0.2, 1.0);
+        let (r0, r1) = (
+            frame.row_reference_from_scanner[0],
+            frame.row_reference_from_scanner[39],
+        );
+        let rate = (r1 * s - r0 * s) / (times[39] - times[0]);
+        assert!(
+            (rate - got.cross(&(r0 * s))).norm() < 1e-6,
+            "{rate} vs {}",
+            got.cross(&(r0 * s))
+        );
+        frame.row_reference_from_scanner.clear();
+        assert_eq!(frame.scanner_rotation_rate_rad_s(), Some(Vector3::zeros()));
+        frame.row_time_offset_s.clear();
+        assert_eq!(frame.scanner_rotation_rate_rad_s(), None);
+    }
+
+    /// A body at rest relative to a turning scanner moves, in held axes, like a rigid rotation about
+    /// the scanner at its rate: every point's velocity `ω_s × p`.
+    #[test]
+    fn rest_relative_to_turning_scanner_is_rotation_about_the_scanner() {
+        let ws = Vector3::new(1e-3, 2e-3, -3e-3);
+        let still = TargetMotion {
+            origin_m: Point3::new(0.5, -1.0, 20.0),
+            velocity_m_s: Vector3::zeros(),
+            angular_velocity_rad_s: Vector3::zeros(),
+            covariance: Matrix6::identity(),
+        };
+        let m = still.relative_to_reference(&ws);
+        for p in [Point3::new(0.0, 0.0, 19.0), Point3::new(1.0, 2.0, 21.0)] {
+            assert!((m.point_velocity(&p) - ws.cross(&p.coords)).norm() < 1e-15);
+        }
+        assert_eq!(m.covariance, still.covariance);
+    }
 
     #[test]
     fn interpolation_is_exact_on_affine_tables_in_both_directions() {

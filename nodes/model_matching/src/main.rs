@@ -52,6 +52,7 @@ fn no_match(reason: String) -> model_matching::MatchOutcome {
         best: None,
         runner_up: None,
         candidates: Vec::new(),
+        deskew: model_matching::matcher::Deskew::NoMotion,
     }
 }
 
@@ -172,6 +173,7 @@ fn main() -> ExitCode {
                     let dt = t0.elapsed().as_secs_f64();
                     diagnostics.set("processing_time_s", format!("{dt:.4}"));
                     diagnostics.count(&format!("mode.{}", outcome.mode.as_str()));
+                    diagnostics.count(&format!("deskew.{}", outcome.deskew.as_str()));
                     if outcome.matched {
                         diagnostics.count("matched");
                         tracked_model = outcome.best.as_ref().map(|b| b.model_id.clone());

@@ -60,10 +60,37 @@ pub struct Prediction {
     pub model_id: String,
     /// Predicted `scanner_from_target` at the feature map's stamp.
     pub scanner_from_target: Isometry3<f64>,
-    /// The target's predicted motion relative to the reference frame, when known: the range points
-    /// and the feature map are then de-skewed to the stamp ([`crate::deskew`]) before matching, and
-    /// only the motion's uncertainty enters the covariance.
+    /// The target's predicted motion relative to the scanner, when known (as pose_kalman estimates
+    /// it; the matcher adds the scanner's own turn during the scan from the frame's row corrections,
+    /// [`TargetMotion::relative_to_reference`]): the range points and the feature map are then
+    /// de-skewed to the stamp ([`crate::deskew`]) before matching, and only the motion's uncertainty
+    /// enters the covariance.
     pub motion: Option<TargetMotion>,
+}
+
+/// Whether a frame was de-skewed, and why not (counted by the node in `/diagnostics`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Deskew {
+    /// The feature map and the range points were moved to the stamp with the predicted motion.
+    Applied,
+    /// No motion to de-skew with (acquisition, or a prediction without a measured twist).
+    NoMotion,
+    /// The prediction's motion had a non-finite component: ignored.
+    MotionNotFinite,
+    /// No range frame, or one without pixel times (`ScanInfo.row/column_time_offset_s`).
+    NoTiming,
+}
+
+impl Deskew {
+    /// Name for diagnostics keys.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Deskew::Applied => "applied",
+            Deskew::NoMotion => "no_motion",
+            Deskew::MotionNotFinite => "motion_not_finite",
+            Deskew::NoTiming => "no_timing",
+        }
+    }
 }
 
 /// One scene-surface to model-face correspondence of a result.
@@ -134,6 +161,8 @@ pub struct MatchOutcome {
     pub runner_up: Option<(String, f64)>,
     /// Every candidate model, best first.
     pub candidates: Vec<CandidateResult>,
+    /// Whether the frame was de-skewed before matching.
+    pub deskew: Deskew,
 }
 
 struct Ctx<'a> {
@@ -494,9 +523,15 @@ impl Matcher {
         range: Option<&RangeFrame>,
         prediction: Option<&Prediction>,
     ) -> MatchOutcome {
-        let motion = prediction
-            .and_then(|p| p.motion)
-            .filter(|m| m.is_finite() && range.is_some_and(RangeFrame::has_timing));
+        let (motion, deskew) = match (prediction.and_then(|p| p.motion), range) {
+            (None, _) => (None, Deskew::NoMotion),
+            (Some(m), _) if !m.is_finite() => (None, Deskew::MotionNotFinite),
+            (Some(m), Some(f)) => match f.scanner_rotation_rate_rad_s() {
+                Some(w) => (Some(m.relative_to_reference(&w)), Deskew::Applied),
+                None => (None, Deskew::NoTiming),
+            },
+            (Some(_), None) => (None, Deskew::NoTiming),
+        };
         let deskewed = match (motion, range) {
             (Some(m), Some(f)) => Some((
                 deskew_scene(scene, f, &m),
@@ -527,18 +562,19 @@ impl Matcher {
                 &motion_covariance,
             );
             if out.matched || !self.params.tracking_fallback_to_acquisition {
-                return out;
+                return MatchOutcome { deskew, ..out };
             }
         }
         let all: Vec<&MatchModel> = self.models.iter().collect();
-        self.run(
+        let out = self.run(
             scene,
             range,
             &all,
             None,
             Mode::Acquisition,
             &motion_covariance,
-        )
+        );
+        MatchOutcome { deskew, ..out }
     }
 
     fn run(
@@ -560,6 +596,7 @@ impl Matcher {
             best,
             runner_up: None,
             candidates,
+            deskew: Deskew::NoMotion,
         };
         if scene.surfaces.is_empty() {
             return no("feature map has no surfaces".into(), Vec::new(), None);
@@ -886,6 +923,7 @@ impl Matcher {
             best: Some(best),
             runner_up,
             candidates,
+            deskew: Deskew::NoMotion,
         }
     }
 }

@@ -11,6 +11,7 @@
 mod common;
 
 use model_matching::deskew::TargetMotion;
+use model_matching::matcher::Deskew;
 use model_matching::{MatchParams, Matcher, Prediction, prepare_library};
 
 #[test]
@@ -79,6 +80,28 @@ fn tracking_with_a_correct_prediction_does_not_flip_a_face_on_box() {
         }
         let unseeded = m.match_frame(&scene, Some(&range), None);
         unseeded_flips += usize::from(error(&unseeded).is_some_and(|e| e > 1.5));
+        // Whether the frame was de-skewed is reported (the node counts it), and why not.
+        assert_eq!(out.deskew, Deskew::Applied);
+        assert_eq!(unseeded.deskew, Deskew::NoMotion);
+        if k == 0 {
+            let mut bad = prediction.clone();
+            if let Some(mo) = bad.motion.as_mut() {
+                mo.velocity_m_s.x = f64::NAN;
+            }
+            let o = m.match_frame(&scene, Some(&range), Some(&bad));
+            assert_eq!(o.deskew, Deskew::MotionNotFinite);
+            let untimed = model_matching::scene::RangeFrame {
+                row_time_offset_s: Vec::new(),
+                column_time_offset_s: Vec::new(),
+                ..range.clone()
+            };
+            let o = m.match_frame(&scene, Some(&untimed), Some(&prediction));
+            assert_eq!(o.deskew, Deskew::NoTiming);
+            assert_eq!(
+                m.match_frame(&scene, None, Some(&prediction)).deskew,
+                Deskew::NoTiming
+            );
+        }
     }
     eprintln!(
         "tracked {tracked}/60, flips tracked {tracked_flips}, unseeded {unseeded_flips}, worst tracked error {:.2} deg",
