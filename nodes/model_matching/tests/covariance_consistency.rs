@@ -10,7 +10,6 @@
 #![allow(clippy::unwrap_used)]
 mod common;
 
-use model_matching::deskew::TargetMotion;
 use model_matching::{MatchParams, Matcher, Prediction, prepare_library};
 use nalgebra::Vector6;
 
@@ -23,50 +22,17 @@ fn scenario_nees(
     deskew: bool,
 ) -> Vec<f64> {
     let m = Matcher::new(params, prepare_library(&common::library(), &[]).unwrap()).unwrap();
-    let path = format!(
-        "{}/../../config/scenarios/{scenario}",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let scenario = scanner_driver::scenario::Scenario::load(&path).unwrap();
-    let sp = scanner_driver::ScannerParams::default();
-    let mut sim = scanner_driver::Simulator::new(sp, scenario).unwrap();
-    let fp = scanner_driver::params::FrameParams::default();
-    let seg = segmentation::SegmentationParams::default();
+    let mut sim = common::simulator(scenario);
     let mut nees = Vec::new();
     for k in 0..frames {
-        let t = k as f64 * dt;
-        let frame = sim.generate(t);
-        let stamp = fts_msgs::builtin_interfaces::Time {
-            sec: t.floor() as i32,
-            nanosec: ((t - t.floor()) * 1e9) as u32,
-        };
-        let msg = scanner_driver::messages::frame_messages(&frame, stamp, &fp, false);
-        let seg_frame = segmentation::RangeFrame::from_messages(
-            &msg.range,
-            &msg.range_sigma,
-            &msg.reflectance,
-            &msg.scan_info,
-        )
-        .unwrap();
-        let map = segmentation::segment(&seg_frame, &seg)
-            .map(|s| s.to_feature_map())
-            .unwrap_or_default();
-        let (scene, _) = model_matching::convert::scene_from_feature_map(&map).unwrap();
-        let range =
-            model_matching::convert::range_frame_from_msgs(&msg.range, &msg.scan_info).unwrap();
+        let (frame, range, scene) = common::segmented_frame(&mut sim, k as f64 * dt);
         let truth = &frame.truth;
         // Tracking with the true pose as the prediction: with `deskew` its motion is known (the scan is
         // de-skewed), otherwise not (the acquisition prior on the motion applies).
-        let r = truth.optical_from_target.rotation;
         let prediction = Prediction {
             model_id: truth.model_id.clone(),
             scanner_from_target: truth.optical_from_target,
-            motion: deskew.then(|| TargetMotion {
-                origin_m: truth.optical_from_target.translation.vector.into(),
-                velocity_m_s: r * truth.linear_velocity_m_s,
-                angular_velocity_rad_s: r * truth.angular_velocity_rad_s,
-                covariance: nalgebra::Matrix6::zeros(),
-            }),
+            motion: deskew.then(|| common::truth_motion(truth)),
         };
         let out = m.match_frame(&scene, Some(&range), Some(&prediction));
         let Some(b) = out

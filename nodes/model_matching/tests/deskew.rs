@@ -4,8 +4,9 @@
 //! to well below the range noise, on a simulated docking_demo frame (box_satellite closing at
 //! 2.2 m/s at 60 m while the platform rolls, pitches and yaws; noise-free ranges, see below).
 #![allow(clippy::unwrap_used)]
+mod common;
 
-use model_matching::deskew::{TargetMotion, deskew_scene};
+use model_matching::deskew::deskew_scene;
 use model_matching::scene::{RangeFrame, Scene, SceneSurface, SurfaceKind};
 use nalgebra::{Matrix3, Point3, Vector3};
 
@@ -43,13 +44,7 @@ fn surface_points(frame: &RangeFrame, labels: &[u16], label: u16) -> Vec<Point3<
 
 #[test]
 fn feature_map_deskew_matches_a_per_pixel_deskew_and_refit() {
-    let path = format!(
-        "{}/../../config/scenarios/docking_demo.yaml",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let scenario = scanner_driver::scenario::Scenario::load(&path).unwrap();
-    let mut sim =
-        scanner_driver::Simulator::new(scanner_driver::ScannerParams::default(), scenario).unwrap();
+    let mut sim = common::simulator("docking_demo.yaml");
     let t = 12.0;
     let frame = sim.generate(t);
     let stamp = fts_msgs::builtin_interfaces::Time {
@@ -65,14 +60,7 @@ fn feature_map_deskew_matches_a_per_pixel_deskew_and_refit() {
     // the fit's own noise (0.5 mrad here); without noise they differ only by the map's curvature.
     raw.range_m.clone_from(&frame.true_range_m);
     assert!(raw.has_timing());
-    let truth = &frame.truth;
-    let r = truth.optical_from_target.rotation;
-    let motion = TargetMotion {
-        origin_m: truth.optical_from_target.translation.vector.into(),
-        velocity_m_s: r * truth.linear_velocity_m_s,
-        angular_velocity_rad_s: r * truth.angular_velocity_rad_s,
-        covariance: nalgebra::Matrix6::zeros(),
-    };
+    let motion = common::truth_motion(&frame.truth);
     let deskewed = RangeFrame {
         deskew: Some(motion),
         ..raw.clone()

@@ -10,7 +10,6 @@
 #![allow(clippy::unwrap_used)]
 mod common;
 
-use model_matching::deskew::TargetMotion;
 use model_matching::matcher::Deskew;
 use model_matching::{MatchParams, Matcher, Prediction, prepare_library};
 
@@ -21,49 +20,19 @@ fn tracking_with_a_correct_prediction_does_not_flip_a_face_on_box() {
         prepare_library(&common::library(), &[]).unwrap(),
     )
     .unwrap();
-    let path = format!(
-        "{}/../../config/scenarios/cooperative_targets.yaml",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let scenario = scanner_driver::scenario::Scenario::load(&path).unwrap();
-    let mut sim =
-        scanner_driver::Simulator::new(scanner_driver::ScannerParams::default(), scenario).unwrap();
-    let fp = scanner_driver::params::FrameParams::default();
-    let seg = segmentation::SegmentationParams::default();
+    let mut sim = common::simulator("cooperative_targets.yaml");
     let (mut tracked, mut tracked_flips, mut unseeded_flips, mut worst) = (0, 0, 0, 0.0f64);
     for k in 0..60 {
-        let t = 0.1 * k as f64;
-        let frame = sim.generate(t);
-        let stamp = fts_msgs::builtin_interfaces::Time {
-            sec: t.floor() as i32,
-            nanosec: ((t - t.floor()) * 1e9) as u32,
-        };
-        let msg = scanner_driver::messages::frame_messages(&frame, stamp, &fp, false);
-        let seg_frame = segmentation::RangeFrame::from_messages(
-            &msg.range,
-            &msg.range_sigma,
-            &msg.reflectance,
-            &msg.scan_info,
-        )
-        .unwrap();
-        let Ok(s) = segmentation::segment(&seg_frame, &seg) else {
+        let (frame, range, scene) = common::segmented_frame(&mut sim, 0.1 * k as f64);
+        if scene.surfaces.is_empty() {
             continue;
-        };
-        let (scene, _) =
-            model_matching::convert::scene_from_feature_map(&s.to_feature_map()).unwrap();
-        let range =
-            model_matching::convert::range_frame_from_msgs(&msg.range, &msg.scan_info).unwrap();
+        }
         let truth = &frame.truth;
         let r = truth.optical_from_target.rotation;
         let prediction = Prediction {
             model_id: truth.model_id.clone(),
             scanner_from_target: truth.optical_from_target,
-            motion: Some(TargetMotion {
-                origin_m: truth.optical_from_target.translation.vector.into(),
-                velocity_m_s: r * truth.linear_velocity_m_s,
-                angular_velocity_rad_s: r * truth.angular_velocity_rad_s,
-                covariance: nalgebra::Matrix6::zeros(),
-            }),
+            motion: Some(common::truth_motion(truth)),
         };
         let error = |out: &model_matching::MatchOutcome| {
             out.best
