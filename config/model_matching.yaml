@@ -30,6 +30,9 @@ model_matching:
     # rank first); the screening picks which are verified in full.
     screened_hypotheses_per_model: 48
     screening_samples: 160
+    # Acquisition: starts over a full turn about a rotation the matched surfaces leave free (a strut
+    # whose end fittings were not segmented), each verified on the range points; 1 = off.
+    free_rotation_starts: 16
     # Hypotheses per model verified in full against the range points.
     verified_hypotheses_per_model: 8
     # Gauss-Newton iterations of the feature-level pose refinement.

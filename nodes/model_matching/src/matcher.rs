@@ -421,6 +421,82 @@ struct Scored {
     feature_score: f64,
 }
 
+/// A rotation of the feature fit with a 1σ above this \[rad\] is taken as free: the matched surfaces
+/// do not determine it (a strut whose end fittings were not segmented: the tube and its strips fix
+/// the axis, not the roll about it; the weak centroid priors of unmatched surfaces are all that
+/// bound it).
+const FREE_ROTATION_SIGMA_RAD: f64 = 0.2;
+
+/// Acquisition hypotheses whose feature fit leaves a rotation free are expanded into
+/// `free_rotation_starts` starts about that axis (16, 22.5° apart: the worst start is 11.25° from
+/// the truth, inside the point fit's ±45° basins on the strut's square fittings) (through the body origin), each right after its
+/// source, for the verification on the range points to choose from: from the one start the fit
+/// gave, the point refinement settles wherever the range points are flat in that rotation (the
+/// strut at 10 m came out 24–45° off about its axis in 4 of 39 views with 0.4–0.8° reported,
+/// the curvature of a wrong basin). Symmetric copies are merged as in the tree's scoring. Only the
+/// hypotheses that get screened are expanded.
+fn with_free_rotation_starts(
+    scored: Vec<Scored>,
+    model: &MatchModel,
+    p: &MatchParams,
+) -> Vec<Scored> {
+    let mut out: Vec<Scored> = Vec::with_capacity(scored.len());
+    for (k, s) in scored.into_iter().enumerate() {
+        let axis = (k < p.screened_hypotheses_per_model)
+            .then(|| free_rotation_axis(&s.fit.covariance))
+            .flatten();
+        let starts: Vec<Scored> = axis.map_or_else(Vec::new, |a| {
+            (1..p.free_rotation_starts)
+                .map(|i| {
+                    let turn = nalgebra::UnitQuaternion::from_axis_angle(
+                        &a,
+                        i as f64 * std::f64::consts::TAU / p.free_rotation_starts as f64,
+                    );
+                    Scored {
+                        pairings: s.pairings.clone(),
+                        fit: crate::fit::PoseFit {
+                            pose: Isometry3::from_parts(
+                                s.fit.pose.translation,
+                                turn * s.fit.pose.rotation,
+                            ),
+                            ..s.fit.clone()
+                        },
+                        feature_score: s.feature_score,
+                    }
+                })
+                .collect()
+        });
+        if !out
+            .iter()
+            .any(|o| same_pose(model, &o.fit.pose, &s.fit.pose, p))
+        {
+            out.push(s);
+        }
+        for e in starts {
+            if !out
+                .iter()
+                .any(|o| same_pose(model, &o.fit.pose, &e.fit.pose, p))
+            {
+                out.push(e);
+            }
+        }
+    }
+    out
+}
+
+/// The axis (scanner frame) of the least determined rotation of a pose covariance, when its 1σ is
+/// above [`FREE_ROTATION_SIGMA_RAD`].
+fn free_rotation_axis(covariance: &Matrix6<f64>) -> Option<nalgebra::Unit<nalgebra::Vector3<f64>>> {
+    let rot: nalgebra::Matrix3<f64> = covariance.fixed_view::<3, 3>(3, 3).into_owned();
+    if !rot.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    let eig = nalgebra::SymmetricEigen::new(rot);
+    let i = eig.eigenvalues.imax();
+    (eig.eigenvalues[i] > FREE_ROTATION_SIGMA_RAD * FREE_ROTATION_SIGMA_RAD)
+        .then(|| nalgebra::Unit::new_normalize(eig.eigenvectors.column(i).into_owned()))
+}
+
 /// The matcher: a prepared model library and parameters.
 #[derive(Debug)]
 pub struct Matcher {
@@ -742,6 +818,9 @@ impl Matcher {
                 }
             }
             scored.sort_by(|a, b| b.feature_score.total_cmp(&a.feature_score));
+            if seed.is_none() {
+                scored = with_free_rotation_starts(scored, model, p);
+            }
             let mut best: Option<ModelHypothesis> = None;
             // Stage 1: verify the top hypotheses as fitted; stage 2: refine the best few on the points.
             let mut order: Vec<usize> = (0..scored.len()).collect();

@@ -41,6 +41,10 @@ pub struct MatchParams {
     pub screened_hypotheses_per_model: usize,
     /// Pixels sampled by the quick screening verification. Default 160.
     pub screening_samples: usize,
+    /// Starts over a full turn about a rotation the feature fit leaves free (1σ above 0.2 rad: a
+    /// strut whose end fittings were not segmented), verified on the range points in acquisition;
+    /// 1 = only the fit's own start. Default 16 (22.5° apart).
+    pub free_rotation_starts: usize,
     /// Hypotheses per model verified against the range points in full (after the screening).
     /// Default 8.
     pub verified_hypotheses_per_model: usize,
@@ -136,6 +140,7 @@ impl Default for MatchParams {
             max_tree_nodes_per_model: 20_000,
             screened_hypotheses_per_model: 48,
             screening_samples: 160,
+            free_rotation_starts: 16,
             verified_hypotheses_per_model: 8,
             refinement_iterations: 10,
             min_normal_sigma_rad: 0.002,
@@ -293,6 +298,7 @@ impl MatchParams {
             ">= 1",
         )?;
         at_least("screening_samples", self.screening_samples, 16, ">= 16")?;
+        at_least("free_rotation_starts", self.free_rotation_starts, 1, ">= 1")?;
         at_least(
             "verified_hypotheses_per_model",
             self.verified_hypotheses_per_model,

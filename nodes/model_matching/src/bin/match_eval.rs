@@ -6,6 +6,9 @@
 //! match_eval [--trials 25] [--ranges 10,30,100] [--source segmented|ideal] [--seed 1]
 //!            [--models config/models] [--learnt PATH.yaml --replaces box_satellite]
 //! ```
+//! `MATCH_EVAL_VERBOSE=1` also lists every miss of a view with ≥ 3 visible faces and every attitude
+//! error above `MATCH_EVAL_ERROR_DEG` (default 90, the flips) with its axis in the body frame.
+//!
 //! `--source segmented` (default) runs the segmentation library on each rendered frame; `ideal` uses
 //! this crate's ideal segmentation. With `--learnt`, the learnt model replaces `--replaces` in the
 //! matcher's library while frames are still rendered from the hand-built model.
@@ -206,19 +209,27 @@ fn main() -> anyhow::Result<()> {
                 t.truth_model, t.range_m, t.visible_faces, t.reason, t.candidates
             );
         }
-        // 180-degree flips: the rotation between truth and estimate, in the body frame.
-        for t in all.iter().filter(|t| {
-            t.attitude_error_rad
-                .is_some_and(|a| a > 0.5 * std::f64::consts::PI)
-        }) {
+        // Flips (errors above MATCH_EVAL_ERROR_DEG, default 90): the rotation between truth and
+        // estimate, in the body frame.
+        let threshold_rad = std::env::var("MATCH_EVAL_ERROR_DEG")
+            .ok()
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(90.0)
+            .to_radians();
+        for t in all
+            .iter()
+            .filter(|t| t.attitude_error_rad.is_some_and(|a| a > threshold_rad))
+        {
             if let Some(e) = &t.estimate {
                 let d = t.truth_pose.rotation.inverse() * e.rotation;
                 let axis = d.axis().map(|a| a.into_inner()).unwrap_or_default();
                 println!(
-                    "flip: {} at {} m, {} faces, {:.1} deg about body [{:.3}, {:.3}, {:.3}], position error {:.3} m, candidates {:?}",
+                    "error: {} at {} m, {} faces, {:.1} deg modulo symmetry (largest 1-sigma {:.1} deg); {:.1} deg about body [{:.3}, {:.3}, {:.3}], position error {:.3} m, candidates {:?}",
                     t.truth_model,
                     t.range_m,
                     t.visible_faces,
+                    t.attitude_error_rad.unwrap_or(f64::NAN).to_degrees(),
+                    t.attitude_sigma_rad.unwrap_or(f64::NAN).to_degrees(),
                     d.angle().to_degrees(),
                     axis.x,
                     axis.y,
