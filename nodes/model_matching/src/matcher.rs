@@ -433,8 +433,8 @@ const FREE_ROTATION_SIGMA_RAD: f64 = 0.2;
 /// source, for the verification on the range points to choose from: from the one start the fit
 /// gave, the point refinement settles wherever the range points are flat in that rotation (the
 /// strut at 10 m came out 24–45° off about its axis in 4 of 39 views with 0.4–0.8° reported,
-/// the curvature of a wrong basin). Symmetric copies are merged as in the tree's scoring. Only the
-/// hypotheses that get screened are expanded.
+/// the curvature of a wrong basin). A start that is a symmetric copy of a hypothesis kept before
+/// it is dropped (as in the tree's scoring). Only the hypotheses that get screened are expanded.
 fn with_free_rotation_starts(
     scored: Vec<Scored>,
     model: &MatchModel,
@@ -466,12 +466,8 @@ fn with_free_rotation_starts(
                 })
                 .collect()
         });
-        if !out
-            .iter()
-            .any(|o| same_pose(model, &o.fit.pose, &s.fit.pose, p))
-        {
-            out.push(s);
-        }
+        // The tree's hypotheses are distinct already; only the new starts are checked.
+        out.push(s);
         for e in starts {
             if !out
                 .iter()
