@@ -157,9 +157,16 @@ fn main() -> ExitCode {
                                 diagnostics.add("rejected.vertices", report.skipped_vertices as u64);
                                 let stamp_s = seconds(&header.stamp);
                                 let prediction = match (&last_odometry, &tracked_model) {
-                                    (Some(o), Some(id)) if attitude_measured(o) => prediction_from_odometry(
-                                        o, &header.frame_id, id, stamp_s, params.tracking_max_prediction_age_s,
-                                    ),
+                                    (Some(o), Some(id)) if attitude_measured(o) => {
+                                        let p = prediction_from_odometry(
+                                            o, &header.frame_id, id, stamp_s, params.tracking_max_prediction_age_s,
+                                        );
+                                        if p.is_none() {
+                                            // Another frame, too old or newer, or not finite: acquisition instead.
+                                            diagnostics.count("tracking.odometry_unusable");
+                                        }
+                                        p
+                                    }
                                     _ => None,
                                 };
                                 matcher.match_frame(&scene, frame.as_ref(), prediction.as_ref())
