@@ -8,7 +8,10 @@
 //! ≥ 0.95, the chosen poses 0.83–0.94: the verification prefers the truth; the search does not reach
 //! it. The failures match only tube sides and are slid 0.14–1.08 m along the axis, so the axial
 //! position is as free as the roll. Starts along a free slide (0.15 m apart over the model's extent)
-//! made it worse (7 instead of 3 of 141 views): they crowd the 48 screened hypotheses.
+//! made it worse (7 instead of 3 of 141 views): they crowd the 48 screened hypotheses. Sliding each
+//! screened hypothesis to its best quick score instead left 3 of 141 (other views) and more 2–5°
+//! errors. Neither was kept; what is left to try is a joint slide-and-roll search on the full
+//! verification for the few hypotheses that match tube sides only.
 #![allow(clippy::unwrap_used)]
 use model_matching::evaluation::{pose_error, random_pose, segmented_source};
 use model_matching::synthetic::SyntheticScanner;
