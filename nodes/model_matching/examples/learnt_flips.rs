@@ -48,12 +48,7 @@ fn main() -> anyhow::Result<()> {
     let matcher = Matcher::new(p.clone(), vec![MatchModel::new(&lm)?])?;
     let scanner = SyntheticScanner::default();
     let seg = segmentation::SegmentationParams::default();
-    let vs = VerifySettings {
-        samples: p.verification_samples,
-        range_tolerance_m: p.range_tolerance_m,
-        range_tolerance_fraction: p.range_tolerance_fraction,
-        missing_return_weight: p.missing_return_weight,
-    };
+    let vs = VerifySettings::from_params(&p);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut flips, mut n) = (0, 0);
     for trial in 0..trials {

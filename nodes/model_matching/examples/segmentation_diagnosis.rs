@@ -247,21 +247,18 @@ fn main() -> anyhow::Result<()> {
                 &truth,
                 &frame.range,
                 &model_matching::verify::FrameSamples::new(&frame.range, 1500),
-                &model_matching::verify::VerifySettings {
-                    samples: 1500,
-                    range_tolerance_m: 0.05,
-                    range_tolerance_fraction: 0.002,
-                    missing_return_weight: 0.5,
-                },
+                &model_matching::verify::VerifySettings::from_params(
+                    &model_matching::MatchParams::default(),
+                ),
             );
             if std::env::var_os("TIME_VERIFY").is_some() {
                 let fs = model_matching::verify::FrameSamples::new(&frame.range, 1500);
                 for n in [1500usize, 300, 150] {
                     let vs = model_matching::verify::VerifySettings {
                         samples: n,
-                        range_tolerance_m: 0.05,
-                        range_tolerance_fraction: 0.002,
-                        missing_return_weight: 0.5,
+                        ..model_matching::verify::VerifySettings::from_params(
+                            &model_matching::MatchParams::default(),
+                        )
                     };
                     let fsn = model_matching::verify::FrameSamples::new(&frame.range, n);
                     let t0 = std::time::Instant::now();

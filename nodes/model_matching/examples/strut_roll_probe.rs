@@ -31,12 +31,7 @@ fn main() {
     let strut = &m.models()[0];
     let scanner = SyntheticScanner::default();
     let seg = segmentation::SegmentationParams::default();
-    let vs = VerifySettings {
-        samples: p.verification_samples,
-        range_tolerance_m: p.range_tolerance_m,
-        range_tolerance_fraction: p.range_tolerance_fraction,
-        missing_return_weight: p.missing_return_weight,
-    };
+    let vs = VerifySettings::from_params(&p);
     for seed in 1..=4u64 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut src = segmented_source(&scanner, strut, &seg);

@@ -695,12 +695,7 @@ impl Matcher {
         let returns = range
             .map(|f| FrameSamples::new(f, p.verification_samples))
             .unwrap_or_default();
-        let vs = VerifySettings {
-            samples: p.verification_samples,
-            range_tolerance_m: p.range_tolerance_m,
-            range_tolerance_fraction: p.range_tolerance_fraction,
-            missing_return_weight: p.missing_return_weight,
-        };
+        let vs = VerifySettings::from_params(p);
         let quick_returns = range
             .map(|f| FrameSamples::new(f, p.screening_samples))
             .unwrap_or_default();

@@ -40,6 +40,18 @@ pub struct VerifySettings {
     pub missing_return_weight: f64,
 }
 
+impl VerifySettings {
+    /// The full verification of the matcher's parameters (`verification_samples` pixels).
+    pub fn from_params(p: &crate::params::MatchParams) -> Self {
+        Self {
+            samples: p.verification_samples,
+            range_tolerance_m: p.range_tolerance_m,
+            range_tolerance_fraction: p.range_tolerance_fraction,
+            missing_return_weight: p.missing_return_weight,
+        }
+    }
+}
+
 /// One inlier sample (kept for the point-to-plane refinement).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InlierSample {
