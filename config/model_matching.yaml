@@ -31,7 +31,7 @@ model_matching:
     screened_hypotheses_per_model: 48
     screening_samples: 160
     # Acquisition: starts over a full turn about a rotation the matched surfaces leave free (a strut
-    # whose end fittings were not segmented), each verified on the range points; 1 = off.
+    # whose end fittings were not segmented), each verified on the range points; 1 = off, at most 360.
     free_rotation_starts: 16
     # Hypotheses per model verified in full against the range points.
     verified_hypotheses_per_model: 8

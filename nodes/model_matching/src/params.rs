@@ -43,7 +43,7 @@ pub struct MatchParams {
     pub screening_samples: usize,
     /// Starts over a full turn about a rotation the feature fit leaves free (1σ above 0.2 rad: a
     /// strut whose end fittings were not segmented), verified on the range points in acquisition;
-    /// 1 = only the fit's own start. Default 16 (22.5° apart).
+    /// 1 = only the fit's own start; at most 360. Default 16 (22.5° apart).
     pub free_rotation_starts: usize,
     /// Hypotheses per model verified against the range points in full (after the screening).
     /// Default 8.
@@ -298,7 +298,14 @@ impl MatchParams {
             ">= 1",
         )?;
         at_least("screening_samples", self.screening_samples, 16, ">= 16")?;
-        at_least("free_rotation_starts", self.free_rotation_starts, 1, ">= 1")?;
+        // Every start is verified: finer than a degree only costs time.
+        if !(1..=360).contains(&self.free_rotation_starts) {
+            return Err(ParamError {
+                name: "free_rotation_starts",
+                value: self.free_rotation_starts.to_string(),
+                allowed: "in [1, 360]",
+            });
+        }
         at_least(
             "verified_hypotheses_per_model",
             self.verified_hypotheses_per_model,
@@ -418,6 +425,13 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(p.validate().unwrap_err().name, "max_scene_surfaces");
+        for bad in [0, 361] {
+            let p = MatchParams {
+                free_rotation_starts: bad,
+                ..Default::default()
+            };
+            assert_eq!(p.validate().unwrap_err().name, "free_rotation_starts");
+        }
     }
 
     #[test]
