@@ -47,6 +47,9 @@ segmentation:
     fit_cylinders: true
     # Try spheres when neither plane nor cylinder fits. Default true.
     fit_spheres: true
+    # Try a general quadric (cone, paraboloid dish, ellipsoid) when no plane, cylinder or
+    # sphere fits; refused where the region meets a singular point (crease, apex). Default true.
+    fit_quadrics: true
     # Largest cylinder/sphere radius accepted [m]. > 0. Default 50.0.
     max_curved_radius_m: 50.0
     # A cylinder/sphere is refused for a region whose local normals form two tight groups [-]:

@@ -33,6 +33,10 @@ pub enum InputError {
 pub struct InputReport {
     /// Surfaces skipped, with the reason.
     pub skipped_surfaces: Vec<(u32, String)>,
+    /// Ids of well-formed general quadric surfaces (`TYPE_QUADRIC`: a dish, a cone): valid
+    /// segmentation output that no model face (plane, cylinder, sphere) corresponds to, left out
+    /// of the matching and counted apart from the malformed ones.
+    pub ignored_quadrics: Vec<u32>,
     /// Edges skipped (unknown type or surface).
     pub skipped_edges: usize,
     /// Vertices skipped (non-finite).
@@ -71,7 +75,12 @@ fn surface(s: &Surface) -> Result<SceneSurface, String> {
         Surface::TYPE_PLANE => 4,
         Surface::TYPE_CYLINDER => 7,
         Surface::TYPE_SPHERE => 4,
-        Surface::TYPE_QUADRIC => return Err("quadric surfaces are not matched".into()),
+        Surface::TYPE_QUADRIC => {
+            return Err(format!(
+                "quadric with {} parameters (10 expected) or non-finite ones",
+                s.parameters.len()
+            ));
+        }
         t => return Err(format!("unknown surface type {t}")),
     };
     if p.len() != need {
@@ -183,6 +192,13 @@ pub fn scene_from_feature_map(map: &FeatureMap) -> Result<(Scene, InputReport), 
         return Err(InputError::DuplicateSurfaceId(w[0]));
     }
     for s in &map.surfaces {
+        if s.r#type == Surface::TYPE_QUADRIC
+            && s.parameters.len() == 10
+            && s.parameters.iter().all(|x| x.is_finite())
+        {
+            report.ignored_quadrics.push(s.id);
+            continue;
+        }
         match surface(s) {
             Ok(x) => scene.surfaces.push(x),
             Err(reason) => report.skipped_surfaces.push((s.id, reason)),

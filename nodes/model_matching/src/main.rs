@@ -153,6 +153,7 @@ fn main() -> ExitCode {
                                     diagnostics.add("rejected.surfaces", report.skipped_surfaces.len() as u64);
                                     diagnostics.warn("rejected.surfaces.last", format!("{:?}", report.skipped_surfaces));
                                 }
+                                diagnostics.add("ignored.quadric_surfaces", report.ignored_quadrics.len() as u64);
                                 diagnostics.add("rejected.edges", report.skipped_edges as u64);
                                 diagnostics.add("rejected.vertices", report.skipped_vertices as u64);
                                 let stamp_s = seconds(&header.stamp);

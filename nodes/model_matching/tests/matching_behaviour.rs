@@ -234,6 +234,17 @@ fn malformed_surfaces_are_skipped_and_counted() {
         "{:?}",
         report.skipped_surfaces
     );
+    // A well-formed quadric (segmentation's dish or cone) is no error: counted apart and left
+    // out; a quadric with the wrong parameter count is malformed.
+    map.surfaces[2].r#type = fts_msgs::msg::Surface::TYPE_QUADRIC;
+    map.surfaces[2].parameters = vec![0.1; 10];
+    map.surfaces[3].r#type = fts_msgs::msg::Surface::TYPE_QUADRIC;
+    map.surfaces[3].parameters = vec![0.1; 9];
+    let (scene, report) = scene_from_feature_map(&map).unwrap();
+    assert_eq!(scene.surfaces.len(), n - 4);
+    assert_eq!(report.ignored_quadrics, vec![map.surfaces[2].id]);
+    assert_eq!(report.skipped_surfaces.len(), 3);
+    assert!(report.skipped_surfaces[2].1.contains("quadric"));
     map.surfaces[3].id = map.surfaces[2].id;
     assert!(scene_from_feature_map(&map).is_err());
 }

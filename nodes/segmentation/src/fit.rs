@@ -1,6 +1,7 @@
 //! Surface fits of variable order (Besl and Jain, cited in the paper's section 4): plane, then
-//! cylinder, then sphere, each a weighted least-squares fit whose weights and covariance come
-//! from the per-pixel range-noise model.
+//! cylinder, then sphere, then a general quadric (cones, paraboloids such as a dish antenna,
+//! ellipsoids, hyperboloids), each a weighted least-squares fit whose weights and covariance
+//! come from the per-pixel range-noise model.
 //!
 //! The noise of a point is along its ray (the scanner's angles are exact), so the predicted
 //! point-to-surface sigma of pixel i is `sigma_perp = sqrt((sigma_r * |n . ray|)^2 + floor^2)`.
@@ -36,6 +37,70 @@ pub enum SurfaceModel {
         /// Radius [m].
         radius_m: f64,
     },
+    /// General quadric: points x with q(u) = 0, u = (x - center) / scale_m, where
+    /// q(u) = a u0^2 + b u1^2 + c u2^2 + d u0 u1 + e u1 u2 + f u0 u2 + g u0 + h u1 + i u2 + j
+    /// and `coefficients` = [a, b, c, d, e, f, g, h, i, j] (unit norm). The normalised
+    /// coordinates keep the fit well conditioned; [`SurfaceModel::parameters`] gives the same
+    /// surface in the frame's own coordinates. The sign is chosen so that the gradient (the
+    /// normal side) faces the sensor at the fitted points.
+    Quadric {
+        /// Unit coefficient vector in normalised coordinates.
+        coefficients: [f64; 10],
+        /// Centre of the normalised coordinates (the fitted points' centroid) [m].
+        center: Vector3<f64>,
+        /// Scale of the normalised coordinates (the points' RMS spread) [m].
+        scale_m: f64,
+    },
+}
+
+/// q(u) and its gradient with respect to u for quadric coefficients `k` (layout of
+/// [`SurfaceModel::Quadric`]).
+#[inline]
+fn quadric_value_gradient(k: &[f64; 10], u: &Vector3<f64>) -> (f64, Vector3<f64>) {
+    let (x, y, z) = (u.x, u.y, u.z);
+    let q = k[0] * x * x
+        + k[1] * y * y
+        + k[2] * z * z
+        + k[3] * x * y
+        + k[4] * y * z
+        + k[5] * x * z
+        + k[6] * x
+        + k[7] * y
+        + k[8] * z
+        + k[9];
+    let g = Vector3::new(
+        2.0 * k[0] * x + k[3] * y + k[5] * z + k[6],
+        2.0 * k[1] * y + k[3] * x + k[4] * z + k[7],
+        2.0 * k[2] * z + k[4] * y + k[5] * x + k[8],
+    );
+    (q, g)
+}
+
+/// The monomials of q at u (the design vector: q = z . k).
+#[inline]
+fn quadric_monomials(u: &Vector3<f64>) -> SVector<f64, 10> {
+    let (x, y, z) = (u.x, u.y, u.z);
+    SVector::<f64, 10>::from([x * x, y * y, z * z, x * y, y * z, x * z, x, y, z, 1.0])
+}
+
+/// The derivatives of the monomials with respect to u0, u1, u2 (columns).
+#[inline]
+fn quadric_monomial_gradients(u: &Vector3<f64>) -> SMatrix<f64, 10, 3> {
+    let (x, y, z) = (u.x, u.y, u.z);
+    #[rustfmt::skip]
+    let m = SMatrix::<f64, 10, 3>::from_row_slice(&[
+        2.0 * x, 0.0, 0.0,
+        0.0, 2.0 * y, 0.0,
+        0.0, 0.0, 2.0 * z,
+        y, x, 0.0,
+        0.0, z, y,
+        z, 0.0, x,
+        1.0, 0.0, 0.0,
+        0.0, 1.0, 0.0,
+        0.0, 0.0, 1.0,
+        0.0, 0.0, 0.0,
+    ]);
+    m
 }
 
 impl SurfaceModel {
@@ -53,6 +118,16 @@ impl SurfaceModel {
                 (w - axis * w.dot(&axis)).norm() - radius_m
             }
             SurfaceModel::Sphere { center, radius_m } => (x - center).norm() - radius_m,
+            SurfaceModel::Quadric {
+                coefficients,
+                center,
+                scale_m,
+            } => {
+                // First-order (Sampson) distance, exact to O(d^2 / curvature radius): the
+                // points are millimetres from surfaces curved over decimetres.
+                let (q, g) = quadric_value_gradient(&coefficients, &((x - center) / scale_m));
+                scale_m * q / g.norm().max(1e-300)
+            }
         }
     }
 
@@ -69,12 +144,40 @@ impl SurfaceModel {
             SurfaceModel::Sphere { center, .. } => {
                 (x - center).try_normalize(1e-12).unwrap_or_else(Vector3::z)
             }
+            SurfaceModel::Quadric {
+                coefficients,
+                center,
+                scale_m,
+            } => {
+                let p = self.project(x);
+                let (_, g) = quadric_value_gradient(&coefficients, &((p - center) / scale_m));
+                g.try_normalize(1e-300).unwrap_or_else(Vector3::z)
+            }
         }
     }
 
     /// Closest point of the surface to `x`.
     pub fn project(&self, x: &Vector3<f64>) -> Vector3<f64> {
-        x - self.normal_at(x) * self.distance(x)
+        match *self {
+            SurfaceModel::Quadric {
+                coefficients,
+                center,
+                scale_m,
+            } => {
+                // Newton steps along the gradient (each squares the relative error).
+                let mut p = *x;
+                for _ in 0..3 {
+                    let (q, g) = quadric_value_gradient(&coefficients, &((p - center) / scale_m));
+                    let g2 = g.norm_squared();
+                    if !(g2 > 0.0 && g2.is_finite()) {
+                        break;
+                    }
+                    p -= g * (scale_m * q / g2);
+                }
+                p
+            }
+            _ => x - self.normal_at(x) * self.distance(x),
+        }
     }
 
     /// Parameter vector in the layout of `Surface.msg`.
@@ -93,17 +196,68 @@ impl SurfaceModel {
                 center: c,
                 radius_m,
             } => vec![c.x, c.y, c.z, radius_m],
+            SurfaceModel::Quadric {
+                coefficients,
+                center,
+                scale_m,
+            } => {
+                let w = quadric_to_frame(&center, scale_m) * SVector::<f64, 10>::from(coefficients);
+                let n = w.norm();
+                w.iter().map(|v| v / n).collect()
+            }
         }
     }
 
-    /// Number of free parameters (plane 3, sphere 4, cylinder 5).
+    /// Number of free parameters (plane 3, sphere 4, cylinder 5, quadric 9).
     pub fn dof(&self) -> usize {
         match self {
             SurfaceModel::Plane { .. } => 3,
             SurfaceModel::Sphere { .. } => 4,
             SurfaceModel::Cylinder { .. } => 5,
+            SurfaceModel::Quadric { .. } => 9,
         }
     }
+}
+
+/// The linear map from quadric coefficients in normalised coordinates u = (x - center) / s to
+/// the coefficients of the same surface in x (both in the layout of `Surface.msg`).
+fn quadric_to_frame(center: &Vector3<f64>, s: f64) -> SMatrix<f64, 10, 10> {
+    let mut t = SMatrix::<f64, 10, 10>::zeros();
+    let s2 = 1.0 / (s * s);
+    // Quadratic part: A = A' / s^2.
+    for k in 0..6 {
+        t[(k, k)] = s2;
+    }
+    // q = (x-c)^T A' (x-c) / s^2 + b'.(x-c) / s + j'. Linear part: -2 A' c / s^2 + b' / s;
+    // A' = [[a, d/2, f/2], [d/2, b, e/2], [f/2, e/2, c]] in terms of k[0..6].
+    let c = center;
+    // Row g (x): -2 (a cx + d/2 cy + f/2 cz) / s^2 + g / s.
+    t[(6, 0)] = -2.0 * c.x * s2;
+    t[(6, 3)] = -c.y * s2;
+    t[(6, 5)] = -c.z * s2;
+    t[(6, 6)] = 1.0 / s;
+    // Row h (y): -2 (d/2 cx + b cy + e/2 cz) / s^2 + h / s.
+    t[(7, 3)] = -c.x * s2;
+    t[(7, 1)] = -2.0 * c.y * s2;
+    t[(7, 4)] = -c.z * s2;
+    t[(7, 7)] = 1.0 / s;
+    // Row i (z): -2 (f/2 cx + e/2 cy + c cz) / s^2 + i / s.
+    t[(8, 5)] = -c.x * s2;
+    t[(8, 4)] = -c.y * s2;
+    t[(8, 2)] = -2.0 * c.z * s2;
+    t[(8, 8)] = 1.0 / s;
+    // Constant: c^T A' c / s^2 - b'.c / s + j'.
+    t[(9, 0)] = c.x * c.x * s2;
+    t[(9, 1)] = c.y * c.y * s2;
+    t[(9, 2)] = c.z * c.z * s2;
+    t[(9, 3)] = c.x * c.y * s2;
+    t[(9, 4)] = c.y * c.z * s2;
+    t[(9, 5)] = c.x * c.z * s2;
+    t[(9, 6)] = -c.x / s;
+    t[(9, 7)] = -c.y / s;
+    t[(9, 8)] = -c.z / s;
+    t[(9, 9)] = 1.0;
+    t
 }
 
 /// A fitted surface model with its covariance and residual statistics.
@@ -610,6 +764,171 @@ pub fn refine_sphere(
     Some(SurfaceFit {
         model,
         covariance: DMatrix::from_iterator(4, 4, cov.iter().copied()),
+        rms_m: rms,
+        expected_rms_m: exp,
+        points: n_pts,
+    })
+}
+
+/// A quadric is refused when the gradient norm at one of its points falls below this fraction
+/// of the median over the points: the region then runs through (or next to) a singular point of
+/// the quadric, the crease line of a plane pair (two faces joined across their edge, which a
+/// quadric fits exactly) or a cone's apex, and is not one smooth surface. On a smooth patch the
+/// gradient varies with the distance from the quadric's centre, by far less than 5x over a
+/// visible patch (a dish 0.6 m in rim radius with f = 0.5 m: 1.3x; a cone frustum from 0.3 to
+/// 1.0 m from its apex: 0.46 of the median at its narrow end).
+pub const QUADRIC_MIN_GRADIENT_RATIO: f64 = 0.2;
+
+/// General quadric fit (the last order of the variable-order fits): Taubin's generalised
+/// eigenvector estimate in normalised coordinates (it minimises the algebraic residual over the
+/// gradient, a first-order geometric distance, and is free of the bias of the plain algebraic
+/// fit), then weighted Levenberg-Marquardt on the first-order geometric distance. Estimates
+/// whose RMS residual exceeds `max_rms_ratio` times the predicted are dropped without the
+/// refinement (no model of this order fits). `None` when ill-posed, or when the region meets a
+/// singular point of the quadric ([`QUADRIC_MIN_GRADIENT_RATIO`]).
+pub fn fit_quadric(data: &FitData, iterations: u32, max_rms_ratio: f64) -> Option<SurfaceFit> {
+    let n_pts = data.points.len();
+    if n_pts < 20 {
+        return None;
+    }
+    let c = centroid(data.points);
+    let s = (data
+        .points
+        .iter()
+        .map(|x| (x - c).norm_squared())
+        .sum::<f64>()
+        / n_pts as f64)
+        .sqrt();
+    if !(s > 0.0 && s.is_finite()) {
+        return None;
+    }
+    // Weighted sums of the monomials without the constant (z'), of z' z'^T, and of the
+    // gradients' outer products (Taubin's normalisation matrix).
+    let mut m = SMatrix::<f64, 9, 9>::zeros();
+    let mut nn = SMatrix::<f64, 9, 9>::zeros();
+    let mut zs = SVector::<f64, 9>::zeros();
+    let mut ws = 0.0;
+    for (i, x) in data.points.iter().enumerate() {
+        let u = (x - c) / s;
+        let w = 1.0 / (data.sigmas[i] * data.sigmas[i] + data.floor_m * data.floor_m).max(1e-18);
+        let z = quadric_monomials(&u).fixed_rows::<9>(0).into_owned();
+        add_outer_upper(&mut m, &z, w);
+        zs += z * w;
+        ws += w;
+        let g = quadric_monomial_gradients(&u);
+        for k in 0..3 {
+            add_outer_upper(&mut nn, &g.fixed_view::<9, 1>(0, k).into_owned(), w);
+        }
+    }
+    mirror_upper(&mut m);
+    mirror_upper(&mut nn);
+    // The constant is eliminated (j = -mean(z') . w): centred moments.
+    let mc = m - zs * zs.transpose() / ws;
+    let l = nn.cholesky()?.l();
+    let linv = l.try_inverse()?;
+    let cm = linv * mc * linv.transpose();
+    let cm = (cm + cm.transpose()) * 0.5;
+    let eig = cm.symmetric_eigen();
+    let y = eig.eigenvectors.column(eig.eigenvalues.imin()).into_owned();
+    let w9 = linv.transpose() * y;
+    let j = -zs.dot(&w9) / ws;
+    let mut v = SVector::<f64, 10>::zeros();
+    v.fixed_rows_mut::<9>(0).copy_from(&w9);
+    v[9] = j;
+    let v = v.try_normalize(1e-300)?;
+    let model = SurfaceModel::Quadric {
+        coefficients: v.into(),
+        center: c,
+        scale_m: s,
+    };
+    let (rms, exp, _) = data.stats(&model);
+    if !(rms.is_finite() && rms <= max_rms_ratio * exp) {
+        return None;
+    }
+    refine_quadric(data, &model, iterations)
+}
+
+/// [`fit_quadric`]'s refinement started from a given quadric (for instance the fit of a
+/// subsample), in that quadric's normalised coordinates: weighted Levenberg-Marquardt on the
+/// first-order geometric distance `s q(u) / |grad q(u)|`, over the ten coefficients (the step is
+/// renormalised; the damping takes care of the scale, which the distance does not see). The
+/// covariance is that of [`SurfaceModel::parameters`]. `None` when ill-posed or when the region
+/// meets a singular point of the quadric.
+pub fn refine_quadric(data: &FitData, from: &SurfaceModel, iterations: u32) -> Option<SurfaceFit> {
+    let SurfaceModel::Quadric {
+        coefficients,
+        center,
+        scale_m: s,
+    } = *from
+    else {
+        return None;
+    };
+    let n_pts = data.points.len();
+    if n_pts < 20 || !(s > 0.0 && s.is_finite()) {
+        return None;
+    }
+    let lin = |v: &SVector<f64, 10>, x: &Vector3<f64>, i: usize| {
+        let u = (x - center) / s;
+        let z = quadric_monomials(&u);
+        let gm = quadric_monomial_gradients(&u);
+        let g: Vector3<f64> = gm.transpose() * v;
+        let q = z.dot(v);
+        let gn = g.norm().max(1e-300);
+        let jac = (z / gn - (gm * g) * (q / (gn * gn * gn))) * s;
+        (s * q / gn, jac, 1.0 / data.var_perp(i, &(g / gn)))
+    };
+    let (v, info) = levenberg_marquardt::<10, SVector<f64, 10>>(
+        data,
+        SVector::from(coefficients),
+        iterations,
+        lin,
+        |v, step| {
+            let n = v + step;
+            n.iter()
+                .all(|c| c.is_finite())
+                .then(|| n.try_normalize(1e-300))
+                .flatten()
+        },
+    )?;
+    // Gradients at the points: singular points, and the side of the sensor.
+    let mut norms: Vec<f64> = Vec::with_capacity(n_pts);
+    let mut facing = 0.0;
+    for (i, x) in data.points.iter().enumerate() {
+        let (_, g) = quadric_value_gradient(&v.into(), &((x - center) / s));
+        norms.push(g.norm());
+        facing += g.dot(&data.rays[i]);
+    }
+    let mid = norms.len() / 2;
+    let median = *norms.select_nth_unstable_by(mid, f64::total_cmp).1;
+    let least = norms.iter().copied().fold(f64::INFINITY, f64::min);
+    if !(median > 0.0 && least >= QUADRIC_MIN_GRADIENT_RATIO * median) {
+        return None;
+    }
+    // The gradient towards the sensor (against the rays).
+    let v = if facing > 0.0 { -v } else { v };
+    let model = SurfaceModel::Quadric {
+        coefficients: v.into(),
+        center,
+        scale_m: s,
+    };
+    let (rms, exp, chi2) = data.stats(&model);
+    // The information does not see the scale (info v = 0): invert it on the unit sphere's
+    // tangent space.
+    let alpha = info.trace().max(1e-300) / 10.0;
+    let p = SMatrix::<f64, 10, 10>::identity() - v * v.transpose();
+    let inv = (info + v * v.transpose() * alpha).try_inverse()?;
+    let scale = (chi2 / (n_pts as f64 - 9.0).max(1.0)).max(1.0);
+    let cov_v = p * inv * p * scale;
+    // To the frame's coefficients, normalised.
+    let t = quadric_to_frame(&center, s);
+    let wv = t * v;
+    let wn = wv.norm();
+    let u = wv / wn;
+    let jn = (SMatrix::<f64, 10, 10>::identity() - u * u.transpose()) * t / wn;
+    let cov = jn * cov_v * jn.transpose();
+    Some(SurfaceFit {
+        model,
+        covariance: DMatrix::from_iterator(10, 10, cov.iter().copied()),
         rms_m: rms,
         expected_rms_m: exp,
         points: n_pts,
@@ -1299,5 +1618,234 @@ mod tests {
             twice.add_moments(&full);
             assert_eq!(twice.moments(), full.merged(&full), "{n} points, merged");
         }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod quadric_tests {
+    //! Laws of the general quadric: the model's distance, normal and projection against a
+    //! sphere written as a quadric, the frame coefficients against the normalised ones, exact
+    //! recovery from noise-free points, refusal of a plane pair, and an honest covariance.
+    use super::*;
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+    use rand_distr::{Distribution, Normal};
+
+    /// The sphere |x - c0| = r as a quadric in the coordinates u = (x - center) / s.
+    fn sphere_quadric(c0: Vector3<f64>, r: f64, center: Vector3<f64>, s: f64) -> SurfaceModel {
+        let dl = center - c0;
+        let k = SVector::<f64, 10>::from([
+            s * s,
+            s * s,
+            s * s,
+            0.0,
+            0.0,
+            0.0,
+            2.0 * s * dl.x,
+            2.0 * s * dl.y,
+            2.0 * s * dl.z,
+            dl.norm_squared() - r * r,
+        ])
+        .normalize();
+        SurfaceModel::Quadric {
+            coefficients: k.into(),
+            center,
+            scale_m: s,
+        }
+    }
+
+    /// The frame polynomial of `Surface.msg` coefficients at x.
+    fn frame_value(p: &[f64], x: &Vector3<f64>) -> f64 {
+        p[0] * x.x * x.x
+            + p[1] * x.y * x.y
+            + p[2] * x.z * x.z
+            + p[3] * x.x * x.y
+            + p[4] * x.y * x.z
+            + p[5] * x.x * x.z
+            + p[6] * x.x
+            + p[7] * x.y
+            + p[8] * x.z
+            + p[9]
+    }
+
+    #[test]
+    fn sphere_as_quadric_distance_normal_projection_and_frame_coefficients() {
+        let (c0, r) = (Vector3::new(0.3, -0.2, 5.0), 0.8);
+        let model = sphere_quadric(c0, r, c0 + Vector3::new(0.1, 0.05, -0.6), 0.4);
+        let p = model.parameters();
+        assert_eq!(p.len(), 10);
+        assert!((p.iter().map(|v| v * v).sum::<f64>() - 1.0).abs() < 1e-12);
+        let mut rng = StdRng::seed_from_u64(3);
+        for _ in 0..200 {
+            let dir = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            )
+            .normalize();
+            let d = rng.random_range(-0.005..0.005);
+            let x = c0 + dir * (r + d);
+            // First-order distance: exact up to d^2 / r (3e-5 m here).
+            assert!((model.distance(&x) - d).abs() < 2.0 * d * d / r + 1e-12);
+            assert!(model.normal_at(&x).dot(&dir) > 1.0 - 1e-12);
+            let q = model.project(&x);
+            assert!(((q - c0).norm() - r).abs() < 1e-12);
+            // The frame coefficients describe the same surface (their value on it vanishes to
+            // rounding; off it, it grows with the distance).
+            let on = c0 + dir * r;
+            assert!(frame_value(&p, &on).abs() < 1e-12);
+            assert!(frame_value(&p, &x).abs() > 1e-6 * d.abs());
+        }
+    }
+
+    /// Points of a surface patch seen from the origin, with their rays.
+    fn patch(
+        points: Vec<Vector3<f64>>,
+        sigma: f64,
+    ) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<f64>) {
+        let rays = points.iter().map(|x| x.normalize()).collect();
+        let n = points.len();
+        (points, rays, vec![sigma; n])
+    }
+
+    fn ellipsoid_points(
+        c: Vector3<f64>,
+        radii: Vector3<f64>,
+        noise: f64,
+        rng: &mut StdRng,
+    ) -> Vec<Vector3<f64>> {
+        let nrm = Normal::new(0.0, noise.max(1e-300)).unwrap();
+        let mut pts = Vec::new();
+        // Most of the half facing the origin (z below the centre): a patch that determines all
+        // nine shape parameters (a small cap leaves the ellipsoid's far side free, and the
+        // linearised covariance then means little).
+        for i in 0..20 {
+            for j in 0..20 {
+                let th = 1.9 + 1.2 * (i as f64 / 19.0);
+                let ph = -1.5 + 3.0 * (j as f64 / 19.0);
+                let dir = Vector3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
+                let x = c + dir.component_mul(&radii);
+                let e = if noise > 0.0 { nrm.sample(rng) } else { 0.0 };
+                pts.push(x + x.normalize() * e);
+            }
+        }
+        pts
+    }
+
+    #[test]
+    fn noise_free_ellipsoid_recovered_exactly() {
+        let (c, radii) = (Vector3::new(0.2, 0.1, 6.0), Vector3::new(0.9, 0.6, 0.4));
+        let mut rng = StdRng::seed_from_u64(1);
+        let (points, rays, sigmas) = patch(ellipsoid_points(c, radii, 0.0, &mut rng), 1e-3);
+        let data = FitData {
+            points: &points,
+            rays: &rays,
+            sigmas: &sigmas,
+            floor_m: 0.0,
+        };
+        let fit = fit_quadric(&data, 30, 4.0).unwrap();
+        assert!(fit.rms_m < 1e-9, "rms {}", fit.rms_m);
+        // The true frame coefficients, up to scale and sign.
+        let (ax, ay, az) = (
+            1.0 / radii.x.powi(2),
+            1.0 / radii.y.powi(2),
+            1.0 / radii.z.powi(2),
+        );
+        let truth = SVector::<f64, 10>::from([
+            ax,
+            ay,
+            az,
+            0.0,
+            0.0,
+            0.0,
+            -2.0 * ax * c.x,
+            -2.0 * ay * c.y,
+            -2.0 * az * c.z,
+            ax * c.x * c.x + ay * c.y * c.y + az * c.z * c.z - 1.0,
+        ])
+        .normalize();
+        let p = SVector::<f64, 10>::from_iterator(fit.model.parameters());
+        assert!(p.dot(&truth).abs() > 1.0 - 1e-12, "{p} vs {truth}");
+        // The normal side faces the sensor: the outside of the ellipsoid.
+        let x = points[200];
+        assert!(fit.model.normal_at(&x).dot(&(x - c)) > 0.0);
+    }
+
+    #[test]
+    fn plane_pair_refused_at_its_crease() {
+        // A roof: two planes meeting at 90 deg along a line across the view, 6 m away.
+        let mut pts = Vec::new();
+        for i in 0..30 {
+            for j in 0..30 {
+                let (u, v) = (-0.5 + i as f64 / 29.0, -0.5 + j as f64 / 29.0);
+                pts.push(Vector3::new(u, v, 6.0 + u.abs()));
+            }
+        }
+        let (points, rays, sigmas) = patch(pts, 1e-3);
+        let data = FitData {
+            points: &points,
+            rays: &rays,
+            sigmas: &sigmas,
+            floor_m: 0.0,
+        };
+        // The pair (z - 6 - u)(z - 6 + u) = 0 fits exactly, but its gradient vanishes on the
+        // crease.
+        assert!(fit_quadric(&data, 30, 1e9).is_none());
+    }
+
+    /// Over repeated noisy fits of one ellipsoid patch, the spread of the frame coefficients
+    /// matches the reported covariance: the mean NEES in the 9-dimensional tangent space (the
+    /// scale is fixed by the unit norm) is 9 within its sampling error.
+    #[test]
+    fn covariance_matches_the_spread_of_noisy_fits() {
+        let (c, radii) = (Vector3::new(0.2, 0.1, 6.0), Vector3::new(0.9, 0.6, 0.4));
+        let mut rng = StdRng::seed_from_u64(7);
+        let trials = 60;
+        let mut fits = Vec::new();
+        for _ in 0..trials {
+            let (points, rays, sigmas) = patch(ellipsoid_points(c, radii, 0.002, &mut rng), 0.002);
+            let data = FitData {
+                points: &points,
+                rays: &rays,
+                sigmas: &sigmas,
+                floor_m: 0.0,
+            };
+            let f = fit_quadric(&data, 30, 4.0).unwrap();
+            fits.push((
+                SVector::<f64, 10>::from_iterator(f.model.parameters()),
+                f.covariance.clone(),
+            ));
+        }
+        // Truth coefficients (as in the exact test), sign-aligned with each fit.
+        let (ax, ay, az) = (
+            1.0 / radii.x.powi(2),
+            1.0 / radii.y.powi(2),
+            1.0 / radii.z.powi(2),
+        );
+        let truth = SVector::<f64, 10>::from([
+            ax,
+            ay,
+            az,
+            0.0,
+            0.0,
+            0.0,
+            -2.0 * ax * c.x,
+            -2.0 * ay * c.y,
+            -2.0 * az * c.z,
+            ax * c.x * c.x + ay * c.y * c.y + az * c.z * c.z - 1.0,
+        ])
+        .normalize();
+        let mut nees = 0.0;
+        for (p, cov) in &fits {
+            let t = if p.dot(&truth) < 0.0 { -truth } else { truth };
+            let d = DMatrix::from_iterator(10, 1, (p - t).iter().copied());
+            let pinv = cov.clone().pseudo_inverse(1e-9 * cov.norm()).unwrap();
+            nees += (d.transpose() * pinv * d)[(0, 0)];
+        }
+        let mean = nees / trials as f64;
+        // chi^2(9) mean 9, sd of the mean of 60 sqrt(18 / 60) = 0.55: 4 sd.
+        println!("mean NEES {mean}");
+        assert!((mean - 9.0).abs() < 2.2, "mean NEES {mean}");
     }
 }

@@ -9,7 +9,7 @@ use crate::SegmentationParams;
 use crate::features::edge_contacts;
 use crate::fit::{
     FitData, MomentSum, Moments, SurfaceFit, SurfaceModel, fit_cylinder, fit_plane_pixels,
-    fit_sphere, refine_cylinder, refine_sphere,
+    fit_quadric, fit_sphere, refine_cylinder, refine_quadric, refine_sphere,
 };
 use crate::frame::{Cloud, RangeFrame};
 use crate::local::{LocalFits, STATE_FLAT, jump_threshold};
@@ -274,7 +274,7 @@ impl Ctx<'_> {
     /// points from the sample's solution, and once more without outliers.
     #[inline(never)]
     fn curved_fit(&self, pixels: &[u32]) -> Option<SurfaceFit> {
-        if !(self.params.fit_cylinders || self.params.fit_spheres) {
+        if !(self.params.fit_cylinders || self.params.fit_spheres || self.params.fit_quadrics) {
             return None;
         }
         let p = self.params;
@@ -320,6 +320,14 @@ impl Ctx<'_> {
             {
                 return Some(s);
             }
+            // The last order: a general quadric (estimates far from fitting are dropped before
+            // their refinement).
+            if p.fit_quadrics
+                && let Some(q) = fit_quadric(&data, iters, 2.0 * f)
+                && q.accepted(f)
+            {
+                return Some(q);
+            }
             None
         };
         let refine = |pix: &[u32], from: &SurfaceModel| -> Option<SurfaceFit> {
@@ -345,6 +353,7 @@ impl Ctx<'_> {
                     p.max_curved_radius_m,
                     p.max_fit_iterations,
                 ),
+                SurfaceModel::Quadric { .. } => refine_quadric(&data, from, p.max_fit_iterations),
                 SurfaceModel::Plane { .. } => None,
             }?;
             fit.accepted(f).then_some(fit)

@@ -238,6 +238,7 @@ impl Segmentation {
                     crate::SurfaceModel::Plane { .. } => Surface::TYPE_PLANE,
                     crate::SurfaceModel::Cylinder { .. } => Surface::TYPE_CYLINDER,
                     crate::SurfaceModel::Sphere { .. } => Surface::TYPE_SPHERE,
+                    crate::SurfaceModel::Quadric { .. } => Surface::TYPE_QUADRIC,
                 };
                 let cov = &s.fit.covariance;
                 let k = cov.nrows();

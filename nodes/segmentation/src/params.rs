@@ -58,6 +58,10 @@ pub struct SegmentationParams {
     pub fit_cylinders: bool,
     /// Try spheres when neither plane nor cylinder fits. Default true.
     pub fit_spheres: bool,
+    /// Try a general quadric (cone, paraboloid such as a dish antenna, ellipsoid, hyperboloid)
+    /// when no plane, cylinder or sphere fits; a quadric whose region meets one of its singular
+    /// points (a plane pair's crease, a cone's apex) is refused. Default true.
+    pub fit_quadrics: bool,
     /// Largest cylinder or sphere radius accepted [m]; beyond it a surface is treated as planar
     /// pieces. Default 50.0.
     pub max_curved_radius_m: f64,
@@ -123,6 +127,7 @@ impl Default for SegmentationParams {
             merge_normal_angle_rad: 0.35,
             fit_cylinders: true,
             fit_spheres: true,
+            fit_quadrics: true,
             max_curved_radius_m: 50.0,
             crease_spread_ratio: 0.2,
             min_surface_pixels: 30,

@@ -1,5 +1,6 @@
 //! Synthetic range frames with exactly known geometry, for tests and benchmarks: a small ray
-//! caster of parallelograms, boxes, finite cylinders and spheres, a raster-scan camera with the
+//! caster of parallelograms, boxes, finite cylinders, spheres, paraboloid dishes and cone
+//! frusta, a raster-scan camera with the
 //! angular model of ScanInfo, per-row platform rotation during the scan, and Gaussian range
 //! noise drawn from a caller-supplied RNG. The scanner_driver crate is the full simulator; this
 //! one exists so the segmentation can be tested against closed-form scenes on its own.
@@ -46,6 +47,57 @@ pub enum Primitive {
         /// Label.
         id: u16,
     },
+    /// Paraboloid dish (a reflector antenna): points `vertex + w` with
+    /// `w . axis = |w_perp|^2 / (4 focal_length_m)` and `|w_perp| <= rim_radius_m`; `axis` is
+    /// unit and points from the vertex into the dish (its concave side, towards the focus).
+    Paraboloid {
+        /// Vertex [m].
+        vertex: Vector3<f64>,
+        /// Unit axis, vertex towards focus.
+        axis: Vector3<f64>,
+        /// Focal length [m].
+        focal_length_m: f64,
+        /// Rim radius [m].
+        rim_radius_m: f64,
+        /// Label.
+        id: u16,
+    },
+    /// Cone frustum (a nozzle, a conical adapter): points `apex + w` with
+    /// `w . axis = |w| cos(half_angle_rad)` at axial distances `near_m..=far_m` from the apex.
+    Cone {
+        /// Apex [m].
+        apex: Vector3<f64>,
+        /// Unit axis, from the apex into the cone.
+        axis: Vector3<f64>,
+        /// Half opening angle [rad].
+        half_angle_rad: f64,
+        /// Nearest axial distance from the apex [m].
+        near_m: f64,
+        /// Farthest axial distance from the apex [m].
+        far_m: f64,
+        /// Label.
+        id: u16,
+    },
+}
+
+/// The real roots of a t^2 + b t + c = 0 in increasing order (a linear equation when `a`
+/// vanishes); NaN for a missing root.
+fn quadratic_roots(a: f64, b: f64, c: f64) -> [f64; 2] {
+    if a.abs() < 1e-12 {
+        return if b.abs() < 1e-15 {
+            [f64::NAN; 2]
+        } else {
+            [-c / b, f64::NAN]
+        };
+    }
+    let disc = b * b - 4.0 * a * c;
+    if disc < 0.0 {
+        return [f64::NAN; 2];
+    }
+    // The numerically stable pair.
+    let q = -0.5 * (b + b.signum() * disc.sqrt());
+    let (t1, t2) = (q / a, if q != 0.0 { c / q } else { -b / a });
+    [t1.min(t2), t1.max(t2)]
 }
 
 /// A scene in the reference (optical) frame at mid-scan.
@@ -161,6 +213,47 @@ fn hit(p: &Primitive, d: &Vector3<f64>) -> Option<f64> {
                 .into_iter()
                 .find(|&t| t > 0.0)
         }
+        Primitive::Paraboloid {
+            vertex,
+            axis,
+            focal_length_m: f,
+            rim_radius_m,
+            ..
+        } => {
+            // w = t d - vertex: |w|^2 - (w.a)^2 - 4 f (w.a) = 0, with 0 <= w.a <= rim^2 / 4f.
+            let (da, va, dv) = (d.dot(axis), vertex.dot(axis), d.dot(vertex));
+            let roots = quadratic_roots(
+                1.0 - da * da,
+                -2.0 * dv + 2.0 * da * va - 4.0 * f * da,
+                vertex.norm_squared() - va * va + 4.0 * f * va,
+            );
+            let h_max = rim_radius_m * rim_radius_m / (4.0 * f);
+            roots.into_iter().find(|&t| {
+                let h = t * da - va;
+                t > 0.0 && (0.0..=h_max).contains(&h)
+            })
+        }
+        Primitive::Cone {
+            apex,
+            axis,
+            half_angle_rad,
+            near_m,
+            far_m,
+            ..
+        } => {
+            // w = t d - apex: (w.a)^2 - cos^2 |w|^2 = 0 on the nappe w.a > 0.
+            let c2 = half_angle_rad.cos().powi(2);
+            let (da, va, dv) = (d.dot(axis), apex.dot(axis), d.dot(apex));
+            let roots = quadratic_roots(
+                da * da - c2,
+                -2.0 * da * va + 2.0 * c2 * dv,
+                va * va - c2 * apex.norm_squared(),
+            );
+            roots.into_iter().find(|&t| {
+                let h = t * da - va;
+                t > 0.0 && (*near_m..=*far_m).contains(&h)
+            })
+        }
     }
 }
 
@@ -168,7 +261,9 @@ fn id_of(p: &Primitive) -> u16 {
     match p {
         Primitive::Quad { id, .. }
         | Primitive::Cylinder { id, .. }
-        | Primitive::Sphere { id, .. } => *id,
+        | Primitive::Sphere { id, .. }
+        | Primitive::Paraboloid { id, .. }
+        | Primitive::Cone { id, .. } => *id,
     }
 }
 

@@ -233,7 +233,7 @@ fn a_small_cylinder_and_a_sphere_stay_curved() {
     for (k, prim) in cases.into_iter().enumerate() {
         let truth_r = match prim {
             Primitive::Cylinder { radius_m, .. } | Primitive::Sphere { radius_m, .. } => radius_m,
-            Primitive::Quad { .. } => unreachable!(),
+            _ => unreachable!("the cases are cylinders and spheres"),
         };
         let scene = Scene {
             primitives: vec![prim],
