@@ -1,0 +1,314 @@
+"""The segmentation node driven by an rclpy harness with its own frames (not the scanner's).
+
+A scene computed here -- a wall 8 m away with a cone frustum (a nozzle) in front of it -- is
+published as the four scanner topics; the node must answer with a feature map holding the wall as
+a plane and the cone as one general quadric, and with state and label images of the frame's
+stamp and size. Malformed frames (wrong encoding, wrong size, no valid pixel, a frame that never
+completes) are rejected and counted in /diagnostics, and the node goes on segmenting.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import struct
+
+W = H = 256
+FOV = math.radians(20.0)
+FRAME_ID = "scanner_optical_frame"
+# The cone of nodes/segmentation/tests/quadrics.rs: apex, unit axis, half angle, axial extent.
+APEX = (-0.8, 0.1, 6.0)
+HALF_ANGLE = math.radians(20.0)
+NEAR, FAR = 0.4, 1.6
+WALL_Z = 8.0
+
+
+def _best_effort(depth: int = 10):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def _reliable(depth: int = 10):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+
+
+# nalgebra's Rotation3::from_euler_angles(0.2, 0.0, 0.1) * x = Rz(0.1) Ry(0) Rx(0.2) x.
+AXIS = (math.cos(0.1), math.sin(0.1), 0.0)
+
+
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _angles():
+    az = [((j + 0.5) / W - 0.5) * FOV for j in range(W)]
+    # Row 0 is the top row: elevation positive up.
+    el = [(0.5 - (i + 0.5) / H) * FOV for i in range(H)]
+    return az, el
+
+
+def _cone_hit(d):
+    c2 = math.cos(HALF_ANGLE) ** 2
+    da, va, dv = _dot(d, AXIS), _dot(APEX, AXIS), _dot(d, APEX)
+    a = da * da - c2
+    b = -2.0 * da * va + 2.0 * c2 * dv
+    c = va * va - c2 * _dot(APEX, APEX)
+    disc = b * b - 4.0 * a * c
+    if abs(a) < 1e-12 or disc < 0.0:
+        return None
+    s = math.sqrt(disc)
+    for t in sorted(((-b - s) / (2.0 * a), (-b + s) / (2.0 * a))):
+        h = t * da - va
+        if t > 0.0 and NEAR <= h <= FAR:
+            return t
+    return None
+
+
+def _scene(seed: int):
+    """Range, sigma, reflectance (row-major lists) and the cone's true pixels."""
+    rng = random.Random(seed)
+    az, el = _angles()
+    rng_m, sig, refl, cone = [], [], [], []
+    for i in range(H):
+        for j in range(W):
+            d = (math.cos(el[i]) * math.sin(az[j]), -math.sin(el[i]), math.cos(el[i]) * math.cos(az[j]))
+            t_wall = WALL_Z / d[2]
+            t_cone = _cone_hit(d)
+            t = t_cone if t_cone is not None and t_cone < t_wall else t_wall
+            sigma = 0.002 + 1e-4 * t * t
+            rng_m.append(t + rng.gauss(0.0, sigma))
+            sig.append(sigma)
+            refl.append(0.6 if t is t_cone else 0.4)
+            cone.append(t is t_cone)
+    return rng_m, sig, refl, cone
+
+
+def _image(stamp, values, encoding="32FC1", width=W, height=H):
+    from sensor_msgs.msg import Image
+
+    m = Image()
+    m.header.stamp = stamp
+    m.header.frame_id = FRAME_ID
+    m.width, m.height = width, height
+    m.encoding = encoding
+    m.is_bigendian = 0
+    m.step = width * 4
+    m.data = struct.pack(f"<{len(values)}f", *values)
+    return m
+
+
+def _scan_info(stamp, width=W, height=H):
+    from geometry_msgs.msg import Quaternion
+    from fts_msgs.msg import ScanInfo
+
+    az, el = _angles()
+    m = ScanInfo()
+    m.header.stamp = stamp
+    m.header.frame_id = FRAME_ID
+    m.width, m.height = width, height
+    m.column_azimuth_rad = az[:width] if width == W else [((j + 0.5) / width - 0.5) * FOV for j in range(width)]
+    m.row_elevation_rad = el[:height] if height == H else [(0.5 - (i + 0.5) / height) * FOV for i in range(height)]
+    m.row_time_offset_s = [((i + 0.5) / height - 0.5) * 0.1 for i in range(height)]
+    m.column_time_offset_s = [0.0] * width
+    m.row_reference_from_scanner = [Quaternion(x=0.0, y=0.0, z=0.0, w=1.0) for _ in range(height)]
+    m.scan_duration_s = 0.1
+    m.frame_period_s = 1.0
+    m.modulation_mode = "dual"
+    m.modulation_frequencies_hz = [10e6, 9e6]
+    m.ambiguity_intervals_m = [299792458.0 / 2e7, 299792458.0 / 1.8e7]
+    m.unambiguous_interval_m = 150.0
+    m.min_range_m, m.max_range_m = 0.5, 100.0
+    return m
+
+
+class _Driver:
+    """Publishers of the four scanner topics and subscribers of the node's outputs."""
+
+    def __init__(self, probe):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from fts_msgs.msg import FeatureMap, ScanInfo
+        from sensor_msgs.msg import Image
+
+        self.probe = probe
+        n = probe.node
+        self.pubs = {k: n.create_publisher(Image, f"/fts/scanner/{k}", _reliable())
+                     for k in ("range", "range_sigma", "reflectance")}
+        self.pubs["scan_info"] = n.create_publisher(ScanInfo, "/fts/scanner/scan_info", _reliable())
+        self.features, self.states, self.labels, self.diagnostics = [], [], [], []
+        n.create_subscription(FeatureMap, "/fts/segmentation/features", self.features.append, _reliable())
+        n.create_subscription(Image, "/fts/segmentation/states", self.states.append, _best_effort())
+        n.create_subscription(Image, "/fts/segmentation/labels", self.labels.append, _best_effort())
+        n.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, _reliable())
+        self.sec = 100
+
+    def stamp(self):
+        from builtin_interfaces.msg import Time
+
+        self.sec += 1
+        return Time(sec=self.sec, nanosec=0)
+
+    def wait_for_node(self):
+        # Until the node's subscriptions have matched ours (a message sent before is lost).
+        self.probe.spin_until(lambda: all(p.get_subscription_count() > 0 for p in self.pubs.values()),
+                              30, "the segmentation node's subscriptions")
+
+    def publish(self, stamp, rng_m, sig, refl, info=None, range_encoding="32FC1", range_size=(W, H)):
+        self.pubs["scan_info"].publish(info if info is not None else _scan_info(stamp))
+        self.pubs["range_sigma"].publish(_image(stamp, sig))
+        self.pubs["reflectance"].publish(_image(stamp, refl))
+        rw, rh = range_size
+        self.pubs["range"].publish(_image(stamp, rng_m[: rw * rh], encoding=range_encoding, width=rw, height=rh))
+
+    def feature_map_of(self, stamp, timeout=60.0):
+        def found():
+            return next((f for f in self.features if f.header.stamp == stamp), None)
+
+        self.probe.spin_until(lambda: found() is not None, timeout, f"a feature map of stamp {stamp.sec}")
+        return found()
+
+    def counter(self, key):
+        for arr in reversed(self.diagnostics):
+            for s in arr.status:
+                if "segmentation" not in s.name:
+                    continue
+                for kv in s.values:
+                    if kv.key == key:
+                        return int(kv.value)
+        return 0
+
+    def wait_counter(self, key, at_least=1, timeout=30.0):
+        self.probe.spin_until(lambda: self.counter(key) >= at_least, timeout,
+                              f"/diagnostics counter {key} >= {at_least}")
+
+
+def _quadric_value(p, x):
+    return (p[0] * x[0] ** 2 + p[1] * x[1] ** 2 + p[2] * x[2] ** 2 + p[3] * x[0] * x[1] + p[4] * x[1] * x[2]
+            + p[5] * x[0] * x[2] + p[6] * x[0] + p[7] * x[1] + p[8] * x[2] + p[9])
+
+
+def _quadric_gradient_norm(p, x):
+    g = (2 * p[0] * x[0] + p[3] * x[1] + p[5] * x[2] + p[6],
+         2 * p[1] * x[1] + p[3] * x[0] + p[4] * x[2] + p[7],
+         2 * p[2] * x[2] + p[4] * x[1] + p[5] * x[0] + p[8])
+    return math.sqrt(_dot(g, g))
+
+
+def test_rclpy_frame_gives_a_plane_and_a_quadric_with_images(ros_node, probe):
+    from fts_msgs.msg import Surface
+
+    ros_node("segmentation", wait_for=("segmentation", "/fts"), probe=probe, timeout=60)
+    drv = _Driver(probe)
+    drv.wait_for_node()
+    rng_m, sig, refl, cone = _scene(seed=1)
+    # Best-effort image subscriptions may lose a frame: publish until one is answered.
+    answered = None
+    for _ in range(5):
+        stamp = drv.stamp()
+        drv.publish(stamp, rng_m, sig, refl)
+        try:
+            answered = drv.feature_map_of(stamp, timeout=20)
+            break
+        except AssertionError:
+            continue
+    assert answered is not None, "no feature map for any of 5 frames"
+    fm = answered
+    assert fm.header.frame_id == FRAME_ID
+    assert (fm.image_width, fm.image_height) == (W, H)
+    assert fm.valid_pixels == W * H
+    kinds = [s.type for s in fm.surfaces]
+    assert Surface.TYPE_QUADRIC in kinds and Surface.TYPE_PLANE in kinds, kinds
+    wall = max((s for s in fm.surfaces if s.type == Surface.TYPE_PLANE), key=lambda s: s.pixel_count)
+    n = wall.parameters[:3]
+    # The wall z = 8 m: normal towards the sensor (0, 0, -1), offset -8 m (n . p = d).
+    assert n[2] < -0.999, n
+    assert abs(wall.parameters[3] + WALL_Z) < 0.01, wall.parameters
+    cone_s = max((s for s in fm.surfaces if s.type == Surface.TYPE_QUADRIC), key=lambda s: s.pixel_count)
+    assert len(cone_s.parameters) == 10 and len(cone_s.parameter_covariance) == 100
+    truth = sum(cone)
+    assert cone_s.pixel_count >= 0.95 * truth, (cone_s.pixel_count, truth)
+    # Its boundary lies on its quadric (within 1 um in first-order distance) ...
+    for b in cone_s.boundary:
+        x = (b.x, b.y, b.z)
+        assert abs(_quadric_value(cone_s.parameters, x)) / _quadric_gradient_norm(cone_s.parameters, x) < 1e-6
+    # ... and the true cone's points lie on it within the noise: the axis points at the near
+    # and far rims, 3 sigma of a 6 m point (6 mm) after the fit's averaging, use 5 mm.
+    for h in (0.6, 1.0, 1.4):
+        rho = h * math.tan(HALF_ANGLE)
+        # A point on the rim towards the sensor: apex + h axis + rho (unit vector perpendicular
+        # to the axis in the plane of axis and -apex).
+        to_sensor = tuple(-c for c in APEX)
+        k = _dot(to_sensor, AXIS)
+        perp = tuple(to_sensor[i] - k * AXIS[i] for i in range(3))
+        pn = math.sqrt(_dot(perp, perp))
+        x = tuple(APEX[i] + h * AXIS[i] + rho * perp[i] / pn for i in range(3))
+        d = _quadric_value(cone_s.parameters, x) / _quadric_gradient_norm(cone_s.parameters, x)
+        assert abs(d) < 0.005, (h, d)
+    # The images of the same frame: states mono8 and labels 16UC1, stamp and size of the frame.
+    probe.spin_until(lambda: any(m.header.stamp == fm.header.stamp for m in drv.states)
+                     and any(m.header.stamp == fm.header.stamp for m in drv.labels), 20,
+                     "the states and labels images of the frame")
+    st = next(m for m in drv.states if m.header.stamp == fm.header.stamp)
+    lb = next(m for m in drv.labels if m.header.stamp == fm.header.stamp)
+    assert (st.encoding, st.width, st.height, len(st.data)) == ("mono8", W, H, W * H)
+    assert (lb.encoding, lb.width, lb.height, len(lb.data)) == ("16UC1", W, H, 2 * W * H)
+    labels = struct.unpack(f"<{W * H}H", bytes(lb.data)) if lb.is_bigendian == 0 else struct.unpack(f">{W * H}H", bytes(lb.data))
+    on_cone = sum(1 for l, c in zip(labels, cone) if c and l == cone_s.id)
+    assert on_cone >= 0.95 * truth, (on_cone, truth)
+
+
+def test_malformed_frames_are_rejected_counted_and_survived(ros_node, probe):
+    ros_node("segmentation", "--ros-args", "-p", "max_pending_frames:=2",
+             wait_for=("segmentation", "/fts"), probe=probe, timeout=60)
+    drv = _Driver(probe)
+    drv.wait_for_node()
+    rng_m, sig, refl, _ = _scene(seed=2)
+
+    def until_counted(key, send):
+        # Best effort may lose one of the images: resend (new stamps) until the node counts it.
+        for _ in range(5):
+            send()
+            try:
+                drv.wait_counter(key, timeout=8)
+                return
+            except AssertionError:
+                continue
+        raise AssertionError(f"{key} never counted; last diagnostics: {drv.diagnostics[-1:] }")
+
+    # A range image of the wrong encoding.
+    until_counted("rejected.encoding", lambda: drv.publish(drv.stamp(), rng_m, sig, refl, range_encoding="16UC1"))
+    # A range image of another size than its scan info.
+    until_counted("rejected.size", lambda: drv.publish(drv.stamp(), rng_m, sig, refl, range_size=(128, 128)))
+    # No valid pixel: an empty feature map of that frame and a counted rejection.
+    stamp_holder = {}
+
+    def all_invalid():
+        stamp_holder["s"] = drv.stamp()
+        drv.publish(stamp_holder["s"], [float("nan")] * (W * H), sig, refl)
+
+    until_counted("rejected.all_invalid", all_invalid)
+    empty = drv.feature_map_of(stamp_holder["s"], timeout=10)
+    assert (len(empty.surfaces), empty.valid_pixels) == (0, 0)
+    # Frames that never complete (their range image never comes): beyond max_pending_frames
+    # the oldest is dropped and counted.
+    def incomplete():
+        for _ in range(3):
+            s = drv.stamp()
+            drv.pubs["scan_info"].publish(_scan_info(s))
+            drv.pubs["range_sigma"].publish(_image(s, sig))
+
+    until_counted("dropped.incomplete_frames", incomplete)
+    # The node still segments a good frame.
+    for _ in range(5):
+        stamp = drv.stamp()
+        drv.publish(stamp, rng_m, sig, refl)
+        try:
+            fm = drv.feature_map_of(stamp, timeout=20)
+            break
+        except AssertionError:
+            continue
+    else:
+        raise AssertionError("no feature map for a good frame after the malformed ones")
+    assert len(fm.surfaces) >= 2
