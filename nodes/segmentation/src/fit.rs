@@ -779,13 +779,41 @@ pub fn refine_sphere(
 /// 1.0 m from its apex: 0.46 of the median at its narrow end).
 pub const QUADRIC_MIN_GRADIENT_RATIO: f64 = 0.2;
 
+/// A quadric is refused when the third largest |eigenvalue| of its homogeneous 4 x 4 matrix (in
+/// the normalised coordinates of the fit) is below this fraction of the largest: the matrix has
+/// rank 2, and the quadric is a pair of planes (two faces, parallel or meeting at an edge the
+/// flat region does not reach, as the crease's roof pixels are not in it). Measured: such pairs
+/// 3e-4-9e-4; a cone (rank 3) 0.62, a dish antenna 0.51.
+pub const QUADRIC_MIN_RANK3_RATIO: f64 = 0.01;
+
+/// The third largest over the largest |eigenvalue| of the homogeneous matrix of quadric
+/// coefficients `k` ([`SurfaceModel::Quadric`] layout): near 0 for a plane pair (rank 2).
+pub fn quadric_rank3_ratio(k: &[f64; 10]) -> f64 {
+    #[rustfmt::skip]
+    let q = Matrix4::new(
+        k[0], k[3] / 2.0, k[5] / 2.0, k[6] / 2.0,
+        k[3] / 2.0, k[1], k[4] / 2.0, k[7] / 2.0,
+        k[5] / 2.0, k[4] / 2.0, k[2], k[8] / 2.0,
+        k[6] / 2.0, k[7] / 2.0, k[8] / 2.0, k[9],
+    );
+    let mut ev: Vec<f64> = q
+        .symmetric_eigen()
+        .eigenvalues
+        .iter()
+        .map(|v| v.abs())
+        .collect();
+    ev.sort_by(|a, b| b.total_cmp(a));
+    if ev[0] > 0.0 { ev[2] / ev[0] } else { 0.0 }
+}
+
 /// General quadric fit (the last order of the variable-order fits): Taubin's generalised
 /// eigenvector estimate in normalised coordinates (it minimises the algebraic residual over the
 /// gradient, a first-order geometric distance, and is free of the bias of the plain algebraic
 /// fit), then weighted Levenberg-Marquardt on the first-order geometric distance. Estimates
 /// whose RMS residual exceeds `max_rms_ratio` times the predicted are dropped without the
-/// refinement (no model of this order fits). `None` when ill-posed, or when the region meets a
-/// singular point of the quadric ([`QUADRIC_MIN_GRADIENT_RATIO`]).
+/// refinement (no model of this order fits). `None` when ill-posed, when the region meets a
+/// singular point of the quadric ([`QUADRIC_MIN_GRADIENT_RATIO`]) or when the quadric is a plane
+/// pair ([`QUADRIC_MIN_RANK3_RATIO`]).
 pub fn fit_quadric(data: &FitData, iterations: u32, max_rms_ratio: f64) -> Option<SurfaceFit> {
     let n_pts = data.points.len();
     if n_pts < 20 {
@@ -852,8 +880,8 @@ pub fn fit_quadric(data: &FitData, iterations: u32, max_rms_ratio: f64) -> Optio
 /// subsample), in that quadric's normalised coordinates: weighted Levenberg-Marquardt on the
 /// first-order geometric distance `s q(u) / |grad q(u)|`, over the ten coefficients (the step is
 /// renormalised; the damping takes care of the scale, which the distance does not see). The
-/// covariance is that of [`SurfaceModel::parameters`]. `None` when ill-posed or when the region
-/// meets a singular point of the quadric.
+/// covariance is that of [`SurfaceModel::parameters`]. `None` when ill-posed, when the region
+/// meets a singular point of the quadric or when the quadric is a plane pair.
 pub fn refine_quadric(data: &FitData, from: &SurfaceModel, iterations: u32) -> Option<SurfaceFit> {
     let SurfaceModel::Quadric {
         coefficients,
@@ -901,7 +929,9 @@ pub fn refine_quadric(data: &FitData, from: &SurfaceModel, iterations: u32) -> O
     let mid = norms.len() / 2;
     let median = *norms.select_nth_unstable_by(mid, f64::total_cmp).1;
     let least = norms.iter().copied().fold(f64::INFINITY, f64::min);
-    if !(median > 0.0 && least >= QUADRIC_MIN_GRADIENT_RATIO * median) {
+    if !(median > 0.0 && least >= QUADRIC_MIN_GRADIENT_RATIO * median)
+        || quadric_rank3_ratio(&v.into()) < QUADRIC_MIN_RANK3_RATIO
+    {
         return None;
     }
     // The gradient towards the sensor (against the rays).
@@ -1792,6 +1822,32 @@ mod quadric_tests {
         // The pair (z - 6 - u)(z - 6 + u) = 0 fits exactly, but its gradient vanishes on the
         // crease.
         assert!(fit_quadric(&data, 30, 1e9).is_none());
+    }
+
+    #[test]
+    fn parallel_plane_pair_refused_by_its_rank() {
+        // Two parallel faces 0.3 m apart (no crease, no singular point on either): the pair
+        // (z - 6)(z - 6.3) = 0 fits exactly, and its homogeneous matrix has rank 2.
+        let mut pts = Vec::new();
+        for i in 0..30 {
+            for j in 0..30 {
+                let (u, v) = (-0.5 + i as f64 / 29.0, -0.5 + j as f64 / 29.0);
+                pts.push(Vector3::new(u, v, if u < 0.0 { 6.0 } else { 6.3 }));
+            }
+        }
+        let (points, rays, sigmas) = patch(pts, 1e-3);
+        let data = FitData {
+            points: &points,
+            rays: &rays,
+            sigmas: &sigmas,
+            floor_m: 0.0,
+        };
+        assert!(fit_quadric(&data, 30, 1e9).is_none());
+        // The law: rank 2 for a product of two linear forms, not for a cone or sphere.
+        let pair = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.3, 0.0];
+        assert!(quadric_rank3_ratio(&pair) < 1e-12);
+        let cone = [1.0, 1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        assert!(quadric_rank3_ratio(&cone) > 0.99);
     }
 
     /// Over repeated noisy fits of one ellipsoid patch, the spread of the frame coefficients

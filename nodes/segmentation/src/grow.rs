@@ -156,6 +156,16 @@ pub(crate) struct Ctx<'a> {
     pub params: &'a SegmentationParams,
 }
 
+/// A general quadric is taken only when its RMS residual (relative to the predicted) is at most
+/// 1 / `QUADRIC_MIN_GAIN` of the best refused cylinder's or sphere's. A lower order that misses
+/// the acceptance narrowly (a tube triangulated into facets, mixed pixels at its rims: 2.2-2.4
+/// times the predicted against 2.0 accepted, measured on the truss strut at 10 m) is a shape
+/// the lower order describes, and the region is split and merged into one; a quadric's nine
+/// parameters would absorb its small misfit (1.8 times the predicted), and no model face
+/// matches a quadric. A shape no lower order describes gains far more: a cone frustum 4.7x,
+/// a dish antenna 6.3x (`tests/quadrics.rs`).
+const QUADRIC_MIN_GAIN: f64 = 2.0;
+
 /// Most points handed to a curved-surface fit while deciding the model; the accepted model is
 /// then refitted on all points.
 const CURVED_SAMPLE: usize = 600;
@@ -308,23 +318,31 @@ impl Ctx<'_> {
                 .map(|&q| self.local.normals[q as usize])
                 .collect();
             let iters = p.max_fit_iterations.min(DECISION_ITERATIONS);
+            // The best RMS / predicted ratio of the lower curved orders that were refused.
+            let mut lower = f64::INFINITY;
             if p.fit_cylinders
                 && let Some(c) = fit_cylinder(&data, &normals, p.max_curved_radius_m, iters)
-                && c.accepted(f)
             {
-                return Some(c);
+                if c.accepted(f) {
+                    return Some(c);
+                }
+                lower = lower.min(c.rms_m / c.expected_rms_m);
             }
             if p.fit_spheres
                 && let Some(s) = fit_sphere(&data, p.max_curved_radius_m, iters)
-                && s.accepted(f)
             {
-                return Some(s);
+                if s.accepted(f) {
+                    return Some(s);
+                }
+                lower = lower.min(s.rms_m / s.expected_rms_m);
             }
             // The last order: a general quadric (estimates far from fitting are dropped before
-            // their refinement).
+            // their refinement), only where it explains the region clearly better than the
+            // lower orders (see `QUADRIC_MIN_GAIN`).
             if p.fit_quadrics
                 && let Some(q) = fit_quadric(&data, iters, 2.0 * f)
                 && q.accepted(f)
+                && lower >= QUADRIC_MIN_GAIN * q.rms_m / q.expected_rms_m
             {
                 return Some(q);
             }
