@@ -169,6 +169,18 @@ class _Driver:
         self.probe.spin_until(lambda: found() is not None, timeout, f"a feature map of stamp {stamp.sec}")
         return found()
 
+    def segment(self, rng_m, sig, refl, attempts=5):
+        """Publishes a frame until the node answers it (best-effort image subscriptions may
+        lose one); its feature map."""
+        for _ in range(attempts):
+            stamp = self.stamp()
+            self.publish(stamp, rng_m, sig, refl)
+            try:
+                return self.feature_map_of(stamp, timeout=20)
+            except AssertionError:
+                continue
+        raise AssertionError(f"no feature map for any of {attempts} frames")
+
     def counter(self, key):
         for arr in reversed(self.diagnostics):
             for s in arr.status:
@@ -203,18 +215,7 @@ def test_rclpy_frame_gives_a_plane_and_a_quadric_with_images(ros_node, probe):
     drv = _Driver(probe)
     drv.wait_for_node()
     rng_m, sig, refl, cone = _scene(seed=1)
-    # Best-effort image subscriptions may lose a frame: publish until one is answered.
-    answered = None
-    for _ in range(5):
-        stamp = drv.stamp()
-        drv.publish(stamp, rng_m, sig, refl)
-        try:
-            answered = drv.feature_map_of(stamp, timeout=20)
-            break
-        except AssertionError:
-            continue
-    assert answered is not None, "no feature map for any of 5 frames"
-    fm = answered
+    fm = drv.segment(rng_m, sig, refl)
     assert fm.header.frame_id == FRAME_ID
     assert (fm.image_width, fm.image_height) == (W, H)
     assert fm.valid_pixels == W * H
@@ -301,14 +302,5 @@ def test_malformed_frames_are_rejected_counted_and_survived(ros_node, probe):
 
     until_counted("dropped.incomplete_frames", incomplete)
     # The node still segments a good frame.
-    for _ in range(5):
-        stamp = drv.stamp()
-        drv.publish(stamp, rng_m, sig, refl)
-        try:
-            fm = drv.feature_map_of(stamp, timeout=20)
-            break
-        except AssertionError:
-            continue
-    else:
-        raise AssertionError("no feature map for a good frame after the malformed ones")
+    fm = drv.segment(rng_m, sig, refl)
     assert len(fm.surfaces) >= 2

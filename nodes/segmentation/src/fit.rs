@@ -1739,6 +1739,24 @@ mod quadric_tests {
         (points, rays, vec![sigma; n])
     }
 
+    /// The frame coefficients (unit norm) of the axis-aligned ellipsoid with centre `c`.
+    fn ellipsoid_coefficients(c: &Vector3<f64>, radii: &Vector3<f64>) -> SVector<f64, 10> {
+        let a = radii.map(|r| 1.0 / (r * r));
+        SVector::<f64, 10>::from([
+            a.x,
+            a.y,
+            a.z,
+            0.0,
+            0.0,
+            0.0,
+            -2.0 * a.x * c.x,
+            -2.0 * a.y * c.y,
+            -2.0 * a.z * c.z,
+            a.x * c.x * c.x + a.y * c.y * c.y + a.z * c.z * c.z - 1.0,
+        ])
+        .normalize()
+    }
+
     fn ellipsoid_points(
         c: Vector3<f64>,
         radii: Vector3<f64>,
@@ -1777,24 +1795,7 @@ mod quadric_tests {
         let fit = fit_quadric(&data, 30, 4.0).unwrap();
         assert!(fit.rms_m < 1e-9, "rms {}", fit.rms_m);
         // The true frame coefficients, up to scale and sign.
-        let (ax, ay, az) = (
-            1.0 / radii.x.powi(2),
-            1.0 / radii.y.powi(2),
-            1.0 / radii.z.powi(2),
-        );
-        let truth = SVector::<f64, 10>::from([
-            ax,
-            ay,
-            az,
-            0.0,
-            0.0,
-            0.0,
-            -2.0 * ax * c.x,
-            -2.0 * ay * c.y,
-            -2.0 * az * c.z,
-            ax * c.x * c.x + ay * c.y * c.y + az * c.z * c.z - 1.0,
-        ])
-        .normalize();
+        let truth = ellipsoid_coefficients(&c, &radii);
         let p = SVector::<f64, 10>::from_iterator(fit.model.parameters());
         assert!(p.dot(&truth).abs() > 1.0 - 1e-12, "{p} vs {truth}");
         // The normal side faces the sensor: the outside of the ellipsoid.
@@ -1874,24 +1875,7 @@ mod quadric_tests {
             ));
         }
         // Truth coefficients (as in the exact test), sign-aligned with each fit.
-        let (ax, ay, az) = (
-            1.0 / radii.x.powi(2),
-            1.0 / radii.y.powi(2),
-            1.0 / radii.z.powi(2),
-        );
-        let truth = SVector::<f64, 10>::from([
-            ax,
-            ay,
-            az,
-            0.0,
-            0.0,
-            0.0,
-            -2.0 * ax * c.x,
-            -2.0 * ay * c.y,
-            -2.0 * az * c.z,
-            ax * c.x * c.x + ay * c.y * c.y + az * c.z * c.z - 1.0,
-        ])
-        .normalize();
+        let truth = ellipsoid_coefficients(&c, &radii);
         let mut nees = 0.0;
         for (p, cov) in &fits {
             let t = if p.dot(&truth) < 0.0 { -truth } else { truth };
