@@ -786,6 +786,10 @@ pub const QUADRIC_MIN_GRADIENT_RATIO: f64 = 0.2;
 /// 3e-4-9e-4; a cone (rank 3) 0.62, a dish antenna 0.51.
 pub const QUADRIC_MIN_RANK3_RATIO: f64 = 0.01;
 
+/// Iteration bound of the quadric fit's eigen decompositions (a 9 x 9 or 4 x 4 converges in a
+/// few dozen).
+const EIGEN_MAX_ITERATIONS: usize = 10_000;
+
 /// The third largest over the largest |eigenvalue| of the homogeneous matrix of quadric
 /// coefficients `k` ([`SurfaceModel::Quadric`] layout): near 0 for a plane pair (rank 2).
 pub fn quadric_rank3_ratio(k: &[f64; 10]) -> f64 {
@@ -796,12 +800,10 @@ pub fn quadric_rank3_ratio(k: &[f64; 10]) -> f64 {
         k[5] / 2.0, k[4] / 2.0, k[2], k[8] / 2.0,
         k[6] / 2.0, k[7] / 2.0, k[8] / 2.0, k[9],
     );
-    let mut ev: Vec<f64> = q
-        .symmetric_eigen()
-        .eigenvalues
-        .iter()
-        .map(|v| v.abs())
-        .collect();
+    let Some(eig) = q.try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS) else {
+        return 0.0;
+    };
+    let mut ev: Vec<f64> = eig.eigenvalues.iter().map(|v| v.abs()).collect();
     ev.sort_by(|a, b| b.total_cmp(a));
     if ev[0] > 0.0 { ev[2] / ev[0] } else { 0.0 }
 }
@@ -856,7 +858,9 @@ pub fn fit_quadric(data: &FitData, iterations: u32, max_rms_ratio: f64) -> Optio
     let linv = l.try_inverse()?;
     let cm = linv * mc * linv.transpose();
     let cm = (cm + cm.transpose()) * 0.5;
-    let eig = cm.symmetric_eigen();
+    // Bounded iterations: nalgebra's unbounded Jacobi-QR loop is known to hang on rare
+    // matrices (dimforge/nalgebra#1025); no convergence is then no quadric.
+    let eig = cm.try_symmetric_eigen(f64::EPSILON, EIGEN_MAX_ITERATIONS)?;
     let y = eig.eigenvectors.column(eig.eigenvalues.imin()).into_owned();
     let w9 = linv.transpose() * y;
     let j = -zs.dot(&w9) / ws;
