@@ -50,7 +50,8 @@ segmentation:
     # Try a general quadric (cone, paraboloid dish, ellipsoid) when no plane, cylinder or
     # sphere fits; refused where the region meets a singular point (crease, apex). Default true.
     fit_quadrics: true
-    # Largest cylinder/sphere radius accepted [m]. > 0. Default 50.0.
+    # Largest cylinder/sphere radius, and smallest curvature radius of a quadric at its
+    # centroid, accepted [m]; flatter surfaces are planar pieces. > 0. Default 50.0.
     max_curved_radius_m: 50.0
     # A cylinder/sphere is refused for a region whose local normals form two tight groups [-]:
     # when, for the best split of the normals in two, the larger robust spread of a group is below

@@ -808,15 +808,66 @@ pub fn quadric_rank3_ratio(k: &[f64; 10]) -> f64 {
     if ev[0] > 0.0 { ev[2] / ev[0] } else { 0.0 }
 }
 
+/// The smallest radius of curvature [m] of a quadric at the surface point nearest `x`: the
+/// inverse of the largest |principal curvature|, the eigenvalues of the Hessian projected on the
+/// tangent plane over the gradient norm. Infinite for a flat point (or a non-quadric model).
+pub fn quadric_curvature_radius_m(model: &SurfaceModel, x: &Vector3<f64>) -> f64 {
+    let SurfaceModel::Quadric {
+        coefficients: k,
+        center,
+        scale_m: s,
+    } = *model
+    else {
+        return f64::INFINITY;
+    };
+    let p = model.project(x);
+    let (_, g) = quadric_value_gradient(&k, &((p - center) / s));
+    let gn = g.norm();
+    if !(gn > 0.0 && gn.is_finite()) {
+        return f64::INFINITY;
+    }
+    let n = g / gn;
+    // Hessian of q in u; in x it is H / s^2 and the gradient g / s: curvature (t^T H t) / (s |g|).
+    let h = Matrix3::new(
+        2.0 * k[0],
+        k[3],
+        k[5],
+        k[3],
+        2.0 * k[1],
+        k[4],
+        k[5],
+        k[4],
+        2.0 * k[2],
+    );
+    let (t1, t2) = basis(&n);
+    let (a, b, c) = (t1.dot(&(h * t1)), t1.dot(&(h * t2)), t2.dot(&(h * t2)));
+    // Largest |eigenvalue| of [[a, b], [b, c]].
+    let mean = 0.5 * (a + c);
+    let half = (0.25 * (a - c) * (a - c) + b * b).sqrt();
+    let kmax = (mean.abs() + half) / (s * gn);
+    if kmax > 0.0 {
+        1.0 / kmax
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// General quadric fit (the last order of the variable-order fits): Taubin's generalised
 /// eigenvector estimate in normalised coordinates (it minimises the algebraic residual over the
 /// gradient, a first-order geometric distance, and is free of the bias of the plain algebraic
 /// fit), then weighted Levenberg-Marquardt on the first-order geometric distance. Estimates
 /// whose RMS residual exceeds `max_rms_ratio` times the predicted are dropped without the
 /// refinement (no model of this order fits). `None` when ill-posed, when the region meets a
-/// singular point of the quadric ([`QUADRIC_MIN_GRADIENT_RATIO`]) or when the quadric is a plane
-/// pair ([`QUADRIC_MIN_RANK3_RATIO`]).
-pub fn fit_quadric(data: &FitData, iterations: u32, max_rms_ratio: f64) -> Option<SurfaceFit> {
+/// singular point of the quadric ([`QUADRIC_MIN_GRADIENT_RATIO`]), when the quadric is a plane
+/// pair ([`QUADRIC_MIN_RANK3_RATIO`]) or when it is flatter at the points' centroid than
+/// `max_radius_m` in every direction ([`quadric_curvature_radius_m`]; as for cylinders and
+/// spheres, such a surface is treated as planar pieces).
+pub fn fit_quadric(
+    data: &FitData,
+    max_radius_m: f64,
+    iterations: u32,
+    max_rms_ratio: f64,
+) -> Option<SurfaceFit> {
     let n_pts = data.points.len();
     if n_pts < 20 {
         return None;
@@ -877,7 +928,7 @@ pub fn fit_quadric(data: &FitData, iterations: u32, max_rms_ratio: f64) -> Optio
     if !(rms.is_finite() && rms <= max_rms_ratio * exp) {
         return None;
     }
-    refine_quadric(data, &model, iterations)
+    refine_quadric(data, &model, max_radius_m, iterations)
 }
 
 /// [`fit_quadric`]'s refinement started from a given quadric (for instance the fit of a
@@ -885,8 +936,14 @@ pub fn fit_quadric(data: &FitData, iterations: u32, max_rms_ratio: f64) -> Optio
 /// first-order geometric distance `s q(u) / |grad q(u)|`, over the ten coefficients (the step is
 /// renormalised; the damping takes care of the scale, which the distance does not see). The
 /// covariance is that of [`SurfaceModel::parameters`]. `None` when ill-posed, when the region
-/// meets a singular point of the quadric or when the quadric is a plane pair.
-pub fn refine_quadric(data: &FitData, from: &SurfaceModel, iterations: u32) -> Option<SurfaceFit> {
+/// meets a singular point of the quadric, when the quadric is a plane pair or when its smallest
+/// curvature radius at the centroid exceeds `max_radius_m`.
+pub fn refine_quadric(
+    data: &FitData,
+    from: &SurfaceModel,
+    max_radius_m: f64,
+    iterations: u32,
+) -> Option<SurfaceFit> {
     let SurfaceModel::Quadric {
         coefficients,
         center,
@@ -945,6 +1002,9 @@ pub fn refine_quadric(data: &FitData, from: &SurfaceModel, iterations: u32) -> O
         center,
         scale_m: s,
     };
+    if !(quadric_curvature_radius_m(&model, &centroid(data.points)) <= max_radius_m) {
+        return None;
+    }
     let (rms, exp, chi2) = data.stats(&model);
     // The information does not see the scale (info v = 0): invert it on the unit sphere's
     // tangent space.
@@ -1796,7 +1856,7 @@ mod quadric_tests {
             sigmas: &sigmas,
             floor_m: 0.0,
         };
-        let fit = fit_quadric(&data, 30, 4.0).unwrap();
+        let fit = fit_quadric(&data, 50.0, 30, 4.0).unwrap();
         assert!(fit.rms_m < 1e-9, "rms {}", fit.rms_m);
         // The true frame coefficients, up to scale and sign.
         let truth = ellipsoid_coefficients(&c, &radii);
@@ -1826,7 +1886,41 @@ mod quadric_tests {
         };
         // The pair (z - 6 - u)(z - 6 + u) = 0 fits exactly, but its gradient vanishes on the
         // crease.
-        assert!(fit_quadric(&data, 30, 1e9).is_none());
+        assert!(fit_quadric(&data, 50.0, 30, 1e9).is_none());
+    }
+
+    /// The curvature radius of a sphere written as a quadric is its radius; a patch of a 15 m
+    /// sphere is refused as a quadric under a 10 m bound (planar pieces, as for spheres) and
+    /// kept, with its radius, under a 20 m one.
+    #[test]
+    fn quadric_curvature_radius_and_its_bound() {
+        let (c0, r) = (Vector3::new(0.3, -0.2, 5.0), 0.8);
+        let model = sphere_quadric(c0, r, c0 + Vector3::new(0.1, 0.05, -0.6), 0.4);
+        let x = c0 + Vector3::new(0.2, -0.1, -1.0).normalize() * (r + 0.003);
+        assert!((quadric_curvature_radius_m(&model, &x) - r).abs() < 1e-9);
+        let (c0, r) = (Vector3::new(0.0, 0.0, 21.0), 15.0);
+        let mut pts = Vec::new();
+        for i in 0..30 {
+            for j in 0..30 {
+                let d = Vector3::new(
+                    -0.15 + 0.3 * i as f64 / 29.0,
+                    -0.15 + 0.3 * j as f64 / 29.0,
+                    -1.0,
+                );
+                pts.push(c0 + d.normalize() * r);
+            }
+        }
+        let (points, rays, sigmas) = patch(pts, 1e-4);
+        let data = FitData {
+            points: &points,
+            rays: &rays,
+            sigmas: &sigmas,
+            floor_m: 0.0,
+        };
+        assert!(fit_quadric(&data, 10.0, 30, 1e9).is_none());
+        let fit = fit_quadric(&data, 20.0, 30, 1e9).unwrap();
+        let radius = quadric_curvature_radius_m(&fit.model, &points[450]);
+        assert!((radius - r).abs() < 0.01 * r, "{radius}");
     }
 
     #[test]
@@ -1847,7 +1941,7 @@ mod quadric_tests {
             sigmas: &sigmas,
             floor_m: 0.0,
         };
-        assert!(fit_quadric(&data, 30, 1e9).is_none());
+        assert!(fit_quadric(&data, 50.0, 30, 1e9).is_none());
         // The law: rank 2 for a product of two linear forms, not for a cone or sphere.
         let pair = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.3, 0.0];
         assert!(quadric_rank3_ratio(&pair) < 1e-12);
@@ -1872,7 +1966,7 @@ mod quadric_tests {
                 sigmas: &sigmas,
                 floor_m: 0.0,
             };
-            let f = fit_quadric(&data, 30, 4.0).unwrap();
+            let f = fit_quadric(&data, 50.0, 30, 4.0).unwrap();
             fits.push((
                 SVector::<f64, 10>::from_iterator(f.model.parameters()),
                 f.covariance.clone(),

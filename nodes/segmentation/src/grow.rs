@@ -340,7 +340,7 @@ impl Ctx<'_> {
             // their refinement), only where it explains the region clearly better than the
             // lower orders (see `QUADRIC_MIN_GAIN`).
             if p.fit_quadrics
-                && let Some(q) = fit_quadric(&data, iters, 2.0 * f)
+                && let Some(q) = fit_quadric(&data, p.max_curved_radius_m, iters, 2.0 * f)
                 && q.accepted(f)
                 && lower >= QUADRIC_MIN_GAIN * q.rms_m / q.expected_rms_m
             {
@@ -371,7 +371,9 @@ impl Ctx<'_> {
                     p.max_curved_radius_m,
                     p.max_fit_iterations,
                 ),
-                SurfaceModel::Quadric { .. } => refine_quadric(&data, from, p.max_fit_iterations),
+                SurfaceModel::Quadric { .. } => {
+                    refine_quadric(&data, from, p.max_curved_radius_m, p.max_fit_iterations)
+                }
                 SurfaceModel::Plane { .. } => None,
             }?;
             fit.accepted(f).then_some(fit)

@@ -62,8 +62,9 @@ pub struct SegmentationParams {
     /// when no plane, cylinder or sphere fits; a quadric whose region meets one of its singular
     /// points (a plane pair's crease, a cone's apex) is refused. Default true.
     pub fit_quadrics: bool,
-    /// Largest cylinder or sphere radius accepted [m]; beyond it a surface is treated as planar
-    /// pieces. Default 50.0.
+    /// Largest cylinder or sphere radius accepted [m], and largest smallest curvature radius of a
+    /// general quadric at its centroid; beyond it a surface is treated as planar pieces.
+    /// Default 50.0.
     pub max_curved_radius_m: f64,
     /// A cylinder or sphere is refused for a region whose local normals form two tight groups
     /// [-]: when, for the best split of the normals in two, the larger robust spread of a group
