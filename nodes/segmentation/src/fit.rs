@@ -1002,7 +1002,8 @@ pub fn refine_quadric(
         center,
         scale_m: s,
     };
-    if !(quadric_curvature_radius_m(&model, &centroid(data.points)) <= max_radius_m) {
+    let radius = quadric_curvature_radius_m(&model, &centroid(data.points));
+    if radius.is_nan() || radius > max_radius_m {
         return None;
     }
     let (rms, exp, chi2) = data.stats(&model);
