@@ -1794,14 +1794,40 @@ mod quadric_tests {
         }
     }
 
-    /// Points of a surface patch seen from the origin, with their rays.
-    fn patch(
+    /// Points of a surface patch seen from the origin, with their rays and range sigmas.
+    struct Patch {
         points: Vec<Vector3<f64>>,
-        sigma: f64,
-    ) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<f64>) {
+        rays: Vec<Vector3<f64>>,
+        sigmas: Vec<f64>,
+    }
+
+    impl Patch {
+        fn data(&self) -> FitData<'_> {
+            FitData {
+                points: &self.points,
+                rays: &self.rays,
+                sigmas: &self.sigmas,
+                floor_m: 0.0,
+            }
+        }
+    }
+
+    fn patch(points: Vec<Vector3<f64>>, sigma: f64) -> Patch {
         let rays = points.iter().map(|x| x.normalize()).collect();
         let n = points.len();
-        (points, rays, vec![sigma; n])
+        Patch {
+            points,
+            rays,
+            sigmas: vec![sigma; n],
+        }
+    }
+
+    /// `f(u, v)` over a 30 x 30 grid of (u, v) in [-0.5, 0.5]^2.
+    fn grid(f: impl Fn(f64, f64) -> Vector3<f64>) -> Vec<Vector3<f64>> {
+        (0..30)
+            .flat_map(|i| (0..30).map(move |j| (-0.5 + i as f64 / 29.0, -0.5 + j as f64 / 29.0)))
+            .map(|(u, v)| f(u, v))
+            .collect()
     }
 
     /// The frame coefficients (unit norm) of the axis-aligned ellipsoid with centre `c`.
@@ -1850,13 +1876,8 @@ mod quadric_tests {
     fn noise_free_ellipsoid_recovered_exactly() {
         let (c, radii) = (Vector3::new(0.2, 0.1, 6.0), Vector3::new(0.9, 0.6, 0.4));
         let mut rng = StdRng::seed_from_u64(1);
-        let (points, rays, sigmas) = patch(ellipsoid_points(c, radii, 0.0, &mut rng), 1e-3);
-        let data = FitData {
-            points: &points,
-            rays: &rays,
-            sigmas: &sigmas,
-            floor_m: 0.0,
-        };
+        let pa = patch(ellipsoid_points(c, radii, 0.0, &mut rng), 1e-3);
+        let data = pa.data();
         let fit = fit_quadric(&data, 50.0, 30, 4.0).unwrap();
         assert!(fit.rms_m < 1e-9, "rms {}", fit.rms_m);
         // The true frame coefficients, up to scale and sign.
@@ -1864,27 +1885,16 @@ mod quadric_tests {
         let p = SVector::<f64, 10>::from_iterator(fit.model.parameters());
         assert!(p.dot(&truth).abs() > 1.0 - 1e-12, "{p} vs {truth}");
         // The normal side faces the sensor: the outside of the ellipsoid.
-        let x = points[200];
+        let x = pa.points[200];
         assert!(fit.model.normal_at(&x).dot(&(x - c)) > 0.0);
     }
 
     #[test]
     fn plane_pair_refused_at_its_crease() {
         // A roof: two planes meeting at 90 deg along a line across the view, 6 m away.
-        let mut pts = Vec::new();
-        for i in 0..30 {
-            for j in 0..30 {
-                let (u, v) = (-0.5 + i as f64 / 29.0, -0.5 + j as f64 / 29.0);
-                pts.push(Vector3::new(u, v, 6.0 + u.abs()));
-            }
-        }
-        let (points, rays, sigmas) = patch(pts, 1e-3);
-        let data = FitData {
-            points: &points,
-            rays: &rays,
-            sigmas: &sigmas,
-            floor_m: 0.0,
-        };
+        let pts = grid(|u, v| Vector3::new(u, v, 6.0 + u.abs()));
+        let pa = patch(pts, 1e-3);
+        let data = pa.data();
         // The pair (z - 6 - u)(z - 6 + u) = 0 fits exactly, but its gradient vanishes on the
         // crease.
         assert!(fit_quadric(&data, 50.0, 30, 1e9).is_none());
@@ -1900,27 +1910,12 @@ mod quadric_tests {
         let x = c0 + Vector3::new(0.2, -0.1, -1.0).normalize() * (r + 0.003);
         assert!((quadric_curvature_radius_m(&model, &x) - r).abs() < 1e-9);
         let (c0, r) = (Vector3::new(0.0, 0.0, 21.0), 15.0);
-        let mut pts = Vec::new();
-        for i in 0..30 {
-            for j in 0..30 {
-                let d = Vector3::new(
-                    -0.15 + 0.3 * i as f64 / 29.0,
-                    -0.15 + 0.3 * j as f64 / 29.0,
-                    -1.0,
-                );
-                pts.push(c0 + d.normalize() * r);
-            }
-        }
-        let (points, rays, sigmas) = patch(pts, 1e-4);
-        let data = FitData {
-            points: &points,
-            rays: &rays,
-            sigmas: &sigmas,
-            floor_m: 0.0,
-        };
+        let pts = grid(|u, v| c0 + Vector3::new(0.3 * u, 0.3 * v, -1.0).normalize() * r);
+        let pa = patch(pts, 1e-4);
+        let data = pa.data();
         assert!(fit_quadric(&data, 10.0, 30, 1e9).is_none());
         let fit = fit_quadric(&data, 20.0, 30, 1e9).unwrap();
-        let radius = quadric_curvature_radius_m(&fit.model, &points[450]);
+        let radius = quadric_curvature_radius_m(&fit.model, &pa.points[450]);
         assert!((radius - r).abs() < 0.01 * r, "{radius}");
     }
 
@@ -1928,20 +1923,9 @@ mod quadric_tests {
     fn parallel_plane_pair_refused_by_its_rank() {
         // Two parallel faces 0.3 m apart (no crease, no singular point on either): the pair
         // (z - 6)(z - 6.3) = 0 fits exactly, and its homogeneous matrix has rank 2.
-        let mut pts = Vec::new();
-        for i in 0..30 {
-            for j in 0..30 {
-                let (u, v) = (-0.5 + i as f64 / 29.0, -0.5 + j as f64 / 29.0);
-                pts.push(Vector3::new(u, v, if u < 0.0 { 6.0 } else { 6.3 }));
-            }
-        }
-        let (points, rays, sigmas) = patch(pts, 1e-3);
-        let data = FitData {
-            points: &points,
-            rays: &rays,
-            sigmas: &sigmas,
-            floor_m: 0.0,
-        };
+        let pts = grid(|u, v| Vector3::new(u, v, if u < 0.0 { 6.0 } else { 6.3 }));
+        let pa = patch(pts, 1e-3);
+        let data = pa.data();
         assert!(fit_quadric(&data, 50.0, 30, 1e9).is_none());
         // The law: rank 2 for a product of two linear forms, not for a cone or sphere.
         let pair = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.3, 0.0];
@@ -1960,13 +1944,8 @@ mod quadric_tests {
         let trials = 60;
         let mut fits = Vec::new();
         for _ in 0..trials {
-            let (points, rays, sigmas) = patch(ellipsoid_points(c, radii, 0.002, &mut rng), 0.002);
-            let data = FitData {
-                points: &points,
-                rays: &rays,
-                sigmas: &sigmas,
-                floor_m: 0.0,
-            };
+            let pa = patch(ellipsoid_points(c, radii, 0.002, &mut rng), 0.002);
+            let data = pa.data();
             let f = fit_quadric(&data, 50.0, 30, 4.0).unwrap();
             fits.push((
                 SVector::<f64, 10>::from_iterator(f.model.parameters()),
