@@ -100,7 +100,7 @@ def _image(stamp, values, encoding="32FC1", width=W, height=H):
     return m
 
 
-def _scan_info(stamp, width=W, height=H):
+def _scan_info(stamp, width=W, height=H, row_rotations=None):
     from geometry_msgs.msg import Quaternion
     from fts_msgs.msg import ScanInfo
 
@@ -113,7 +113,8 @@ def _scan_info(stamp, width=W, height=H):
     m.row_elevation_rad = el[:height] if height == H else [(0.5 - (i + 0.5) / height) * FOV for i in range(height)]
     m.row_time_offset_s = [((i + 0.5) / height - 0.5) * 0.1 for i in range(height)]
     m.column_time_offset_s = [0.0] * width
-    m.row_reference_from_scanner = [Quaternion(x=0.0, y=0.0, z=0.0, w=1.0) for _ in range(height)]
+    m.row_reference_from_scanner = [Quaternion(x=0.0, y=0.0, z=0.0, w=1.0) for _ in range(height)] \
+        if row_rotations is None else [Quaternion(x=x, y=y, z=z, w=w) for (x, y, z, w) in row_rotations]
     m.scan_duration_s = 0.1
     m.frame_period_s = 1.0
     m.modulation_mode = "dual"
@@ -304,3 +305,87 @@ def test_malformed_frames_are_rejected_counted_and_survived(ros_node, probe):
     # The node still segments a good frame.
     fm = drv.segment(rng_m, sig, refl)
     assert len(fm.surfaces) >= 2
+
+
+# ------------------------------------------------------------------ egocentric correction
+
+YAW_RATE = 0.5  # [rad/s] about the optical y axis (down) during the 0.1 s scan
+
+
+def _row_times():
+    return [((i + 0.5) / H - 0.5) * 0.1 for i in range(H)]
+
+
+def _rotating_wall(seed: int):
+    """A wall 8 m away scanned while the platform yaws: row i looks along R_i d, R_i the turn
+    about y by YAW_RATE * t_i from the mid-scan (reference) frame, whose quaternions (x, y, z, w)
+    are returned with the ranges, sigmas and reflectances. Also the predicted RMS residuals of
+    the wall's plane fit: from the noise alone (sigma along the ray, projected on the normal),
+    and from the shear the rows get when their attitudes are ignored (each row's points taken
+    along d instead of R_i d: z = r d_z instead of 8 m)."""
+    rng = random.Random(seed)
+    az, el = _angles()
+    rots, rng_m, sig = [], [], []
+    noise2 = shear2 = 0.0
+    for i, t in enumerate(_row_times()):
+        a = YAW_RATE * t
+        ca, sa = math.cos(a), math.sin(a)
+        rots.append((0.0, math.sin(a / 2.0), 0.0, math.cos(a / 2.0)))
+        for j in range(W):
+            d = (math.cos(el[i]) * math.sin(az[j]), -math.sin(el[i]), math.cos(el[i]) * math.cos(az[j]))
+            r = WALL_Z / (-d[0] * sa + d[2] * ca)
+            sigma = 0.002 + 1e-4 * r * r
+            rng_m.append(r + rng.gauss(0.0, sigma))
+            sig.append(sigma)
+            noise2 += (sigma * d[2]) ** 2
+            shear2 += (r * d[2] - WALL_Z) ** 2
+    n = W * H
+    return rng_m, sig, [0.4] * n, rots, math.sqrt(noise2 / n), math.sqrt(shear2 / n)
+
+
+def _wall_plane(fm):
+    """The plane surface with the wall's normal (0, 0, -1) within 0.1 deg and offset -8 m within
+    1 cm, or None."""
+    from fts_msgs.msg import Surface
+
+    for s in fm.surfaces:
+        if s.type != Surface.TYPE_PLANE:
+            continue
+        n, d = s.parameters[:3], s.parameters[3]
+        if n[2] < -math.cos(math.radians(0.1)) and abs(d + WALL_Z) < 0.01:
+            return s
+    return None
+
+
+def test_platform_yaw_during_the_scan_is_corrected_only_with_the_row_attitudes(ros_node, probe):
+    """The paper's egocentric-to-world correction through the ROS interface. A flat wall scanned
+    while the platform yaws at 0.5 rad/s: with the per-row attitudes in ScanInfo it is one plane
+    whose RMS residual is the noise's (8.4 mm predicted); with identity attitudes (the correction
+    withheld) the rows are sheared by x * theta, and the RMS of the same wall plane grows to
+    sqrt(noise^2 + shear^2) (14.4 mm predicted; the symmetric shear leaves the fitted plane in
+    place). Both within 3 % of the closed form (the RMS of 65536 residuals scatters by 0.3 %;
+    measured 8.47 against 8.45 mm and 14.49 against 14.48 mm)."""
+    ros_node("segmentation", wait_for=("segmentation", "/fts"), probe=probe, timeout=60)
+    drv = _Driver(probe)
+    drv.wait_for_node()
+    rng_m, sig, refl, rots, noise_rms, shear_rms = _rotating_wall(seed=3)
+
+    def answered(rotations):
+        for _ in range(5):
+            stamp = drv.stamp()
+            drv.publish(stamp, rng_m, sig, refl, info=_scan_info(stamp, row_rotations=rotations))
+            try:
+                return drv.feature_map_of(stamp, timeout=20)
+            except AssertionError:
+                continue
+        raise AssertionError("no feature map for any of 5 frames")
+
+    corrected = _wall_plane(answered(rots))
+    assert corrected is not None and corrected.pixel_count >= 0.95 * W * H
+    assert abs(corrected.fit_rms_m / noise_rms - 1.0) < 0.03, (corrected.fit_rms_m, noise_rms)
+    sheared = _wall_plane(answered(None))
+    assert sheared is not None, "the symmetric shear keeps the wall's plane"
+    predicted = math.hypot(noise_rms, shear_rms)
+    print(f"wall plane RMS: corrected {corrected.fit_rms_m * 1e3:.2f} mm (noise {noise_rms * 1e3:.2f}), "
+          f"uncorrected {sheared.fit_rms_m * 1e3:.2f} mm (predicted {predicted * 1e3:.2f})")
+    assert abs(sheared.fit_rms_m / predicted - 1.0) < 0.03, (sheared.fit_rms_m, predicted, noise_rms)
