@@ -170,12 +170,13 @@ class _Driver:
         self.probe.spin_until(lambda: found() is not None, timeout, f"a feature map of stamp {stamp.sec}")
         return found()
 
-    def segment(self, rng_m, sig, refl, attempts=5):
-        """Publishes a frame until the node answers it (best-effort image subscriptions may
-        lose one); its feature map."""
+    def segment(self, rng_m, sig, refl, attempts=5, row_rotations=None):
+        """Publishes a frame (with `row_rotations` as its scan info's row attitudes, identity if
+        None) until the node answers it (best-effort image subscriptions may lose one); its
+        feature map."""
         for _ in range(attempts):
             stamp = self.stamp()
-            self.publish(stamp, rng_m, sig, refl)
+            self.publish(stamp, rng_m, sig, refl, info=_scan_info(stamp, row_rotations=row_rotations))
             try:
                 return self.feature_map_of(stamp, timeout=20)
             except AssertionError:
@@ -370,20 +371,10 @@ def test_platform_yaw_during_the_scan_is_corrected_only_with_the_row_attitudes(r
     drv.wait_for_node()
     rng_m, sig, refl, rots, noise_rms, shear_rms = _rotating_wall(seed=3)
 
-    def answered(rotations):
-        for _ in range(5):
-            stamp = drv.stamp()
-            drv.publish(stamp, rng_m, sig, refl, info=_scan_info(stamp, row_rotations=rotations))
-            try:
-                return drv.feature_map_of(stamp, timeout=20)
-            except AssertionError:
-                continue
-        raise AssertionError("no feature map for any of 5 frames")
-
-    corrected = _wall_plane(answered(rots))
+    corrected = _wall_plane(drv.segment(rng_m, sig, refl, row_rotations=rots))
     assert corrected is not None and corrected.pixel_count >= 0.95 * W * H
     assert abs(corrected.fit_rms_m / noise_rms - 1.0) < 0.03, (corrected.fit_rms_m, noise_rms)
-    sheared = _wall_plane(answered(None))
+    sheared = _wall_plane(drv.segment(rng_m, sig, refl))
     assert sheared is not None, "the symmetric shear keeps the wall's plane"
     predicted = math.hypot(noise_rms, shear_rms)
     print(f"wall plane RMS: corrected {corrected.fit_rms_m * 1e3:.2f} mm (noise {noise_rms * 1e3:.2f}), "
