@@ -3,11 +3,14 @@
 //! - a seeded synthetic frame (a box in front of a wall plus a strut) at 256x256 and 640x480;
 //! - a realistic scanner_driver frame (scenario `docking_approach` at t = 300 s: the satellite
 //!   fills most of the view, AMCW noise, platform motion during the scan) at the scanner's
-//!   default 256x256 and at 640x480 over the same field of view.
+//!   default 256x256 and at 640x480 over the same field of view;
+//! - a cone frustum in front of a wall (256x256 over 20 deg), with and without the general
+//!   quadric order: the cost of the quadric on a frame where it is found (one quadric instead
+//!   of 5-7 facets).
 #![allow(missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use nalgebra::Vector3;
+use nalgebra::{Rotation3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use segmentation::synthetic::{Camera, Primitive, Scene, render};
@@ -101,5 +104,58 @@ fn bench_segment_reuse(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench, bench_states_reuse, bench_segment_reuse);
+/// A cone frustum 6 m away (20 deg half angle, 1.2 m long) in front of a wall at 8 m, as in
+/// `tests/quadrics.rs` and `tests/test_segmentation_node.py`.
+fn cone_frame() -> RangeFrame {
+    let scene = Scene {
+        primitives: vec![
+            Primitive::Cone {
+                apex: Vector3::new(-0.8, 0.1, 6.0),
+                axis: Rotation3::from_euler_angles(0.2, 0.0, 0.1) * Vector3::x(),
+                half_angle_rad: 20f64.to_radians(),
+                near_m: 0.4,
+                far_m: 1.6,
+                id: 1,
+            },
+            Primitive::Quad {
+                corner: Vector3::new(-4.0, -4.0, 8.0),
+                u: Vector3::new(8.0, 0.0, 0.0),
+                v: Vector3::new(0.0, 8.0, 0.0),
+                id: 2,
+            },
+        ],
+    };
+    let cam = Camera {
+        width: 256,
+        height: 256,
+        fov_az_rad: 20f64.to_radians(),
+        fov_el_rad: 20f64.to_radians(),
+        ..Camera::default()
+    };
+    render(&scene, &cam, &mut ChaCha8Rng::seed_from_u64(1)).frame
+}
+
+fn bench_quadric(c: &mut Criterion) {
+    let f = cone_frame();
+    for (name, fit_quadrics) in [("", true), ("_no_quadrics", false)] {
+        let params = SegmentationParams {
+            fit_quadrics,
+            ..SegmentationParams::default()
+        };
+        let Ok(mut segmenter) = Segmenter::new(params) else {
+            continue;
+        };
+        c.bench_function(&format!("segment_reuse_cone_256x256{name}"), |b| {
+            b.iter(|| segmenter.segment(black_box(&f)).map(|s| s.surfaces.len()))
+        });
+    }
+}
+
+criterion_group!(
+    benches,
+    bench,
+    bench_states_reuse,
+    bench_segment_reuse,
+    bench_quadric
+);
 criterion_main!(benches);

@@ -423,8 +423,20 @@ pub fn fit_plane(data: &FitData) -> Option<SurfaceFit> {
     })
 }
 
-/// Levenberg-Marquardt stops when a step lowers the weighted cost by less than this fraction.
+/// Levenberg-Marquardt stops when a step lowers the weighted cost by less than this fraction,
+/// or when its linear model predicts no more than that.
 const LM_RELATIVE_TOLERANCE: f64 = 1e-10;
+
+/// The decrease of the weighted cost `sum w r^2` that the linearisation predicts for `step`:
+/// `-(2 J^T W r . step + step^T J^T W J step)`.
+#[inline]
+fn predicted_decrease<const K: usize>(
+    jtj: &SMatrix<f64, K, K>,
+    jtr: &SVector<f64, K>,
+    step: &SVector<f64, K>,
+) -> f64 {
+    -(2.0 * jtr.dot(step) + step.dot(&(jtj * step)))
+}
 
 /// Adds `w j j^T` to the upper triangle of `m` (each entry `(j_a j_b) w`, as in the full outer
 /// product; [`mirror_upper`] completes the matrix).
@@ -490,6 +502,11 @@ fn levenberg_marquardt<const K: usize, M: Copy>(
                 continue;
             };
             let step = -chol.solve(&jtr);
+            if predicted_decrease(&jtj, &jtr, &step) <= LM_RELATIVE_TOLERANCE * c {
+                // Converged: the step cannot lower the cost by the tolerance (evaluating it, and
+                // the ten larger dampings after a rejection by rounding, would be wasted).
+                break;
+            }
             let Some(candidate) = update(&model, &step) else {
                 lambda *= 10.0;
                 continue;
@@ -1312,6 +1329,9 @@ mod tests {
                     continue;
                 };
                 let step = -chol.solve(&jtr);
+                if predicted_decrease(&jtj, &jtr, &step) <= LM_RELATIVE_TOLERANCE * c {
+                    break;
+                }
                 let Some(candidate) = update(&model, &step) else {
                     lambda *= 10.0;
                     continue;
