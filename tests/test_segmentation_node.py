@@ -43,10 +43,10 @@ def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _angles():
-    az = [((j + 0.5) / W - 0.5) * FOV for j in range(W)]
+def _angles(width=W, height=H):
+    az = [((j + 0.5) / width - 0.5) * FOV for j in range(width)]
     # Row 0 is the top row: elevation positive up.
-    el = [(0.5 - (i + 0.5) / H) * FOV for i in range(H)]
+    el = [(0.5 - (i + 0.5) / height) * FOV for i in range(height)]
     return az, el
 
 
@@ -104,13 +104,13 @@ def _scan_info(stamp, width=W, height=H, row_rotations=None):
     from geometry_msgs.msg import Quaternion
     from fts_msgs.msg import ScanInfo
 
-    az, el = _angles()
+    az, el = _angles(width, height)
     m = ScanInfo()
     m.header.stamp = stamp
     m.header.frame_id = FRAME_ID
     m.width, m.height = width, height
-    m.column_azimuth_rad = az[:width] if width == W else [((j + 0.5) / width - 0.5) * FOV for j in range(width)]
-    m.row_elevation_rad = el[:height] if height == H else [(0.5 - (i + 0.5) / height) * FOV for i in range(height)]
+    m.column_azimuth_rad = az
+    m.row_elevation_rad = el
     m.row_time_offset_s = [((i + 0.5) / height - 0.5) * 0.1 for i in range(height)]
     m.column_time_offset_s = [0.0] * width
     m.row_reference_from_scanner = [Quaternion(x=0.0, y=0.0, z=0.0, w=1.0) for _ in range(height)] \

@@ -75,9 +75,11 @@ fn surface(s: &Surface) -> Result<SceneSurface, String> {
         Surface::TYPE_PLANE => 4,
         Surface::TYPE_CYLINDER => 7,
         Surface::TYPE_SPHERE => 4,
+        // Well-formed quadrics are set aside before this (`ignored_quadrics`); non-finite
+        // parameters were refused above.
         Surface::TYPE_QUADRIC => {
             return Err(format!(
-                "quadric with {} parameters (10 expected) or non-finite ones",
+                "quadric with {} parameters, 10 expected",
                 s.parameters.len()
             ));
         }

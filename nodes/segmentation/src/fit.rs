@@ -999,8 +999,9 @@ pub fn refine_quadric(
     // Gradients at the points: singular points, and the side of the sensor.
     let mut norms: Vec<f64> = Vec::with_capacity(n_pts);
     let mut facing = 0.0;
+    let k: [f64; 10] = v.into();
     for (i, x) in data.points.iter().enumerate() {
-        let (_, g) = quadric_value_gradient(&v.into(), &((x - center) / s));
+        let (_, g) = quadric_value_gradient(&k, &((x - center) / s));
         norms.push(g.norm());
         facing += g.dot(&data.rays[i]);
     }
