@@ -1198,7 +1198,34 @@ pub fn fit_plane_pixels(
     n0: &Vector3<f64>,
     floor_m: f64,
 ) -> Option<SurfaceFit> {
-    if idx.len() < 3 {
+    fit_plane_blocks(idx, &[], points, rays, sigmas, origin, m, n0, floor_m)
+}
+
+/// [`fit_plane_pixels`] of the pixels `idx` together with blocks of points given by their
+/// [`Moments`] (about the same `origin`; e.g. phase 1's fast-path cells, whose pixels are not
+/// in `idx`), `m` the unweighted moments of all of them. The points of one block share one
+/// weight, that of the block's mean predicted variance along `n0`:
+/// `1 / (n0^T (rr / n) n0 + floor^2)`, so a block costs a few operations instead of a pass
+/// over its pixels.
+///
+/// A block whose pixels have one predicted variance along `n0` (one range sigma and ray angle)
+/// contributes exactly what its pixels would; a cell of a few pixels on one face, whose sigmas
+/// and rays change by parts in a thousand across it, nearly so (the weights differ at second
+/// order in that spread).
+#[allow(clippy::too_many_arguments)]
+pub fn fit_plane_blocks(
+    idx: &[u32],
+    blocks: &[&Moments],
+    points: &[Vector3<f64>],
+    rays: &[Vector3<f64>],
+    sigmas: &[f64],
+    origin: &Vector3<f64>,
+    m: &Moments,
+    n0: &Vector3<f64>,
+    floor_m: f64,
+) -> Option<SurfaceFit> {
+    let npts = idx.len() + blocks.iter().map(|b| b.n as usize).sum::<usize>();
+    if npts < 3 {
         return None;
     }
     let floor2 = floor_m * floor_m;
@@ -1214,6 +1241,19 @@ pub fn fit_plane_pixels(
         for b in 0..3 {
             for a in 0..=b {
                 sww[(a, b)] += x[a] * x[b] * w;
+            }
+        }
+    }
+    for b in blocks {
+        if b.n <= 0.0 {
+            continue;
+        }
+        let w = 1.0 / (n0.dot(&(b.rr * n0)) / b.n + floor2).max(1e-18);
+        w_sum += w * b.n;
+        sw += b.s * w;
+        for c in 0..3 {
+            for a in 0..=c {
+                sww[(a, c)] += b.ss[(a, c)] * w;
             }
         }
     }
@@ -1246,8 +1286,8 @@ pub fn fit_plane_pixels(
         w_sum,
     );
     let cov3 = info.try_inverse()?;
-    let npts = idx.len() as f64;
-    let scale = (chi2 / (npts - 3.0).max(1.0)).max(1.0);
+    let npts_f = npts as f64;
+    let scale = (chi2 / (npts_f - 3.0).max(1.0)).max(1.0);
     let mut t = SMatrix::<f64, 4, 3>::zeros();
     for k in 0..3 {
         t[(k, 0)] = e1[k];
@@ -1269,7 +1309,7 @@ pub fn fit_plane_pixels(
         covariance: DMatrix::from_iterator(4, 4, cov4.iter().copied()),
         rms_m: rms,
         expected_rms_m: expected,
-        points: idx.len(),
+        points: npts,
     })
 }
 
@@ -1710,6 +1750,93 @@ mod tests {
             assert!(fast.is_some() || idx.len() < 3);
             assert_eq!(fast, reference, "{n} points");
         }
+    }
+
+    /// Blocks given by their moments are the pixels they hold: exactly (to rounding) when the
+    /// pixels of each block share one predicted variance along `n0` (here: one range sigma
+    /// and one ray per block, the points spread over the plane), and for one-pixel blocks,
+    /// whose mean predicted variance is the pixel's.
+    #[test]
+    fn blocks_of_one_predicted_variance_fit_as_their_pixels() {
+        let mut rng = StdRng::seed_from_u64(31);
+        let nrm = Vector3::new(0.15, -0.1, -1.0).normalize();
+        let (e1, e2) = basis(&nrm);
+        let (mut pts, mut rays, mut sig) = (Vec::new(), Vec::new(), Vec::new());
+        // 40 blocks of 16 points: each block one sigma (1 to 5 mm) and one ray.
+        for _ in 0..40 {
+            let s = 0.001 + 0.004 * rng.random::<f64>();
+            let ray = (Vector3::new(0.0, 0.0, 5.0)
+                + e1 * (rng.random::<f64>() - 0.5)
+                + e2 * (rng.random::<f64>() - 0.5))
+                .normalize();
+            for _ in 0..16 {
+                let p = Vector3::new(0.0, 0.0, 5.0)
+                    + e1 * (rng.random::<f64>() - 0.5)
+                    + e2 * (rng.random::<f64>() - 0.5);
+                let e = Normal::new(0.0, s).unwrap().sample(&mut rng);
+                pts.push(p + ray * e);
+                rays.push(ray);
+                sig.push(s);
+            }
+        }
+        let origin = centroid(&pts);
+        let mut all = Moments::ZERO;
+        let mut blocks = vec![Moments::ZERO; 40];
+        for k in 0..pts.len() {
+            all.add(&(pts[k] - origin), &rays[k], sig[k]);
+            blocks[k / 16].add(&(pts[k] - origin), &rays[k], sig[k]);
+        }
+        let n0 = -nrm;
+        let close = |a: &SurfaceFit, b: &SurfaceFit| {
+            let (pa, pb) = (a.model.parameters(), b.model.parameters());
+            let dp = pa
+                .iter()
+                .zip(&pb)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max);
+            let dc = (&a.covariance - &b.covariance).abs().max();
+            assert!(dp < 1e-9, "parameters differ by {dp}");
+            assert!(
+                dc < 1e-9 * a.covariance.abs().max(),
+                "covariances differ by {dc}"
+            );
+            assert_eq!(a.points, b.points);
+            assert!((a.rms_m - b.rms_m).abs() < 1e-12);
+        };
+        let idx: Vec<u32> = (0..pts.len() as u32).collect();
+        let pixels = fit_plane_pixels(&idx, &pts, &rays, &sig, &origin, &all, &n0, 0.0005).unwrap();
+        // Half the blocks by their moments, the other half's pixels one by one.
+        let whole: Vec<&Moments> = blocks.iter().step_by(2).collect();
+        let rest: Vec<u32> = idx.iter().copied().filter(|&q| (q / 16) % 2 == 1).collect();
+        let mixed = fit_plane_blocks(&rest, &whole, &pts, &rays, &sig, &origin, &all, &n0, 0.0005);
+        close(&pixels, &mixed.unwrap());
+        // Every pixel a block of its own (with its own sigma and ray).
+        let singles: Vec<Moments> = (0..pts.len())
+            .map(|k| {
+                let mut m = Moments::ZERO;
+                m.add(&(pts[k] - origin), &rays[k], sig[k]);
+                m
+            })
+            .collect();
+        let refs: Vec<&Moments> = singles.iter().collect();
+        let single = fit_plane_blocks(&[], &refs, &pts, &rays, &sig, &origin, &all, &n0, 0.0005);
+        close(&pixels, &single.unwrap());
+        // Fewer than three points in all: no plane; empty blocks add nothing.
+        let empty = Moments::ZERO;
+        assert!(
+            fit_plane_blocks(
+                &[0, 1],
+                &[&empty],
+                &pts,
+                &rays,
+                &sig,
+                &origin,
+                &all,
+                &n0,
+                0.0005
+            )
+            .is_none()
+        );
     }
 
     /// The upper-triangle sums are the full outer-product moments bit for bit (the same
