@@ -950,6 +950,8 @@ pub struct Scratch {
     cell_sums: Vec<MomentSum>,
     /// Component of each cell.
     cell_comp: Vec<u32>,
+    /// Per cell: connected to the fast-path cell at its right (while the unions run).
+    cell_linked: Vec<bool>,
 }
 
 #[inline]
@@ -1008,25 +1010,37 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
     };
     // Joins p and its right (q = p + 1) or lower (q = p + w) neighbour.
     let (jump_right, jump_down) = (&ctx.local.jump_right, &ctx.local.jump_down);
-    let join = |parent: &mut Vec<u32>, p: usize, q: usize| {
+    // Returns true when p and q are connected afterwards.
+    let join = |parent: &mut Vec<u32>, p: usize, q: usize| -> bool {
         if states[q] != STATE_FLAT {
-            return;
+            return false;
         }
         let (cp, cq) = (cells[p], cells[q]);
         if cp != 0 && cp == cq {
-            return;
+            return true;
         }
         let (rp, rq) = (uf_find(parent, node(p)), uf_find(parent, node(q)));
+        if rp == rq {
+            return true;
+        }
         let jump = if q == p + 1 {
             jump_right[p]
         } else {
             jump_down[p]
         };
-        if rp != rq && ctx.smooth_across(p, q, jump, cos_tau) {
+        if ctx.smooth_across(p, q, jump, cos_tau) {
             let (a, b) = if rp < rq { (rp, rq) } else { (rq, rp) };
             parent[b as usize] = a;
+            return true;
         }
+        false
     };
+    // Fast-path cells already connected to the cell at their right (the cells lie on a grid:
+    // each row of a cell has the same right neighbour cell): the remaining pairs across that
+    // border are skipped, as their union would change nothing.
+    let right_linked = &mut scratch.cell_linked;
+    right_linked.clear();
+    right_linked.resize(max_cell + 1, false);
     // End (exclusive column) of the run of cell `c` starting at column `j` of the row at `row`.
     let run_end = |row: usize, j: usize, c: u32| {
         let mut e = j + 1;
@@ -1060,11 +1074,24 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
                 // Pairs inside the run are of one cell; so are those below it unless the cell
                 // ends at this row.
                 if e < w {
-                    join(parent, row + e - 1, row + e);
+                    let d = cells[row + e];
+                    if d == 0 || !right_linked[c as usize] {
+                        let linked = join(parent, row + e - 1, row + e);
+                        right_linked[c as usize] = linked && d != 0;
+                    }
                 }
                 if i + 1 < h && cells[run.start + w..run.end + w].iter().any(|&d| d != c) {
+                    // Below a cell's last row: once it is connected to a cell below, the other
+                    // pairs with that cell change nothing.
+                    let mut linked_below = 0u32;
                     for p in run {
-                        join(parent, p, p + w);
+                        let d = cells[p + w];
+                        if d != 0 && d == linked_below {
+                            continue;
+                        }
+                        if join(parent, p, p + w) && d != 0 {
+                            linked_below = d;
+                        }
                     }
                 }
             } else {
@@ -1860,6 +1887,85 @@ mod tests {
                 assert!(close(&scratch.comp_moments[k + 1], &moments_of(ctx, pix)));
             }
         });
+    }
+
+    /// The unions skip the pairs across a border between two fast-path cells only once the
+    /// cells are connected. Pixels of the cells are moved along their rays after phase 1 (so
+    /// the cells stay) so that the first pair of each border fails, and the components must
+    /// still be the flood fill's, connected through the border's later pairs:
+    /// 1. the top-left pixel of every cell with a cell at its left, by 5 cm: the first pair
+    ///    with the left cell, and with the cell above, fails;
+    /// 2. the whole left column of those cells by 5 cm and its top pixel by 10 cm: every pair
+    ///    with the left cell fails, so the cells connect only through their borders with the
+    ///    cells above and below, whose first pair fails.
+    #[test]
+    fn cell_borders_connect_through_their_later_pairs() {
+        let params = SegmentationParams::default();
+        let scene = Scene::box_on_wall();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        let fr = render(&scene, &Camera::default(), &mut rng).frame;
+        let lf = local::local_fits(&fr, &frame::back_project(&fr), &params);
+        let (w, n) = (fr.width, fr.width * fr.height);
+        let cell = |q: usize| lf.plane_cell[q];
+        // Pixels in a cell's left column with a cell at their left, and the column's top one.
+        let left_column = |q: usize| {
+            !q.is_multiple_of(w) && cell(q) != 0 && cell(q - 1) != 0 && cell(q - 1) != cell(q)
+        };
+        let top = |q: usize| left_column(q) && (q < w || cell(q - w) != cell(q));
+        let cos_tau = params.grow_normal_angle_rad.cos();
+        for scenario in 0..2 {
+            let mut cloud = frame::back_project(&fr);
+            let mut moved = 0usize;
+            for q in 0..n {
+                let shift = match (scenario, top(q), left_column(q)) {
+                    (_, true, _) if scenario == 0 => 0.05,
+                    (1, true, _) => 0.10,
+                    (1, false, true) => 0.05,
+                    _ => continue,
+                };
+                cloud.points[q] += cloud.rays[q] * shift;
+                moved += 1;
+            }
+            assert!(
+                moved > 100,
+                "scenario {scenario}: only {moved} pixels moved"
+            );
+            let ctx = Ctx {
+                frame: &fr,
+                cloud: &cloud,
+                local: &lf,
+                params: &params,
+            };
+            // The pairs with the left cell fail at the moved pixels.
+            let failed = (0..n)
+                .filter(|&q| left_column(q) && !ctx.smooth(q - 1, q, cos_tau))
+                .count();
+            let expected = (0..n)
+                .filter(|&q| {
+                    if scenario == 0 {
+                        top(q)
+                    } else {
+                        left_column(q)
+                    }
+                })
+                .count();
+            assert!(
+                failed * 10 >= expected * 9,
+                "scenario {scenario}: {failed} of {expected} border pairs fail"
+            );
+            let mut scratch = Scratch::default();
+            let comp = smooth_components(&ctx, &mut scratch);
+            assert_eq!(comp, flood_components(&ctx), "scenario {scenario}");
+            // The wall is still one large component, not cut along cell rows or columns.
+            let largest = (1..scratch.comp_start.len())
+                .map(|k| scratch.comp_start[k] - scratch.comp_start[k - 1])
+                .max()
+                .unwrap_or(0);
+            assert!(
+                largest > 5000,
+                "scenario {scenario}: largest component {largest} px"
+            );
+        }
     }
 
     /// Relabelled contacts are the contacts of the relabelled image (merges of neighbours,
