@@ -1771,21 +1771,25 @@ mod tests {
 
     /// Runs `f` on the phase-1 result of every scene and camera.
     fn for_each_frame(mut f: impl FnMut(&Ctx)) {
-        let params = SegmentationParams::default();
         for (k, scene) in scenes().iter().enumerate() {
             for cam in cameras() {
                 let mut rng = rand::rngs::StdRng::seed_from_u64(k as u64 + 3);
-                let fr = render(scene, &cam, &mut rng).frame;
-                let cloud = frame::back_project(&fr);
-                let lf = local::local_fits(&fr, &cloud, &params);
-                f(&Ctx {
-                    frame: &fr,
-                    cloud: &cloud,
-                    local: &lf,
-                    params: &params,
-                });
+                with_phase1(&render(scene, &cam, &mut rng).frame, &mut f);
             }
         }
+    }
+
+    /// Runs `f` on the phase-1 result of `fr` with the default parameters.
+    fn with_phase1(fr: &RangeFrame, f: &mut impl FnMut(&Ctx)) {
+        let params = SegmentationParams::default();
+        let cloud = frame::back_project(fr);
+        let lf = local::local_fits(fr, &cloud, &params);
+        f(&Ctx {
+            frame: fr,
+            cloud: &cloud,
+            local: &lf,
+            params: &params,
+        });
     }
 
     /// Reference: the per-pixel flood fill that the union-find replaced, components numbered
@@ -2187,15 +2191,7 @@ mod tests {
         };
         for_each_frame(&mut run);
         if let Some(fr) = crate::eval_scanner::docking_approach_frame(640, 480) {
-            let params = SegmentationParams::default();
-            let cloud = frame::back_project(&fr);
-            let lf = local::local_fits(&fr, &cloud, &params);
-            run(&Ctx {
-                frame: &fr,
-                cloud: &cloud,
-                local: &lf,
-                params: &params,
-            });
+            with_phase1(&fr, &mut run);
             scanner = Some(());
         }
         assert!(scanner.is_some(), "the scanner frame could not be rendered");
