@@ -1893,6 +1893,56 @@ mod tests {
         });
     }
 
+    /// A core that holds a cell only in part (not met in phase 1's output: a cell's pixels are
+    /// one node of the smooth components) passes that cell's pixels one by one; the split is
+    /// still a partition of the core.
+    #[test]
+    fn cells_held_in_part_go_pixel_by_pixel() {
+        let mut checked = 0;
+        for_each_frame(|ctx| {
+            let mut scratch = Scratch::default();
+            let grouping = group(ctx, &mut scratch);
+            let mut blocks = CoreBlocks::default();
+            for r in grouping.regions.iter().filter(|r| r.core.len() > 500) {
+                blocks.split(&r.core, &ctx.local.plane_cell, &scratch.cells);
+                let Some(&c) = blocks.whole.first() else {
+                    continue;
+                };
+                let whole_before = blocks.whole.len();
+                // Drop one pixel of cell c from the core.
+                let dropped = r
+                    .core
+                    .iter()
+                    .position(|&q| ctx.local.plane_cell[q as usize] == c)
+                    .unwrap();
+                let mut core = r.core.clone();
+                core.remove(dropped);
+                blocks.split(&core, &ctx.local.plane_cell, &scratch.cells);
+                assert_eq!(blocks.whole.len(), whole_before - 1);
+                assert!(!blocks.whole.contains(&c));
+                let in_rest = blocks
+                    .rest
+                    .iter()
+                    .filter(|&&q| ctx.local.plane_cell[q as usize] == c)
+                    .count();
+                assert_eq!(in_rest as u32, scratch.cells[c as usize].count - 1);
+                let mut parts = blocks.rest.clone();
+                for &d in &blocks.whole {
+                    parts.extend(
+                        core.iter()
+                            .filter(|&&q| ctx.local.plane_cell[q as usize] == d),
+                    );
+                }
+                parts.sort_unstable();
+                core.sort_unstable();
+                assert_eq!(parts, core);
+                assert!(blocks.hits.iter().all(|&h| h == 0));
+                checked += 1;
+            }
+        });
+        assert!(checked >= 4, "only {checked} cores checked");
+    }
+
     /// The unions skip the pairs across a border between two fast-path cells only once the
     /// cells are connected. Pixels of the cells are moved along their rays after phase 1 (so
     /// the cells stay) so that the first pair of each border fails, and the components must
