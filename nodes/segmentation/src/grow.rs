@@ -985,7 +985,8 @@ struct Run {
 /// The rows are walked by runs of one cell: inside a run no pair is tested, and the pairs to
 /// the row below only where the cell ends there (the unions are in another order than a pixel
 /// by pixel walk, which changes the union-find's trees but not its components: a pair is only
-/// tested when its pixels are not yet connected). The numbering pass records the runs of each
+/// tested when its pixels are not yet connected; across the border of two fast-path cells, the
+/// pairs after the one that connects them are skipped). The numbering pass records the runs of each
 /// component, so the pass that lists the pixels and sums the moments (upper triangles only,
 /// [`MomentSum`]) reads no state or cell id again.
 #[inline(never)]
