@@ -873,6 +873,14 @@ struct CoreBlocks {
 }
 
 impl CoreBlocks {
+    /// The moments of the whole cells of the last split (table `cells`, indexed by id).
+    fn moments<'a>(&self, cells: &'a [Cell]) -> Vec<&'a Moments> {
+        self.whole
+            .iter()
+            .map(|&c| &cells[c as usize].moments)
+            .collect()
+    }
+
     /// Splits `core` by the cells of `plane_cell` (table `cells`, indexed by id).
     fn split(&mut self, core: &[u32], plane_cell: &[u32], cells: &[Cell]) {
         let Self {
@@ -1674,11 +1682,7 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
             None => {
                 let n0 = r.model.normal_at(&Vector3::zeros());
                 blocks.split(&r.core, &ctx.local.plane_cell, &scratch.cells);
-                let cell_moments: Vec<&Moments> = blocks
-                    .whole
-                    .iter()
-                    .map(|&c| &scratch.cells[c as usize].moments)
-                    .collect();
+                let cell_moments = blocks.moments(&scratch.cells);
                 fit_plane_blocks(
                     &blocks.rest,
                     &cell_moments,
@@ -1972,10 +1976,10 @@ mod tests {
             let mut cloud = frame::back_project(&fr);
             let mut moved = 0usize;
             for q in 0..n {
-                let shift = match (scenario, top(q), left_column(q)) {
-                    (_, true, _) if scenario == 0 => 0.05,
-                    (1, true, _) => 0.10,
-                    (1, false, true) => 0.05,
+                let shift = match scenario {
+                    0 if top(q) => 0.05,
+                    1 if top(q) => 0.10,
+                    1 if left_column(q) => 0.05,
                     _ => continue,
                 };
                 cloud.points[q] += cloud.rays[q] * shift;
@@ -1995,18 +1999,10 @@ mod tests {
             let failed = (0..n)
                 .filter(|&q| left_column(q) && !ctx.smooth(q - 1, q, cos_tau))
                 .count();
-            let expected = (0..n)
-                .filter(|&q| {
-                    if scenario == 0 {
-                        top(q)
-                    } else {
-                        left_column(q)
-                    }
-                })
-                .count();
+            // (Every moved pixel has a cell at its left: one border pair each.)
             assert!(
-                failed * 10 >= expected * 9,
-                "scenario {scenario}: {failed} of {expected} border pairs fail"
+                failed * 10 >= moved * 9,
+                "scenario {scenario}: {failed} of {moved} border pairs fail"
             );
             let mut scratch = Scratch::default();
             let comp = smooth_components(&ctx, &mut scratch);
@@ -2197,11 +2193,7 @@ mod tests {
                     continue;
                 }
                 let m = moments_of(ctx, &r.core);
-                let cell_moments: Vec<&Moments> = blocks
-                    .whole
-                    .iter()
-                    .map(|&c| &scratch.cells[c as usize].moments)
-                    .collect();
+                let cell_moments = blocks.moments(&scratch.cells);
                 let (cloud, floor) = (ctx.cloud, ctx.params.residual_floor_m);
                 let (pts, rays, sig, o) = (&cloud.points, &cloud.rays, &cloud.sigma, &cloud.origin);
                 let by_cells = fit_plane_blocks(
