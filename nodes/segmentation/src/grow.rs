@@ -592,6 +592,64 @@ fn seed_key(ctx: &Ctx, a: u32) -> u64 {
     (u64::from(bits) << 32) | u64::from(a)
 }
 
+/// The lowest [`seed_key`] of the pixels of `cell`'s rectangle, by brute force.
+fn cell_seed_key_scan(ctx: &Ctx, cell: &Cell) -> u64 {
+    let w = ctx.frame.width;
+    let mut lowest = u64::MAX;
+    for r in cell.r0 as usize..cell.r1 as usize {
+        for a in r * w + cell.c0 as usize..r * w + cell.c1 as usize {
+            lowest = lowest.min(seed_key(ctx, a as u32));
+        }
+    }
+    lowest
+}
+
+/// [`cell_seed_key_scan`] without a division per pixel. A fast-path cell's pixels share one
+/// residual `l3` (the block's), so the key `f32(l3 / e)` is lowest where the predicted variance
+/// `e` is highest: one pass takes the maximum `e*` (and checks that the residuals are equal),
+/// a second computes keys only for the pixels with `e >= e* (1 - 1e-6)`. Any other pixel's
+/// ratio exceeds `r* = l3 / e*` by a factor above `1 + 1e-6`, more than the 1.8e-7 by which two
+/// values rounding to one f32 can differ (half an ulp each side, also across a binade), so its
+/// key is higher. Cells that do not qualify (unequal residuals, `r*` outside f32's normal
+/// range) are scanned.
+fn cell_seed_key(ctx: &Ctx, cell: &Cell) -> u64 {
+    let w = ctx.frame.width;
+    let (res, exp) = (&ctx.local.residual_m2, &ctx.local.expected_m2);
+    let (r0, r1, c0, c1) = (
+        cell.r0 as usize,
+        cell.r1 as usize,
+        cell.c0 as usize,
+        cell.c1 as usize,
+    );
+    if r0 >= r1 || c0 >= c1 {
+        return u64::MAX;
+    }
+    let l3 = res[r0 * w + c0];
+    let mut e_max = f64::NEG_INFINITY;
+    let mut same = true;
+    for r in r0..r1 {
+        let span = r * w + c0..r * w + c1;
+        for (&e, &l) in exp[span.clone()].iter().zip(&res[span]) {
+            e_max = if e > e_max { e } else { e_max };
+            same &= l.to_bits() == l3.to_bits();
+        }
+    }
+    let r_star = l3 / e_max;
+    if !same || !(1e-30..=1e30).contains(&r_star) {
+        return cell_seed_key_scan(ctx, cell);
+    }
+    let e_lo = e_max * (1.0 - 1e-6);
+    let mut lowest = u64::MAX;
+    for r in r0..r1 {
+        for a in r * w + c0..r * w + c1 {
+            if exp[a] >= e_lo {
+                lowest = lowest.min(seed_key(ctx, a as u32));
+            }
+        }
+    }
+    lowest
+}
+
 /// Plane-seeded region growing inside `pixels` (a smooth component no single model fits):
 /// the pieces with their moments (those of [`Ctx::moments`] up to rounding).
 ///
@@ -614,29 +672,35 @@ fn split_planes(
     keyed.clear();
     let mut cells_in: Vec<u32> = Vec::new();
     // A solid cell's pixels are all in the component (one union-find node): its key is the
-    // lowest of its rectangle, read row by row.
-    for &a in pixels {
-        let c = plane_cell[a as usize];
-        if solid(c) {
-            let slot = &mut cell_key[c as usize];
-            if *slot == u64::MAX {
-                cells_in.push(c);
-                *slot = 0;
-            }
-        } else {
-            keyed.push(seed_key(ctx, a));
-        }
-    }
+    // lowest of its rectangle, read row by row. `pixels` is in raster order, so a row of a
+    // solid cell met at its first column is the next `c1 - c0` entries (checked by the last
+    // one: the entries increase), passed over at once.
     let w = ctx.frame.width;
-    for &c in &cells_in {
-        let cell = &cells[c as usize];
-        let mut lowest = u64::MAX;
-        for r in cell.r0 as usize..cell.r1 as usize {
-            for a in r * w + cell.c0 as usize..r * w + cell.c1 as usize {
-                lowest = lowest.min(seed_key(ctx, a as u32));
-            }
+    let mut k = 0;
+    while k < pixels.len() {
+        let a = pixels[k];
+        let c = plane_cell[a as usize];
+        if !solid(c) {
+            keyed.push(seed_key(ctx, a));
+            k += 1;
+            continue;
         }
-        keyed.push(lowest);
+        let slot = &mut cell_key[c as usize];
+        if *slot == u64::MAX {
+            cells_in.push(c);
+            *slot = 0;
+        }
+        let cell = &cells[c as usize];
+        let len = (cell.c1 as usize).saturating_sub(a as usize % w).max(1);
+        let last = a as usize + len - 1;
+        k += if pixels.get(k + len - 1) == Some(&(last as u32)) {
+            len
+        } else {
+            1
+        };
+    }
+    for &c in &cells_in {
+        keyed.push(cell_seed_key(ctx, &cells[c as usize]));
         cell_key[c as usize] = u64::MAX;
     }
     keyed.sort_unstable();
@@ -2150,6 +2214,132 @@ mod tests {
             }
         });
         assert!(split_any, "no scene exercised the splitting");
+    }
+
+    /// A cell's seed key by its highest predicted variance is the lowest key of its pixels
+    /// (the brute-force scan), on every solid cell of the test scenes, with ties made on
+    /// purpose (several pixels of one variance, and one a rounding step from it), and with
+    /// the scan's fallback (unequal residuals); and the seeds of the splitting are those of
+    /// every pixel and cell. A key filter on `e >= e* (1 - 1e-12)` misses the rounding tie
+    /// (the test fails with it).
+    #[test]
+    fn cell_seed_keys_are_the_lowest_pixel_keys() {
+        let mut cells_seen = 0usize;
+        for_each_frame(|ctx| {
+            let mut scratch = Scratch::default();
+            smooth_components(ctx, &mut scratch);
+            for cell in scratch.cells.iter().filter(|c| c.solid()) {
+                assert_eq!(cell_seed_key(ctx, cell), cell_seed_key_scan(ctx, cell));
+                cells_seen += 1;
+            }
+            // The seeds of each component (left sorted in `keys`): every pixel outside solid
+            // cells, and each solid cell's lowest key (the row runs of cells passed over).
+            let comp = smooth_components(ctx, &mut scratch);
+            for k in 0..scratch.comp_start.len() - 1 {
+                let pix = scratch.comp_pixels
+                    [scratch.comp_start[k] as usize..scratch.comp_start[k + 1] as usize]
+                    .to_vec();
+                let (mut keys, mut member) = (Vec::new(), comp.clone());
+                split_planes(
+                    ctx,
+                    &pix,
+                    &mut member,
+                    k as u32 + 1,
+                    &scratch.cells,
+                    &mut scratch.cell_key,
+                    &mut keys,
+                );
+                let solid = |q: u32| {
+                    let c = ctx.local.plane_cell[q as usize] as usize;
+                    c != 0 && scratch.cells[c].solid()
+                };
+                let mut want: Vec<u64> = pix
+                    .iter()
+                    .filter(|&&q| !solid(q))
+                    .map(|&q| seed_key(ctx, q))
+                    .collect();
+                let mut ids: Vec<u32> = pix
+                    .iter()
+                    .filter(|&&q| solid(q))
+                    .map(|&q| ctx.local.plane_cell[q as usize])
+                    .collect();
+                ids.dedup();
+                ids.sort_unstable();
+                ids.dedup();
+                want.extend(
+                    ids.iter()
+                        .map(|&c| cell_seed_key_scan(ctx, &scratch.cells[c as usize])),
+                );
+                want.sort_unstable();
+                assert_eq!(keys, want, "component {}", k + 1);
+            }
+        });
+        assert!(cells_seen > 100, "only {cells_seen} solid cells");
+        // Ties: a cell whose later pixels share the highest variance, or sit one f32 step of
+        // the key below it; and a cell with one residual changed (the scan decides).
+        let mut fr = None;
+        for_each_frame(|ctx| {
+            if fr.is_none() {
+                fr = Some((ctx.frame.clone(), ctx.cloud.clone(), ctx.local.clone()));
+            }
+        });
+        let Some((frame, cloud, local)) = fr else {
+            panic!("no frame");
+        };
+        let params = SegmentationParams::default();
+        let mut scratch = Scratch::default();
+        let ctx = Ctx {
+            frame: &frame,
+            cloud: &cloud,
+            local: &local,
+            params: &params,
+        };
+        smooth_components(&ctx, &mut scratch);
+        let Some(cell) = scratch.cells.iter().find(|c| c.solid()).copied() else {
+            panic!("no solid cell");
+        };
+        let w = frame.width;
+        let at = |r: u32, c: u32| r as usize * w + c as usize;
+        let (first, second) = (at(cell.r0 + 1, cell.c0 + 2), at(cell.r1 - 1, cell.c1 - 1));
+        for case in 0..3 {
+            let mut lf = local.clone();
+            let e_max = (cell.r0..cell.r1)
+                .flat_map(|r| (cell.c0..cell.c1).map(move |c| (r, c)))
+                .map(|(r, c)| lf.expected_m2[at(r, c)])
+                .fold(f64::NEG_INFINITY, f64::max);
+            let l3 = lf.residual_m2[first];
+            match case {
+                0 => {
+                    lf.expected_m2[first] = 2.0 * e_max;
+                    lf.expected_m2[second] = 2.0 * e_max;
+                }
+                1 => {
+                    // `second` keeps the highest variance; `first` gets the largest variance
+                    // whose key rounds to the same f32 (a ratio one step above), and precedes
+                    // it in raster order.
+                    lf.expected_m2[second] = 2.0 * e_max;
+                    let r_star = (l3 / (2.0 * e_max)) as f32;
+                    let mut e = 2.0 * e_max;
+                    while ((l3 / (e * (1.0 - 1e-9))) as f32) == r_star {
+                        e *= 1.0 - 1e-9;
+                    }
+                    lf.expected_m2[first] = e;
+                    assert!(e < 2.0 * e_max, "no rounding tie made");
+                    assert_eq!(((l3 / e) as f32).to_bits(), r_star.to_bits());
+                }
+                _ => lf.residual_m2[second] *= 0.5,
+            }
+            let ctx = Ctx {
+                frame: &frame,
+                cloud: &cloud,
+                local: &lf,
+                params: &params,
+            };
+            let key = cell_seed_key(&ctx, &cell);
+            assert_eq!(key, cell_seed_key_scan(&ctx, &cell), "case {case}");
+            let want = if case == 2 { second } else { first };
+            assert_eq!(key as u32 as usize, want, "case {case}");
+        }
     }
 
     /// The final plane fits take the fast-path cells a core holds whole by their moments: the
