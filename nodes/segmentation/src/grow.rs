@@ -641,8 +641,8 @@ fn cell_seed_key(ctx: &Ctx, cell: &Cell) -> u64 {
     let e_lo = e_max * (1.0 - 1e-6);
     let mut lowest = u64::MAX;
     for r in r0..r1 {
-        for a in r * w + c0..r * w + c1 {
-            if exp[a] >= e_lo {
+        for (a, &e) in (r * w + c0..).zip(&exp[r * w + c0..r * w + c1]) {
+            if e >= e_lo {
                 lowest = lowest.min(seed_key(ctx, a as u32));
             }
         }
