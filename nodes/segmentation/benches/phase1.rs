@@ -30,6 +30,16 @@ fn vec_bytes(v: &[nalgebra::Vector3<f64>]) -> impl Iterator<Item = u8> + '_ {
         .flat_map(|x| x.to_bits().to_le_bytes())
 }
 
+fn f32_bytes(v: &[f32]) -> impl Iterator<Item = u8> + '_ {
+    v.iter().flat_map(|x| x.to_bits().to_le_bytes())
+}
+
+fn vec32_bytes(v: &[nalgebra::Vector3<f32>]) -> impl Iterator<Item = u8> + '_ {
+    v.iter()
+        .flat_map(|x| [x.x, x.y, x.z])
+        .flat_map(|x| x.to_bits().to_le_bytes())
+}
+
 fn fingerprint(name: &str, cloud: &frame::Cloud, fits: &local::LocalFits) {
     let count = |s: u8| fits.states.iter().filter(|&&x| x == s).count();
     eprintln!(
@@ -48,10 +58,10 @@ fn fingerprint(name: &str, cloud: &frame::Cloud, fits: &local::LocalFits) {
     );
     eprintln!(
         "{name}: normals {:016x} residual {:016x} expected {:016x} normal_var {:016x}",
-        fnv(vec_bytes(&fits.normals)),
-        fnv(f64_bytes(&fits.residual_m2)),
-        fnv(f64_bytes(&fits.expected_m2)),
-        fnv(f64_bytes(&fits.normal_var_rad2)),
+        fnv(vec32_bytes(&fits.normals)),
+        fnv(f32_bytes(&fits.residual_m2)),
+        fnv(f32_bytes(&fits.expected_m2)),
+        fnv(f32_bytes(&fits.normal_var_rad2)),
     );
     eprintln!(
         "{name}: points {:016x} rays {:016x} sigma {:016x} origin {:?}",

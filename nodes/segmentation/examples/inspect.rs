@@ -74,8 +74,8 @@ fn main() {
             .filter(|&k| e.truth_labels[k] == lab && lf.residual_m2[k].is_finite())
             .map(|k| {
                 (
-                    lf.residual_m2[k] / lf.expected_m2[k],
-                    lf.expected_m2[k].sqrt(),
+                    f64::from(lf.residual_m2[k] / lf.expected_m2[k]),
+                    f64::from(lf.expected_m2[k].sqrt()),
                     cloud.sigma[k],
                     e.range_frame.range_m[k],
                 )

@@ -297,7 +297,7 @@ impl Ctx<'_> {
             let normals: Vec<Vector3<f64>> = pixels
                 .iter()
                 .step_by(pixels.len().div_ceil(CURVED_SAMPLE).max(1))
-                .map(|&q| self.local.normals[q as usize])
+                .map(|&q| self.local.normal(q as usize))
                 .collect();
             if two_group_spread_ratio(&normals) < p.crease_spread_ratio {
                 return None;
@@ -313,10 +313,8 @@ impl Ctx<'_> {
             let g = gather(pix);
             let data = g.data(p.residual_floor_m);
             // The cylinder's axis estimate also needs the local normals.
-            let normals: Vec<Vector3<f64>> = pix
-                .iter()
-                .map(|&q| self.local.normals[q as usize])
-                .collect();
+            let normals: Vec<Vector3<f64>> =
+                pix.iter().map(|&q| self.local.normal(q as usize)).collect();
             let iters = p.max_fit_iterations.min(DECISION_ITERATIONS);
             // The best RMS / predicted ratio of the lower curved orders that were refused.
             let mut lower = f64::INFINITY;
@@ -524,7 +522,7 @@ impl Ctx<'_> {
     /// [`Ctx::smooth`] with the jump flag between the pixels given (`jump_between(p, q)`).
     #[inline]
     fn smooth_across(&self, p: usize, q: usize, jump: bool, cos_tau: f64) -> bool {
-        let (np, nq) = (self.local.normals[p], self.local.normals[q]);
+        let (np, nq) = (self.local.normal(p), self.local.normal(q));
         if jump {
             return false;
         }
@@ -532,14 +530,18 @@ impl Ctx<'_> {
         if dot < cos_tau {
             // Allow for the noise of the two local normals (3 sigma per axis).
             let tau = cos_tau.clamp(-1.0, 1.0).acos()
-                + 3.0 * (self.local.normal_var_rad2[p] + self.local.normal_var_rad2[q]).sqrt();
+                + 3.0
+                    * (f64::from(self.local.normal_var_rad2[p])
+                        + f64::from(self.local.normal_var_rad2[q]))
+                    .sqrt();
             if dot < tau.min(std::f64::consts::FRAC_PI_2).cos() {
                 return false;
             }
         }
         let d = self.cloud.points[q] - self.cloud.points[p];
         let k = self.params.grow_distance_sigma_factor;
-        let tol2 = k * k * (self.local.expected_m2[p] + self.local.expected_m2[q]);
+        let tol2 =
+            k * k * (f64::from(self.local.expected_m2[p]) + f64::from(self.local.expected_m2[q]));
         let dp = np.dot(&d);
         let dq = nq.dot(&d);
         dp * dp <= tol2 && dq * dq <= tol2
@@ -581,7 +583,8 @@ impl Cell {
 /// residual, ties by index.
 #[inline]
 fn seed_key(ctx: &Ctx, a: u32) -> u64 {
-    let r = ctx.local.residual_m2[a as usize] / ctx.local.expected_m2[a as usize];
+    let r =
+        f64::from(ctx.local.residual_m2[a as usize]) / f64::from(ctx.local.expected_m2[a as usize]);
     let bits = if r.is_finite() && r > 0.0 {
         (r as f32).to_bits()
     } else if r.is_finite() {
@@ -625,7 +628,7 @@ fn cell_seed_key(ctx: &Ctx, cell: &Cell) -> u64 {
         return u64::MAX;
     }
     let l3 = res[r0 * w + c0];
-    let mut e_max = f64::NEG_INFINITY;
+    let mut e_max = f32::NEG_INFINITY;
     let mut same = true;
     for r in r0..r1 {
         let span = r * w + c0..r * w + c1;
@@ -634,6 +637,8 @@ fn cell_seed_key(ctx: &Ctx, cell: &Cell) -> u64 {
             same &= l.to_bits() == l3.to_bits();
         }
     }
+    // The keys' ratios are formed in f64 from the stored (f32) values, as in `seed_key`.
+    let (l3, e_max) = (f64::from(l3), f64::from(e_max));
     let r_star = l3 / e_max;
     if !same || !(1e-30..=1e30).contains(&r_star) {
         return cell_seed_key_scan(ctx, cell);
@@ -642,7 +647,7 @@ fn cell_seed_key(ctx: &Ctx, cell: &Cell) -> u64 {
     let mut lowest = u64::MAX;
     for r in r0..r1 {
         for (a, &e) in (r * w + c0..).zip(&exp[r * w + c0..r * w + c1]) {
-            if e >= e_lo {
+            if f64::from(e) >= e_lo {
                 lowest = lowest.min(seed_key(ctx, a as u32));
             }
         }
@@ -758,7 +763,7 @@ fn split_planes(
             continue;
         }
         let s = seed as usize;
-        let mut n = ctx.local.normals[s];
+        let mut n = ctx.local.normal(s);
         let mut d = n.dot(&ctx.cloud.points[s]);
         let mut piece = Vec::new();
         let mut m = MomentSum::default();
@@ -778,11 +783,11 @@ fn split_planes(
                     if dist * dist > k * k * ctx.var_perp(q, &n) {
                         continue;
                     }
-                    let dot = ctx.local.normals[q].dot(&n);
+                    let dot = ctx.local.normal(q).dot(&n);
                     if dot < cos_tau {
                         // As in `smooth`: allow for the noise of the local normal (3 sigma per
                         // axis); the piece's plane is fitted to many points, its noise is small.
-                        let tau = tau0 + 3.0 * ctx.local.normal_var_rad2[q].sqrt();
+                        let tau = tau0 + 3.0 * f64::from(ctx.local.normal_var_rad2[q]).sqrt();
                         if dot < tau.min(std::f64::consts::FRAC_PI_2).cos() {
                             continue;
                         }
@@ -2218,7 +2223,8 @@ mod tests {
 
     /// A cell's seed key by its highest predicted variance is the lowest key of its pixels
     /// (the brute-force scan), on every solid cell of the test scenes, with ties made on
-    /// purpose (several pixels of one variance, and one a rounding step from it), and with
+    /// purpose (two pixels of one variance; two variances one f32 step apart whose keys round
+    /// to one f32), and with
     /// the scan's fallback (unequal residuals); and the seeds of the splitting are those of
     /// every pixel and cell. A key filter on `e >= e* (1 - 1e-12)` misses the rounding tie
     /// (the test fails with it).
@@ -2306,26 +2312,24 @@ mod tests {
             let e_max = (cell.r0..cell.r1)
                 .flat_map(|r| (cell.c0..cell.c1).map(move |c| (r, c)))
                 .map(|(r, c)| lf.expected_m2[at(r, c)])
-                .fold(f64::NEG_INFINITY, f64::max);
+                .fold(f32::NEG_INFINITY, f32::max);
             let l3 = lf.residual_m2[first];
+            let key = |e: f32| ((f64::from(l3) / f64::from(e)) as f32).to_bits();
             match case {
                 0 => {
                     lf.expected_m2[first] = 2.0 * e_max;
                     lf.expected_m2[second] = 2.0 * e_max;
                 }
                 1 => {
-                    // `second` keeps the highest variance; `first` gets the largest variance
-                    // whose key rounds to the same f32 (a ratio one step above), and precedes
-                    // it in raster order.
-                    lf.expected_m2[second] = 2.0 * e_max;
-                    let r_star = (l3 / (2.0 * e_max)) as f32;
-                    let mut e = 2.0 * e_max;
-                    while ((l3 / (e * (1.0 - 1e-9))) as f32) == r_star {
-                        e *= 1.0 - 1e-9;
-                    }
-                    lf.expected_m2[first] = e;
-                    assert!(e < 2.0 * e_max, "no rounding tie made");
-                    assert_eq!(((l3 / e) as f32).to_bits(), r_star.to_bits());
+                    // `second` gets the highest variance, `first` (earlier in raster order)
+                    // the next lower f32, with the same key: such a pair is searched between
+                    // two and four times the cell's highest variance.
+                    let top = (0..1000)
+                        .map(|k| 2.0 * e_max * (1.0 + 1e-3 * k as f32))
+                        .find(|&t| key(t.next_down()) == key(t))
+                        .expect("a variance one f32 step below another with the same key");
+                    lf.expected_m2[second] = top;
+                    lf.expected_m2[first] = top.next_down();
                 }
                 _ => lf.residual_m2[second] *= 0.5,
             }

@@ -83,15 +83,18 @@ pub struct LocalFits {
     pub window: Window,
     /// State of every pixel (`STATE_*`).
     pub states: Vec<u8>,
-    /// Unit normal of the local plane, towards the sensor (zero where no fit).
-    pub normals: Vec<Vector3<f64>>,
+    /// Unit normal of the local plane, towards the sensor (zero where no fit). Stored as f32,
+    /// like the three images below: the fits are computed in f64, and their rounding to f32
+    /// (6e-8 relative) is far below their noise, while the per-pixel outputs are half the
+    /// memory traffic of phase 1 and of the later stages that read them.
+    pub normals: Vec<Vector3<f32>>,
     /// Mean squared residual of the local plane fit [m^2] (infinite where no fit).
-    pub residual_m2: Vec<f64>,
+    pub residual_m2: Vec<f32>,
     /// Predicted point-to-plane variance of one point in the window [m^2], floor included.
-    pub expected_m2: Vec<f64>,
+    pub expected_m2: Vec<f32>,
     /// Variance of the local normal's direction per tangent axis [rad^2], from the noise model:
     /// `expected / (count * lambda_2)`.
-    pub normal_var_rad2: Vec<f64>,
+    pub normal_var_rad2: Vec<f32>,
     /// True where pixel p has a range jump to its right neighbour (or to no return).
     pub jump_right: Vec<bool>,
     /// Same for the lower neighbour.
@@ -99,6 +102,14 @@ pub struct LocalFits {
     /// 1 + index of the fast-path cell whose block plane pixel p carries, 0 where the pixel was
     /// fitted alone (two pixels with the same non-zero value lie on one plane, no jump between).
     pub plane_cell: Vec<u32>,
+}
+
+impl LocalFits {
+    /// The local normal of pixel `p` in f64.
+    #[inline(always)]
+    pub fn normal(&self, p: usize) -> Vector3<f64> {
+        self.normals[p].cast()
+    }
 }
 
 /// Range-jump threshold between two neighbouring valid pixels [m]: the largest of the jump a
@@ -489,20 +500,21 @@ impl PixelFits<'_> {
         }
         let nvar = expected / (cnt * l2.max(1e-300));
         let s2 = m[10] / cnt;
+        let nrm32 = nrm.cast::<f32>();
         // The incidence cosine of each pixel from the rows' ray bases (the rays themselves are
         // not read: at 640x480 they do not stay in cache).
         let cols = &cloud.column_sin_cos[c0..c1];
         for r in r0..r1 {
             let span = r * w + c0..r * w + c1;
             out.states[span.clone()].fill(STATE_FLAT);
-            out.normals[span.clone()].fill(nrm);
-            out.residual_m2[span.clone()].fill(l3);
-            out.normal_var_rad2[span.clone()].fill(nvar);
+            out.normals[span.clone()].fill(nrm32);
+            out.residual_m2[span.clone()].fill(l3 as f32);
+            out.normal_var_rad2[span.clone()].fill(nvar as f32);
             let [a, b, c] = &cloud.row_ray_basis[r];
             let (na, nb, nc) = (nrm.dot(a), nrm.dot(b), nrm.dot(c));
             for (e, &(sa, ca)) in out.expected_m2[span].iter_mut().zip(cols) {
                 let c = sa * na + ca * nb + nc;
-                *e = s2 * c * c + self.floor2;
+                *e = (s2 * c * c + self.floor2) as f32;
             }
         }
         true
@@ -705,10 +717,10 @@ impl PixelFits<'_> {
         }
         let cosi = nrm.dot(ray).abs();
         let expected = s[10] * inv * cosi * cosi + self.floor2;
-        out.normals[p] = nrm;
-        out.residual_m2[p] = l3;
-        out.expected_m2[p] = expected;
-        out.normal_var_rad2[p] = expected / (cnt * l2.max(1e-300));
+        out.normals[p] = nrm.cast();
+        out.residual_m2[p] = l3 as f32;
+        out.expected_m2[p] = expected as f32;
+        out.normal_var_rad2[p] = (expected / (cnt * l2.max(1e-300))) as f32;
         // A window whose points are (nearly) collinear has no plane: its in-plane spread
         // must exceed the noise, as much as a full `window_radius_px` window's would (an
         // enlarged window of N points determines its normal as well with N0/N of that).
@@ -841,9 +853,9 @@ pub fn local_fits_into(
 #[inline(always)]
 fn no_plane(out: &mut LocalFits, p: usize, floor2: f64) {
     out.normals[p] = Vector3::zeros();
-    out.residual_m2[p] = f64::INFINITY;
-    out.expected_m2[p] = floor2;
-    out.normal_var_rad2[p] = f64::INFINITY;
+    out.residual_m2[p] = f32::INFINITY;
+    out.expected_m2[p] = floor2 as f32;
+    out.normal_var_rad2[p] = f32::INFINITY;
 }
 
 /// Writes the values of a pixel without a fit (as [`grow_outputs`]) to rows r0..r1, columns
@@ -853,9 +865,9 @@ fn no_fit(out: &mut LocalFits, r0: usize, r1: usize, c0: usize, c1: usize, w: us
         let span = r * w + c0..r * w + c1;
         out.states[span.clone()].fill(STATE_INVALID);
         out.normals[span.clone()].fill(Vector3::zeros());
-        out.residual_m2[span.clone()].fill(f64::INFINITY);
-        out.expected_m2[span.clone()].fill(floor2);
-        out.normal_var_rad2[span.clone()].fill(f64::INFINITY);
+        out.residual_m2[span.clone()].fill(f32::INFINITY);
+        out.expected_m2[span.clone()].fill(floor2 as f32);
+        out.normal_var_rad2[span.clone()].fill(f32::INFINITY);
         out.plane_cell[span].fill(0);
     }
 }
@@ -864,9 +876,9 @@ fn no_fit(out: &mut LocalFits, r0: usize, r1: usize, c0: usize, c1: usize, w: us
 fn grow_outputs(out: &mut LocalFits, len: usize, floor2: f64) {
     out.states.resize(len, STATE_INVALID);
     out.normals.resize(len, Vector3::zeros());
-    out.residual_m2.resize(len, f64::INFINITY);
-    out.expected_m2.resize(len, floor2);
-    out.normal_var_rad2.resize(len, f64::INFINITY);
+    out.residual_m2.resize(len, f32::INFINITY);
+    out.expected_m2.resize(len, floor2 as f32);
+    out.normal_var_rad2.resize(len, f32::INFINITY);
     out.plane_cell.resize(len, 0);
 }
 
@@ -1188,10 +1200,10 @@ impl SecondScale {
             };
             if l2 > self.support2 * (2.0 * l3).max(expected) && l3 <= factor * expected {
                 out.states[p] = STATE_FLAT;
-                out.normals[p] = nrm;
-                out.residual_m2[p] = l3;
-                out.expected_m2[p] = expected;
-                out.normal_var_rad2[p] = expected / (m[0] * l2);
+                out.normals[p] = nrm.cast();
+                out.residual_m2[p] = l3 as f32;
+                out.expected_m2[p] = expected as f32;
+                out.normal_var_rad2[p] = (expected / (m[0] * l2)) as f32;
             }
         }
     }
