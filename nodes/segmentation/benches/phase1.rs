@@ -20,16 +20,6 @@ fn fnv(bytes: impl IntoIterator<Item = u8>) -> u64 {
     })
 }
 
-fn f64_bytes(v: &[f64]) -> impl Iterator<Item = u8> + '_ {
-    v.iter().flat_map(|x| x.to_bits().to_le_bytes())
-}
-
-fn vec_bytes(v: &[nalgebra::Vector3<f64>]) -> impl Iterator<Item = u8> + '_ {
-    v.iter()
-        .flat_map(|x| [x.x, x.y, x.z])
-        .flat_map(|x| x.to_bits().to_le_bytes())
-}
-
 fn f32_bytes(v: &[f32]) -> impl Iterator<Item = u8> + '_ {
     v.iter().flat_map(|x| x.to_bits().to_le_bytes())
 }
@@ -65,9 +55,9 @@ fn fingerprint(name: &str, cloud: &frame::Cloud, fits: &local::LocalFits) {
     );
     eprintln!(
         "{name}: points {:016x} rays {:016x} sigma {:016x} origin {:?}",
-        fnv(vec_bytes(&cloud.points)),
-        fnv(vec_bytes(&cloud.rays)),
-        fnv(f64_bytes(&cloud.sigma)),
+        fnv(vec32_bytes(&cloud.points)),
+        fnv(vec32_bytes(&cloud.rays)),
+        fnv(f32_bytes(&cloud.sigma)),
         cloud.origin
     );
     if let Ok(dir) = std::env::var("PHASE1_DUMP") {

@@ -76,7 +76,7 @@ fn main() {
                 (
                     f64::from(lf.residual_m2[k] / lf.expected_m2[k]),
                     f64::from(lf.expected_m2[k].sqrt()),
-                    cloud.sigma[k],
+                    f64::from(cloud.sigma[k]),
                     e.range_frame.range_m[k],
                 )
             })

@@ -104,7 +104,7 @@ pub fn pixel_area_m2(frame: &RangeFrame, cloud: &Cloud, p: usize, n: &Vector3<f6
     let (daz, del) = frame.pixel_pitch_rad(row, col);
     let r = frame.range_m[p] as f64;
     let cos_el = frame.row_elevation_rad[row].cos();
-    let cos_inc = n.dot(&cloud.rays[p]).abs().max(0.05);
+    let cos_inc = n.dot(&cloud.ray(p)).abs().max(0.05);
     r * r * daz * del * cos_el / cos_inc
 }
 
@@ -525,16 +525,16 @@ pub(crate) fn build(
             // Planes (most surfaces) inline; the same arithmetic as `project` and `normal_at`.
             let (x, n) = match *model {
                 SurfaceModel::Plane { normal, offset_m } => {
-                    let p = points[j];
+                    let p = points[j].cast::<f64>();
                     (p - normal * (normal.dot(&p) - offset_m), normal)
                 }
                 ref m => {
-                    let x = m.project(&points[j]);
+                    let x = m.project(&points[j].cast());
                     (x, m.normal_at(&x))
                 }
             };
             let range = range[j] as f64;
-            let cos_inc = n.dot(&rays[j]).abs().max(0.05);
+            let cos_inc = n.dot(&rays[j].cast()).abs().max(0.05);
             let a = range * range * col_pitch[j] * rf_i / cos_inc;
             let s = &mut sums[l as usize - 1];
             s.0 += a;
@@ -560,7 +560,7 @@ pub(crate) fn build(
             let simple = simplify_closed(&ring, params.polygon_tolerance_px);
             let boundary = simple
                 .iter()
-                .map(|&(i, j)| model.project(&cloud.points[i as usize * w + j as usize]))
+                .map(|&(i, j)| model.project(&cloud.point(i as usize * w + j as usize)))
                 .collect();
             SurfaceFeature {
                 id,
@@ -608,8 +608,8 @@ pub(crate) fn build(
         mids.clear();
         mids.extend(list.iter().map(|c| {
             (
-                ma.project(&cloud.points[c.a as usize]),
-                mb.project(&cloud.points[c.b as usize]),
+                ma.project(&cloud.point(c.a as usize)),
+                mb.project(&cloud.point(c.b as usize)),
             )
         }));
         let (na, nb) = {
@@ -707,7 +707,7 @@ pub(crate) fn build(
         {
             continue;
         }
-        let pts: Vec<Vector3<f64>> = pix.iter().map(|&p| cloud.points[p]).collect();
+        let pts: Vec<Vector3<f64>> = pix.iter().map(|&p| cloud.point(p)).collect();
         let mean = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
         let mut scatter = Matrix3::zeros();
         for p in &pts {
@@ -807,9 +807,9 @@ mod tests {
                     continue;
                 };
                 let model = &r.fit.model;
-                let x = model.project(&cloud.points[q]);
+                let x = model.project(&cloud.point(q));
                 let range = frame.range_m[q] as f64;
-                let cos_inc = model.normal_at(&x).dot(&cloud.rays[q]).abs().max(0.05);
+                let cos_inc = model.normal_at(&x).dot(&cloud.ray(q)).abs().max(0.05);
                 let a = range * range * cp_j * rf_i / cos_inc;
                 let s = &mut sums[l as usize - 1];
                 s.0 += a;
@@ -835,7 +835,7 @@ mod tests {
                 let simple = simplify_closed(&ring, params.polygon_tolerance_px);
                 let boundary = simple
                     .iter()
-                    .map(|&(i, j)| model.project(&cloud.points[i as usize * w + j as usize]))
+                    .map(|&(i, j)| model.project(&cloud.point(i as usize * w + j as usize)))
                     .collect();
                 SurfaceFeature {
                     id,
@@ -878,8 +878,8 @@ mod tests {
                 .count();
             let is_step = 2 * jumps > list.len();
             let mid = |c: &Contact| {
-                let pa = ma.project(&cloud.points[c.a as usize]);
-                let pb = mb.project(&cloud.points[c.b as usize]);
+                let pa = ma.project(&cloud.point(c.a as usize));
+                let pb = mb.project(&cloud.point(c.b as usize));
                 (pa, pb)
             };
             let (na, nb) = {
@@ -1030,7 +1030,7 @@ mod tests {
             {
                 continue;
             }
-            let pts: Vec<Vector3<f64>> = pix.iter().map(|&p| cloud.points[p]).collect();
+            let pts: Vec<Vector3<f64>> = pix.iter().map(|&p| cloud.point(p)).collect();
             let mean = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
             let mut scatter = Matrix3::zeros();
             for p in &pts {

@@ -1182,7 +1182,8 @@ impl MomentSum {
     }
 }
 
-/// Weighted least-squares plane of the pixels `idx` of `points` in one pass: weights from the
+/// Weighted least-squares plane of the pixels `idx` of `points` (a [`crate::frame::Cloud`]'s
+/// f32 images, the arithmetic in f64) in one pass: weights from the
 /// noise model along the initial normal `n0` (`1 / ((sigma_r n0.ray)^2 + floor^2)`), the
 /// covariance of `[nx, ny, nz, d]` from the information matrix (inflated by the reduced
 /// chi-square when above 1), residual statistics from the unweighted moments `m` of the same
@@ -1190,9 +1191,9 @@ impl MomentSum {
 #[allow(clippy::too_many_arguments)]
 pub fn fit_plane_pixels(
     idx: &[u32],
-    points: &[Vector3<f64>],
-    rays: &[Vector3<f64>],
-    sigmas: &[f64],
+    points: &[Vector3<f32>],
+    rays: &[Vector3<f32>],
+    sigmas: &[f32],
     origin: &Vector3<f64>,
     m: &Moments,
     n0: &Vector3<f64>,
@@ -1216,9 +1217,9 @@ pub fn fit_plane_pixels(
 pub fn fit_plane_blocks(
     idx: &[u32],
     blocks: &[&Moments],
-    points: &[Vector3<f64>],
-    rays: &[Vector3<f64>],
-    sigmas: &[f64],
+    points: &[Vector3<f32>],
+    rays: &[Vector3<f32>],
+    sigmas: &[f32],
     origin: &Vector3<f64>,
     m: &Moments,
     n0: &Vector3<f64>,
@@ -1232,8 +1233,8 @@ pub fn fit_plane_blocks(
     let (mut w_sum, mut sw, mut sww) = (0.0, Vector3::zeros(), Matrix3::zeros());
     for &p in idx {
         let p = p as usize;
-        let x = points[p] - origin;
-        let s = sigmas[p] * n0.dot(&rays[p]);
+        let x = points[p].cast::<f64>() - origin;
+        let s = f64::from(sigmas[p]) * n0.dot(&rays[p].cast());
         let w = 1.0 / (s * s + floor2).max(1e-18);
         w_sum += w;
         sw += x * w;
@@ -1652,6 +1653,29 @@ mod tests {
 
     /// Points of a surface seen from the origin: `surface(u, v)` for u, v uniform in [0, 1),
     /// moved along the ray by Gaussian range noise of sigma 1 to 5 mm.
+    /// f32 copies of points, rays and sigmas (as a [`crate::frame::Cloud`] stores them), the
+    /// f64 vectors rounded to the same values.
+    type F32Copies = (Vec<Vector3<f32>>, Vec<Vector3<f32>>, Vec<f32>);
+    fn f32_copies(
+        pts: &mut [Vector3<f64>],
+        rays: &mut [Vector3<f64>],
+        sig: &mut [f64],
+    ) -> F32Copies {
+        let p32: Vec<Vector3<f32>> = pts.iter().map(|p| p.cast()).collect();
+        let r32: Vec<Vector3<f32>> = rays.iter().map(|r| r.cast()).collect();
+        let s32: Vec<f32> = sig.iter().map(|&x| x as f32).collect();
+        for (a, b) in pts.iter_mut().zip(&p32) {
+            *a = b.cast();
+        }
+        for (a, b) in rays.iter_mut().zip(&r32) {
+            *a = b.cast();
+        }
+        for (a, b) in sig.iter_mut().zip(&s32) {
+            *a = f64::from(*b);
+        }
+        (p32, r32, s32)
+    }
+
     fn noisy(
         rng: &mut StdRng,
         n: usize,
@@ -1733,9 +1757,10 @@ mod tests {
         for n in [3usize, 7, 100, 5000] {
             let nrm = Vector3::new(0.1, -0.2, -1.0).normalize();
             let (e1, e2) = basis(&nrm);
-            let (pts, rays, sig) = noisy(&mut rng, n, |u, v| {
+            let (mut pts, mut rays, mut sig) = noisy(&mut rng, n, |u, v| {
                 Vector3::new(0.0, 0.0, 5.0) + e1 * (u - 0.5) + e2 * (v - 0.5)
             });
+            let (p32, r32, s32) = f32_copies(&mut pts, &mut rays, &mut sig);
             let origin = centroid(&pts) + Vector3::new(0.01, 0.0, -0.02);
             let mut m = Moments::ZERO;
             for k in 0..n {
@@ -1744,7 +1769,7 @@ mod tests {
             // Every other pixel, out of order.
             let idx: Vec<u32> = (0..n as u32).rev().step_by(2).collect();
             let n0 = -nrm;
-            let fast = fit_plane_pixels(&idx, &pts, &rays, &sig, &origin, &m, &n0, 0.0005);
+            let fast = fit_plane_pixels(&idx, &p32, &r32, &s32, &origin, &m, &n0, 0.0005);
             let reference =
                 fit_plane_pixels_reference(&idx, &pts, &rays, &sig, &origin, &m, &n0, 0.0005);
             assert!(fast.is_some() || idx.len() < 3);
@@ -1779,6 +1804,7 @@ mod tests {
                 sig.push(s);
             }
         }
+        let (p32, r32, s32) = f32_copies(&mut pts, &mut rays, &mut sig);
         let origin = centroid(&pts);
         let mut all = Moments::ZERO;
         let mut blocks = vec![Moments::ZERO; 40];
@@ -1804,11 +1830,11 @@ mod tests {
             assert!((a.rms_m - b.rms_m).abs() < 1e-12);
         };
         let idx: Vec<u32> = (0..pts.len() as u32).collect();
-        let pixels = fit_plane_pixels(&idx, &pts, &rays, &sig, &origin, &all, &n0, 0.0005).unwrap();
+        let pixels = fit_plane_pixels(&idx, &p32, &r32, &s32, &origin, &all, &n0, 0.0005).unwrap();
         // Half the blocks by their moments, the other half's pixels one by one.
         let whole: Vec<&Moments> = blocks.iter().step_by(2).collect();
         let rest: Vec<u32> = idx.iter().copied().filter(|&q| (q / 16) % 2 == 1).collect();
-        let mixed = fit_plane_blocks(&rest, &whole, &pts, &rays, &sig, &origin, &all, &n0, 0.0005);
+        let mixed = fit_plane_blocks(&rest, &whole, &p32, &r32, &s32, &origin, &all, &n0, 0.0005);
         close(&pixels, &mixed.unwrap());
         // Every pixel a block of its own (with its own sigma and ray).
         let singles: Vec<Moments> = (0..pts.len())
@@ -1819,7 +1845,7 @@ mod tests {
             })
             .collect();
         let refs: Vec<&Moments> = singles.iter().collect();
-        let single = fit_plane_blocks(&[], &refs, &pts, &rays, &sig, &origin, &all, &n0, 0.0005);
+        let single = fit_plane_blocks(&[], &refs, &p32, &r32, &s32, &origin, &all, &n0, 0.0005);
         close(&pixels, &single.unwrap());
         // Fewer than three points in all: no plane; empty blocks add nothing.
         let empty = Moments::ZERO;
@@ -1827,9 +1853,9 @@ mod tests {
             fit_plane_blocks(
                 &[0, 1],
                 &[&empty],
-                &pts,
-                &rays,
-                &sig,
+                &p32,
+                &r32,
+                &s32,
                 &origin,
                 &all,
                 &n0,

@@ -202,27 +202,51 @@ impl RangeFrame {
 }
 
 /// Back-projected frame: unit rays and 3D points in the common (reference) frame.
+///
+/// The per-pixel images are stored as f32 (computed in f64 and rounded): a point 100 m away
+/// is kept to 4 um, a ray to 6e-8 rad, far below the range noise, while every stage that reads
+/// them moves half the bytes. [`Cloud::point`], [`Cloud::ray`] and [`Cloud::sigma_m`] give
+/// them as f64, in which all arithmetic is done.
 #[derive(Clone, Debug, Default)]
 pub struct Cloud {
     /// Unit ray of each pixel in the reference frame (after the per-row rotation).
-    pub rays: Vec<Vector3<f64>>,
+    pub rays: Vec<Vector3<f32>>,
     /// Point of each pixel in the reference frame [m]; zero where invalid.
-    pub points: Vec<Vector3<f64>>,
+    pub points: Vec<Vector3<f32>>,
     /// Validity of each pixel.
     pub valid: Vec<bool>,
-    /// Range sigma of each pixel [m] (0 where unusable or invalid).
-    pub sigma: Vec<f64>,
+    /// Range sigma of each pixel [m] (0 where unusable or invalid): the frame's f32 value.
+    pub sigma: Vec<f32>,
     /// Mean of the valid points [m]: the origin of all moment sums (numerical conditioning).
     pub origin: Vector3<f64>,
-    /// Per row i, `[a, b, c]` with `rays[i * width + j] = sin(az_j) a + cos(az_j) b + c`
-    /// exactly (as computed): `a = cos(el_i) R_i x`, `b = cos(el_i) R_i z`, `c = -sin(el_i) R_i y`
-    /// for the row's rotation `R_i`. Lets a dot product with a ray cost two multiply-adds.
+    /// Per row i, `[a, b, c]` with `rays[i * width + j]` the f32 rounding of
+    /// `sin(az_j) a + cos(az_j) b + c` (as computed, in f64): `a = cos(el_i) R_i x`,
+    /// `b = cos(el_i) R_i z`, `c = -sin(el_i) R_i y` for the row's rotation `R_i`. Lets a dot
+    /// product with a ray cost two multiply-adds.
     pub row_ray_basis: Vec<[Vector3<f64>; 3]>,
     /// `(sin, cos)` of each column's azimuth.
     pub column_sin_cos: Vec<(f64, f64)>,
 }
 
 impl Cloud {
+    /// Point of pixel `p` [m] in f64.
+    #[inline(always)]
+    pub fn point(&self, p: usize) -> Vector3<f64> {
+        self.points[p].cast()
+    }
+
+    /// Unit ray of pixel `p` in f64.
+    #[inline(always)]
+    pub fn ray(&self, p: usize) -> Vector3<f64> {
+        self.rays[p].cast()
+    }
+
+    /// Range sigma of pixel `p` [m] in f64.
+    #[inline(always)]
+    pub fn sigma_m(&self, p: usize) -> f64 {
+        f64::from(self.sigma[p])
+    }
+
     /// `n . rays[i * width + j]` from the row basis (equal up to rounding).
     #[inline]
     pub fn ray_dot(&self, n: &Vector3<f64>, row: usize, col: usize) -> f64 {
@@ -308,11 +332,11 @@ pub fn back_project_into(frame: &RangeFrame, cloud: &mut Cloud) {
                 if v { ray.y * rf } else { 0.0 },
                 if v { ray.z * rf } else { 0.0 },
             );
-            *ray_out = ray;
-            *p_out = p;
+            *ray_out = ray.cast();
+            *p_out = p.cast();
             *v_out = v;
             *s_out = if v & sr.is_finite() & (sr >= 0.0) {
-                sr as f64
+                sr
             } else {
                 0.0
             };

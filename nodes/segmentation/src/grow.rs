@@ -305,9 +305,12 @@ impl Ctx<'_> {
         }
         // Points, rays and sigmas of a pixel set.
         let gather = |pix: &[u32]| Gathered {
-            points: pix.iter().map(|&q| self.cloud.points[q as usize]).collect(),
-            rays: pix.iter().map(|&q| self.cloud.rays[q as usize]).collect(),
-            sigmas: pix.iter().map(|&q| self.cloud.sigma[q as usize]).collect(),
+            points: pix.iter().map(|&q| self.cloud.point(q as usize)).collect(),
+            rays: pix.iter().map(|&q| self.cloud.ray(q as usize)).collect(),
+            sigmas: pix
+                .iter()
+                .map(|&q| self.cloud.sigma_m(q as usize))
+                .collect(),
         };
         let decide = |pix: &[u32]| -> Option<SurfaceFit> {
             let g = gather(pix);
@@ -393,7 +396,7 @@ impl Ctx<'_> {
             .iter()
             .copied()
             .filter(|&q| {
-                let x = self.cloud.points[q as usize];
+                let x = self.cloud.point(q as usize);
                 let d = fit.model.distance(&x);
                 d * d <= 9.0 * self.var_perp(q as usize, &fit.model.normal_at(&x))
             })
@@ -443,7 +446,7 @@ impl Ctx<'_> {
 
     #[inline]
     fn var_perp(&self, p: usize, n: &Vector3<f64>) -> f64 {
-        let s = self.cloud.sigma[p] * n.dot(&self.cloud.rays[p]);
+        let s = self.cloud.sigma_m(p) * n.dot(&self.cloud.ray(p));
         s * s + self.params.residual_floor_m * self.params.residual_floor_m
     }
 
@@ -538,7 +541,7 @@ impl Ctx<'_> {
                 return false;
             }
         }
-        let d = self.cloud.points[q] - self.cloud.points[p];
+        let d = self.cloud.point(q) - self.cloud.point(p);
         let k = self.params.grow_distance_sigma_factor;
         let tol2 =
             k * k * (f64::from(self.local.expected_m2[p]) + f64::from(self.local.expected_m2[q]));
@@ -716,9 +719,9 @@ fn split_planes(
     let mut stack = Vec::new();
     let add = |p: usize, m: &mut MomentSum| {
         m.add(
-            &(ctx.cloud.points[p] - ctx.cloud.origin),
-            &ctx.cloud.rays[p],
-            ctx.cloud.sigma[p],
+            &(ctx.cloud.point(p) - ctx.cloud.origin),
+            &ctx.cloud.ray(p),
+            ctx.cloud.sigma_m(p),
         )
     };
     // Takes pixel q (and its whole cell) into the piece.
@@ -764,7 +767,7 @@ fn split_planes(
         }
         let s = seed as usize;
         let mut n = ctx.local.normal(s);
-        let mut d = n.dot(&ctx.cloud.points[s]);
+        let mut d = n.dot(&ctx.cloud.point(s));
         let mut piece = Vec::new();
         let mut m = MomentSum::default();
         let mut next_refit = 16usize;
@@ -779,7 +782,7 @@ fn split_planes(
                     if jump {
                         continue;
                     }
-                    let dist = n.dot(&ctx.cloud.points[q]) - d;
+                    let dist = n.dot(&ctx.cloud.point(q)) - d;
                     if dist * dist > k * k * ctx.var_perp(q, &n) {
                         continue;
                     }
@@ -1296,7 +1299,11 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
             &mut cell_sums[id]
         };
         for q in start..start + len {
-            sums.add(&(points[q] - origin), &rays[q], sigma[q]);
+            sums.add(
+                &(points[q].cast() - origin),
+                &rays[q].cast(),
+                f64::from(sigma[q]),
+            );
         }
     }
     let moments = &mut scratch.comp_moments;
@@ -1355,7 +1362,7 @@ fn reclaim(ctx: &Ctx, regions: &mut [Work], labels: &mut [u32], iterations: usiz
     for _ in 0..iterations {
         let mut claims: Vec<(usize, u32)> = Vec::new();
         for &q in &frontier {
-            let x = ctx.cloud.points[q];
+            let x = ctx.cloud.point(q);
             let mut best: Option<(f64, u32)> = None;
             for (nb, jump) in ctx.neighbours_jump(q) {
                 let l = labels[nb];
@@ -1503,8 +1510,8 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
             .filter(|((a, b), v)| {
                 let c = &v[v.len() / 2];
                 let (ra, rb) = (&regions[*a as usize - 1], &regions[*b as usize - 1]);
-                let na = ra.model.normal_at(&ctx.cloud.points[c.a as usize]);
-                let nb = rb.model.normal_at(&ctx.cloud.points[c.b as usize]);
+                let na = ra.model.normal_at(&ctx.cloud.point(c.a as usize));
+                let nb = rb.model.normal_at(&ctx.cloud.point(c.b as usize));
                 na.dot(&nb) >= cos_merge
             })
             .map(|(k, v)| (*k, v.len()))
@@ -1901,18 +1908,23 @@ mod tests {
         for &p in pixels {
             let p = p as usize;
             m.add(
-                &(ctx.cloud.points[p] - ctx.cloud.origin),
-                &ctx.cloud.rays[p],
-                ctx.cloud.sigma[p],
+                &(ctx.cloud.point(p) - ctx.cloud.origin),
+                &ctx.cloud.ray(p),
+                ctx.cloud.sigma_m(p),
             );
         }
         m
     }
 
+    /// Equal up to the rounding of sums in another order: for the first moment, relative to
+    /// the sum of the magnitudes `sum |x - o| <= sqrt(n tr(ss))` (the sum itself is near zero,
+    /// the origin being the points' mean), by `1e-10`, above the worst-case `n eps` = 2.6e-11
+    /// of recursive summation of 2.3e5 terms.
     fn close(a: &Moments, b: &Moments) -> bool {
         let scale = 1.0 + b.ss.norm() + b.rr.norm();
+        let magnitude = (b.n * b.ss.trace()).max(0.0).sqrt();
         a.n == b.n
-            && (a.s - b.s).norm() <= 1e-9 * (1.0 + b.s.norm())
+            && (a.s - b.s).norm() <= 1e-9 * (1.0 + b.s.norm()) + 1e-10 * magnitude
             && (a.ss - b.ss).norm() <= 1e-9 * scale
             && (a.rr - b.rr).norm() <= 1e-9 * scale
     }

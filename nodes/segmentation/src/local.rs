@@ -392,8 +392,8 @@ impl PixelFits<'_> {
     fn channels(&self, q: usize, o: &Vector3<f64>) -> Channels {
         let mut c = [0.0; 12];
         c[..11].copy_from_slice(&point_moments(
-            &(self.cloud.points[q] - o),
-            self.cloud.sigma[q],
+            &(self.cloud.point(q) - o),
+            self.cloud.sigma_m(q),
         ));
         c[11] = self.jump_any[q] as f64;
         c
@@ -482,7 +482,7 @@ impl PixelFits<'_> {
         }
         let cnt = m[0];
         let centre = (r0 + r1) / 2 * w + (c0 + c1) / 2;
-        let ray = cloud.rays[centre];
+        let ray = cloud.ray(centre);
         let Some(MomentPlane {
             l3,
             l2,
@@ -535,7 +535,7 @@ impl PixelFits<'_> {
     ) {
         let centre = (r0 + r1) / 2 * self.w + (c0 + c1) / 2;
         let o = if self.cloud.valid[centre] {
-            self.cloud.points[centre]
+            self.cloud.point(centre)
         } else {
             *fallback
         };
@@ -913,8 +913,8 @@ fn jumps(
     // `&` and `|`, not `&&` and `||`: every term is evaluated, the loops have no branches).
     // The minimum and maxima are plain comparisons (`f64::min`/`max` also order NaNs, which
     // costs instructions): equal for the finite values of valid pixels.
-    let jumps = |r: f32, rq: f32, s: f64, sq: f64, geo: f64| {
-        let (r, rq) = (r as f64, rq as f64);
+    let jumps = |r: f32, rq: f32, s: f32, sq: f32, geo: f64| {
+        let (r, rq, s, sq) = (r as f64, rq as f64, s as f64, sq as f64);
         let lo = if rq < r { rq } else { r };
         let g = lo * geo;
         let t = if g > t_min { g } else { t_min };
@@ -1179,7 +1179,7 @@ impl SecondScale {
                     if !valid[k] {
                         continue;
                     }
-                    let v = point_moments(&(pts[k] - origin), sg[k]);
+                    let v = point_moments(&(pts[k].cast() - origin), f64::from(sg[k]));
                     for c in 0..11 {
                         m[c] += v[c];
                     }
@@ -1188,7 +1188,7 @@ impl SecondScale {
             if (m[0] as usize) < self.min_pts {
                 continue;
             }
-            let ray = cloud.rays[p];
+            let ray = cloud.ray(p);
             let Some(MomentPlane {
                 l3,
                 l2,
@@ -1264,8 +1264,9 @@ mod tests {
 
     #[test]
     fn row_ray_basis_reproduces_the_rays() {
-        // Law: rays[i w + j] = sin(az_j) a_i + cos(az_j) b_i + c_i exactly, unit length, and
-        // ray_dot equals the dot product with the stored ray up to rounding.
+        // Law: rays[i w + j] is sin(az_j) a_i + cos(az_j) b_i + c_i rounded to f32, of unit
+        // length to f32 rounding, and ray_dot equals the dot product with the stored ray up to
+        // that rounding.
         let f = frame(40, 30, 5);
         let cloud = back_project(&f);
         let n = Vector3::new(0.3, -0.5, 0.8).normalize();
@@ -1273,17 +1274,18 @@ mod tests {
             for j in 0..40 {
                 let [a, b, c] = cloud.row_ray_basis[i];
                 let (sa, ca) = cloud.column_sin_cos[j];
-                let d = cloud.rays[i * 40 + j];
+                let d = cloud.ray(i * 40 + j);
                 assert_eq!(
-                    d,
+                    cloud.rays[i * 40 + j],
                     Vector3::new(
                         sa * a.x + ca * b.x + c.x,
                         sa * a.y + ca * b.y + c.y,
                         sa * a.z + ca * b.z + c.z,
                     )
+                    .cast::<f32>()
                 );
-                assert!((d.norm() - 1.0).abs() < 1e-12);
-                assert!((cloud.ray_dot(&n, i, j) - n.dot(&d)).abs() < 1e-12);
+                assert!((d.norm() - 1.0).abs() < 2e-7);
+                assert!((cloud.ray_dot(&n, i, j) - n.dot(&d)).abs() < 2e-7);
             }
         }
     }
@@ -1336,7 +1338,7 @@ mod tests {
                         assert!(fast.residual_m2[p].is_infinite());
                         continue;
                     }
-                    let o = cloud.points[p];
+                    let o = cloud.point(p);
                     let mut s = [0.0; CH];
                     for r in i.saturating_sub(hy)..(i + hy + 1).min(h) {
                         for c in j.saturating_sub(hx)..(j + hx + 1).min(w) {
@@ -1349,7 +1351,7 @@ mod tests {
                             }
                         }
                     }
-                    pf.decide(p, &s, &cloud.rays[p], &mut reference);
+                    pf.decide(p, &s, &cloud.ray(p), &mut reference);
                     assert_eq!(
                         fast.states[p], reference.states[p],
                         "hx {hx} hy {hy} ({i}, {j})"
