@@ -666,8 +666,8 @@ impl PixelFits<'_> {
                 hi += 1;
             }
             // Every pixel of the region is written: a valid one by its fit, any other with the
-            // values of "no fit". The rays come from the row's basis (bit-identical to
-            // `cloud.rays`, whose 24 bytes a pixel would otherwise be read from memory).
+            // values of "no fit". The rays come from the row's basis (in f64: `cloud.rays`
+            // holds their f32 rounding, which would otherwise be read from memory).
             let valid = &self.cloud.valid[i * w + c0..i * w + c1];
             let [ba, bb, bc] = &self.cloud.row_ray_basis[i];
             let cols = &self.cloud.column_sin_cos[c0..c1];
