@@ -1653,9 +1653,10 @@ mod tests {
 
     /// Points of a surface seen from the origin: `surface(u, v)` for u, v uniform in [0, 1),
     /// moved along the ray by Gaussian range noise of sigma 1 to 5 mm.
+    type F32Copies = (Vec<Vector3<f32>>, Vec<Vector3<f32>>, Vec<f32>);
+
     /// f32 copies of points, rays and sigmas (as a [`crate::frame::Cloud`] stores them), the
     /// f64 vectors rounded to the same values.
-    type F32Copies = (Vec<Vector3<f32>>, Vec<Vector3<f32>>, Vec<f32>);
     fn f32_copies(
         pts: &mut [Vector3<f64>],
         rays: &mut [Vector3<f64>],

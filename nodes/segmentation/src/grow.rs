@@ -2236,23 +2236,21 @@ mod tests {
     /// A cell's seed key by its highest predicted variance is the lowest key of its pixels
     /// (the brute-force scan), on every solid cell of the test scenes, with ties made on
     /// purpose (two pixels of one variance; two variances one f32 step apart whose keys round
-    /// to one f32), and with
-    /// the scan's fallback (unequal residuals); and the seeds of the splitting are those of
-    /// every pixel and cell. A key filter on `e >= e* (1 - 1e-12)` misses the rounding tie
+    /// to one f32), and with the scan's fallback (unequal residuals); and the seeds of the
+    /// splitting are those of every pixel and cell. A key filter on `e >= e* (1 - 1e-12)` misses the rounding tie
     /// (the test fails with it).
     #[test]
     fn cell_seed_keys_are_the_lowest_pixel_keys() {
         let mut cells_seen = 0usize;
         for_each_frame(|ctx| {
             let mut scratch = Scratch::default();
-            smooth_components(ctx, &mut scratch);
+            let comp = smooth_components(ctx, &mut scratch);
             for cell in scratch.cells.iter().filter(|c| c.solid()) {
                 assert_eq!(cell_seed_key(ctx, cell), cell_seed_key_scan(ctx, cell));
                 cells_seen += 1;
             }
             // The seeds of each component (left sorted in `keys`): every pixel outside solid
             // cells, and each solid cell's lowest key (the row runs of cells passed over).
-            let comp = smooth_components(ctx, &mut scratch);
             for k in 0..scratch.comp_start.len() - 1 {
                 let pix = scratch.comp_pixels
                     [scratch.comp_start[k] as usize..scratch.comp_start[k + 1] as usize]
