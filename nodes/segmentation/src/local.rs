@@ -416,6 +416,9 @@ impl PixelFits<'_> {
 
     /// Column sums of the strip of rows r0..r1: all of it, its first `hy` rows, its last `hy`
     /// rows (fewer if the strip is shorter).
+    ///
+    /// Column by column, each column's sum held in registers over the strip's rows (the rows
+    /// are added in order, so the sums are those of adding the strip row by row).
     fn strip_sums(
         &self,
         r0: usize,
@@ -426,29 +429,44 @@ impl PixelFits<'_> {
         tail: &mut Vec<Channels>,
     ) {
         let w = self.w;
-        reset(all, w, [0.0; CH]);
-        reset(head, w, [0.0; CH]);
-        reset(tail, w, [0.0; CH]);
+        // Every entry is written below.
+        all.resize(w, [0.0; CH]);
+        head.resize(w, [0.0; CH]);
+        tail.resize(w, [0.0; CH]);
         let len = r1 - r0;
         let th = self.hy.min(len);
-        for (k, r) in (r0..r1).enumerate() {
-            self.add_row(r, o, all);
-            if k + 1 == th {
-                head.copy_from_slice(all);
-            }
-            if k + th + 1 == len {
-                // Sum of the rows before the tail; the tail is the rest.
-                tail.copy_from_slice(all);
-            }
-        }
-        if th == len {
-            tail.copy_from_slice(all);
-        } else {
-            for (t, a) in tail.iter_mut().zip(all.iter()) {
-                for c in 0..CH {
-                    t[c] = a[c] - t[c];
+        let valid = &self.cloud.valid;
+        for j in 0..w {
+            let mut acc = [0.0; CH];
+            let mut h = [0.0; CH];
+            let mut before_tail = [0.0; CH];
+            for k in 0..len {
+                let q = (r0 + k) * w + j;
+                if valid[q] {
+                    let v = self.channels(q, o);
+                    for c in 0..CH {
+                        acc[c] += v[c];
+                    }
+                }
+                if k + 1 == th {
+                    h = acc;
+                }
+                if k + th + 1 == len {
+                    // Sum of the rows before the tail; the tail is the rest.
+                    before_tail = acc;
                 }
             }
+            all[j] = acc;
+            head[j] = h;
+            tail[j] = if th == len {
+                acc
+            } else {
+                let mut t = [0.0; CH];
+                for c in 0..CH {
+                    t[c] = acc[c] - before_tail[c];
+                }
+                t
+            };
         }
     }
 
