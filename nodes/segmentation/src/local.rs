@@ -344,6 +344,22 @@ struct FitScratch {
     prefix: Vec<Channels>,
     ring: Vec<Channels>,
     sums: Vec<Channels>,
+    batch: Batch,
+}
+
+/// One row's intermediate values of the window decisions, one array per quantity (see
+/// [`PixelFits::decide_row`]).
+#[derive(Clone, Debug, Default)]
+struct Batch {
+    /// [`Batch::LANES`] arrays of the row's length: `1 / count`; the covariance about the
+    /// window's mean (xx, xy, xz, yy, yz, zz); the unit ray (x, y, z); the eigenvector
+    /// estimate (x, y, z); the squared norms of the two inverse-iteration steps; the
+    /// adjugate's trace; the smallest and middle eigenvalues.
+    lanes: Vec<f64>,
+}
+
+impl Batch {
+    const LANES: usize = 18;
 }
 
 /// Clears `v` and fills it with `n` copies of `x` (keeps its allocation).
@@ -638,7 +654,12 @@ impl PixelFits<'_> {
         let (w, h, hy) = (self.w, self.h, self.hy);
         let cw = c1 - c0;
         let ring_len = 2 * hy + 1;
-        let FitScratch { prefix, ring, sums } = scratch;
+        let FitScratch {
+            prefix,
+            ring,
+            sums,
+            batch,
+        } = scratch;
         reset(ring, ring_len * cw, [0.0; CH]);
         reset(sums, cw, [0.0; CH]);
         let (mut lo, mut hi) = (r0.saturating_sub(hy), r0.saturating_sub(hy));
@@ -684,32 +705,151 @@ impl PixelFits<'_> {
                 hi += 1;
             }
             // Every pixel of the region is written: a valid one by its fit, any other with the
-            // values of "no fit". The rays come from the row's basis (in f64: `cloud.rays`
-            // holds their f32 rounding, which would otherwise be read from memory).
-            let valid = &self.cloud.valid[i * w + c0..i * w + c1];
-            let [ba, bb, bc] = &self.cloud.row_ray_basis[i];
-            let cols = &self.cloud.column_sin_cos[c0..c1];
+            // values of "no fit".
             out.plane_cell[i * w + c0..i * w + c1].fill(0);
-            for (k, ((&ok, s), &(sa, ca))) in valid.iter().zip(sums.iter()).zip(cols).enumerate() {
-                let p = i * w + c0 + k;
-                if ok {
-                    let ray = Vector3::new(
-                        sa * ba.x + ca * bb.x + bc.x,
-                        sa * ba.y + ca * bb.y + bc.y,
-                        sa * ba.z + ca * bb.z + bc.z,
-                    );
-                    self.decide(p, s, &ray, out);
-                } else {
-                    out.states[p] = STATE_INVALID;
-                    no_plane(out, p, self.floor2);
-                }
-            }
+            self.decide_row(i, c0, c1, sums, batch, out);
         }
     }
 
+    /// [`PixelFits::decide`] for the pixels of row `i`, columns `c0..c1`, from their window
+    /// sums, with the same arithmetic in the same order (bit for bit the same outputs), in
+    /// stages over the row with one array per quantity: the middle stages are the same
+    /// operations on every pixel, without branches, and run two pixels at a time in SIMD
+    /// registers. Pixels without a return get the values of "no fit". The rays come from the
+    /// row's basis (in f64: `cloud.rays` holds their f32 rounding, which would otherwise be
+    /// read from memory).
+    fn decide_row(
+        &self,
+        i: usize,
+        c0: usize,
+        c1: usize,
+        sums: &[Channels],
+        batch: &mut Batch,
+        out: &mut LocalFits,
+    ) {
+        let (w, cw) = (self.w, c1 - c0);
+        let sums = &sums[..cw];
+        // Every entry is written (stage 1, 2, 3) before it is read (stages 2, 3, 4).
+        batch.lanes.resize(Batch::LANES * cw, 0.0);
+        let mut lanes = batch.lanes.chunks_exact_mut(cw);
+        let mut lane = || lanes.next().unwrap_or_default();
+        let (inv, a00, a01, a02, a11, a12, a22) =
+            (lane(), lane(), lane(), lane(), lane(), lane(), lane());
+        let (rx, ry, rz, vx, vy, vz) = (lane(), lane(), lane(), lane(), lane(), lane());
+        let (m1, m2, tj, l3, l2) = (lane(), lane(), lane(), lane(), lane());
+        // 1. Covariances about the mean, and rays (as in `decide`).
+        let [ba, bb, bc] = &self.cloud.row_ray_basis[i];
+        let cols = &self.cloud.column_sin_cos[c0..c1];
+        for k in 0..cw {
+            let s = &sums[k];
+            let iv = 1.0 / s[0];
+            let (mx, my, mz) = (s[1] * iv, s[2] * iv, s[3] * iv);
+            inv[k] = iv;
+            a00[k] = s[4] * iv - mx * mx;
+            a01[k] = s[5] * iv - mx * my;
+            a02[k] = s[6] * iv - mx * mz;
+            a11[k] = s[7] * iv - my * my;
+            a12[k] = s[8] * iv - my * mz;
+            a22[k] = s[9] * iv - mz * mz;
+            let (sa, ca) = cols[k];
+            rx[k] = sa * ba.x + ca * bb.x + bc.x;
+            ry[k] = sa * ba.y + ca * bb.y + bc.y;
+            rz[k] = sa * ba.z + ca * bb.z + bc.z;
+        }
+        // 2. Two inverse-iteration steps with the adjugate (as in `smallest_eigen_fast`).
+        for k in 0..cw {
+            let (a00, a01, a02, a11, a12, a22) = (a00[k], a01[k], a02[k], a11[k], a12[k], a22[k]);
+            let j00 = a11 * a22 - a12 * a12;
+            let j01 = a02 * a12 - a01 * a22;
+            let j02 = a01 * a12 - a02 * a11;
+            let j11 = a00 * a22 - a02 * a02;
+            let j12 = a01 * a02 - a00 * a12;
+            let j22 = a00 * a11 - a01 * a01;
+            let (x, y, z) = (rx[k], ry[k], rz[k]);
+            let (x1, y1, z1) = (
+                j00 * x + j01 * y + j02 * z,
+                j01 * x + j11 * y + j12 * z,
+                j02 * x + j12 * y + j22 * z,
+            );
+            m1[k] = x1 * x1 + y1 * y1 + z1 * z1;
+            let (x2, y2, z2) = (
+                j00 * x1 + j01 * y1 + j02 * z1,
+                j01 * x1 + j11 * y1 + j12 * z1,
+                j02 * x1 + j12 * y1 + j22 * z1,
+            );
+            m2[k] = x2 * x2 + y2 * y2 + z2 * z2;
+            (vx[k], vy[k], vz[k]) = (x2, y2, z2);
+            tj[k] = j00 + j11 + j22;
+        }
+        // 3. The unit eigenvector, its Rayleigh quotient and the middle eigenvalue.
+        for k in 0..cw {
+            let (a00, a01, a02, a11, a12, a22) = (a00[k], a01[k], a02[k], a11[k], a12[k], a22[k]);
+            let f = 1.0 / m2[k].sqrt();
+            let (x, y, z) = (vx[k] * f, vy[k] * f, vz[k] * f);
+            let e3 = (a00 * x * x
+                + a11 * y * y
+                + a22 * z * z
+                + 2.0 * (a01 * x * y + a02 * x * z + a12 * y * z))
+                .max(0.0);
+            let tr = a00 + a11 + a22;
+            let s = (tr - e3).max(0.0);
+            let prod = (tj[k] - e3 * s).max(0.0);
+            let disc = (s * s - 4.0 * prod).max(0.0);
+            (vx[k], vy[k], vz[k]) = (x, y, z);
+            l3[k] = e3;
+            l2[k] = 0.5 * (s - disc.sqrt());
+        }
+        // 4. States and outputs (as in `decide`).
+        let valid = &self.cloud.valid[i * w + c0..i * w + c1];
+        for k in 0..cw {
+            let p = i * w + c0 + k;
+            let s = &sums[k];
+            if !valid[k] {
+                out.states[p] = STATE_INVALID;
+                no_plane(out, p, self.floor2);
+                continue;
+            }
+            let cnt = s[0];
+            if cnt < self.min_points {
+                out.states[p] = STATE_STEP;
+                no_plane(out, p, self.floor2);
+                continue;
+            }
+            let (n1, n2) = (m1[k], m2[k]);
+            if n1.is_nan() || n1 <= 0.0 || n2.is_nan() || n2 <= 0.0 || !n2.is_finite() {
+                // No plane (`smallest_eigen_fast` gives `None`).
+                out.states[p] = if s[11] > 0.5 { STATE_STEP } else { STATE_ROOF };
+                no_plane(out, p, self.floor2);
+                continue;
+            }
+            let ray = Vector3::new(rx[k], ry[k], rz[k]);
+            let mut nrm = Vector3::new(vx[k], vy[k], vz[k]);
+            let (e3, e2) = (l3[k], l2[k]);
+            if nrm.dot(&ray) > 0.0 {
+                nrm = -nrm;
+            }
+            let cosi = nrm.dot(&ray).abs();
+            let expected = s[10] * inv[k] * cosi * cosi + self.floor2;
+            out.normals[p] = nrm.cast();
+            out.residual_m2[p] = e3 as f32;
+            out.expected_m2[p] = expected as f32;
+            out.normal_var_rad2[p] = (expected / (cnt * e2.max(1e-300))) as f32;
+            let planar_support = e2 > self.support1 * (2.0 * e3).max(expected);
+            out.states[p] = if planar_support && e3 <= self.flat_factor * expected {
+                STATE_FLAT
+            } else if s[11] > 0.5 {
+                STATE_STEP
+            } else {
+                STATE_ROOF
+            };
+        }
+    }
+
+    /// The reference of [`PixelFits::decide_row`], one pixel at a time.
+    ///
     /// The state of valid pixel `p` of unit ray `ray` from its window sums `s` (every output of
     /// `p` but `plane_cell` is written).
-    #[inline]
+    #[cfg(test)]
     fn decide(&self, p: usize, s: &Channels, ray: &Vector3<f64>, out: &mut LocalFits) {
         let cnt = s[0];
         if cnt < self.min_points {
@@ -1465,5 +1605,112 @@ mod tests {
                 std::mem::swap(&mut s.prev_tail, &mut s.cur_tail);
             }
         }
+    }
+
+    #[test]
+    fn row_decisions_equal_pixel_decisions_bit_for_bit() {
+        // decide_row (stages over a row) and decide (one pixel) do the same arithmetic in the
+        // same order: every output bit is the same, for flat, roof and step windows, windows
+        // with too few points, windows without a plane (collinear points) and pixels
+        // without a return.
+        let (w, h) = (70usize, 50usize);
+        let mut f = frame(w, h, 9);
+        // Pixels without a return: scattered, and a block (windows with too few points).
+        for (k, r) in f.range_m.iter_mut().enumerate() {
+            let (i, j) = (k / w, k % w);
+            if k % 17 == 0 || ((20..30).contains(&i) && (5..15).contains(&j)) {
+                *r = f32::NAN;
+            }
+        }
+        let cloud = back_project(&f);
+        let jump_any: Vec<u8> = (0..w * h).map(|k| (k % 13 == 0) as u8).collect();
+        let (hx, hy) = (2usize, 2usize);
+        let pf = PixelFits {
+            w,
+            h,
+            hx,
+            hy,
+            min_points: 12.0,
+            floor2: 1e-6,
+            support1: 1.0,
+            flat_factor: 3.0,
+            cloud: &cloud,
+            jump_any: &jump_any,
+        };
+        let bits = |o: &LocalFits, p: usize| {
+            (
+                o.states[p],
+                o.normals[p].map(f32::to_bits),
+                o.residual_m2[p].to_bits(),
+                o.expected_m2[p].to_bits(),
+                o.normal_var_rad2[p].to_bits(),
+            )
+        };
+        let (mut row_fits, mut pixel_fits) = (LocalFits::default(), LocalFits::default());
+        grow_outputs(&mut row_fits, w * h, pf.floor2);
+        grow_outputs(&mut pixel_fits, w * h, pf.floor2);
+        let mut batch = Batch::default();
+        let mut counts = [0usize; 4];
+        let mut collinear = 0;
+        for i in 0..h {
+            // Window sums about the image origin, directly.
+            let o = cloud.origin;
+            let mut sums = vec![[0.0; CH]; w];
+            for (j, s) in sums.iter_mut().enumerate() {
+                for r in i.saturating_sub(hy)..(i + hy + 1).min(h) {
+                    for c in j.saturating_sub(hx)..(j + hx + 1).min(w) {
+                        let q = r * w + c;
+                        if cloud.valid[q] {
+                            let v = pf.channels(q, &o);
+                            for k in 0..CH {
+                                s[k] += v[k];
+                            }
+                        }
+                    }
+                }
+            }
+            // Every seventh window of the row replaced by 15 points on a line (no plane).
+            for j in (i % 7..w).step_by(7) {
+                let mut m = [0.0; CH];
+                for t in 0..15 {
+                    let x = Vector3::new(0.01, 0.02, -0.005) * t as f64;
+                    let v = point_moments(&x, 0.001);
+                    for k in 0..11 {
+                        m[k] += v[k];
+                    }
+                }
+                sums[j] = m;
+                collinear += 1;
+            }
+            pf.decide_row(i, 0, w, &sums, &mut batch, &mut row_fits);
+            for j in 0..w {
+                let p = i * w + j;
+                if cloud.valid[p] {
+                    // The ray from the row's basis in f64, as fit_region gives it.
+                    let [a, b, c] = cloud.row_ray_basis[i];
+                    let (sa, ca) = cloud.column_sin_cos[j];
+                    let ray = a * sa + b * ca + c;
+                    pf.decide(p, &sums[j], &ray, &mut pixel_fits);
+                } else {
+                    pixel_fits.states[p] = STATE_INVALID;
+                    no_plane(&mut pixel_fits, p, pf.floor2);
+                }
+                assert_eq!(bits(&row_fits, p), bits(&pixel_fits, p), "({i}, {j})");
+                counts[row_fits.states[p] as usize] += 1;
+            }
+        }
+        assert!(collinear > 100);
+        // Every state occurs, and windows with a plane and without one.
+        assert!(counts.iter().all(|&c| c > 20), "{counts:?}");
+        let no_plane_valid = (0..w * h)
+            .filter(|&p| cloud.valid[p] && row_fits.residual_m2[p].is_infinite())
+            .count();
+        let fitted = (0..w * h)
+            .filter(|&p| row_fits.residual_m2[p].is_finite())
+            .count();
+        assert!(
+            no_plane_valid > 100 && fitted > 1000,
+            "{no_plane_valid} {fitted}"
+        );
     }
 }
