@@ -669,11 +669,10 @@ fn cell_seed_key(ctx: &Ctx, cell: &Cell) -> u64 {
 fn split_planes(
     ctx: &Ctx,
     pixels: &[u32],
-    member: &mut [u32],
-    tag: u32,
     cells: &[Cell],
     cell_key: &mut [u64],
     keyed: &mut Vec<u64>,
+    avail: &mut Vec<u8>,
 ) -> Vec<(Vec<u32>, Moments)> {
     let plane_cell = &ctx.local.plane_cell;
     let solid = |c: u32| c != 0 && cells[c as usize].solid();
@@ -712,6 +711,14 @@ fn split_planes(
         cell_key[c as usize] = u64::MAX;
     }
     keyed.sort_unstable();
+    // The growth tests and takes pixels in a byte image (1 = in the component, not taken yet):
+    // a quarter of the memory of a label image, so that more of it stays in cache while the
+    // growth jumps between rows. Every pixel of the component is taken (each is a seed or in
+    // a seed's cell), so it is all zero again afterwards.
+    avail.resize(ctx.local.states.len(), 0);
+    for &q in pixels {
+        avail[q as usize] = 1;
+    }
     let tau0 = ctx.params.grow_normal_angle_rad;
     let cos_tau = tau0.cos();
     let k = ctx.params.grow_distance_sigma_factor;
@@ -727,7 +734,7 @@ fn split_planes(
     // Takes pixel q (and its whole cell) into the piece.
     let take = |q: usize,
                 row: usize,
-                member: &mut [u32],
+                avail: &mut [u8],
                 piece: &mut Vec<u32>,
                 m: &mut MomentSum,
                 stack: &mut Vec<(usize, usize)>| {
@@ -741,7 +748,7 @@ fn split_planes(
                 cell.c1 as usize,
             );
             for r in r0..r1 {
-                member[r * w + c0..r * w + c1].fill(0);
+                avail[r * w + c0..r * w + c1].fill(0);
                 piece.extend((r * w + c0..r * w + c1).map(|p| p as u32));
                 if r == r0 || r + 1 == r1 {
                     stack.extend((r * w + c0..r * w + c1).map(|p| (p, r)));
@@ -754,7 +761,7 @@ fn split_planes(
             }
             m.add_moments(&cell.moments);
         } else {
-            member[q] = 0;
+            avail[q] = 0;
             piece.push(q as u32);
             add(q, m);
             stack.push((q, row));
@@ -762,7 +769,7 @@ fn split_planes(
     };
     for &key in keyed.iter() {
         let seed = key as u32;
-        if member[seed as usize] != tag {
+        if avail[seed as usize] == 0 {
             continue;
         }
         let s = seed as usize;
@@ -772,10 +779,10 @@ fn split_planes(
         let mut m = MomentSum::default();
         let mut next_refit = 16usize;
         stack.clear();
-        take(s, s / w, member, &mut piece, &mut m, &mut stack);
+        take(s, s / w, avail, &mut piece, &mut m, &mut stack);
         while let Some((p, i)) = stack.pop() {
             for (q, iq, jump) in ctx.neighbours_jump_at(p, i) {
-                if member[q] != tag {
+                if avail[q] == 0 {
                     continue;
                 }
                 if !ctx.same_plane_cell(p, q) {
@@ -796,7 +803,7 @@ fn split_planes(
                         }
                     }
                 }
-                take(q, iq, member, &mut piece, &mut m, &mut stack);
+                take(q, iq, avail, &mut piece, &mut m, &mut stack);
                 if piece.len() >= next_refit {
                     while piece.len() >= next_refit {
                         next_refit *= 2;
@@ -810,6 +817,7 @@ fn split_planes(
         }
         pieces.push((piece, m.moments()));
     }
+    debug_assert!(pixels.iter().all(|&q| avail[q as usize] == 0));
     pieces
 }
 
@@ -1032,6 +1040,8 @@ pub struct Scratch {
     cell_comp: Vec<u32>,
     /// Per cell: connected to the fast-path cell at its right (while the unions run).
     cell_linked: Vec<bool>,
+    /// Per pixel: available to the plane split's growth (all zero between splits).
+    avail: Vec<u8>,
 }
 
 #[inline]
@@ -1070,7 +1080,7 @@ struct Run {
 /// component, so the pass that lists the pixels and sums the moments (upper triangles only,
 /// [`MomentSum`]) reads no state or cell id again.
 #[inline(never)]
-fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
+fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
     let (w, h) = (ctx.frame.width, ctx.frame.height);
     let n = w * h;
     let states = &ctx.local.states;
@@ -1196,7 +1206,6 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
     let comp_of_root = &mut scratch.comp_of_root;
     comp_of_root.clear();
     comp_of_root.resize(nodes, 0);
-    let mut comp = vec![0u32; n];
     // counts[c] = pixels of component c (1-based; counts[0] unused).
     let counts = &mut scratch.comp_start;
     counts.clear();
@@ -1234,7 +1243,6 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
                     e += 1;
                 }
             }
-            comp[p..row + e].fill(id);
             counts[id as usize] += (e - j) as u32;
             runs.push(Run {
                 start: p as u32,
@@ -1318,7 +1326,6 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
     }
     // Now counts[c] is the end of component c, i.e. counts[k] the start of component k + 1
     // for k >= 1; counts[0] = 0 is the start of component 1.
-    comp
 }
 
 /// Grows the regions into the unlabelled valid pixels next to them for at most `iterations`
@@ -1411,7 +1418,7 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
     let min_core = p.min_core_pixels.min(p.min_surface_pixels) as usize;
 
     // 1. Smooth components of flat pixels.
-    let mut comp = smooth_components(ctx, scratch);
+    smooth_components(ctx, scratch);
     let n_comps = scratch.comp_start.len() - 1;
 
     // 2. Model per component; split the ones no model explains.
@@ -1451,11 +1458,10 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
         let pieces = split_planes(
             ctx,
             pix,
-            &mut comp,
-            ci as u32 + 1,
             &scratch.cells,
             &mut scratch.cell_key,
             &mut scratch.keys,
+            &mut scratch.avail,
         );
         for (piece, m) in pieces {
             if piece.len() < min_core || (piece.len() < min_px && ctx.edge_on(&m)) {
@@ -1875,6 +1881,19 @@ mod tests {
 
     /// Reference: the per-pixel flood fill that the union-find replaced, components numbered
     /// by their first pixel in raster order.
+    /// The smooth components as a label image (component k + 1 at the pixels of its list).
+    fn component_image(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
+        smooth_components(ctx, scratch);
+        let mut comp = vec![0u32; ctx.local.states.len()];
+        for k in 0..scratch.comp_start.len() - 1 {
+            let (a, b) = (scratch.comp_start[k], scratch.comp_start[k + 1]);
+            for &q in &scratch.comp_pixels[a as usize..b as usize] {
+                comp[q as usize] = k as u32 + 1;
+            }
+        }
+        comp
+    }
+
     fn flood_components(ctx: &Ctx) -> Vec<u32> {
         let n = ctx.frame.width * ctx.frame.height;
         let cos_tau = ctx.params.grow_normal_angle_rad.cos();
@@ -1966,7 +1985,7 @@ mod tests {
     fn union_find_components_are_the_flood_fill_components() {
         for_each_frame(|ctx| {
             let mut scratch = Scratch::default();
-            let comp = smooth_components(ctx, &mut scratch);
+            let comp = component_image(ctx, &mut scratch);
             assert_eq!(comp, flood_components(ctx));
             // Pixel lists in raster order, and their moments.
             for k in 0..scratch.comp_start.len() - 1 {
@@ -2086,7 +2105,7 @@ mod tests {
                 "scenario {scenario}: {failed} of {moved} border pairs fail"
             );
             let mut scratch = Scratch::default();
-            let comp = smooth_components(&ctx, &mut scratch);
+            let comp = component_image(&ctx, &mut scratch);
             assert_eq!(comp, flood_components(&ctx), "scenario {scenario}");
             // The wall is still one large component, not cut along cell rows or columns.
             let largest = (1..scratch.comp_start.len())
@@ -2108,7 +2127,7 @@ mod tests {
         for_each_frame(|ctx| {
             let (w, h) = (ctx.frame.width, ctx.frame.height);
             let mut scratch = Scratch::default();
-            let comp = smooth_components(ctx, &mut scratch);
+            let comp = component_image(ctx, &mut scratch);
             let k = scratch.comp_start.len() as u32 - 1;
             for gap in [0usize, 9] {
                 let cts = edge_contacts(&comp, &ctx.cloud.valid, w, h, gap);
@@ -2140,7 +2159,7 @@ mod tests {
         let mut split_any = false;
         for_each_frame(|ctx| {
             let mut scratch = Scratch::default();
-            let comp = smooth_components(ctx, &mut scratch);
+            smooth_components(ctx, &mut scratch);
             // A table of empty cells: every pixel is taken one by one (the reference).
             let no_cells = vec![Cell::EMPTY; scratch.cells.len()];
             for k in 0..scratch.comp_start.len() - 1 {
@@ -2150,30 +2169,20 @@ mod tests {
                 if pix.len() < 1000 {
                     continue;
                 }
-                let tag = k as u32 + 1;
-                let mut keys = Vec::new();
-                let mut member = comp.clone();
+                let (mut keys, mut avail) = (Vec::new(), Vec::new());
                 let fast = split_planes(
                     ctx,
                     &pix,
-                    &mut member,
-                    tag,
                     &scratch.cells,
                     &mut scratch.cell_key,
                     &mut keys,
+                    &mut avail,
                 );
+                // Every pixel of the component was taken: the availability image is all zero.
+                assert!(avail.iter().all(|&a| a == 0));
                 assert!(scratch.cell_key.iter().all(|&k| k == u64::MAX));
-                let mut member = comp.clone();
                 let mut no_key = vec![u64::MAX; no_cells.len()];
-                let slow = split_planes(
-                    ctx,
-                    &pix,
-                    &mut member,
-                    tag,
-                    &no_cells,
-                    &mut no_key,
-                    &mut keys,
-                );
+                let slow = split_planes(ctx, &pix, &no_cells, &mut no_key, &mut keys, &mut avail);
                 // Both partition the component; the moments are those of the pixels.
                 for pieces in [&fast, &slow] {
                     let mut all: Vec<u32> = pieces.iter().flat_map(|(p, _)| p.clone()).collect();
@@ -2244,7 +2253,7 @@ mod tests {
         let mut cells_seen = 0usize;
         for_each_frame(|ctx| {
             let mut scratch = Scratch::default();
-            let comp = smooth_components(ctx, &mut scratch);
+            smooth_components(ctx, &mut scratch);
             for cell in scratch.cells.iter().filter(|c| c.solid()) {
                 assert_eq!(cell_seed_key(ctx, cell), cell_seed_key_scan(ctx, cell));
                 cells_seen += 1;
@@ -2255,15 +2264,14 @@ mod tests {
                 let pix = scratch.comp_pixels
                     [scratch.comp_start[k] as usize..scratch.comp_start[k + 1] as usize]
                     .to_vec();
-                let (mut keys, mut member) = (Vec::new(), comp.clone());
+                let mut keys = Vec::new();
                 split_planes(
                     ctx,
                     &pix,
-                    &mut member,
-                    k as u32 + 1,
                     &scratch.cells,
                     &mut scratch.cell_key,
                     &mut keys,
+                    &mut Vec::new(),
                 );
                 let solid = |q: u32| {
                     let c = ctx.local.plane_cell[q as usize] as usize;
