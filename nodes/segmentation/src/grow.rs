@@ -1879,8 +1879,6 @@ mod tests {
         });
     }
 
-    /// Reference: the per-pixel flood fill that the union-find replaced, components numbered
-    /// by their first pixel in raster order.
     /// The smooth components as a label image (component k + 1 at the pixels of its list).
     fn component_image(ctx: &Ctx, scratch: &mut Scratch) -> Vec<u32> {
         smooth_components(ctx, scratch);
@@ -1894,6 +1892,8 @@ mod tests {
         comp
     }
 
+    /// Reference: the per-pixel flood fill that the union-find replaced, components numbered
+    /// by their first pixel in raster order.
     fn flood_components(ctx: &Ctx) -> Vec<u32> {
         let n = ctx.frame.width * ctx.frame.height;
         let cos_tau = ctx.params.grow_normal_angle_rad.cos();
