@@ -961,8 +961,9 @@ impl CoreBlocks {
             .collect()
     }
 
-    /// Splits `core` by the cells of `plane_cell` (table `cells`, indexed by id).
-    fn split(&mut self, core: &[u32], plane_cell: &[u32], cells: &[Cell]) {
+    /// Splits `core` by the cells of `plane_cell` (table `cells`, indexed by id; images `w`
+    /// pixels wide).
+    fn split(&mut self, core: &[u32], plane_cell: &[u32], cells: &[Cell], w: usize) {
         let Self {
             whole,
             rest,
@@ -975,16 +976,32 @@ impl CoreBlocks {
         if hits.len() < cells.len() {
             hits.resize(cells.len(), 0);
         }
-        for &q in core {
+        // A row of a solid cell is met as consecutive entries (q, q + 1, ...): in a core
+        // listed in raster order, and in a piece of the plane split, which takes a solid cell
+        // whole, row by row. The entries that continue such a run are counted with its first
+        // (read in the list, not looked up in the image: their cell is the first's).
+        let mut k = 0;
+        while k < core.len() {
+            let q = core[k];
             let c = plane_cell[q as usize] as usize;
             if c == 0 || c >= cells.len() {
                 rest.push(q);
+                k += 1;
                 continue;
+            }
+            let cell = &cells[c];
+            let mut t = 1;
+            if cell.solid() {
+                let len = (cell.c1 as usize).saturating_sub(q as usize % w);
+                while t < len && core.get(k + t) == Some(&(q + t as u32)) {
+                    t += 1;
+                }
             }
             if hits[c] == 0 {
                 touched.push(c as u32);
             }
-            hits[c] += 1;
+            hits[c] += t as u32;
+            k += t;
         }
         let mut partial = false;
         for &c in touched.iter() {
@@ -1763,7 +1780,7 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
             Some(f) => Some(f),
             None => {
                 let n0 = r.model.normal_at(&Vector3::zeros());
-                blocks.split(&r.core, &ctx.local.plane_cell, &scratch.cells);
+                blocks.split(&r.core, &ctx.local.plane_cell, &scratch.cells, w);
                 let cell_moments = blocks.moments(&scratch.cells);
                 fit_plane_blocks(
                     &blocks.rest,
@@ -1998,6 +2015,86 @@ mod tests {
         });
     }
 
+    /// The split of a core into whole cells and other pixels equals a pixel-by-pixel count
+    /// (cells in order of first appearance, the other pixels in the core's order) for the
+    /// cores of the grouping and for the same cores reordered: sorted, reversed, shuffled, and
+    /// with one entry of each run of a cell row moved to the end (runs that look like a row's
+    /// start and end but are interrupted must not be counted as whole rows).
+    #[test]
+    fn core_block_splits_equal_pixel_by_pixel_counts() {
+        use rand::seq::SliceRandom;
+        let reference = |core: &[u32], plane_cell: &[u32], cells: &[Cell]| {
+            let mut hits = vec![0u32; cells.len()];
+            let mut order = Vec::new();
+            for &q in core {
+                let c = plane_cell[q as usize] as usize;
+                if c != 0 && c < cells.len() {
+                    if hits[c] == 0 {
+                        order.push(c as u32);
+                    }
+                    hits[c] += 1;
+                }
+            }
+            let whole_cell = |c: usize| c != 0 && c < cells.len() && hits[c] == cells[c].count;
+            let whole: Vec<u32> = order
+                .iter()
+                .copied()
+                .filter(|&c| whole_cell(c as usize))
+                .collect();
+            let mut rest: Vec<u32> = core
+                .iter()
+                .copied()
+                .filter(|&q| {
+                    let c = plane_cell[q as usize] as usize;
+                    c == 0 || c >= cells.len()
+                })
+                .collect();
+            rest.extend(core.iter().copied().filter(|&q| {
+                let c = plane_cell[q as usize] as usize;
+                c != 0 && c < cells.len() && !whole_cell(c)
+            }));
+            (whole, rest)
+        };
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        let mut checked = 0;
+        for_each_frame(|ctx| {
+            let mut scratch = Scratch::default();
+            let grouping = group(ctx, &mut scratch);
+            let (plane_cell, w) = (&ctx.local.plane_cell, ctx.frame.width);
+            let mut blocks = CoreBlocks::default();
+            for r in &grouping.regions {
+                let mut sorted = r.core.clone();
+                sorted.sort_unstable();
+                let reversed: Vec<u32> = r.core.iter().rev().copied().collect();
+                let mut shuffled = r.core.clone();
+                shuffled.shuffle(&mut rng);
+                // The second entry of every run of consecutive pixels moved to the end.
+                let mut interrupted = Vec::new();
+                let mut moved = Vec::new();
+                for (k, &q) in sorted.iter().enumerate() {
+                    if k > 0
+                        && sorted[k - 1] + 1 == q
+                        && (k < 2 || sorted[k - 2] + 1 != sorted[k - 1])
+                    {
+                        moved.push(q);
+                    } else {
+                        interrupted.push(q);
+                    }
+                }
+                interrupted.extend(moved);
+                for core in [&r.core, &sorted, &reversed, &shuffled, &interrupted] {
+                    blocks.split(core, plane_cell, &scratch.cells, w);
+                    let (whole, rest) = reference(core, plane_cell, &scratch.cells);
+                    assert_eq!(blocks.whole, whole);
+                    assert_eq!(blocks.rest, rest);
+                    assert!(blocks.hits.iter().all(|&h| h == 0));
+                    checked += usize::from(!whole.is_empty());
+                }
+            }
+        });
+        assert!(checked >= 20, "only {checked} cores with whole cells");
+    }
+
     /// A core that holds a cell only in part (not met in phase 1's output: a cell's pixels are
     /// one node of the smooth components) passes that cell's pixels one by one; the split is
     /// still a partition of the core.
@@ -2009,7 +2106,12 @@ mod tests {
             let grouping = group(ctx, &mut scratch);
             let mut blocks = CoreBlocks::default();
             for r in grouping.regions.iter().filter(|r| r.core.len() > 500) {
-                blocks.split(&r.core, &ctx.local.plane_cell, &scratch.cells);
+                blocks.split(
+                    &r.core,
+                    &ctx.local.plane_cell,
+                    &scratch.cells,
+                    ctx.frame.width,
+                );
                 let Some(&c) = blocks.whole.first() else {
                     continue;
                 };
@@ -2022,7 +2124,12 @@ mod tests {
                     .unwrap();
                 let mut core = r.core.clone();
                 core.remove(dropped);
-                blocks.split(&core, &ctx.local.plane_cell, &scratch.cells);
+                blocks.split(
+                    &core,
+                    &ctx.local.plane_cell,
+                    &scratch.cells,
+                    ctx.frame.width,
+                );
                 assert_eq!(blocks.whole.len(), whole_before - 1);
                 assert!(!blocks.whole.contains(&c));
                 let in_rest = blocks
@@ -2382,7 +2489,12 @@ mod tests {
                 let SurfaceModel::Plane { normal, offset_m } = r.fit.model else {
                     continue;
                 };
-                blocks.split(&r.core, &ctx.local.plane_cell, &scratch.cells);
+                blocks.split(
+                    &r.core,
+                    &ctx.local.plane_cell,
+                    &scratch.cells,
+                    ctx.frame.width,
+                );
                 // A partition of the core, the whole cells with all their pixels.
                 let mut parts = blocks.rest.clone();
                 for &c in &blocks.whole {
