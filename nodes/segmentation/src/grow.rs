@@ -1323,13 +1323,18 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
             cell_comp[id] = c as u32;
             &mut cell_sums[id]
         };
-        for q in start..start + len {
-            sums.add(
-                &(points[q].cast() - origin),
-                &rays[q].cast(),
-                f64::from(sigma[q]),
-            );
+        // Summed in a local copy (kept in registers; the stores of a sum in memory would
+        // otherwise chain every pixel's additions to the previous pixel's stores).
+        let mut acc = *sums;
+        let span = start..start + len;
+        for ((x, ray), &s) in points[span.clone()]
+            .iter()
+            .zip(&rays[span.clone()])
+            .zip(&sigma[span])
+        {
+            acc.add(&(x.cast() - origin), &ray.cast(), f64::from(s));
         }
+        *sums = acc;
     }
     let moments = &mut scratch.comp_moments;
     moments.clear();
