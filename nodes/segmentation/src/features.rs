@@ -300,8 +300,46 @@ pub fn edge_contacts(
         let row = i * w;
         let mut last = NONE;
         let mut gap = 0u32;
-        for j in 0..w {
+        let mut j = 0;
+        while j < w {
             let p = row + j;
+            // Eight pixels inside one surface (each valid and labelled as its left and upper
+            // neighbours, which are valid): no contact, and the scans' state is the last of
+            // them (tested without branches, most pixels are such).
+            if i > 0 && j > 0 && j + 8 <= w {
+                let (l, v) = (&labels[p - 1..p + 8], &valid[p - 1..p + 8]);
+                let (lu, vu) = (&labels[p - w..p - w + 8], &valid[p - w..p - w + 8]);
+                let mut inside = v[0];
+                for k in 0..8 {
+                    inside &= v[k + 1]
+                        & vu[k]
+                        & (l[k + 1] != 0)
+                        & (l[k + 1] == l[k])
+                        & (l[k + 1] == lu[k]);
+                }
+                if inside {
+                    // Each column's last labelled pixel is now this row's; its gap stays 0
+                    // (the pixel above was labelled).
+                    for (k, lv) in last_v[j..j + 8].iter_mut().enumerate() {
+                        *lv = (p + k) as u32;
+                    }
+                    last = (p + 7) as u32;
+                    gap = 0;
+                    j += 8;
+                    continue;
+                }
+                if !v[1..].iter().fold(false, |a, &x| a | x) {
+                    // Eight pixels without return: the scans start anew after them.
+                    last_v[j..j + 8].fill(NONE);
+                    last = NONE;
+                    j += 8;
+                    continue;
+                }
+            }
+            // One pixel at a time (`j` the column, the loop's counter already past it).
+            let col = j;
+            j += 1;
+            let j = col;
             if !valid[p] {
                 last = NONE;
                 last_v[j] = NONE;
@@ -1206,17 +1244,52 @@ mod tests {
             (64, 64, 40),
             (1, 17, 2),
             (19, 1, 3),
+            (130, 90, 5),
+            (33, 40, 1),
         ] {
             let (labels, valid) = random_labels(&mut rng, w, h, cells);
-            for gap in [0usize, 1, 3, 16] {
-                let fast = edge_contacts(&labels, &valid, w, h, gap);
-                let brute = contacts(&labels, &valid, w, h, gap);
-                assert!(!brute.is_empty() || cells < 2 || w * h < 40);
-                assert_eq!(
-                    contacts_as_tuples(&fast),
-                    contacts_as_tuples(&brute),
-                    "{w}x{h} gap {gap}"
-                );
+            // The same cells without noise except in one quadrant, with a band without
+            // return and a band unlabelled (the sweep's eight-pixel fast paths: runs inside
+            // one surface and runs without return, next to every kind of pixel).
+            let (mut clean, mut clean_valid) = (labels.clone(), valid.clone());
+            for i in 0..h {
+                for j in 0..w {
+                    let p = i * w + j;
+                    let quiet = i < h / 2 || j < w / 2;
+                    if quiet {
+                        // A hole takes its left (else upper) neighbour's label.
+                        clean_valid[p] = true;
+                        if clean[p] == 0 {
+                            clean[p] = if j > 0 {
+                                clean[p - 1]
+                            } else if i > 0 {
+                                clean[p - w]
+                            } else {
+                                1
+                            };
+                        }
+                    }
+                    if (h / 4..h / 4 + 3).contains(&i)
+                        || (w / 3..w / 3 + 11).contains(&j) && i % 5 == 0
+                    {
+                        clean_valid[p] = false;
+                    }
+                    if (w / 5..w / 5 + 9).contains(&j) && i % 3 == 1 {
+                        clean[p] = 0;
+                    }
+                }
+            }
+            for (labels, valid) in [(&labels, &valid), (&clean, &clean_valid)] {
+                for gap in [0usize, 1, 3, 16] {
+                    let fast = edge_contacts(labels, valid, w, h, gap);
+                    let brute = contacts(labels, valid, w, h, gap);
+                    assert!(!brute.is_empty() || cells < 2 || w * h < 40);
+                    assert_eq!(
+                        contacts_as_tuples(&fast),
+                        contacts_as_tuples(&brute),
+                        "{w}x{h} gap {gap}"
+                    );
+                }
             }
         }
     }
