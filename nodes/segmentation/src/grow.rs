@@ -1378,7 +1378,23 @@ fn reclaim(ctx: &Ctx, regions: &mut [Work], labels: &mut [u32], iterations: usiz
             &zeros[..]
         };
         let vrow = &valid[i * w..(i + 1) * w];
-        for j in 0..w {
+        let mut j = 0;
+        while j < w {
+            // Eight pixels without an unlabelled one with a return (most: inside surfaces or
+            // without return) are passed over after one test without branches.
+            if j + 8 <= w {
+                let open = row[j..j + 8]
+                    .iter()
+                    .zip(&vrow[j..j + 8])
+                    .fold(false, |a, (&l, &v)| a | ((l == 0) & v));
+                if !open {
+                    j += 8;
+                    continue;
+                }
+            }
+            let col = j;
+            j += 1;
+            let j = col;
             let left = if j > 0 { row[j - 1] } else { 0 };
             let right = if j + 1 < w { row[j + 1] } else { 0 };
             let near = (left | right | up[j] | down[j]) != 0;
