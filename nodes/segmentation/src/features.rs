@@ -444,28 +444,53 @@ fn junction_pixels(
     blocks: &[BlockLabels],
 ) -> BTreeMap<[u32; 3], Vec<usize>> {
     let (nbw, nbh) = (w.div_ceil(block), h.div_ceil(block));
-    // Candidate blocks: three labels among the block and its 8 neighbours.
+    // Candidate blocks: three labels among the block and its 8 neighbours (or a block with
+    // more than `BlockLabels::CAP`). The labels of the 3 x 3 blocks are united separably,
+    // rows of three then columns of three, as sets of at most two labels (`MANY`: three or
+    // more): union is associative, and a set that reached three stays there.
+    const MANY: [u32; 2] = [u32::MAX; 2];
+    let unite = |a: [u32; 2], b: [u32; 2]| -> [u32; 2] {
+        if a == MANY || b == MANY {
+            return MANY;
+        }
+        let mut out = a;
+        for l in b {
+            if l == 0 || out.contains(&l) {
+                continue;
+            }
+            if out[0] == 0 {
+                out[0] = l;
+            } else if out[1] == 0 {
+                out[1] = l;
+            } else {
+                return MANY;
+            }
+        }
+        out
+    };
+    let sets: Vec<[u32; 2]> = blocks
+        .iter()
+        .map(|b| match (b.full, b.len) {
+            (false, 0) => [0, 0],
+            (false, 1) => [b.labels[0], 0],
+            (false, 2) => [b.labels[0], b.labels[1]],
+            _ => MANY,
+        })
+        .collect();
+    let mut across = vec![[0u32; 2]; nbw * nbh];
+    for bi in 0..nbh {
+        let row = &sets[bi * nbw..(bi + 1) * nbw];
+        for bj in 0..nbw {
+            let (lo, hi) = (bj.saturating_sub(1), (bj + 2).min(nbw));
+            across[bi * nbw + bj] = row[lo..hi].iter().fold([0, 0], |a, &b| unite(a, b));
+        }
+    }
     let mut candidate = vec![false; nbw * nbh];
-    let mut union: Vec<u32> = Vec::with_capacity(9 * BlockLabels::CAP);
     for bi in 0..nbh {
         for bj in 0..nbw {
-            union.clear();
-            let mut full = false;
-            'nb: for ni in bi.saturating_sub(1)..(bi + 2).min(nbh) {
-                for nj in bj.saturating_sub(1)..(bj + 2).min(nbw) {
-                    let b = &blocks[ni * nbw + nj];
-                    if b.full {
-                        full = true;
-                        break 'nb;
-                    }
-                    for &l in &b.labels[..b.len as usize] {
-                        if !union.contains(&l) {
-                            union.push(l);
-                        }
-                    }
-                }
-            }
-            candidate[bi * nbw + bj] = full || union.len() >= 3;
+            let around = (bi.saturating_sub(1)..(bi + 2).min(nbh))
+                .fold([0, 0], |a, ni| unite(a, across[ni * nbw + bj]));
+            candidate[bi * nbw + bj] = around == MANY;
         }
     }
     let rad = rad as i64;
