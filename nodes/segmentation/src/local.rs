@@ -187,6 +187,20 @@ impl MomentPlane {
     }
 }
 
+/// The upper triangle (00, 01, 02, 11, 12, 22) of the adjugate of the symmetric matrix
+/// `[a00 a01 a02; . a11 a12; . . a22]`.
+#[inline(always)]
+fn adjugate(a00: f64, a01: f64, a02: f64, a11: f64, a12: f64, a22: f64) -> [f64; 6] {
+    [
+        a11 * a22 - a12 * a12,
+        a02 * a12 - a01 * a22,
+        a01 * a12 - a02 * a11,
+        a00 * a22 - a02 * a02,
+        a01 * a02 - a00 * a12,
+        a00 * a11 - a01 * a01,
+    ]
+}
+
 /// Smallest eigenvalue and its unit eigenvector, plus the middle eigenvalue, of a symmetric
 /// positive semi-definite 3x3 matrix, by two steps of inverse iteration with the adjugate
 /// started from `guess` (for a local plane fit: the pixel's ray, close to the normal). The
@@ -203,12 +217,7 @@ pub fn smallest_eigen_fast(
     a22: f64,
     guess: &Vector3<f64>,
 ) -> Option<(f64, f64, Vector3<f64>)> {
-    let j00 = a11 * a22 - a12 * a12;
-    let j01 = a02 * a12 - a01 * a22;
-    let j02 = a01 * a12 - a02 * a11;
-    let j11 = a00 * a22 - a02 * a02;
-    let j12 = a01 * a02 - a00 * a12;
-    let j22 = a00 * a11 - a01 * a01;
+    let [j00, j01, j02, j11, j12, j22] = adjugate(a00, a01, a02, a11, a12, a22);
     let mul = |v: &Vector3<f64>| {
         Vector3::new(
             j00 * v.x + j01 * v.y + j02 * v.z,
@@ -758,13 +767,8 @@ impl PixelFits<'_> {
         }
         // 2. Two inverse-iteration steps with the adjugate (as in `smallest_eigen_fast`).
         for k in 0..cw {
-            let (a00, a01, a02, a11, a12, a22) = (a00[k], a01[k], a02[k], a11[k], a12[k], a22[k]);
-            let j00 = a11 * a22 - a12 * a12;
-            let j01 = a02 * a12 - a01 * a22;
-            let j02 = a01 * a12 - a02 * a11;
-            let j11 = a00 * a22 - a02 * a02;
-            let j12 = a01 * a02 - a00 * a12;
-            let j22 = a00 * a11 - a01 * a01;
+            let [j00, j01, j02, j11, j12, j22] =
+                adjugate(a00[k], a01[k], a02[k], a11[k], a12[k], a22[k]);
             let (x, y, z) = (rx[k], ry[k], rz[k]);
             let (x1, y1, z1) = (
                 j00 * x + j01 * y + j02 * z,
@@ -823,26 +827,46 @@ impl PixelFits<'_> {
                 continue;
             }
             let ray = Vector3::new(rx[k], ry[k], rz[k]);
-            let mut nrm = Vector3::new(vx[k], vy[k], vz[k]);
-            let (e3, e2) = (l3[k], l2[k]);
-            if nrm.dot(&ray) > 0.0 {
-                nrm = -nrm;
-            }
-            let cosi = nrm.dot(&ray).abs();
-            let expected = s[10] * inv[k] * cosi * cosi + self.floor2;
-            out.normals[p] = nrm.cast();
-            out.residual_m2[p] = e3 as f32;
-            out.expected_m2[p] = expected as f32;
-            out.normal_var_rad2[p] = (expected / (cnt * e2.max(1e-300))) as f32;
-            let planar_support = e2 > self.support1 * (2.0 * e3).max(expected);
-            out.states[p] = if planar_support && e3 <= self.flat_factor * expected {
-                STATE_FLAT
-            } else if s[11] > 0.5 {
-                STATE_STEP
-            } else {
-                STATE_ROOF
-            };
+            let nrm = Vector3::new(vx[k], vy[k], vz[k]);
+            self.write_fit(p, s, inv[k], &ray, nrm, l3[k], l2[k], out);
         }
+    }
+
+    /// The outputs and state of pixel `p` whose window (sums `s`, `inv` = 1 / count) has the
+    /// smallest eigenvalue `l3` with unit eigenvector `nrm` and the middle eigenvalue `l2`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn write_fit(
+        &self,
+        p: usize,
+        s: &Channels,
+        inv: f64,
+        ray: &Vector3<f64>,
+        mut nrm: Vector3<f64>,
+        l3: f64,
+        l2: f64,
+        out: &mut LocalFits,
+    ) {
+        if nrm.dot(ray) > 0.0 {
+            nrm = -nrm;
+        }
+        let cosi = nrm.dot(ray).abs();
+        let expected = s[10] * inv * cosi * cosi + self.floor2;
+        out.normals[p] = nrm.cast();
+        out.residual_m2[p] = l3 as f32;
+        out.expected_m2[p] = expected as f32;
+        out.normal_var_rad2[p] = (expected / (s[0] * l2.max(1e-300))) as f32;
+        // A window whose points are (nearly) collinear has no plane: its in-plane spread
+        // must exceed the noise, as much as a full `window_radius_px` window's would (an
+        // enlarged window of N points determines its normal as well with N0/N of that).
+        let planar_support = l2 > self.support1 * (2.0 * l3).max(expected);
+        out.states[p] = if planar_support && l3 <= self.flat_factor * expected {
+            STATE_FLAT
+        } else if s[11] > 0.5 {
+            STATE_STEP
+        } else {
+            STATE_ROOF
+        };
     }
 
     /// The reference of [`PixelFits::decide_row`], one pixel at a time.
@@ -865,31 +889,12 @@ impl PixelFits<'_> {
         let cyy = s[7] * inv - m.y * m.y;
         let cyz = s[8] * inv - m.y * m.z;
         let czz = s[9] * inv - m.z * m.z;
-        let Some((l3, l2, mut nrm)) = smallest_eigen_fast(cxx, cxy, cxz, cyy, cyz, czz, ray) else {
+        let Some((l3, l2, nrm)) = smallest_eigen_fast(cxx, cxy, cxz, cyy, cyz, czz, ray) else {
             out.states[p] = if s[11] > 0.5 { STATE_STEP } else { STATE_ROOF };
             no_plane(out, p, self.floor2);
             return;
         };
-        if nrm.dot(ray) > 0.0 {
-            nrm = -nrm;
-        }
-        let cosi = nrm.dot(ray).abs();
-        let expected = s[10] * inv * cosi * cosi + self.floor2;
-        out.normals[p] = nrm.cast();
-        out.residual_m2[p] = l3 as f32;
-        out.expected_m2[p] = expected as f32;
-        out.normal_var_rad2[p] = (expected / (cnt * l2.max(1e-300))) as f32;
-        // A window whose points are (nearly) collinear has no plane: its in-plane spread
-        // must exceed the noise, as much as a full `window_radius_px` window's would (an
-        // enlarged window of N points determines its normal as well with N0/N of that).
-        let planar_support = l2 > self.support1 * (2.0 * l3).max(expected);
-        out.states[p] = if planar_support && l3 <= self.flat_factor * expected {
-            STATE_FLAT
-        } else if s[11] > 0.5 {
-            STATE_STEP
-        } else {
-            STATE_ROOF
-        };
+        self.write_fit(p, s, inv, ray, nrm, l3, l2, out);
     }
 }
 
@@ -1389,6 +1394,24 @@ mod tests {
         .frame
     }
 
+    /// The channels of pixel (i, j)'s window (clipped by the image) about `o`, summed
+    /// directly.
+    fn direct_window_sums(pf: &PixelFits<'_>, i: usize, j: usize, o: &Vector3<f64>) -> Channels {
+        let mut s = [0.0; CH];
+        for r in i.saturating_sub(pf.hy)..(i + pf.hy + 1).min(pf.h) {
+            for c in j.saturating_sub(pf.hx)..(j + pf.hx + 1).min(pf.w) {
+                let q = r * pf.w + c;
+                if pf.cloud.valid[q] {
+                    let v = pf.channels(q, o);
+                    for k in 0..CH {
+                        s[k] += v[k];
+                    }
+                }
+            }
+        }
+        s
+    }
+
     fn assert_same(a: &LocalFits, b: &LocalFits) {
         assert_eq!(a.window, b.window);
         assert_eq!(a.states, b.states);
@@ -1496,19 +1519,7 @@ mod tests {
                         assert!(fast.residual_m2[p].is_infinite());
                         continue;
                     }
-                    let o = cloud.point(p);
-                    let mut s = [0.0; CH];
-                    for r in i.saturating_sub(hy)..(i + hy + 1).min(h) {
-                        for c in j.saturating_sub(hx)..(j + hx + 1).min(w) {
-                            let q = r * w + c;
-                            if cloud.valid[q] {
-                                let v = pf.channels(q, &o);
-                                for k in 0..CH {
-                                    s[k] += v[k];
-                                }
-                            }
-                        }
-                    }
+                    let s = direct_window_sums(&pf, i, j, &cloud.point(p));
                     pf.decide(p, &s, &cloud.ray(p), &mut reference);
                     assert_eq!(
                         fast.states[p], reference.states[p],
@@ -1654,21 +1665,9 @@ mod tests {
         let mut collinear = 0;
         for i in 0..h {
             // Window sums about the image origin, directly.
-            let o = cloud.origin;
-            let mut sums = vec![[0.0; CH]; w];
-            for (j, s) in sums.iter_mut().enumerate() {
-                for r in i.saturating_sub(hy)..(i + hy + 1).min(h) {
-                    for c in j.saturating_sub(hx)..(j + hx + 1).min(w) {
-                        let q = r * w + c;
-                        if cloud.valid[q] {
-                            let v = pf.channels(q, &o);
-                            for k in 0..CH {
-                                s[k] += v[k];
-                            }
-                        }
-                    }
-                }
-            }
+            let mut sums: Vec<Channels> = (0..w)
+                .map(|j| direct_window_sums(&pf, i, j, &cloud.origin))
+                .collect();
             // Every seventh window of the row replaced by 15 points on a line (no plane).
             for j in (i % 7..w).step_by(7) {
                 let mut m = [0.0; CH];
