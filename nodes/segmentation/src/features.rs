@@ -301,12 +301,15 @@ pub fn edge_contacts(
         let mut last = NONE;
         let mut gap = 0u32;
         let mut j = 0;
+        // Pixels before this column go one by one (a group of eight that failed the tests
+        // below is not tested again from each of its pixels).
+        let mut single_until = 0;
         while j < w {
             let p = row + j;
             // Eight pixels inside one surface (each valid and labelled as its left and upper
             // neighbours, which are valid): no contact, and the scans' state is the last of
             // them (tested without branches, most pixels are such).
-            if i > 0 && j > 0 && j + 8 <= w {
+            if j >= single_until && i > 0 && j > 0 && j + 8 <= w {
                 let (l, v) = (&labels[p - 1..p + 8], &valid[p - 1..p + 8]);
                 let (lu, vu) = (&labels[p - w..p - w + 8], &valid[p - w..p - w + 8]);
                 let mut inside = v[0];
@@ -335,6 +338,7 @@ pub fn edge_contacts(
                     j += 8;
                     continue;
                 }
+                single_until = j + 8;
             }
             // One pixel at a time (`j` the column, the loop's counter already past it).
             let col = j;

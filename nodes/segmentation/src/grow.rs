@@ -906,8 +906,9 @@ fn relabel_contacts(cts: Contacts, map: &[u32], w: usize) -> Contacts {
 }
 
 #[inline(never)]
-fn label_of(regions: &[Work], n: usize) -> Vec<u32> {
-    let mut labels = vec![0u32; n];
+fn label_of(regions: &[Work], n: usize, mut labels: Vec<u32>) -> Vec<u32> {
+    labels.clear();
+    labels.resize(n, 0);
     for (k, r) in regions.iter().enumerate() {
         for &q in &r.pixels {
             labels[q as usize] = k as u32 + 1;
@@ -1059,6 +1060,18 @@ pub struct Scratch {
     cell_linked: Vec<bool>,
     /// Per pixel: available to the plane split's growth (all zero between splits).
     avail: Vec<u8>,
+    /// Per pixel: in the reclaim's next frontier (all false between its calls).
+    in_frontier: Vec<bool>,
+    /// Buffers of the label images (see [`Scratch::recycle`]).
+    labels: [Vec<u32>; 2],
+}
+
+impl Scratch {
+    /// Takes back the label image of a [`Grouping`] once it is no longer needed, for the
+    /// next frame's grouping.
+    pub(crate) fn recycle(&mut self, labels: Vec<u32>) {
+        self.labels[1] = labels;
+    }
 }
 
 #[inline]
@@ -1355,7 +1368,13 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
 /// nearest, in predicted sigmas, when within `boundary_sigma_factor` and across no jump; its
 /// index is appended to the region's pixels and `labels` updated.
 #[inline(never)]
-fn reclaim(ctx: &Ctx, regions: &mut [Work], labels: &mut [u32], iterations: usize) {
+fn reclaim(
+    ctx: &Ctx,
+    regions: &mut [Work],
+    labels: &mut [u32],
+    iterations: usize,
+    in_frontier: &mut Vec<bool>,
+) {
     let n = labels.len();
     let kb = ctx.params.boundary_sigma_factor;
     let (w, h) = (ctx.frame.width, ctx.frame.height);
@@ -1378,32 +1397,30 @@ fn reclaim(ctx: &Ctx, regions: &mut [Work], labels: &mut [u32], iterations: usiz
             &zeros[..]
         };
         let vrow = &valid[i * w..(i + 1) * w];
-        let mut j = 0;
-        while j < w {
-            // Eight pixels without an unlabelled one with a return (most: inside surfaces or
-            // without return) are passed over after one test without branches.
-            if j + 8 <= w {
-                let open = row[j..j + 8]
-                    .iter()
-                    .zip(&vrow[j..j + 8])
-                    .fold(false, |a, (&l, &v)| a | ((l == 0) & v));
-                if !open {
-                    j += 8;
-                    continue;
-                }
+        // Groups of eight pixels (fewer at the row's end) without an unlabelled one with a
+        // return (most: inside surfaces or without return) are passed over after one test
+        // without branches; the pixels of the other groups are taken one by one.
+        for start in (0..w).step_by(8) {
+            let end = (start + 8).min(w);
+            let open = row[start..end]
+                .iter()
+                .zip(&vrow[start..end])
+                .fold(false, |a, (&l, &v)| a | ((l == 0) & v));
+            if !open {
+                continue;
             }
-            let col = j;
-            j += 1;
-            let j = col;
-            let left = if j > 0 { row[j - 1] } else { 0 };
-            let right = if j + 1 < w { row[j + 1] } else { 0 };
-            let near = (left | right | up[j] | down[j]) != 0;
-            if (row[j] == 0) & vrow[j] & near {
-                frontier.push(i * w + j);
+            for j in start..end {
+                let left = if j > 0 { row[j - 1] } else { 0 };
+                let right = if j + 1 < w { row[j + 1] } else { 0 };
+                let near = (left | right | up[j] | down[j]) != 0;
+                if (row[j] == 0) & vrow[j] & near {
+                    frontier.push(i * w + j);
+                }
             }
         }
     }
-    let mut in_frontier = vec![false; n];
+    // All false between calls (each round clears the marks it set).
+    in_frontier.resize(n, false);
     for _ in 0..iterations {
         let mut claims: Vec<(usize, u32)> = Vec::new();
         for &q in &frontier {
@@ -1538,7 +1555,9 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
     // labels, and the contacts of the current regions: a merge relabels the contacts (the
     // pairs of consecutive labelled pixels do not change) instead of a new label image and
     // sweep.
-    let mut labels = label_of(&regions, n);
+    // The label images live in buffers kept between frames (a fresh one per frame would be
+    // faulted in anew whenever the allocator has returned the last one to the system).
+    let mut labels = label_of(&regions, n, std::mem::take(&mut scratch.labels[0]));
     let mut current: Vec<u32> = (0..=regions.len() as u32).collect();
     let mut cts = edge_contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
     loop {
@@ -1657,7 +1676,7 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
                 *l = map[*l as usize];
             }
         } else {
-            labels = label_of(&regions, n);
+            labels = label_of(&regions, n, std::mem::take(&mut labels));
             current = (0..=regions.len() as u32).collect();
             cts = edge_contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
         }
@@ -1747,8 +1766,11 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
     }
     let mut base_len: Vec<usize> = regions.iter().map(|r| r.pixels.len()).collect();
     let growth = p.boundary_growth_px as usize + win.extra_px;
-    let mut labels = base_labels.clone();
-    reclaim(ctx, &mut regions, &mut labels, growth);
+    let mut labels = std::mem::take(&mut scratch.labels[1]);
+    labels.clear();
+    labels.extend_from_slice(&base_labels);
+    let in_frontier = &mut scratch.in_frontier;
+    reclaim(ctx, &mut regions, &mut labels, growth, in_frontier);
     // Each pass drops at least one region; after the third redo, the few left below the size
     // (that lost boundary pixels to a neighbour grown through a dropped one) are dropped
     // without another reclaim.
@@ -1785,7 +1807,7 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
             *l = new_label[*l as usize];
         }
         labels.copy_from_slice(&base_labels);
-        reclaim(ctx, &mut regions, &mut labels, growth);
+        reclaim(ctx, &mut regions, &mut labels, growth, in_frontier);
     }
     for r in &mut regions {
         r.first = r.pixels.iter().copied().min().unwrap_or(r.first);
@@ -1841,6 +1863,7 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
         .iter()
         .filter(|&&q| labels[q as usize] == 0)
         .count() as u32;
+    scratch.labels[0] = base_labels;
     Grouping {
         labels,
         regions: out,

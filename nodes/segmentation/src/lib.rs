@@ -193,6 +193,7 @@ fn segment_with(
         .iter()
         .map(|&l| l.min(u16::MAX as u32) as u16)
         .collect();
+    scratch.recycle(grouping.labels);
     Ok(Segmentation {
         width: frame.width,
         height: frame.height,

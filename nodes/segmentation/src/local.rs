@@ -363,8 +363,11 @@ struct Batch {
     /// [`Batch::LANES`] arrays of the row's length: `1 / count`; the covariance about the
     /// window's mean (xx, xy, xz, yy, yz, zz); the unit ray (x, y, z); the eigenvector
     /// estimate (x, y, z); the squared norms of the two inverse-iteration steps; the
-    /// adjugate's trace; the smallest and middle eigenvalues.
+    /// adjugate's trace; the smallest and middle eigenvalues. Entry t is of the row's t-th
+    /// pixel with a fit (`fitted`).
     lanes: Vec<f64>,
+    /// Columns (relative to the row's first) of the pixels with a return and enough points.
+    fitted: Vec<u32>,
 }
 
 impl Batch {
@@ -738,9 +741,23 @@ impl PixelFits<'_> {
     ) {
         let (w, cw) = (self.w, c1 - c0);
         let sums = &sums[..cw];
+        let valid = &self.cloud.valid[i * w + c0..i * w + c1];
+        // The stages run over the pixels with a fit only (at silhouettes, many have no return).
+        let Batch { lanes, fitted } = batch;
+        fitted.clear();
+        fitted.extend(
+            (0..cw as u32)
+                .filter(|&k| valid[k as usize] & (sums[k as usize][0] >= self.min_points)),
+        );
+        let nf = fitted.len();
+        if nf == 0 {
+            // No fit: every pixel is written by stage 4 alone.
+            fitted.push(u32::MAX);
+        }
+        let nl = nf.max(1);
         // Every entry is written (stage 1, 2, 3) before it is read (stages 2, 3, 4).
-        batch.lanes.resize(Batch::LANES * cw, 0.0);
-        let mut lanes = batch.lanes.chunks_exact_mut(cw);
+        lanes.resize(Batch::LANES * nl, 0.0);
+        let mut lanes = lanes.chunks_exact_mut(nl);
         let mut lane = || lanes.next().unwrap_or_default();
         let (inv, a00, a01, a02, a11, a12, a22) =
             (lane(), lane(), lane(), lane(), lane(), lane(), lane());
@@ -749,8 +766,8 @@ impl PixelFits<'_> {
         // 1. Covariances about the mean, and rays (as in `decide`).
         let [ba, bb, bc] = &self.cloud.row_ray_basis[i];
         let cols = &self.cloud.column_sin_cos[c0..c1];
-        for k in 0..cw {
-            let s = &sums[k];
+        for (k, &col) in fitted[..nf].iter().enumerate() {
+            let s = &sums[col as usize];
             let iv = 1.0 / s[0];
             let (mx, my, mz) = (s[1] * iv, s[2] * iv, s[3] * iv);
             inv[k] = iv;
@@ -760,13 +777,13 @@ impl PixelFits<'_> {
             a11[k] = s[7] * iv - my * my;
             a12[k] = s[8] * iv - my * mz;
             a22[k] = s[9] * iv - mz * mz;
-            let (sa, ca) = cols[k];
+            let (sa, ca) = cols[col as usize];
             rx[k] = sa * ba.x + ca * bb.x + bc.x;
             ry[k] = sa * ba.y + ca * bb.y + bc.y;
             rz[k] = sa * ba.z + ca * bb.z + bc.z;
         }
         // 2. Two inverse-iteration steps with the adjugate (as in `smallest_eigen_fast`).
-        for k in 0..cw {
+        for k in 0..nf {
             let [j00, j01, j02, j11, j12, j22] =
                 adjugate(a00[k], a01[k], a02[k], a11[k], a12[k], a22[k]);
             let (x, y, z) = (rx[k], ry[k], rz[k]);
@@ -786,7 +803,7 @@ impl PixelFits<'_> {
             tj[k] = j00 + j11 + j22;
         }
         // 3. The unit eigenvector, its Rayleigh quotient and the middle eigenvalue.
-        for k in 0..cw {
+        for k in 0..nf {
             let (a00, a01, a02, a11, a12, a22) = (a00[k], a01[k], a02[k], a11[k], a12[k], a22[k]);
             let f = 1.0 / m2[k].sqrt();
             let (x, y, z) = (vx[k] * f, vy[k] * f, vz[k] * f);
@@ -803,8 +820,8 @@ impl PixelFits<'_> {
             l3[k] = e3;
             l2[k] = 0.5 * (s - disc.sqrt());
         }
-        // 4. States and outputs (as in `decide`).
-        let valid = &self.cloud.valid[i * w + c0..i * w + c1];
+        // 4. States and outputs (as in `decide`); `t` is the next pixel with a fit.
+        let mut t = 0;
         for k in 0..cw {
             let p = i * w + c0 + k;
             let s = &sums[k];
@@ -813,12 +830,14 @@ impl PixelFits<'_> {
                 no_plane(out, p, self.floor2);
                 continue;
             }
-            let cnt = s[0];
-            if cnt < self.min_points {
+            if s[0] < self.min_points {
                 out.states[p] = STATE_STEP;
                 no_plane(out, p, self.floor2);
                 continue;
             }
+            debug_assert_eq!(fitted[t] as usize, k);
+            let k = t;
+            t += 1;
             let (n1, n2) = (m1[k], m2[k]);
             if n1.is_nan() || n1 <= 0.0 || n2.is_nan() || n2 <= 0.0 || !n2.is_finite() {
                 // No plane (`smallest_eigen_fast` gives `None`).
