@@ -2,9 +2,31 @@
 //! and prints the mean time per frame of phase 1 alone and of the whole pipeline, for
 //! `perf record` or quick before/after checks.
 //! `cargo run --release -p segmentation --example profile -- WIDTH HEIGHT ITERATIONS`
-//! (`STATES=0` skips the phase-1 loop; `FINGERPRINT=1` prints a hash of the result instead).
-use segmentation::{SegmentationParams, Segmenter, eval_scanner, frame, local};
+//! (`STATES=0` skips the phase-1 loop; `FINGERPRINT=1` prints a hash of the result instead;
+//! `HEMI=1` takes the frame of `hemisphere_sweep` at t = 0 s on its hemispheric raster, pi x pi
+//! rad at WIDTH x HEIGHT, 512 x 256 in the scenario: a small target, most pixels without return).
+use segmentation::{RangeFrame, SegmentationParams, Segmenter, eval_scanner, frame, local};
 use std::time::Instant;
+
+/// The hemisphere_sweep frame at t = 0 s on a pi x pi rad raster of `width` x `height`.
+fn hemisphere_frame(width: u32, height: u32) -> Option<RangeFrame> {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/scenarios/hemisphere_sweep.yaml"
+    );
+    let scenario = scanner_driver::scenario::Scenario::load(path).ok()?;
+    let sp = scanner_driver::ScannerParams {
+        width,
+        height,
+        fov_azimuth_rad: std::f64::consts::PI,
+        fov_elevation_rad: std::f64::consts::PI,
+        ..scanner_driver::ScannerParams::default()
+    };
+    let mut sim = scanner_driver::Simulator::new(sp, scenario).ok()?;
+    eval_scanner::range_frame_of(&sim.generate(0.0))
+        .ok()
+        .map(|(rf, _)| rf)
+}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -16,8 +38,14 @@ fn main() {
     } else {
         iters
     };
-    let Some(rf) = eval_scanner::docking_approach_frame(w, h) else {
-        eprintln!("cannot render the docking_approach frame at {w}x{h}");
+    let hemi = std::env::var("HEMI").is_ok_and(|v| v == "1");
+    let frame = if hemi {
+        hemisphere_frame(w, h)
+    } else {
+        eval_scanner::docking_approach_frame(w, h)
+    };
+    let Some(rf) = frame else {
+        eprintln!("cannot render the frame at {w}x{h}");
         return;
     };
     let params = SegmentationParams::default();
