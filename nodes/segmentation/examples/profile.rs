@@ -10,22 +10,14 @@ use std::time::Instant;
 
 /// The hemisphere_sweep frame at t = 0 s on a pi x pi rad raster of `width` x `height`.
 fn hemisphere_frame(width: u32, height: u32) -> Option<RangeFrame> {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../config/scenarios/hemisphere_sweep.yaml"
-    );
-    let scenario = scanner_driver::scenario::Scenario::load(path).ok()?;
-    let sp = scanner_driver::ScannerParams {
+    let params = scanner_driver::ScannerParams {
         width,
         height,
         fov_azimuth_rad: std::f64::consts::PI,
         fov_elevation_rad: std::f64::consts::PI,
         ..scanner_driver::ScannerParams::default()
     };
-    let mut sim = scanner_driver::Simulator::new(sp, scenario).ok()?;
-    eval_scanner::range_frame_of(&sim.generate(0.0))
-        .ok()
-        .map(|(rf, _)| rf)
+    eval_scanner::scenario_frame("hemisphere_sweep", params, 0.0)
 }
 
 fn main() {

@@ -65,18 +65,29 @@ pub fn truth_plane_normals(frame: &Frame) -> BTreeMap<u16, Vector3<f64>> {
 /// parameters otherwise, as the node receives it. `None` when the scenario cannot be loaded or the
 /// raster is refused (e.g. a zero size).
 pub fn docking_approach_frame(width: u32, height: u32) -> Option<RangeFrame> {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../config/scenarios/docking_approach.yaml"
-    );
-    let scenario = scanner_driver::scenario::Scenario::load(path).ok()?;
-    let sp = scanner_driver::ScannerParams {
+    let params = scanner_driver::ScannerParams {
         width,
         height,
         ..scanner_driver::ScannerParams::default()
     };
-    let mut sim = scanner_driver::Simulator::new(sp, scenario).ok()?;
-    range_frame_of(&sim.generate(300.0)).ok().map(|(rf, _)| rf)
+    scenario_frame("docking_approach", params, 300.0)
+}
+
+/// Scenario `config/scenarios/<name>.yaml` at `t_s` [s], rendered by scanner_driver with
+/// `params`, as the node receives it. `None` when the scenario cannot be loaded or the raster
+/// is refused.
+pub fn scenario_frame(
+    name: &str,
+    params: scanner_driver::ScannerParams,
+    t_s: f64,
+) -> Option<RangeFrame> {
+    let path = format!(
+        "{}/../../config/scenarios/{name}.yaml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let scenario = scanner_driver::scenario::Scenario::load(path).ok()?;
+    let mut sim = scanner_driver::Simulator::new(params, scenario).ok()?;
+    range_frame_of(&sim.generate(t_s)).ok().map(|(rf, _)| rf)
 }
 
 /// Converts a simulated `frame` to the scanner's messages and back into a [`RangeFrame`]
