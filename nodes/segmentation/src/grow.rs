@@ -579,6 +579,12 @@ impl Cell {
     fn solid(&self) -> bool {
         self.count > 0 && self.count == (self.r1 - self.r0) * (self.c1 - self.c0)
     }
+
+    /// The pixels from `q` (in the cell's rectangle, images `w` pixels wide) to the end of
+    /// its row of the cell, `q` included.
+    fn row_rest(&self, q: usize, w: usize) -> usize {
+        (self.c1 as usize).saturating_sub(q % w)
+    }
 }
 
 /// Seed key of pixel `a`: its normalised local residual rounded to f32 (whose bits order like
@@ -698,7 +704,7 @@ fn split_planes(
             *slot = 0;
         }
         let cell = &cells[c as usize];
-        let len = (cell.c1 as usize).saturating_sub(a as usize % w).max(1);
+        let len = cell.row_rest(a as usize, w).max(1);
         let last = a as usize + len - 1;
         k += if pixels.get(k + len - 1) == Some(&(last as u32)) {
             len
@@ -993,7 +999,7 @@ impl CoreBlocks {
             let cell = &cells[c];
             let mut t = 1;
             if cell.solid() {
-                let len = (cell.c1 as usize).saturating_sub(q as usize % w);
+                let len = cell.row_rest(q as usize, w);
                 while t < len && core.get(k + t) == Some(&(q + t as u32)) {
                     t += 1;
                 }

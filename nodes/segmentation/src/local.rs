@@ -750,10 +750,7 @@ impl PixelFits<'_> {
                 .filter(|&k| valid[k as usize] & (sums[k as usize][0] >= self.min_points)),
         );
         let nf = fitted.len();
-        if nf == 0 {
-            // No fit: every pixel is written by stage 4 alone.
-            fitted.push(u32::MAX);
-        }
+        // At least one entry per array (chunks of length 0 are refused).
         let nl = nf.max(1);
         // Every entry is written (stage 1, 2, 3) before it is read (stages 2, 3, 4).
         lanes.resize(Batch::LANES * nl, 0.0);
