@@ -57,13 +57,23 @@ fn main() {
     };
     // FINGERPRINT=1: an FNV-1a hash of the whole result (its Debug text: labels, surfaces,
     // edges, vertices...), to check that a speed-up leaves the output byte-identical.
+    // The frame is segmented twice by the same `Segmenter` (the second time on the buffers the
+    // first left), and both hashes must agree.
     if std::env::var("FINGERPRINT").is_ok_and(|v| v == "1") {
+        let hash_of = |s: &segmentation::Segmentation| {
+            format!("{s:?}")
+                .bytes()
+                .fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+                    (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+                })
+        };
+        let first = seg.segment(&rf).map(|s| hash_of(&s));
         match seg.segment(&rf) {
             Ok(s) => {
-                let text = format!("{s:?}");
-                let hash = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-                    (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-                });
+                let hash = hash_of(&s);
+                if first.as_ref().ok() != Some(&hash) {
+                    eprintln!("a reused Segmenter changes the result: {first:?} then {hash:016x}");
+                }
                 println!(
                     "{w}x{h}: fingerprint {hash:016x} ({} surfaces, {} edges, {} vertices)",
                     s.surfaces.len(),

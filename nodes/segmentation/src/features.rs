@@ -581,7 +581,17 @@ pub(crate) fn build(
         let refl = &frame.reflectance[row..row + w];
         let points = &cloud.points[row..row + w];
         let rays = &cloud.rays[row..row + w];
-        for (j, &l) in labels[row..row + w].iter().enumerate() {
+        let line = &labels[row..row + w];
+        let mut next = 0;
+        while next < w {
+            // Eight pixels without a surface are passed over with one test.
+            if next + 8 <= w && line[next..next + 8].iter().fold(0, |a, &l| a | l) == 0 {
+                next += 8;
+                continue;
+            }
+            let j = next;
+            next += 1;
+            let l = line[j];
             if l == 0 {
                 continue;
             }

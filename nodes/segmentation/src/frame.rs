@@ -219,6 +219,10 @@ pub struct Cloud {
     pub sigma: Vec<f32>,
     /// Mean of the valid points [m]: the origin of all moment sums (numerical conditioning).
     pub origin: Vector3<f64>,
+    /// Pixels with a return ([`RangeFrame::valid_pixels`]).
+    pub valid_pixels: usize,
+    /// Pixels with a return whose sigma was unusable ([`RangeFrame::sanitized_sigma_pixels`]).
+    pub sanitized_sigma_pixels: usize,
     /// Per row i, `[a, b, c]` with `rays[i * width + j]` the f32 rounding of
     /// `sin(az_j) a + cos(az_j) b + c` (as computed, in f64): `a = cos(el_i) R_i x`,
     /// `b = cos(el_i) R_i z`, `c = -sin(el_i) R_i y` for the row's rotation `R_i`. Lets a dot
@@ -280,6 +284,8 @@ pub fn back_project_into(frame: &RangeFrame, cloud: &mut Cloud) {
         valid,
         sigma,
         origin,
+        valid_pixels,
+        sanitized_sigma_pixels,
         row_ray_basis,
         column_sin_cos,
     } = cloud;
@@ -307,7 +313,7 @@ pub fn back_project_into(frame: &RangeFrame, cloud: &mut Cloud) {
     // One pass per row, without branches: an invalid pixel adds +0 to the sum of the points
     // (which starts at +0 and so never is -0: the sum is the one of the valid points alone).
     let (mut sx, mut sy, mut sz) = (0.0f64, 0.0f64, 0.0f64);
-    let mut count = 0usize;
+    let (mut count, mut sanitized) = (0usize, 0usize);
     for (i, [a, b, c]) in row_ray_basis.iter().enumerate() {
         let row = i * w..(i + 1) * w;
         let pixels = frame.range_m[row.clone()]
@@ -335,17 +341,16 @@ pub fn back_project_into(frame: &RangeFrame, cloud: &mut Cloud) {
             *ray_out = ray.cast();
             *p_out = p.cast();
             *v_out = v;
-            *s_out = if v & sr.is_finite() & (sr >= 0.0) {
-                sr
-            } else {
-                0.0
-            };
+            let usable = sr.is_finite() & (sr >= 0.0);
+            *s_out = if v & usable { sr } else { 0.0 };
+            sanitized += (v & !usable) as usize;
             sx += p.x;
             sy += p.y;
             sz += p.z;
             count += v as usize;
         }
     }
+    (*valid_pixels, *sanitized_sigma_pixels) = (count, sanitized);
     let sum = Vector3::new(sx, sy, sz);
     *origin = if count > 0 {
         sum / count as f64

@@ -12,7 +12,7 @@ use crate::fit::{
     fit_quadric, fit_sphere, refine_cylinder, refine_quadric, refine_sphere,
 };
 use crate::frame::{Cloud, RangeFrame};
-use crate::local::{LocalFits, STATE_FLAT, jump_threshold};
+use crate::local::{LocalFits, STATE_FLAT, STATE_INVALID, STATE_ROOF, STATE_STEP, jump_threshold};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 
@@ -1090,6 +1090,19 @@ fn uf_find(parent: &mut [u32], mut x: u32) -> u32 {
     x
 }
 
+/// True when none of the eight states is [`STATE_FLAT`] (one test without branches). A fast-path
+/// cell's pixels are all flat, so such pixels are in no cell either.
+#[inline(always)]
+fn no_flat_in_8(states: &[u8]) -> bool {
+    const _: () =
+        assert!(STATE_FLAT == 1 && STATE_STEP == 3 && STATE_ROOF == 2 && STATE_INVALID == 0);
+    let mut b = [0u8; 8];
+    b.copy_from_slice(&states[..8]);
+    let u = u64::from_ne_bytes(b);
+    // A byte is 1 (flat) when its bit 0 is set and its bit 1 is not (states are 0 to 3).
+    u & !(u >> 1) & 0x0101_0101_0101_0101 == 0
+}
+
 /// A run of consecutive flat pixels of one row in one smooth component: all of one fast-path
 /// cell (`cell` its id), or all outside of cells (`cell` 0).
 #[derive(Clone, Copy, Debug)]
@@ -1182,6 +1195,11 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
         let mut j = 0;
         while j < w {
             let p = row + j;
+            if j + 8 <= w && no_flat_in_8(&states[p..p + 8]) {
+                // Not flat, so in no fast-path cell either: nothing to join.
+                j += 8;
+                continue;
+            }
             let c = cells[p];
             if c == 0 {
                 if states[p] == STATE_FLAT {
@@ -1253,6 +1271,10 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
         let mut j = 0;
         while j < w {
             let p = row + j;
+            if j + 8 <= w && no_flat_in_8(&states[p..p + 8]) {
+                j += 8;
+                continue;
+            }
             if states[p] != STATE_FLAT {
                 j += 1;
                 continue;

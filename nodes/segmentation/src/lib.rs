@@ -175,7 +175,7 @@ fn segment_with(
         grow: scratch,
     } = buffers;
     frame::back_project_into(frame, cloud);
-    let (valid_pixels, sanitized_sigma_pixels) = valid_and_sanitized(frame);
+    let (valid_pixels, sanitized_sigma_pixels) = (cloud.valid_pixels, cloud.sanitized_sigma_pixels);
     if valid_pixels == 0 {
         return Err(SegmentationError::AllInvalid);
     }
@@ -209,23 +209,6 @@ fn segment_with(
         valid_pixels: valid_pixels as u32,
         sanitized_sigma_pixels: sanitized_sigma_pixels as u32,
     })
-}
-
-/// [`RangeFrame::valid_pixels`] and [`RangeFrame::sanitized_sigma_pixels`] in one pass without
-/// branches (the same tests: a finite range above 0; a sigma that is not finite or negative,
-/// i.e. not in [0, inf)).
-fn valid_and_sanitized(frame: &RangeFrame) -> (usize, usize) {
-    let (mut valid, mut sanitized) = (0usize, 0usize);
-    for (&r, &s) in frame.range_m.iter().zip(&frame.range_sigma_m) {
-        let v = (r > 0.0) & (r < f32::INFINITY);
-        valid += v as usize;
-        // Non-short-circuit `&` (not `Range::contains`): the loop then vectorises (1.5 % of
-        // the 640x480 pipeline with `contains`, 0.1 % so).
-        #[allow(clippy::manual_range_contains)]
-        let usable = (s >= 0.0) & (s < f32::INFINITY);
-        sanitized += (v & !usable) as usize;
-    }
-    (valid, sanitized)
 }
 
 #[cfg(test)]
@@ -262,10 +245,10 @@ mod tests {
         }
     }
 
-    /// The fused counts are the frame's own, on ranges and sigmas of every kind (NaN, infinite,
-    /// negative, zero, -0).
+    /// The back-projection's counts are the frame's own, on ranges and sigmas of every kind
+    /// (NaN, infinite, negative, zero, -0).
     #[test]
-    fn fused_counts_are_the_frames_counts() {
+    fn back_projection_counts_are_the_frames_counts() {
         let scene = synthetic::Scene::box_on_wall();
         let mut frame = synthetic::render(
             &scene,
@@ -287,7 +270,8 @@ mod tests {
             frame.range_m[k] = odd[k % 7];
             frame.range_sigma_m[k] = odd[(k / 7) % 7];
         }
-        let (valid, sanitized) = valid_and_sanitized(&frame);
+        let cloud = frame::back_project(&frame);
+        let (valid, sanitized) = (cloud.valid_pixels, cloud.sanitized_sigma_pixels);
         assert_eq!(valid, frame.valid_pixels());
         assert_eq!(sanitized, frame.sanitized_sigma_pixels());
         assert!(sanitized > 0 && valid < n);

@@ -102,6 +102,22 @@ pub struct LocalFits {
     /// 1 + index of the fast-path cell whose block plane pixel p carries, 0 where the pixel was
     /// fitted alone (two pixels with the same non-zero value lie on one plane, no jump between).
     pub plane_cell: Vec<u32>,
+    /// The cells whose pixels hold the values of "no fit" since an earlier call (see
+    /// [`BlankCells`]).
+    blank: BlankCells,
+}
+
+/// Which cells of the outputs hold the values of "no fit" (of a cell without any return) from
+/// the call that wrote them, so that the next call of [`local_fits_into`] on the same buffers
+/// need not write them again where the cell is still without return (most of a hemispheric
+/// raster around a small target). Valid for the image size, cell size and residual floor of
+/// `key` only: any other call clears it.
+#[derive(Clone, Debug, Default)]
+struct BlankCells {
+    /// Width, height, cell size [px] and `residual_floor_m^2` bits of the call that wrote it.
+    key: (usize, usize, usize, u64),
+    /// Per cell (row-major over the grid of cells): true where every pixel holds "no fit".
+    cells: Vec<bool>,
 }
 
 impl LocalFits {
@@ -320,6 +336,9 @@ type Channels = [f64; CH];
 pub struct LocalScratch {
     /// 1 where a valid pixel has a range jump to a 4-neighbour (or to no return).
     jump_any: Vec<u8>,
+    /// Per row, the columns from its first to past its last pixel with a return (`(0, 0)` in
+    /// a row without): the passes over every pixel skip the rest.
+    row_span: Vec<(usize, usize)>,
     /// Geometric jump factor per column and per row: pitch x tan(max incidence).
     geo_col: Vec<f64>,
     geo_row: Vec<f64>,
@@ -412,6 +431,8 @@ struct PixelFits<'a> {
     flat_factor: f64,
     cloud: &'a Cloud,
     jump_any: &'a [u8],
+    /// [`LocalScratch::row_span`].
+    row_span: &'a [(usize, usize)],
 }
 
 impl PixelFits<'_> {
@@ -464,7 +485,17 @@ impl PixelFits<'_> {
         let len = r1 - r0;
         let th = self.hy.min(len);
         let valid = &self.cloud.valid;
-        for j in 0..w {
+        // Columns without a return in the strip sum to zero.
+        let (a, b) = self.row_span[r0..r1]
+            .iter()
+            .filter(|s| s.0 < s.1)
+            .fold((w, 0), |(a, b), s| (a.min(s.0), b.max(s.1)));
+        let (a, b) = (a.min(b), b);
+        for v in [&mut all[..], &mut head[..], &mut tail[..]] {
+            v[..a].fill([0.0; CH]);
+            v[b..].fill([0.0; CH]);
+        }
+        for j in a..b {
             let mut acc = [0.0; CH];
             let mut h = [0.0; CH];
             let mut before_tail = [0.0; CH];
@@ -924,11 +955,16 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
 }
 
 /// [`local_fits`] into `out` with the work buffers of `scratch`, both reused across calls
-/// (their previous contents do not matter; the result is the same as [`local_fits`]'s).
+/// (the result is the same as [`local_fits`]'s). `out` must be a default `LocalFits` or the
+/// unmodified result of an earlier call: the cells without any return that had none in that
+/// call either are not written again (they already hold the values of "no fit").
 ///
 /// # Performance
 /// O(1) per pixel: jumps in one pass; the cells' block moments from column sums of each row of
 /// cells (every pixel summed once) and a prefix over columns; box sums only in cells that fail.
+/// The passes skip the columns before a row's first and after its last return, and cells
+/// without return stay untouched from frame to frame (most of a hemispheric raster around a
+/// small target).
 pub fn local_fits_into(
     frame: &RangeFrame,
     cloud: &Cloud,
@@ -977,13 +1013,17 @@ pub fn local_fits_into(
     }
 
     let LocalScratch {
+        row_span,
         jump_any,
         geo_col,
         geo_row,
         strips,
         fit,
     } = scratch;
-    jumps(frame, cloud, params, geo_col, geo_row, jump_any, out);
+    row_spans(&cloud.valid, w, row_span);
+    jumps(
+        frame, cloud, params, row_span, geo_col, geo_row, jump_any, out,
+    );
 
     // Reference point for numerical conditioning of the moments (of the cells and of the
     // second scale; each region of per-pixel fits uses a point of its own).
@@ -999,10 +1039,12 @@ pub fn local_fits_into(
         flat_factor: params.flat_residual_factor,
         cloud,
         jump_any,
+        row_span,
     };
     let cell = params.cell_size_px as usize;
     let second = SecondScale::new(params, &window);
     if cell == 0 {
+        out.blank = BlankCells::default();
         if in_place {
             no_fit(out, 0, h, 0, w, w, floor2);
         } else {
@@ -1025,6 +1067,18 @@ pub fn local_fits_into(
             out,
         );
     }
+}
+
+/// Per row of the validity image `valid` (`w` wide), the columns from its first to past its
+/// last valid pixel, `(0, 0)` in a row without ([`LocalScratch::row_span`]).
+fn row_spans(valid: &[bool], w: usize, spans: &mut Vec<(usize, usize)>) {
+    spans.clear();
+    spans.extend(valid.chunks_exact(w).map(|v| {
+        match (v.iter().position(|&x| x), v.iter().rposition(|&x| x)) {
+            (Some(a), Some(b)) => (a, b + 1),
+            _ => (0, 0),
+        }
+    }));
 }
 
 /// Writes the plane outputs of pixel `p` without a fit (as [`grow_outputs`]; not its state or
@@ -1064,10 +1118,12 @@ fn grow_outputs(out: &mut LocalFits, len: usize, floor2: f64) {
 /// Range jumps between 4-neighbours: `out.jump_right`, `out.jump_down` and, per valid pixel,
 /// `jump_any` (a jump to or from any 4-neighbour, or a neighbour without return).
 #[inline(never)]
+#[allow(clippy::too_many_arguments)]
 fn jumps(
     frame: &RangeFrame,
     cloud: &Cloud,
     params: &SegmentationParams,
+    row_span: &[(usize, usize)],
     geo_col: &mut Vec<f64>,
     geo_row: &mut Vec<f64>,
     jump_any: &mut Vec<u8>,
@@ -1103,37 +1159,50 @@ fn jumps(
     };
     let (valid, sig, range) = (&cloud.valid, &cloud.sigma, &frame.range_m);
     for i in 0..h {
+        // All three images are false (0) at a pixel without return: only the row's span of
+        // valid pixels is computed, the rest filled.
+        let (a, b) = row_span[i];
         let row = i * w..(i + 1) * w;
         let (v, s, r) = (&valid[row.clone()], &sig[row.clone()], &range[row.clone()]);
         let right = &mut out.jump_right[row.clone()];
-        for (j, dst) in right[..w - 1].iter_mut().enumerate() {
+        right[..a].fill(false);
+        let rb = b.min(w - 1);
+        for j in a..rb {
             let (vj, vk) = (v[j], v[j + 1]);
-            *dst = vj & (!vk | jumps(r[j], r[j + 1], s[j], s[j + 1], geo_col[j]));
+            right[j] = vj & (!vk | jumps(r[j], r[j + 1], s[j], s[j + 1], geo_col[j]));
         }
-        right[w - 1] = false;
+        right[rb.max(a)..].fill(false);
         let down = &mut out.jump_down[row.clone()];
+        down[..a].fill(false);
+        down[b..].fill(false);
         if i + 1 < h {
             let below = i * w + w..i * w + 2 * w;
             let (vb, sb, rb) = (&valid[below.clone()], &sig[below.clone()], &range[below]);
             let gy = geo_row[i];
-            for (j, dst) in down.iter_mut().enumerate() {
-                *dst = v[j] & (!vb[j] | jumps(r[j], rb[j], s[j], sb[j], gy));
+            for j in a..b {
+                down[j] = v[j] & (!vb[j] | jumps(r[j], rb[j], s[j], sb[j], gy));
             }
         } else {
-            down.fill(false);
+            down[a..b].fill(false);
         }
         // A valid pixel is next to a jump when it has one to its right or lower neighbour, its
         // left or upper neighbour has one to it, or that neighbour has no return.
         let (right, down) = (&out.jump_right[row.clone()], &out.jump_down[row.clone()]);
         let any = &mut jump_any[row.clone()];
-        any[0] = (v[0] & (right[0] | down[0])) as u8;
-        for j in 1..w {
+        any[..a].fill(0);
+        any[b..].fill(0);
+        let mut from = a;
+        if a == 0 && b > 0 {
+            any[0] = (v[0] & (right[0] | down[0])) as u8;
+            from = 1;
+        }
+        for j in from..b {
             any[j] = (v[j] & (right[j] | down[j] | right[j - 1] | !v[j - 1])) as u8;
         }
         if i > 0 {
             let above = i * w - w..i * w;
             let (va, da) = (&valid[above.clone()], &out.jump_down[above]);
-            for j in 0..w {
+            for j in a..b {
                 any[j] |= (v[j] & (da[j] | !va[j])) as u8;
             }
         }
@@ -1174,6 +1243,16 @@ fn fit_cells(
         reset(prev_tail, w, [0.0; CH]);
         pf.strip_sums(0, cell.min(h), origin, next_all, next_head, next_tail);
     }
+    // The cells still holding "no fit" from the previous call on these buffers (none unless
+    // it wrote them in place with the same sizes and floor); new outputs are all "no fit".
+    let ncw = w.div_ceil(cell);
+    let mut blank = std::mem::take(&mut out.blank);
+    let key = (w, h, cell, pf.floor2.to_bits());
+    if !in_place || blank.key != key {
+        blank.key = key;
+        blank.cells.clear();
+    }
+    blank.cells.resize(ncw * h.div_ceil(cell), false);
     let mut block = Vec::new();
     for r0 in (0..h).step_by(cell) {
         let r1 = (r0 + cell).min(h);
@@ -1181,6 +1260,13 @@ fn fit_cells(
             grow_outputs(out, r1 * w, pf.floor2);
         }
         reset(prefix, w + 1, [0.0; CH]);
+        // The columns a..b hold the returns of the blocks' rows; the block column sums are zero
+        // elsewhere (and the prefix's entries before a stay zero).
+        let (a, b) = pf.row_span[r0.saturating_sub(hy)..(r1 + hy).min(h)]
+            .iter()
+            .filter(|s| s.0 < s.1)
+            .fold((w, 0), |(a, b), s| (a.min(s.0), b.max(s.1)));
+        let a = a.min(b);
         if by_strips {
             std::mem::swap(cur_all, next_all);
             std::mem::swap(cur_tail, next_tail);
@@ -1196,7 +1282,7 @@ fn fit_cells(
             } else {
                 reset(next_head, w, [0.0; CH]);
             }
-            for j in 0..w {
+            for j in a..b {
                 let (a, b, c, d) = (&prev_tail[j], &cur_all[j], &next_head[j], &prefix[j]);
                 let mut s = [0.0; CH];
                 for k in 0..CH {
@@ -1210,7 +1296,7 @@ fn fit_cells(
             for r in r0.saturating_sub(hy)..(r1 + hy).min(h) {
                 pf.add_row(r, origin, &mut block);
             }
-            for j in 0..w {
+            for j in a..b {
                 let mut s = prefix[j];
                 for k in 0..CH {
                     s[k] += block[j][k];
@@ -1218,6 +1304,9 @@ fn fit_cells(
                 prefix[j + 1] = s;
             }
         }
+        // Past the span the block column sums are zero: the prefix stays at its last value.
+        let last = prefix[b];
+        prefix[b + 1..].fill(last);
         // Consecutive cells of this row that need per-pixel fits are fitted as one region
         // (the window's margin is then paid once per run, not once per cell).
         let mut run_start: Option<usize> = None;
@@ -1231,12 +1320,18 @@ fn fit_cells(
                     out.plane_cell[r * w + c0..r * w + c1].fill(id);
                 }
             }
-            let done =
-                flat || !(r0..r1).any(|r| cloud.valid[r * w + c0..r * w + c1].contains(&true));
-            if done && !flat && in_place {
+            let done = flat
+                || !(r0..r1).any(|r| {
+                    let (a, b) = pf.row_span[r];
+                    a < c1 && c0 < b && cloud.valid[r * w + c0..r * w + c1].contains(&true)
+                });
+            let k = r0 / cell * ncw + c0 / cell;
+            let empty = done && !flat;
+            if empty && in_place && !blank.cells[k] {
                 // No pixel with a return: no fit (the cells of a run are written by its fits).
                 no_fit(out, r0, r1, c0, c1, w, pf.floor2);
             }
+            blank.cells[k] = empty;
             match (done, run_start) {
                 (false, None) => run_start = Some(c0),
                 (true, Some(a)) => {
@@ -1254,6 +1349,7 @@ fn fit_cells(
             s.refit(pf, r0, r1, origin, out);
         }
     }
+    out.blank = blank;
 }
 
 /// Second scale: a step pixel's (2h+1)^2 window straddles a range jump, but the pixel itself
@@ -1448,14 +1544,91 @@ mod tests {
         let mut cloud = Cloud::default();
         let mut scratch = LocalScratch::default();
         let mut out = LocalFits::default();
-        for (w, h, seed) in [(120, 90, 1), (64, 48, 2), (120, 90, 3)] {
-            let f = frame(w, h, seed);
-            back_project_into(&f, &mut cloud);
-            local_fits_into(&f, &cloud, &params, &mut scratch, &mut out);
-            let fresh_cloud = back_project(&f);
+        // Some frames have returns in parts only: the cells without return change from frame
+        // to frame at one size (the outputs' cells still holding "no fit" from the frame
+        // before are not rewritten).
+        let frames = [
+            frame(120, 90, 1),
+            frame(64, 48, 2),
+            masked(frame(120, 90, 3), |i, j| {
+                (20..45).contains(&i) && (30..70).contains(&j)
+            }),
+            masked(frame(120, 90, 4), |i, j| i > 60 || j < 9),
+            masked(frame(120, 90, 5), |i, j| (i / 7 + j / 13) % 3 == 0),
+            masked(frame(120, 90, 6), |i, j| {
+                (20..45).contains(&i) && (30..70).contains(&j)
+            }),
+            frame(120, 90, 7),
+        ];
+        for f in &frames {
+            back_project_into(f, &mut cloud);
+            local_fits_into(f, &cloud, &params, &mut scratch, &mut out);
+            let fresh_cloud = back_project(f);
             assert_eq!(cloud.points, fresh_cloud.points);
             assert_eq!(cloud.rays, fresh_cloud.rays);
-            assert_same(&out, &local_fits(&f, &fresh_cloud, &params));
+            let fresh = local_fits(f, &fresh_cloud, &params);
+            assert!(fresh.states.contains(&STATE_FLAT));
+            assert_same(&out, &fresh);
+        }
+    }
+
+    /// Frame `f` with its returns kept only where `keep(row, column)`.
+    fn masked(mut f: RangeFrame, keep: impl Fn(usize, usize) -> bool) -> RangeFrame {
+        for (k, r) in f.range_m.iter_mut().enumerate() {
+            if !keep(k / f.width, k % f.width) {
+                *r = f32::NAN;
+            }
+        }
+        f
+    }
+
+    #[test]
+    fn jump_images_follow_the_pixel_rule() {
+        // Law: a valid pixel jumps to its right (lower) neighbour when that one has no return
+        // or their ranges differ by more than `jump_threshold` at the nearer range, one pixel
+        // of pitch; `jump_any` marks a valid pixel with a jump to or from a 4-neighbour, or a
+        // 4-neighbour without return. On frames with rows and columns without any return
+        // (which the passes skip) and returns at the image border.
+        let params = SegmentationParams::default();
+        let frames = [
+            frame(60, 40, 1),
+            masked(frame(60, 40, 2), |i, j| {
+                (5..20).contains(&i) && (j < 12 || (30..45).contains(&j))
+            }),
+            masked(frame(60, 40, 3), |i, j| {
+                i == 0 || j == 59 || (i + j) % 5 != 0
+            }),
+        ];
+        for f in &frames {
+            let (w, h) = (f.width, f.height);
+            let cloud = back_project(f);
+            let mut scratch = LocalScratch::default();
+            let mut out = LocalFits::default();
+            local_fits_into(f, &cloud, &params, &mut scratch, &mut out);
+            let v = &cloud.valid;
+            let jump = |p: usize, q: usize, pitch: f64| {
+                let (r, rq) = (f64::from(f.range_m[p]), f64::from(f.range_m[q]));
+                let (s, sq) = (cloud.sigma_m(p), cloud.sigma_m(q));
+                !v[q] || (r - rq).abs() > jump_threshold(&params, r.min(rq), s, sq, pitch, 1.0)
+            };
+            let mut jumps = 0;
+            for i in 0..h {
+                for j in 0..w {
+                    let p = i * w + j;
+                    let right = v[p] && j + 1 < w && jump(p, p + 1, f.pixel_pitch_rad(0, j).0);
+                    let down = v[p] && i + 1 < h && jump(p, p + w, f.pixel_pitch_rad(i, 0).1);
+                    assert_eq!(out.jump_right[p], right, "right of ({i}, {j})");
+                    assert_eq!(out.jump_down[p], down, "below ({i}, {j})");
+                    let any = v[p]
+                        && (right
+                            || down
+                            || (j > 0 && (out.jump_right[p - 1] || !v[p - 1]))
+                            || (i > 0 && (out.jump_down[p - w] || !v[p - w])));
+                    assert_eq!(scratch.jump_any[p] == 1, any, "any at ({i}, {j})");
+                    jumps += right as usize;
+                }
+            }
+            assert!(jumps > 10);
         }
     }
 
@@ -1500,6 +1673,8 @@ mod tests {
         let f = frame(w, h, 7);
         let cloud = back_project(&f);
         let jump_any: Vec<u8> = (0..w * h).map(|k| (k % 11 == 0) as u8).collect();
+        let mut spans = Vec::new();
+        row_spans(&cloud.valid, w, &mut spans);
         let floor2 = 1e-6;
         for (hx, hy) in [(2usize, 2usize), (3, 2), (2, 4)] {
             let pf = PixelFits {
@@ -1513,6 +1688,7 @@ mod tests {
                 flat_factor: 3.0,
                 cloud: &cloud,
                 jump_any: &jump_any,
+                row_span: &spans,
             };
             let mut fast = LocalFits::default();
             grow_outputs(&mut fast, w * h, floor2);
@@ -1572,9 +1748,14 @@ mod tests {
         // The block column sums assembled from strips (previous strip's tail + strip + next
         // strip's head) equal the sums of the block's rows, for every row of cells, including
         // a last strip shorter than the window radius.
-        let f = frame(50, 37, 4);
+        // Columns and rows without any return (skipped by the strip sums) included.
+        let f = masked(frame(50, 37, 4), |i, j| {
+            (3..30).contains(&i) && !(10..20).contains(&j)
+        });
         let cloud = back_project(&f);
         let jump_any: Vec<u8> = (0..50 * 37).map(|k| (k % 7 == 0) as u8).collect();
+        let mut spans = Vec::new();
+        row_spans(&cloud.valid, 50, &mut spans);
         for (cell, hy) in [(8usize, 2usize), (8, 7), (5, 4), (4, 4)] {
             let pf = PixelFits {
                 w: 50,
@@ -1587,6 +1768,7 @@ mod tests {
                 flat_factor: 3.0,
                 cloud: &cloud,
                 jump_any: &jump_any,
+                row_span: &spans,
             };
             let o = cloud.origin;
             let mut s = Strips::default();
@@ -1651,6 +1833,8 @@ mod tests {
         }
         let cloud = back_project(&f);
         let jump_any: Vec<u8> = (0..w * h).map(|k| (k % 13 == 0) as u8).collect();
+        let mut spans = Vec::new();
+        row_spans(&cloud.valid, w, &mut spans);
         let (hx, hy) = (2usize, 2usize);
         let pf = PixelFits {
             w,
@@ -1663,6 +1847,7 @@ mod tests {
             flat_factor: 3.0,
             cloud: &cloud,
             jump_any: &jump_any,
+            row_span: &spans,
         };
         let bits = |o: &LocalFits, p: usize| {
             (
