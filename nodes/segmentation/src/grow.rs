@@ -1068,6 +1068,13 @@ pub struct Scratch {
     avail: Vec<u8>,
     /// Per pixel: in the reclaim's next frontier (all false between its calls).
     in_frontier: Vec<bool>,
+    /// Per pixel: in the zone of [`reclaim_patch`] (all false between its calls).
+    in_zone: Vec<bool>,
+    /// Per pixel: the reclaim round that claimed it (1-based), 0 where not claimed.
+    claim_round: Vec<u8>,
+    /// Reclaims redone after regions were dropped (counted for the tests).
+    #[cfg(test)]
+    redos: usize,
     /// Buffers of the label images (see [`Scratch::recycle`]).
     labels: [Vec<u32>; 2],
 }
@@ -1391,10 +1398,39 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
     // for k >= 1; counts[0] = 0 is the start of component 1.
 }
 
+/// The region pixel `q` joins in a reclaim round: among its 4-neighbours across no jump with
+/// a label (`label_of`: as seen after the previous round), the one whose model `q` is nearest
+/// in predicted sigmas, if within `boundary_sigma_factor` (the first of equal ones).
+#[inline]
+fn claim_of(ctx: &Ctx, regions: &[Work], q: usize, label_of: impl Fn(usize) -> u32) -> Option<u32> {
+    let kb = ctx.params.boundary_sigma_factor;
+    let x = ctx.cloud.point(q);
+    let mut best: Option<(f64, u32)> = None;
+    for (nb, jump) in ctx.neighbours_jump(q) {
+        let l = label_of(nb);
+        if l == 0 || jump {
+            continue;
+        }
+        let model = &regions[l as usize - 1].model;
+        let dist = model.distance(&x);
+        let score = dist * dist / ctx.var_perp(q, &model.normal_at(&x));
+        if score <= kb * kb && best.is_none_or(|(s, _)| score < s) {
+            best = Some((score, l));
+        }
+    }
+    best.map(|(_, l)| l)
+}
+
 /// Grows the regions into the unlabelled valid pixels next to them for at most `iterations`
 /// rounds (step 4 of [`group`]): a pixel joins the neighbouring region whose model it is
 /// nearest, in predicted sigmas, when within `boundary_sigma_factor` and across no jump; its
-/// index is appended to the region's pixels and `labels` updated.
+/// index is appended to the region's pixels, `labels` updated and the round (1-based) written
+/// to `round` (which must be 0 at every unlabelled pixel).
+///
+/// A round is a synchronous update: the claims are decided from the labels after the round
+/// before, then applied; the next round tests the unlabelled neighbours of its claims. So a
+/// pixel's label and claim after round t depend only on its own and its 4-neighbours' after
+/// round t - 1 (what [`reclaim_patch`] relies on).
 #[inline(never)]
 fn reclaim(
     ctx: &Ctx,
@@ -1402,9 +1438,9 @@ fn reclaim(
     labels: &mut [u32],
     iterations: usize,
     in_frontier: &mut Vec<bool>,
+    round: &mut [u8],
 ) {
     let n = labels.len();
-    let kb = ctx.params.boundary_sigma_factor;
     let (w, h) = (ctx.frame.width, ctx.frame.height);
     let valid = &ctx.cloud.valid;
     // Unlabelled valid pixels next to a labelled one, in raster order: row by row, the rows
@@ -1449,24 +1485,11 @@ fn reclaim(
     }
     // All false between calls (each round clears the marks it set).
     in_frontier.resize(n, false);
-    for _ in 0..iterations {
-        let mut claims: Vec<(usize, u32)> = Vec::new();
+    let mut claims: Vec<(usize, u32)> = Vec::new();
+    for t in 1..=iterations {
+        claims.clear();
         for &q in &frontier {
-            let x = ctx.cloud.point(q);
-            let mut best: Option<(f64, u32)> = None;
-            for (nb, jump) in ctx.neighbours_jump(q) {
-                let l = labels[nb];
-                if l == 0 || jump {
-                    continue;
-                }
-                let model = &regions[l as usize - 1].model;
-                let dist = model.distance(&x);
-                let score = dist * dist / ctx.var_perp(q, &model.normal_at(&x));
-                if score <= kb * kb && best.is_none_or(|(s, _)| score < s) {
-                    best = Some((score, l));
-                }
-            }
-            if let Some((_, l)) = best {
+            if let Some(l) = claim_of(ctx, regions, q, |nb| labels[nb]) {
                 claims.push((q, l));
             }
         }
@@ -1475,12 +1498,13 @@ fn reclaim(
         }
         for &(q, l) in &claims {
             labels[q] = l;
+            round[q] = t as u8;
             regions[l as usize - 1].pixels.push(q as u32);
         }
         frontier.clear();
         for &(q, _) in &claims {
             for nb in ctx.neighbours(q) {
-                if labels[nb] == 0 && ctx.cloud.valid[nb] && !in_frontier[nb] {
+                if labels[nb] == 0 && valid[nb] && !in_frontier[nb] {
                     in_frontier[nb] = true;
                     frontier.push(nb);
                 }
@@ -1492,8 +1516,167 @@ fn reclaim(
     }
 }
 
+/// [`reclaim`] redone after regions were dropped: the same labels and the same pixel set per
+/// region as a [`reclaim`] from `base` (the base labels without the dropped regions) gives,
+/// computed only where the two can differ.
+///
+/// On entry `labels` and `round` hold the previous reclaim's result (renumbered for the kept
+/// regions, the dropped ones' pixels 0 in `labels`), the kept regions' pixels their base
+/// pixels (the first `base_len`) and its claims, and `dropped` the dropped regions' base
+/// pixels. As a reclaim round updates each pixel from its 4-neighbourhood (see [`reclaim`]),
+/// after t rounds the two runs differ only within 4-neighbour distance t of the dropped base
+/// pixels (where the initial labels differ). That zone, up to distance `iterations`, is reset
+/// to `base` (its claims leave their regions) and its rounds are run again, with the pixels
+/// outside it seen as they were after each round of the previous run: labelled once claimed
+/// (by `round`), and putting their unlabelled zone neighbours in the next frontier in the
+/// round they were claimed. The regions' pixel lists end in another order than a full
+/// reclaim's (their order is not used).
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn reclaim_patch(
+    ctx: &Ctx,
+    regions: &mut [Work],
+    base_len: &[usize],
+    labels: &mut [u32],
+    base: &[u32],
+    dropped: &[u32],
+    iterations: usize,
+    scratch: &mut Scratch,
+) {
+    let n = labels.len();
+    let valid = &ctx.cloud.valid;
+    let Scratch {
+        in_zone,
+        in_frontier,
+        claim_round: round,
+        ..
+    } = scratch;
+    in_zone.resize(n, false);
+    in_frontier.resize(n, false);
+    // 1. The zone, in breadth-first layers from the dropped base pixels.
+    let mut zone: Vec<usize> = Vec::new();
+    for &q in dropped {
+        if !in_zone[q as usize] {
+            in_zone[q as usize] = true;
+            zone.push(q as usize);
+        }
+    }
+    let mut layer = 0..zone.len();
+    for _ in 0..iterations {
+        for k in layer.clone() {
+            for nb in ctx.neighbours(zone[k]) {
+                if !in_zone[nb] {
+                    in_zone[nb] = true;
+                    zone.push(nb);
+                }
+            }
+        }
+        layer = layer.end..zone.len();
+    }
+    // 2. The zone back to its base labels; its claims leave their regions.
+    let mut touched = vec![false; regions.len()];
+    for &q in &zone {
+        if round[q] > 0 {
+            if labels[q] != 0 {
+                touched[labels[q] as usize - 1] = true;
+            }
+            round[q] = 0;
+        }
+        labels[q] = base[q];
+    }
+    for (k, r) in regions.iter_mut().enumerate() {
+        if touched[k] {
+            let b = base_len[k];
+            let mut keep = b;
+            for i in b..r.pixels.len() {
+                let q = r.pixels[i];
+                if !in_zone[q as usize] {
+                    r.pixels[keep] = q;
+                    keep += 1;
+                }
+            }
+            r.pixels.truncate(keep);
+        }
+    }
+    // 3. The rounds in the zone. Its pixels next to one outside of it, whose claims of the
+    // previous run put them in the frontier.
+    let rim: Vec<usize> = zone
+        .iter()
+        .copied()
+        .filter(|&q| ctx.neighbours(q).any(|nb| !in_zone[nb]))
+        .collect();
+    let mut frontier: Vec<usize> = zone
+        .iter()
+        .copied()
+        .filter(|&q| {
+            labels[q] == 0
+                && valid[q]
+                && ctx
+                    .neighbours(q)
+                    .any(|nb| round[nb] == 0 && labels[nb] != 0)
+        })
+        .collect();
+    let mut claims: Vec<(usize, u32)> = Vec::new();
+    for t in 1..=iterations {
+        claims.clear();
+        for &q in &frontier {
+            // Labels as after round t - 1: a pixel outside the zone that the previous run
+            // claimed in round t or later is unlabelled then (the zone's own claims are all
+            // of earlier rounds).
+            let seen = |nb: usize| {
+                if (round[nb] as usize) < t {
+                    labels[nb]
+                } else {
+                    0
+                }
+            };
+            if let Some(l) = claim_of(ctx, regions, q, seen) {
+                claims.push((q, l));
+            }
+        }
+        for &(q, l) in &claims {
+            labels[q] = l;
+            round[q] = t as u8;
+            regions[l as usize - 1].pixels.push(q as u32);
+        }
+        frontier.clear();
+        for &(q, _) in &claims {
+            for nb in ctx.neighbours(q) {
+                if in_zone[nb] && labels[nb] == 0 && valid[nb] && !in_frontier[nb] {
+                    in_frontier[nb] = true;
+                    frontier.push(nb);
+                }
+            }
+        }
+        for &q in &rim {
+            if labels[q] == 0
+                && valid[q]
+                && !in_frontier[q]
+                && ctx
+                    .neighbours(q)
+                    .any(|nb| !in_zone[nb] && round[nb] as usize == t)
+            {
+                in_frontier[q] = true;
+                frontier.push(q);
+            }
+        }
+        for &q in &frontier {
+            in_frontier[q] = false;
+        }
+    }
+    for &q in &zone {
+        in_zone[q] = false;
+    }
+}
+
 /// Grouping of phase-1 states into surfaces.
 pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
+    group_with(ctx, scratch, false)
+}
+
+/// [`group`], with the reclaim after dropped regions redone over the whole image when
+/// `full_redo` (the reference of [`reclaim_patch`]).
+fn group_with(ctx: &Ctx, scratch: &mut Scratch, full_redo: bool) -> Grouping {
     let (w, h) = (ctx.frame.width, ctx.frame.height);
     let n = w * h;
     let p = ctx.params;
@@ -1797,11 +1980,20 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
     let mut labels = std::mem::take(&mut scratch.labels[1]);
     labels.clear();
     labels.extend_from_slice(&base_labels);
-    let in_frontier = &mut scratch.in_frontier;
-    reclaim(ctx, &mut regions, &mut labels, growth, in_frontier);
+    scratch.claim_round.clear();
+    scratch.claim_round.resize(n, 0);
+    reclaim(
+        ctx,
+        &mut regions,
+        &mut labels,
+        growth,
+        &mut scratch.in_frontier,
+        &mut scratch.claim_round,
+    );
     // Each pass drops at least one region; after the third redo, the few left below the size
     // (that lost boundary pixels to a neighbour grown through a dropped one) are dropped
     // without another reclaim.
+    let mut dropped: Vec<u32> = Vec::new();
     for pass in 0..4 {
         if regions.iter().all(|r| r.pixels.len() >= min_px) {
             break;
@@ -1810,14 +2002,13 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
         let mut new_label = vec![0u32; regions.len() + 1];
         let mut kept: Vec<Work> = Vec::with_capacity(regions.len());
         let mut kept_len: Vec<usize> = Vec::with_capacity(regions.len());
-        for (k, mut r) in regions.into_iter().enumerate() {
+        dropped.clear();
+        for (k, r) in regions.into_iter().enumerate() {
             if r.pixels.len() < min_px {
                 noise_regions += 1;
                 noise_pix.extend_from_slice(&r.pixels[..base_len[k]]);
+                dropped.extend_from_slice(&r.pixels[..base_len[k]]);
                 continue;
-            }
-            if redo {
-                r.pixels.truncate(base_len[k]);
             }
             kept.push(r);
             kept_len.push(base_len[k]);
@@ -1825,17 +2016,45 @@ pub(crate) fn group(ctx: &Ctx, scratch: &mut Scratch) -> Grouping {
         }
         regions = kept;
         base_len = kept_len;
+        for l in labels.iter_mut() {
+            *l = new_label[*l as usize];
+        }
         if !redo {
-            for l in labels.iter_mut() {
-                *l = new_label[*l as usize];
-            }
             break;
         }
         for l in base_labels.iter_mut() {
             *l = new_label[*l as usize];
         }
-        labels.copy_from_slice(&base_labels);
-        reclaim(ctx, &mut regions, &mut labels, growth, in_frontier);
+        #[cfg(test)]
+        {
+            scratch.redos += 1;
+        }
+        if full_redo {
+            for (r, &b) in regions.iter_mut().zip(&base_len) {
+                r.pixels.truncate(b);
+            }
+            labels.copy_from_slice(&base_labels);
+            scratch.claim_round.fill(0);
+            reclaim(
+                ctx,
+                &mut regions,
+                &mut labels,
+                growth,
+                &mut scratch.in_frontier,
+                &mut scratch.claim_round,
+            );
+        } else {
+            reclaim_patch(
+                ctx,
+                &mut regions,
+                &base_len,
+                &mut labels,
+                &base_labels,
+                &dropped,
+                growth,
+                scratch,
+            );
+        }
     }
     for r in &mut regions {
         r.first = r.pixels.iter().copied().min().unwrap_or(r.first);
@@ -2635,5 +2854,49 @@ mod tests {
         }
         assert!(scanner.is_some(), "the scanner frame could not be rendered");
         assert!(checked >= 10, "only {checked} large planes checked");
+    }
+
+    #[test]
+    fn patched_reclaim_equals_full_reclaim() {
+        // Law: the reclaim redone after regions were dropped, in the zone where it can differ
+        // only (`reclaim_patch`), gives what a reclaim over the whole image from the base
+        // labels without them gives: the same labels, and per region the same pixel set (in
+        // another order), core and fit.
+        let mut redos = 0;
+        let mut frames = 0;
+        let mut run = |ctx: &Ctx| {
+            let mut patched_scratch = Scratch::default();
+            let patched = group_with(ctx, &mut patched_scratch, false);
+            let full = group_with(ctx, &mut Scratch::default(), true);
+            redos += patched_scratch.redos;
+            frames += 1;
+            assert_eq!(patched.labels, full.labels);
+            assert_eq!(patched.noise_regions, full.noise_regions);
+            assert_eq!(patched.noise_pixels, full.noise_pixels);
+            assert_eq!(patched.regions.len(), full.regions.len());
+            for (a, b) in patched.regions.iter().zip(&full.regions) {
+                let (mut pa, mut pb) = (a.pixels.clone(), b.pixels.clone());
+                pa.sort_unstable();
+                pb.sort_unstable();
+                assert_eq!(pa, pb);
+                assert_eq!(a.first, b.first);
+                assert_eq!(a.core, b.core);
+                assert_eq!(format!("{:?}", a.fit), format!("{:?}", b.fit));
+            }
+        };
+        for_each_frame(&mut run);
+        for t in [300.0, 450.0] {
+            let params = scanner_driver::ScannerParams {
+                width: 640,
+                height: 480,
+                ..scanner_driver::ScannerParams::default()
+            };
+            if let Some(fr) = crate::eval_scanner::scenario_frame("docking_approach", params, t) {
+                with_phase1(&fr, &mut run);
+            }
+        }
+        assert!(frames >= 6, "only {frames} frames");
+        // The docking frames drop regions after the first reclaim (the patch is exercised).
+        assert!(redos >= 1, "no reclaim was redone");
     }
 }
