@@ -1443,6 +1443,9 @@ fn reclaim(
     let n = labels.len();
     let (w, h) = (ctx.frame.width, ctx.frame.height);
     let valid = &ctx.cloud.valid;
+    // The rounds fit in `round`'s bytes (at most 16 + MAX_WINDOW_RADIUS_PX by the parameters'
+    // ranges).
+    debug_assert!(iterations <= u8::MAX as usize);
     // Unlabelled valid pixels next to a labelled one, in raster order: row by row, the rows
     // above and below as slices (a row of zeros beyond the image), the test without branches
     // (a labelled pixel, most of them, is not taken whatever its neighbours).

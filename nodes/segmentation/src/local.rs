@@ -1073,6 +1073,9 @@ pub fn local_fits_into(
 /// last valid pixel, `(0, 0)` in a row without ([`LocalScratch::row_span`]).
 fn row_spans(valid: &[bool], w: usize, spans: &mut Vec<(usize, usize)>) {
     spans.clear();
+    if w == 0 {
+        return;
+    }
     spans.extend(valid.chunks_exact(w).map(|v| {
         match (v.iter().position(|&x| x), v.iter().rposition(|&x| x)) {
             (Some(a), Some(b)) => (a, b + 1),
