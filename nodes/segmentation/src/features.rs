@@ -584,15 +584,14 @@ pub(crate) fn build(
         let line = &labels[row..row + w];
         let mut next = 0;
         while next < w {
-            // Eight pixels without a surface are passed over with one test.
-            if next + 8 <= w && line[next..next + 8].iter().fold(0, |a, &l| a | l) == 0 {
-                next += 8;
-                continue;
-            }
             let j = next;
             next += 1;
             let l = line[j];
             if l == 0 {
+                // Eight pixels without a surface from here are passed over with one test.
+                if j + 8 <= w && line[j..j + 8].iter().fold(0, |a, &l| a | l) == 0 {
+                    next = j + 8;
+                }
                 continue;
             }
             blocks[brow + col_block[j] as usize].add(l);

@@ -1202,11 +1202,6 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
         let mut j = 0;
         while j < w {
             let p = row + j;
-            if j + 8 <= w && no_flat_in_8(&states[p..p + 8]) {
-                // Not flat, so in no fast-path cell either: nothing to join.
-                j += 8;
-                continue;
-            }
             let c = cells[p];
             if c == 0 {
                 if states[p] == STATE_FLAT {
@@ -1216,8 +1211,13 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
                     if i + 1 < h {
                         join(parent, p, p + w);
                     }
+                    j += 1;
+                } else if j + 8 <= w && no_flat_in_8(&states[p..p + 8]) {
+                    // Not flat, so in no fast-path cell either: nothing to join.
+                    j += 8;
+                } else {
+                    j += 1;
                 }
-                j += 1;
                 continue;
             }
             let e = run_end(row, j, c);
@@ -1278,12 +1278,12 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
         let mut j = 0;
         while j < w {
             let p = row + j;
-            if j + 8 <= w && no_flat_in_8(&states[p..p + 8]) {
-                j += 8;
-                continue;
-            }
             if states[p] != STATE_FLAT {
-                j += 1;
+                j += if j + 8 <= w && no_flat_in_8(&states[p..p + 8]) {
+                    8
+                } else {
+                    1
+                };
                 continue;
             }
             let c = cells[p];
