@@ -1425,7 +1425,7 @@ fn claim_of(ctx: &Ctx, regions: &[Work], q: usize, label_of: impl Fn(usize) -> u
 /// rounds (step 4 of [`group`]): a pixel joins the neighbouring region whose model it is
 /// nearest, in predicted sigmas, when within `boundary_sigma_factor` and across no jump; its
 /// index is appended to the region's pixels, `labels` updated and the round (1-based) written
-/// to `round` (which must be 0 at every unlabelled pixel).
+/// to `scratch.claim_round` (0 at every pixel not claimed).
 ///
 /// A round is a synchronous update: the claims are decided from the labels after the round
 /// before, then applied; the next round tests the unlabelled neighbours of its claims. So a
@@ -1437,12 +1437,18 @@ fn reclaim(
     regions: &mut [Work],
     labels: &mut [u32],
     iterations: usize,
-    in_frontier: &mut Vec<bool>,
-    round: &mut [u8],
+    scratch: &mut Scratch,
 ) {
     let n = labels.len();
     let (w, h) = (ctx.frame.width, ctx.frame.height);
     let valid = &ctx.cloud.valid;
+    let Scratch {
+        in_frontier,
+        claim_round: round,
+        ..
+    } = scratch;
+    round.clear();
+    round.resize(n, 0);
     // The rounds fit in `round`'s bytes (at most 16 + MAX_WINDOW_RADIUS_PX by the parameters'
     // ranges).
     debug_assert!(iterations <= u8::MAX as usize);
@@ -1488,33 +1494,85 @@ fn reclaim(
     }
     // All false between calls (each round clears the marks it set).
     in_frontier.resize(n, false);
-    let mut claims: Vec<(usize, u32)> = Vec::new();
+    let mut st = RoundState::new(labels, round, in_frontier, frontier);
     for t in 1..=iterations {
-        claims.clear();
-        for &q in &frontier {
-            if let Some(l) = claim_of(ctx, regions, q, |nb| labels[nb]) {
-                claims.push((q, l));
-            }
-        }
-        if claims.is_empty() {
+        let any = st.run(ctx, regions, t, |labels, _, nb| labels[nb], |_| true);
+        st.clear_marks();
+        if !any {
             break;
         }
-        for &(q, l) in &claims {
+    }
+}
+
+/// What a reclaim round updates: the labels, claim rounds and frontier marks of the pixels,
+/// the frontier, and the round's claims.
+struct RoundState<'a> {
+    labels: &'a mut [u32],
+    round: &'a mut [u8],
+    in_frontier: &'a mut [bool],
+    frontier: Vec<usize>,
+    claims: Vec<(usize, u32)>,
+}
+
+impl<'a> RoundState<'a> {
+    fn new(
+        labels: &'a mut [u32],
+        round: &'a mut [u8],
+        in_frontier: &'a mut [bool],
+        frontier: Vec<usize>,
+    ) -> Self {
+        RoundState {
+            labels,
+            round,
+            in_frontier,
+            frontier,
+            claims: Vec::new(),
+        }
+    }
+
+    /// Reclaim round `t` over the frontier: each pixel's claim ([`claim_of`], its
+    /// neighbours' labels as `seen` gives them from the labels and claim rounds), then the
+    /// claims applied (labels, claim rounds, the regions' pixel lists) and the next frontier
+    /// listed: the unlabelled valid 4-neighbours of the claimed pixels for which `admit`
+    /// holds, each once (marked; see [`RoundState::clear_marks`]). Returns false when nothing
+    /// was claimed.
+    #[inline]
+    fn run(
+        &mut self,
+        ctx: &Ctx,
+        regions: &mut [Work],
+        t: usize,
+        seen: impl Fn(&[u32], &[u8], usize) -> u32,
+        admit: impl Fn(usize) -> bool,
+    ) -> bool {
+        let (labels, round) = (&mut *self.labels, &mut *self.round);
+        self.claims.clear();
+        for &q in &self.frontier {
+            if let Some(l) = claim_of(ctx, regions, q, |nb| seen(labels, round, nb)) {
+                self.claims.push((q, l));
+            }
+        }
+        self.frontier.clear();
+        for &(q, l) in &self.claims {
             labels[q] = l;
             round[q] = t as u8;
             regions[l as usize - 1].pixels.push(q as u32);
         }
-        frontier.clear();
-        for &(q, _) in &claims {
+        for &(q, _) in &self.claims {
             for nb in ctx.neighbours(q) {
-                if labels[nb] == 0 && valid[nb] && !in_frontier[nb] {
-                    in_frontier[nb] = true;
-                    frontier.push(nb);
+                if admit(nb) && labels[nb] == 0 && ctx.cloud.valid[nb] && !self.in_frontier[nb] {
+                    self.in_frontier[nb] = true;
+                    self.frontier.push(nb);
                 }
             }
         }
-        for &q in &frontier {
-            in_frontier[q] = false;
+        !self.claims.is_empty()
+    }
+
+    /// Clears the marks of the frontier's pixels (once it is complete).
+    fn clear_marks(&mut self) {
+        for &q in &self.frontier {
+            self.in_frontier[q] = false;
         }
     }
 }
@@ -1608,7 +1666,7 @@ fn reclaim_patch(
         .copied()
         .filter(|&q| ctx.neighbours(q).any(|nb| !in_zone[nb]))
         .collect();
-    let mut frontier: Vec<usize> = zone
+    let frontier: Vec<usize> = zone
         .iter()
         .copied()
         .filter(|&q| {
@@ -1619,53 +1677,31 @@ fn reclaim_patch(
                     .any(|nb| round[nb] == 0 && labels[nb] != 0)
         })
         .collect();
-    let mut claims: Vec<(usize, u32)> = Vec::new();
+    let mut st = RoundState::new(labels, round, in_frontier, frontier);
     for t in 1..=iterations {
-        claims.clear();
-        for &q in &frontier {
-            // Labels as after round t - 1: a pixel outside the zone that the previous run
-            // claimed in round t or later is unlabelled then (the zone's own claims are all
-            // of earlier rounds).
-            let seen = |nb: usize| {
-                if (round[nb] as usize) < t {
-                    labels[nb]
-                } else {
-                    0
-                }
-            };
-            if let Some(l) = claim_of(ctx, regions, q, seen) {
-                claims.push((q, l));
+        // Labels as after round t - 1: a pixel outside the zone that the previous run claimed
+        // in round t or later is unlabelled then (the zone's own claims are all of earlier
+        // rounds).
+        let seen = |labels: &[u32], round: &[u8], nb: usize| {
+            if (round[nb] as usize) < t {
+                labels[nb]
+            } else {
+                0
             }
-        }
-        for &(q, l) in &claims {
-            labels[q] = l;
-            round[q] = t as u8;
-            regions[l as usize - 1].pixels.push(q as u32);
-        }
-        frontier.clear();
-        for &(q, _) in &claims {
-            for nb in ctx.neighbours(q) {
-                if in_zone[nb] && labels[nb] == 0 && valid[nb] && !in_frontier[nb] {
-                    in_frontier[nb] = true;
-                    frontier.push(nb);
-                }
-            }
-        }
+        };
+        st.run(ctx, regions, t, seen, |nb| in_zone[nb]);
         for &q in &rim {
-            if labels[q] == 0
+            let claimed_outside = |nb: usize| !in_zone[nb] && st.round[nb] as usize == t;
+            if st.labels[q] == 0
                 && valid[q]
-                && !in_frontier[q]
-                && ctx
-                    .neighbours(q)
-                    .any(|nb| !in_zone[nb] && round[nb] as usize == t)
+                && !st.in_frontier[q]
+                && ctx.neighbours(q).any(claimed_outside)
             {
-                in_frontier[q] = true;
-                frontier.push(q);
+                st.in_frontier[q] = true;
+                st.frontier.push(q);
             }
         }
-        for &q in &frontier {
-            in_frontier[q] = false;
-        }
+        st.clear_marks();
     }
     for &q in &zone {
         in_zone[q] = false;
@@ -1983,16 +2019,7 @@ fn group_with(ctx: &Ctx, scratch: &mut Scratch, full_redo: bool) -> Grouping {
     let mut labels = std::mem::take(&mut scratch.labels[1]);
     labels.clear();
     labels.extend_from_slice(&base_labels);
-    scratch.claim_round.clear();
-    scratch.claim_round.resize(n, 0);
-    reclaim(
-        ctx,
-        &mut regions,
-        &mut labels,
-        growth,
-        &mut scratch.in_frontier,
-        &mut scratch.claim_round,
-    );
+    reclaim(ctx, &mut regions, &mut labels, growth, scratch);
     // Each pass drops at least one region; after the third redo, the few left below the size
     // (that lost boundary pixels to a neighbour grown through a dropped one) are dropped
     // without another reclaim.
@@ -2037,15 +2064,7 @@ fn group_with(ctx: &Ctx, scratch: &mut Scratch, full_redo: bool) -> Grouping {
                 r.pixels.truncate(b);
             }
             labels.copy_from_slice(&base_labels);
-            scratch.claim_round.fill(0);
-            reclaim(
-                ctx,
-                &mut regions,
-                &mut labels,
-                growth,
-                &mut scratch.in_frontier,
-                &mut scratch.claim_round,
-            );
+            reclaim(ctx, &mut regions, &mut labels, growth, scratch);
         } else {
             reclaim_patch(
                 ctx,
