@@ -31,7 +31,7 @@ fn vec32_bytes(v: &[nalgebra::Vector3<f32>]) -> impl Iterator<Item = u8> + '_ {
 }
 
 fn fingerprint(name: &str, cloud: &frame::Cloud, fits: &local::LocalFits) {
-    let count = |s: u8| fits.states.iter().filter(|&&x| x == s).count();
+    let count = |s: u8| fits.states().iter().filter(|&&x| x == s).count();
     eprintln!(
         "{name}: invalid/flat/roof/step {}/{}/{}/{}",
         count(local::STATE_INVALID),
@@ -41,17 +41,17 @@ fn fingerprint(name: &str, cloud: &frame::Cloud, fits: &local::LocalFits) {
     );
     eprintln!(
         "{name}: states {:016x} jumps {:016x}/{:016x} cells {:016x}",
-        fnv(fits.states.iter().copied()),
-        fnv(fits.jump_right.iter().map(|&b| b as u8)),
-        fnv(fits.jump_down.iter().map(|&b| b as u8)),
-        fnv(fits.plane_cell.iter().flat_map(|c| c.to_le_bytes())),
+        fnv(fits.states().iter().copied()),
+        fnv(fits.jump_right().iter().map(|&b| b as u8)),
+        fnv(fits.jump_down().iter().map(|&b| b as u8)),
+        fnv(fits.plane_cell().iter().flat_map(|c| c.to_le_bytes())),
     );
     eprintln!(
         "{name}: normals {:016x} residual {:016x} expected {:016x} normal_var {:016x}",
-        fnv(vec32_bytes(&fits.normals)),
-        fnv(f32_bytes(&fits.residual_m2)),
-        fnv(f32_bytes(&fits.expected_m2)),
-        fnv(f32_bytes(&fits.normal_var_rad2)),
+        fnv(vec32_bytes(fits.normals())),
+        fnv(f32_bytes(fits.residual_m2())),
+        fnv(f32_bytes(fits.expected_m2())),
+        fnv(f32_bytes(fits.normal_var_rad2())),
     );
     eprintln!(
         "{name}: points {:016x} rays {:016x} sigma {:016x} origin {:?}",
@@ -62,7 +62,7 @@ fn fingerprint(name: &str, cloud: &frame::Cloud, fits: &local::LocalFits) {
     );
     if let Ok(dir) = std::env::var("PHASE1_DUMP") {
         let path = std::path::Path::new(&dir).join(format!("states_{name}.u8"));
-        if let Err(e) = std::fs::write(&path, &fits.states) {
+        if let Err(e) = std::fs::write(&path, fits.states()) {
             eprintln!("cannot write {}: {e}", path.display());
         }
     }
@@ -90,14 +90,14 @@ fn bench_phase1(c: &mut Criterion) {
         c.bench_function(&format!("phase1_local_fits_{w}x{h}"), |b| {
             b.iter(|| {
                 local::local_fits_into(black_box(&f), &cloud, &params, &mut scratch, &mut fits);
-                fits.states.len()
+                fits.states().len()
             })
         });
         c.bench_function(&format!("phase1_both_{w}x{h}"), |b| {
             b.iter(|| {
                 frame::back_project_into(black_box(&f), &mut cloud);
                 local::local_fits_into(&f, &cloud, &params, &mut scratch, &mut fits);
-                fits.states.len()
+                fits.states().len()
             })
         });
     }

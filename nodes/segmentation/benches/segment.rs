@@ -59,7 +59,9 @@ fn bench(c: &mut Criterion) {
         c.bench_function(&format!("states_{name}"), |b| {
             b.iter(|| {
                 let cloud = frame::back_project(black_box(frame_data));
-                local::local_fits(frame_data, &cloud, &params).states.len()
+                local::local_fits(frame_data, &cloud, &params)
+                    .states()
+                    .len()
             })
         });
     }
@@ -81,7 +83,7 @@ fn bench_states_reuse(c: &mut Criterion) {
             b.iter(|| {
                 frame::back_project_into(black_box(&f), &mut cloud);
                 local::local_fits_into(&f, &cloud, &params, &mut scratch, &mut fits);
-                fits.states.len()
+                fits.states().len()
             })
         });
     }

@@ -71,11 +71,11 @@ fn main() {
         let lf =
             segmentation::local::local_fits(&e.range_frame, &cloud, &SegmentationParams::default());
         let mut v: Vec<(f64, f64, f64, f32)> = (0..w * h)
-            .filter(|&k| e.truth_labels[k] == lab && lf.residual_m2[k].is_finite())
+            .filter(|&k| e.truth_labels[k] == lab && lf.residual_m2()[k].is_finite())
             .map(|k| {
                 (
-                    f64::from(lf.residual_m2[k] / lf.expected_m2[k]),
-                    f64::from(lf.expected_m2[k].sqrt()),
+                    f64::from(lf.residual_m2()[k] / lf.expected_m2()[k]),
+                    f64::from(lf.expected_m2()[k].sqrt()),
                     f64::from(cloud.sigma[k]),
                     e.range_frame.range_m[k],
                 )
@@ -101,16 +101,16 @@ fn main() {
         let cloud = segmentation::frame::back_project(&e.range_frame);
         let lf =
             segmentation::local::local_fits(&e.range_frame, &cloud, &SegmentationParams::default());
-        println!("window {:?}", lf.window);
+        println!("window {:?}", lf.window());
         for j in 0..w {
             let k = row as usize * w + j;
-            if lf.states[k] != 0 {
+            if lf.states()[k] != 0 {
                 println!(
                     "col {j} state {} res/exp {:.2} nvar {:.2e} exp {:.2e}",
-                    lf.states[k],
-                    lf.residual_m2[k] / lf.expected_m2[k],
-                    lf.normal_var_rad2[k],
-                    lf.expected_m2[k]
+                    lf.states()[k],
+                    lf.residual_m2()[k] / lf.expected_m2()[k],
+                    lf.normal_var_rad2()[k],
+                    lf.expected_m2()[k]
                 );
             }
         }

@@ -45,11 +45,11 @@ fn main() {
         let cloud = frame::back_project(&rf);
         let lf = local::local_fits(&rf, &cloud, &params);
         let flat = lf
-            .states
+            .states()
             .iter()
             .filter(|&&s| s == segmentation::STATE_FLAT)
             .count();
-        let cell = lf.plane_cell.iter().filter(|&&c| c != 0).count();
+        let cell = lf.plane_cell().iter().filter(|&&c| c != 0).count();
         println!("flat pixels {flat}, in fast-path cells {cell}");
     }
     let Ok(mut seg) = Segmenter::new(params.clone()) else {
@@ -100,7 +100,7 @@ fn main() {
     let t1 = Instant::now();
     for _ in 0..state_iters {
         let cloud = frame::back_project(&rf);
-        surfaces += local::local_fits(&rf, &cloud, &params).states.len() & 1;
+        surfaces += local::local_fits(&rf, &cloud, &params).states().len() & 1;
     }
     let states = t1.elapsed().as_secs_f64() / state_iters.max(1) as f64;
     println!(

@@ -76,32 +76,34 @@ impl Window {
     }
 }
 
-/// Per-pixel result of phase 1 (empty by default: [`local_fits_into`] fills it).
+/// Per-pixel result of phase 1 (empty by default: [`local_fits_into`] fills it). Read through
+/// its accessors: the images are not to be modified, since a later [`local_fits_into`] on the
+/// same value relies on what the earlier one left in them.
 #[derive(Clone, Debug, Default)]
 pub struct LocalFits {
     /// The window used.
-    pub window: Window,
+    pub(crate) window: Window,
     /// State of every pixel (`STATE_*`).
-    pub states: Vec<u8>,
+    pub(crate) states: Vec<u8>,
     /// Unit normal of the local plane, towards the sensor (zero where no fit). Stored as f32,
     /// like the three images below: the fits are computed in f64, and their rounding to f32
     /// (6e-8 relative) is far below their noise, while the per-pixel outputs are half the
     /// memory traffic of phase 1 and of the later stages that read them.
-    pub normals: Vec<Vector3<f32>>,
+    pub(crate) normals: Vec<Vector3<f32>>,
     /// Mean squared residual of the local plane fit [m^2] (infinite where no fit).
-    pub residual_m2: Vec<f32>,
+    pub(crate) residual_m2: Vec<f32>,
     /// Predicted point-to-plane variance of one point in the window [m^2], floor included.
-    pub expected_m2: Vec<f32>,
+    pub(crate) expected_m2: Vec<f32>,
     /// Variance of the local normal's direction per tangent axis [rad^2], from the noise model:
     /// `expected / (count * lambda_2)`.
-    pub normal_var_rad2: Vec<f32>,
+    pub(crate) normal_var_rad2: Vec<f32>,
     /// True where pixel p has a range jump to its right neighbour (or to no return).
-    pub jump_right: Vec<bool>,
+    pub(crate) jump_right: Vec<bool>,
     /// Same for the lower neighbour.
-    pub jump_down: Vec<bool>,
+    pub(crate) jump_down: Vec<bool>,
     /// 1 + index of the fast-path cell whose block plane pixel p carries, 0 where the pixel was
     /// fitted alone (two pixels with the same non-zero value lie on one plane, no jump between).
-    pub plane_cell: Vec<u32>,
+    pub(crate) plane_cell: Vec<u32>,
     /// The cells whose pixels hold the values of "no fit" since an earlier call (see
     /// [`BlankCells`]).
     blank: BlankCells,
@@ -121,6 +123,56 @@ struct BlankCells {
 }
 
 impl LocalFits {
+    /// The window used.
+    pub fn window(&self) -> Window {
+        self.window
+    }
+
+    /// State of every pixel (`STATE_*`).
+    pub fn states(&self) -> &[u8] {
+        &self.states
+    }
+
+    /// Unit normal of the local plane, towards the sensor (zero where no fit). Stored as f32,
+    /// like the three images below: the fits are computed in f64, and their rounding to f32
+    /// (6e-8 relative) is far below their noise, while the per-pixel outputs are half the
+    /// memory traffic of phase 1 and of the later stages that read them.
+    pub fn normals(&self) -> &[Vector3<f32>] {
+        &self.normals
+    }
+
+    /// Mean squared residual of the local plane fit [m^2] (infinite where no fit).
+    pub fn residual_m2(&self) -> &[f32] {
+        &self.residual_m2
+    }
+
+    /// Predicted point-to-plane variance of one point in the window [m^2], floor included.
+    pub fn expected_m2(&self) -> &[f32] {
+        &self.expected_m2
+    }
+
+    /// Variance of the local normal's direction per tangent axis [rad^2], from the noise model:
+    /// `expected / (count * lambda_2)`.
+    pub fn normal_var_rad2(&self) -> &[f32] {
+        &self.normal_var_rad2
+    }
+
+    /// True where pixel p has a range jump to its right neighbour (or to no return).
+    pub fn jump_right(&self) -> &[bool] {
+        &self.jump_right
+    }
+
+    /// Same for the lower neighbour.
+    pub fn jump_down(&self) -> &[bool] {
+        &self.jump_down
+    }
+
+    /// 1 + index of the fast-path cell whose block plane pixel p carries, 0 where the pixel was
+    /// fitted alone (two pixels with the same non-zero value lie on one plane, no jump between).
+    pub fn plane_cell(&self) -> &[u32] {
+        &self.plane_cell
+    }
+
     /// The local normal of pixel `p` in f64.
     #[inline(always)]
     pub fn normal(&self, p: usize) -> Vector3<f64> {
@@ -955,9 +1007,9 @@ pub fn local_fits(frame: &RangeFrame, cloud: &Cloud, params: &SegmentationParams
 }
 
 /// [`local_fits`] into `out` with the work buffers of `scratch`, both reused across calls
-/// (the result is the same as [`local_fits`]'s). `out` must be a default `LocalFits` or the
-/// unmodified result of an earlier call: the cells without any return that had none in that
-/// call either are not written again (they already hold the values of "no fit").
+/// (the result is the same as [`local_fits`]'s). The cells without any return that had none
+/// in the previous call on `out` either are not written again: they still hold its values of
+/// "no fit" (`LocalFits` gives its images read-only).
 ///
 /// # Performance
 /// O(1) per pixel: jumps in one pass; the cells' block moments from column sums of each row of
