@@ -582,43 +582,66 @@ pub(crate) fn build(
         let points = &cloud.points[row..row + w];
         let rays = &cloud.rays[row..row + w];
         let line = &labels[row..row + w];
-        let mut next = 0;
-        while next < w {
-            let j = next;
-            next += 1;
+        let mut j = 0;
+        while j < w {
             let l = line[j];
             if l == 0 {
                 // Eight pixels without a surface from here are passed over with one test.
-                if j + 8 <= w && line[j..j + 8].iter().fold(0, |a, &l| a | l) == 0 {
-                    next = j + 8;
-                }
+                j += if j + 8 <= w && line[j..j + 8].iter().fold(0, |a, &l| a | l) == 0 {
+                    8
+                } else {
+                    1
+                };
                 continue;
             }
-            blocks[brow + col_block[j] as usize].add(l);
+            // The run of label l from column j: its blocks once each, its pixels in order.
+            let mut e = j + 1;
+            while e < w && line[e] == l {
+                e += 1;
+            }
+            for b in col_block[j]..=col_block[e - 1] {
+                blocks[brow + b as usize].add(l);
+            }
+            let run = j..e;
+            j = e;
             let Some(model) = models.get(l as usize - 1) else {
                 continue;
             };
-            // Planes (most surfaces) inline; the same arithmetic as `project` and `normal_at`.
-            let (x, n) = match *model {
-                SurfaceModel::Plane { normal, offset_m } => {
-                    let p = points[j].cast::<f64>();
-                    (p - normal * (normal.dot(&p) - offset_m), normal)
-                }
-                ref m => {
-                    let x = m.project(&points[j].cast());
-                    (x, m.normal_at(&x))
-                }
-            };
-            let range = range[j] as f64;
-            let cos_inc = n.dot(&rays[j].cast()).abs().max(0.05);
-            let a = range * range * col_pitch[j] * rf_i / cos_inc;
             let s = &mut sums[l as usize - 1];
-            s.0 += a;
-            s.1 += x * a;
-            let rf = refl[j];
-            if rf.is_finite() {
-                s.2 += rf as f64;
-                s.3 += 1;
+            if let SurfaceModel::Plane { normal, offset_m } = *model {
+                // Planes (most surfaces): the same arithmetic as `project` and `normal_at`, the
+                // model matched once per run, the sums held in registers over it (adding +0 for
+                // a non-finite reflectance changes no sum: they start at +0 and so never are
+                // -0).
+                let mut acc = *s;
+                for q in run {
+                    let p = points[q].cast::<f64>();
+                    let x = p - normal * (normal.dot(&p) - offset_m);
+                    let range = range[q] as f64;
+                    let cos_inc = normal.dot(&rays[q].cast()).abs().max(0.05);
+                    let area = range * range * col_pitch[q] * rf_i / cos_inc;
+                    acc.0 += area;
+                    acc.1 += x * area;
+                    let fin = refl[q].is_finite();
+                    acc.2 += if fin { refl[q] as f64 } else { 0.0 };
+                    acc.3 += fin as usize;
+                }
+                *s = acc;
+                continue;
+            }
+            for q in run {
+                let x = model.project(&points[q].cast());
+                let n = model.normal_at(&x);
+                let range = range[q] as f64;
+                let cos_inc = n.dot(&rays[q].cast()).abs().max(0.05);
+                let a = range * range * col_pitch[q] * rf_i / cos_inc;
+                s.0 += a;
+                s.1 += x * a;
+                let rf = refl[q];
+                if rf.is_finite() {
+                    s.2 += rf as f64;
+                    s.3 += 1;
+                }
             }
         }
     }
