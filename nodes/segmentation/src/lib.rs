@@ -218,8 +218,9 @@ mod tests {
     use rand::SeedableRng;
     use rand::rngs::StdRng;
 
-    /// Buffers kept from earlier frames (of other sizes and contents) do not change a result:
-    /// a reused [`Segmenter`] gives what a fresh [`segment`] gives, bit for bit.
+    /// Buffers kept from earlier frames (of other sizes and contents, and of the same size with
+    /// other parts without return) do not change a result: a reused [`Segmenter`] gives what a
+    /// fresh [`segment`] gives, bit for bit.
     #[test]
     fn reused_segmenter_equals_fresh_segment() {
         let scene = synthetic::Scene::box_on_wall();
@@ -231,16 +232,34 @@ mod tests {
                 ..synthetic::Camera::default()
             },
         ];
-        let frames: Vec<RangeFrame> = cams
+        let mut frames: Vec<RangeFrame> = cams
             .iter()
             .map(|c| synthetic::render(&scene, c, &mut StdRng::seed_from_u64(9)).frame)
             .collect();
+        // Frames of one size whose returns are cut to parts that change from frame to frame
+        // (the cells without return that the buffers keep from one frame to the next).
+        let masks: [fn(usize, usize) -> bool; 3] = [
+            |i, j| (10..40).contains(&i) || j < 20,
+            |i, j| i > 25 && (j / 9) % 2 == 0,
+            |i, j| (5..50).contains(&i) && (15..70).contains(&j),
+        ];
+        for (k, keep) in masks.iter().enumerate() {
+            let mut f =
+                synthetic::render(&scene, &cams[1], &mut StdRng::seed_from_u64(10 + k as u64))
+                    .frame;
+            for (q, r) in f.range_m.iter_mut().enumerate() {
+                if !keep(q / f.width, q % f.width) {
+                    *r = f32::NAN;
+                }
+            }
+            frames.push(f);
+        }
         let params = SegmentationParams::default();
         let mut segmenter = Segmenter::new(params.clone()).unwrap();
         for f in frames.iter().chain(frames.iter().rev()) {
             let reused = segmenter.segment(f).unwrap();
             let fresh = segment(f, &params).unwrap();
-            assert!(fresh.surfaces.len() >= 3);
+            assert!(!fresh.surfaces.is_empty());
             assert_eq!(format!("{reused:?}"), format!("{fresh:?}"));
         }
     }
