@@ -1314,14 +1314,15 @@ fn fit_cells(
         if !in_place {
             grow_outputs(out, r1 * w, pf.floor2);
         }
-        reset(prefix, w + 1, [0.0; CH]);
         // The columns a..b hold the returns of the blocks' rows; the block column sums are zero
-        // elsewhere (and the prefix's entries before a stay zero).
+        // elsewhere: the prefix is zero up to a, written from there to b below, constant after.
         let (a, b) = pf.row_span[r0.saturating_sub(hy)..(r1 + hy).min(h)]
             .iter()
             .filter(|s| s.0 < s.1)
             .fold((w, 0), |(a, b), s| (a.min(s.0), b.max(s.1)));
         let a = a.min(b);
+        prefix.resize(w + 1, [0.0; CH]);
+        prefix[..=a].fill([0.0; CH]);
         if by_strips {
             std::mem::swap(cur_all, next_all);
             std::mem::swap(cur_tail, next_tail);
