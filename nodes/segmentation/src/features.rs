@@ -548,6 +548,45 @@ fn junction_pixels(
     junctions
 }
 
+/// One image row's data for the features' area sums.
+struct RowPixels<'a> {
+    range: &'a [f32],
+    refl: &'a [f32],
+    points: &'a [Vector3<f32>],
+    rays: &'a [Vector3<f32>],
+    /// Per column, the azimuth pitch [rad] (`pixel_area_m2`'s column factor).
+    col_pitch: &'a [f64],
+    /// The row's factor of `pixel_area_m2` (elevation pitch x cos(elevation)).
+    row_factor: f64,
+}
+
+impl RowPixels<'_> {
+    /// `acc` (area [m^2], area-weighted point sum, reflectance sum, reflectance count) plus the
+    /// pixels of columns `run` of one surface, `surface(point)` giving each pixel's surface
+    /// point and normal (as `pixel_area_m2`). A non-finite reflectance adds +0, which changes
+    /// no sum (they start at +0 and so never are -0), and is not counted.
+    #[inline(always)]
+    fn add_areas(
+        &self,
+        mut acc: (f64, Vector3<f64>, f64, usize),
+        run: std::ops::Range<usize>,
+        surface: impl Fn(Vector3<f64>) -> (Vector3<f64>, Vector3<f64>),
+    ) -> (f64, Vector3<f64>, f64, usize) {
+        for q in run {
+            let (x, n) = surface(self.points[q].cast());
+            let range = self.range[q] as f64;
+            let cos_inc = n.dot(&self.rays[q].cast()).abs().max(0.05);
+            let area = range * range * self.col_pitch[q] * self.row_factor / cos_inc;
+            acc.0 += area;
+            acc.1 += x * area;
+            let fin = self.refl[q].is_finite();
+            acc.2 += if fin { self.refl[q] as f64 } else { 0.0 };
+            acc.3 += fin as usize;
+        }
+        acc
+    }
+}
+
 /// Builds the feature map of a grouping.
 pub(crate) fn build(
     frame: &RangeFrame,
@@ -577,10 +616,14 @@ pub(crate) fn build(
     for (i, &rf_i) in row_factor.iter().enumerate() {
         let row = i * w;
         let brow = (i / block) * nbw;
-        let range = &frame.range_m[row..row + w];
-        let refl = &frame.reflectance[row..row + w];
-        let points = &cloud.points[row..row + w];
-        let rays = &cloud.rays[row..row + w];
+        let px = RowPixels {
+            range: &frame.range_m[row..row + w],
+            refl: &frame.reflectance[row..row + w],
+            points: &cloud.points[row..row + w],
+            rays: &cloud.rays[row..row + w],
+            col_pitch: &col_pitch,
+            row_factor: rf_i,
+        };
         let line = &labels[row..row + w];
         let mut j = 0;
         while j < w {
@@ -607,42 +650,18 @@ pub(crate) fn build(
             let Some(model) = models.get(l as usize - 1) else {
                 continue;
             };
+            // The run summed with the model matched once (planes, most surfaces, inline: the
+            // same arithmetic as `project` and `normal_at`) and the sums held in registers.
             let s = &mut sums[l as usize - 1];
-            if let SurfaceModel::Plane { normal, offset_m } = *model {
-                // Planes (most surfaces): the same arithmetic as `project` and `normal_at`, the
-                // model matched once per run, the sums held in registers over it (adding +0 for
-                // a non-finite reflectance changes no sum: they start at +0 and so never are
-                // -0).
-                let mut acc = *s;
-                for q in run {
-                    let p = points[q].cast::<f64>();
-                    let x = p - normal * (normal.dot(&p) - offset_m);
-                    let range = range[q] as f64;
-                    let cos_inc = normal.dot(&rays[q].cast()).abs().max(0.05);
-                    let area = range * range * col_pitch[q] * rf_i / cos_inc;
-                    acc.0 += area;
-                    acc.1 += x * area;
-                    let fin = refl[q].is_finite();
-                    acc.2 += if fin { refl[q] as f64 } else { 0.0 };
-                    acc.3 += fin as usize;
-                }
-                *s = acc;
-                continue;
-            }
-            for q in run {
-                let x = model.project(&points[q].cast());
-                let n = model.normal_at(&x);
-                let range = range[q] as f64;
-                let cos_inc = n.dot(&rays[q].cast()).abs().max(0.05);
-                let a = range * range * col_pitch[q] * rf_i / cos_inc;
-                s.0 += a;
-                s.1 += x * a;
-                let rf = refl[q];
-                if rf.is_finite() {
-                    s.2 += rf as f64;
-                    s.3 += 1;
-                }
-            }
+            *s = match *model {
+                SurfaceModel::Plane { normal, offset_m } => px.add_areas(*s, run, |p| {
+                    (p - normal * (normal.dot(&p) - offset_m), normal)
+                }),
+                ref m => px.add_areas(*s, run, |p| {
+                    let x = m.project(&p);
+                    (x, m.normal_at(&x))
+                }),
+            };
         }
     }
     let mut surfaces: Vec<SurfaceFeature> = grouping

@@ -1578,20 +1578,21 @@ impl<'a> RoundState<'a> {
 }
 
 /// [`reclaim`] redone after regions were dropped: the same labels and the same pixel set per
-/// region as a [`reclaim`] from `base` (the base labels without the dropped regions) gives,
-/// computed only where the two can differ.
+/// region as a [`reclaim`] from the base labels without the dropped regions gives (`base`
+/// renumbered by `base_map`, which maps the dropped ones to 0), computed only where the two
+/// can differ.
 ///
-/// On entry `labels` and `round` hold the previous reclaim's result (renumbered for the kept
-/// regions, the dropped ones' pixels 0 in `labels`), the kept regions' pixels their base
-/// pixels (the first `base_len`) and its claims, and `dropped` the dropped regions' base
-/// pixels. As a reclaim round updates each pixel from its 4-neighbourhood (see [`reclaim`]),
-/// after t rounds the two runs differ only within 4-neighbour distance t of the dropped base
-/// pixels (where the initial labels differ). That zone, up to distance `iterations`, is reset
-/// to `base` (its claims leave their regions) and its rounds are run again, with the pixels
-/// outside it seen as they were after each round of the previous run: labelled once claimed
-/// (by `round`), and putting their unlabelled zone neighbours in the next frontier in the
-/// round they were claimed. The regions' pixel lists end in another order than a full
-/// reclaim's (their order is not used).
+/// On entry `labels` and the claim rounds (`scratch.claim_round`) hold the previous reclaim's
+/// result (renumbered for the kept regions, the dropped ones' pixels 0 in `labels`), the kept
+/// regions' pixels their base pixels (the first `base_len`) and its claims, and `dropped` the
+/// dropped regions' base pixels. As a reclaim round updates each pixel from its 4-neighbourhood
+/// (see [`reclaim`]), after t rounds the two runs differ only within 4-neighbour distance t of the
+/// dropped base pixels (where the initial labels differ). That zone, up to distance `iterations`,
+/// is reset to the renumbered base labels (its claims leave their regions) and its rounds are run
+/// again, with the pixels outside it seen as they were after each round of the previous run:
+/// labelled once claimed (by their claim round), and putting their unlabelled zone neighbours in the next
+/// frontier in the round they were claimed. The regions' pixel lists end in another order than a
+/// full reclaim's (their order is not used).
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
 fn reclaim_patch(
@@ -1600,6 +1601,7 @@ fn reclaim_patch(
     base_len: &[usize],
     labels: &mut [u32],
     base: &[u32],
+    base_map: &[u32],
     dropped: &[u32],
     iterations: usize,
     scratch: &mut Scratch,
@@ -1643,7 +1645,7 @@ fn reclaim_patch(
             }
             round[q] = 0;
         }
-        labels[q] = base[q];
+        labels[q] = base_map[base[q] as usize];
     }
     for (k, r) in regions.iter_mut().enumerate() {
         if touched[k] {
@@ -2024,6 +2026,8 @@ fn group_with(ctx: &Ctx, scratch: &mut Scratch, full_redo: bool) -> Grouping {
     // (that lost boundary pixels to a neighbour grown through a dropped one) are dropped
     // without another reclaim.
     let mut dropped: Vec<u32> = Vec::new();
+    // The current label of each label of `base_labels` (0 once its region is dropped).
+    let mut base_map: Vec<u32> = (0..=regions.len() as u32).collect();
     for pass in 0..4 {
         if regions.iter().all(|r| r.pixels.len() >= min_px) {
             break;
@@ -2052,8 +2056,8 @@ fn group_with(ctx: &Ctx, scratch: &mut Scratch, full_redo: bool) -> Grouping {
         if !redo {
             break;
         }
-        for l in base_labels.iter_mut() {
-            *l = new_label[*l as usize];
+        for m in base_map.iter_mut() {
+            *m = new_label[*m as usize];
         }
         #[cfg(test)]
         {
@@ -2063,7 +2067,9 @@ fn group_with(ctx: &Ctx, scratch: &mut Scratch, full_redo: bool) -> Grouping {
             for (r, &b) in regions.iter_mut().zip(&base_len) {
                 r.pixels.truncate(b);
             }
-            labels.copy_from_slice(&base_labels);
+            for (l, &b) in labels.iter_mut().zip(&base_labels) {
+                *l = base_map[b as usize];
+            }
             reclaim(ctx, &mut regions, &mut labels, growth, scratch);
         } else {
             reclaim_patch(
@@ -2072,6 +2078,7 @@ fn group_with(ctx: &Ctx, scratch: &mut Scratch, full_redo: bool) -> Grouping {
                 &base_len,
                 &mut labels,
                 &base_labels,
+                &base_map,
                 &dropped,
                 growth,
                 scratch,

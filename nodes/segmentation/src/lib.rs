@@ -232,7 +232,7 @@ mod tests {
                 ..synthetic::Camera::default()
             },
         ];
-        let mut frames: Vec<RangeFrame> = cams
+        let frames: Vec<RangeFrame> = cams
             .iter()
             .map(|c| synthetic::render(&scene, c, &mut StdRng::seed_from_u64(9)).frame)
             .collect();
@@ -243,23 +243,26 @@ mod tests {
             |i, j| i > 25 && (j / 9) % 2 == 0,
             |i, j| (5..50).contains(&i) && (15..70).contains(&j),
         ];
-        for (k, keep) in masks.iter().enumerate() {
-            let mut f =
-                synthetic::render(&scene, &cams[1], &mut StdRng::seed_from_u64(10 + k as u64))
-                    .frame;
-            for (q, r) in f.range_m.iter_mut().enumerate() {
-                if !keep(q / f.width, q % f.width) {
-                    *r = f32::NAN;
-                }
-            }
-            frames.push(f);
-        }
+        let cut: Vec<RangeFrame> = masks
+            .iter()
+            .enumerate()
+            .map(|(k, &keep)| {
+                let mut rng = StdRng::seed_from_u64(10 + k as u64);
+                synthetic::without_returns_outside(
+                    synthetic::render(&scene, &cams[1], &mut rng).frame,
+                    keep,
+                )
+            })
+            .collect();
         let params = SegmentationParams::default();
         let mut segmenter = Segmenter::new(params.clone()).unwrap();
-        for f in frames.iter().chain(frames.iter().rev()) {
+        let sequence = frames.iter().chain(&cut).chain(frames.iter().rev());
+        for (k, f) in sequence.enumerate() {
             let reused = segmenter.segment(f).unwrap();
             let fresh = segment(f, &params).unwrap();
-            assert!(!fresh.surfaces.is_empty());
+            // The whole box on its wall shows three surfaces or more; a cut frame one at least.
+            let whole = k < frames.len() || k >= frames.len() + cut.len();
+            assert!(fresh.surfaces.len() >= if whole { 3 } else { 1 });
             assert_eq!(format!("{reused:?}"), format!("{fresh:?}"));
         }
     }

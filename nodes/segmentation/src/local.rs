@@ -538,11 +538,7 @@ impl PixelFits<'_> {
         let th = self.hy.min(len);
         let valid = &self.cloud.valid;
         // Columns without a return in the strip sum to zero.
-        let (a, b) = self.row_span[r0..r1]
-            .iter()
-            .filter(|s| s.0 < s.1)
-            .fold((w, 0), |(a, b), s| (a.min(s.0), b.max(s.1)));
-        let (a, b) = (a.min(b), b);
+        let (a, b) = columns_with_returns(&self.row_span[r0..r1]);
         for v in [&mut all[..], &mut head[..], &mut tail[..]] {
             v[..a].fill([0.0; CH]);
             v[b..].fill([0.0; CH]);
@@ -1136,6 +1132,18 @@ fn row_spans(valid: &[bool], w: usize, spans: &mut Vec<(usize, usize)>) {
     }));
 }
 
+/// The columns from the first to past the last return of the rows whose [`row_spans`] are
+/// `spans` (`(0, 0)` when none has a return).
+fn columns_with_returns(spans: &[(usize, usize)]) -> (usize, usize) {
+    spans
+        .iter()
+        .filter(|s| s.0 < s.1)
+        .fold(None, |acc: Option<(usize, usize)>, s| {
+            Some(acc.map_or(*s, |(a, b)| (a.min(s.0), b.max(s.1))))
+        })
+        .unwrap_or((0, 0))
+}
+
 /// Writes the plane outputs of pixel `p` without a fit (as [`grow_outputs`]; not its state or
 /// `plane_cell`).
 #[inline(always)]
@@ -1316,11 +1324,7 @@ fn fit_cells(
         }
         // The columns a..b hold the returns of the blocks' rows; the block column sums are zero
         // elsewhere: the prefix is zero up to a, written from there to b below, constant after.
-        let (a, b) = pf.row_span[r0.saturating_sub(hy)..(r1 + hy).min(h)]
-            .iter()
-            .filter(|s| s.0 < s.1)
-            .fold((w, 0), |(a, b), s| (a.min(s.0), b.max(s.1)));
-        let a = a.min(b);
+        let (a, b) = columns_with_returns(&pf.row_span[r0.saturating_sub(hy)..(r1 + hy).min(h)]);
         prefix.resize(w + 1, [0.0; CH]);
         prefix[..=a].fill([0.0; CH]);
         if by_strips {
@@ -1544,7 +1548,7 @@ impl SecondScale {
 mod tests {
     use super::*;
     use crate::frame::{back_project, back_project_into};
-    use crate::synthetic::{Camera, Scene, render};
+    use crate::synthetic::{Camera, Scene, render, without_returns_outside};
     use rand::SeedableRng;
     use rand::rngs::StdRng;
 
@@ -1606,12 +1610,12 @@ mod tests {
         let frames = [
             frame(120, 90, 1),
             frame(64, 48, 2),
-            masked(frame(120, 90, 3), |i, j| {
+            without_returns_outside(frame(120, 90, 3), |i, j| {
                 (20..45).contains(&i) && (30..70).contains(&j)
             }),
-            masked(frame(120, 90, 4), |i, j| i > 60 || j < 9),
-            masked(frame(120, 90, 5), |i, j| (i / 7 + j / 13) % 3 == 0),
-            masked(frame(120, 90, 6), |i, j| {
+            without_returns_outside(frame(120, 90, 4), |i, j| i > 60 || j < 9),
+            without_returns_outside(frame(120, 90, 5), |i, j| (i / 7 + j / 13) % 3 == 0),
+            without_returns_outside(frame(120, 90, 6), |i, j| {
                 (20..45).contains(&i) && (30..70).contains(&j)
             }),
             frame(120, 90, 7),
@@ -1628,16 +1632,6 @@ mod tests {
         }
     }
 
-    /// Frame `f` with its returns kept only where `keep(row, column)`.
-    fn masked(mut f: RangeFrame, keep: impl Fn(usize, usize) -> bool) -> RangeFrame {
-        for (k, r) in f.range_m.iter_mut().enumerate() {
-            if !keep(k / f.width, k % f.width) {
-                *r = f32::NAN;
-            }
-        }
-        f
-    }
-
     #[test]
     fn jump_images_follow_the_pixel_rule() {
         // Law: a valid pixel jumps to its right (lower) neighbour when that one has no return
@@ -1648,10 +1642,10 @@ mod tests {
         let params = SegmentationParams::default();
         let frames = [
             frame(60, 40, 1),
-            masked(frame(60, 40, 2), |i, j| {
+            without_returns_outside(frame(60, 40, 2), |i, j| {
                 (5..20).contains(&i) && (j < 12 || (30..45).contains(&j))
             }),
-            masked(frame(60, 40, 3), |i, j| {
+            without_returns_outside(frame(60, 40, 3), |i, j| {
                 i == 0 || j == 59 || (i + j) % 5 != 0
             }),
         ];
@@ -1805,7 +1799,7 @@ mod tests {
         // strip's head) equal the sums of the block's rows, for every row of cells, including
         // a last strip shorter than the window radius.
         // Columns and rows without any return (skipped by the strip sums) included.
-        let f = masked(frame(50, 37, 4), |i, j| {
+        let f = without_returns_outside(frame(50, 37, 4), |i, j| {
             (3..30).contains(&i) && !(10..20).contains(&j)
         });
         let cloud = back_project(&f);
@@ -1879,14 +1873,10 @@ mod tests {
         // with too few points, windows without a plane (collinear points) and pixels
         // without a return.
         let (w, h) = (70usize, 50usize);
-        let mut f = frame(w, h, 9);
         // Pixels without a return: scattered, and a block (windows with too few points).
-        for (k, r) in f.range_m.iter_mut().enumerate() {
-            let (i, j) = (k / w, k % w);
-            if k % 17 == 0 || ((20..30).contains(&i) && (5..15).contains(&j)) {
-                *r = f32::NAN;
-            }
-        }
+        let f = without_returns_outside(frame(w, h, 9), |i, j| {
+            (i * w + j) % 17 != 0 && !((20..30).contains(&i) && (5..15).contains(&j))
+        });
         let cloud = back_project(&f);
         let jump_any: Vec<u8> = (0..w * h).map(|k| (k % 13 == 0) as u8).collect();
         let mut spans = Vec::new();

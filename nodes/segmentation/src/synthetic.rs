@@ -325,6 +325,21 @@ impl Scene {
     }
 }
 
+/// `frame` with its returns kept only at the pixels (row, column) where `keep` holds: the
+/// others get no return (NaN range), as where a scene holds nothing.
+pub fn without_returns_outside(
+    mut frame: RangeFrame,
+    keep: impl Fn(usize, usize) -> bool,
+) -> RangeFrame {
+    let w = frame.width;
+    for (k, r) in frame.range_m.iter_mut().enumerate() {
+        if !keep(k / w, k % w) {
+            *r = f32::NAN;
+        }
+    }
+    frame
+}
+
 /// Renders `scene` with `camera`; noise from `rng`.
 #[allow(clippy::needless_range_loop)]
 pub fn render(scene: &Scene, camera: &Camera, rng: &mut impl Rng) -> Rendered {
