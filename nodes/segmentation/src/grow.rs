@@ -12,7 +12,9 @@ use crate::fit::{
     fit_quadric, fit_sphere, refine_cylinder, refine_quadric, refine_sphere,
 };
 use crate::frame::{Cloud, RangeFrame};
-use crate::local::{LocalFits, STATE_FLAT, STATE_INVALID, STATE_ROOF, STATE_STEP, jump_threshold};
+use crate::local::{
+    self, LocalFits, STATE_FLAT, STATE_INVALID, STATE_ROOF, STATE_STEP, jump_threshold,
+};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 
@@ -587,81 +589,45 @@ impl Cell {
     }
 }
 
-/// Seed key of pixel `a`: its normalised local residual rounded to f32 (whose bits order like
-/// the non-negative values) above the pixel index, so that the keys order seeds by increasing
-/// residual, ties by index.
+/// [`local::seed_key`] of pixel `a`.
 #[inline]
 fn seed_key(ctx: &Ctx, a: u32) -> u64 {
-    let r =
-        f64::from(ctx.local.residual_m2[a as usize]) / f64::from(ctx.local.expected_m2[a as usize]);
-    let bits = if r.is_finite() && r > 0.0 {
-        (r as f32).to_bits()
-    } else if r.is_finite() {
-        0
-    } else {
-        u32::MAX
-    };
-    (u64::from(bits) << 32) | u64::from(a)
+    let i = a as usize;
+    local::seed_key(ctx.local.residual_m2[i], ctx.local.expected_m2[i], a)
 }
 
-/// The lowest [`seed_key`] of the pixels of `cell`'s rectangle, by brute force.
-fn cell_seed_key_scan(ctx: &Ctx, cell: &Cell) -> u64 {
-    let w = ctx.frame.width;
-    let mut lowest = u64::MAX;
-    for r in cell.r0 as usize..cell.r1 as usize {
-        for a in r * w + cell.c0 as usize..r * w + cell.c1 as usize {
-            lowest = lowest.min(seed_key(ctx, a as u32));
-        }
-    }
-    lowest
-}
-
-/// [`cell_seed_key_scan`] without a division per pixel. A fast-path cell's pixels share one
-/// residual `l3` (the block's), so the key `f32(l3 / e)` is lowest where the predicted variance
-/// `e` is highest: one pass takes the maximum `e*` (and checks that the residuals are equal),
-/// a second computes keys only for the pixels with `e >= e* (1 - 1e-6)`. Any other pixel's
-/// ratio exceeds `r* = l3 / e*` by a factor above `1 + 1e-6`, more than the 1.8e-7 by which two
-/// values rounding to one f32 can differ (half an ulp each side, also across a binade), so its
-/// key is higher. Cells that do not qualify (unequal residuals, `r*` outside f32's normal
-/// range) are scanned.
-fn cell_seed_key(ctx: &Ctx, cell: &Cell) -> u64 {
-    let w = ctx.frame.width;
-    let (res, exp) = (&ctx.local.residual_m2, &ctx.local.expected_m2);
-    let (r0, r1, c0, c1) = (
+/// The rectangle of `cell`: rows r0..r1, columns c0..c1.
+fn cell_rect(cell: &Cell) -> (usize, usize, usize, usize) {
+    (
         cell.r0 as usize,
         cell.r1 as usize,
         cell.c0 as usize,
         cell.c1 as usize,
-    );
-    if r0 >= r1 || c0 >= c1 {
-        return u64::MAX;
-    }
-    let l3 = res[r0 * w + c0];
-    let mut e_max = f32::NEG_INFINITY;
-    let mut same = true;
-    for r in r0..r1 {
-        let span = r * w + c0..r * w + c1;
-        for (&e, &l) in exp[span.clone()].iter().zip(&res[span]) {
-            e_max = if e > e_max { e } else { e_max };
-            same &= l.to_bits() == l3.to_bits();
-        }
-    }
-    // The keys' ratios are formed in f64 from the stored (f32) values, as in `seed_key`.
-    let (l3, e_max) = (f64::from(l3), f64::from(e_max));
-    let r_star = l3 / e_max;
-    if !same || !(1e-30..=1e30).contains(&r_star) {
-        return cell_seed_key_scan(ctx, cell);
-    }
-    let e_lo = e_max * (1.0 - 1e-6);
-    let mut lowest = u64::MAX;
-    for r in r0..r1 {
-        for (a, &e) in (r * w + c0..).zip(&exp[r * w + c0..r * w + c1]) {
-            if f64::from(e) >= e_lo {
-                lowest = lowest.min(seed_key(ctx, a as u32));
-            }
-        }
-    }
-    lowest
+    )
+}
+
+/// The lowest [`seed_key`] of the pixels of `cell`'s rectangle, by brute force.
+fn cell_seed_key_scan(ctx: &Ctx, cell: &Cell) -> u64 {
+    let (l, w) = (ctx.local, ctx.frame.width);
+    local::lowest_seed_key_scan(&l.residual_m2, &l.expected_m2, w, cell_rect(cell))
+}
+
+/// [`cell_seed_key_scan`] by [`local::lowest_seed_key`] (without a division per pixel).
+fn cell_seed_key_rect(ctx: &Ctx, cell: &Cell) -> u64 {
+    let (l, w) = (ctx.local, ctx.frame.width);
+    local::lowest_seed_key(&l.residual_m2, &l.expected_m2, w, cell_rect(cell))
+}
+
+/// [`cell_seed_key_scan`] of fast-path cell `id` (`cell`): the key phase 1 computed when it
+/// fitted the cell, if `cell` has all of that cell's pixels (every solid cell of phase 1's
+/// output does), else [`cell_seed_key_rect`].
+fn cell_seed_key(ctx: &Ctx, id: u32, cell: &Cell) -> u64 {
+    let key = ctx
+        .local
+        .cell_seed_key(id, cell.count)
+        .unwrap_or_else(|| cell_seed_key_rect(ctx, cell));
+    debug_assert_eq!(key, cell_seed_key_scan(ctx, cell));
+    key
 }
 
 /// Plane-seeded region growing inside `pixels` (a smooth component no single model fits):
@@ -713,7 +679,7 @@ fn split_planes(
         };
     }
     for &c in &cells_in {
-        keyed.push(cell_seed_key(ctx, &cells[c as usize]));
+        keyed.push(cell_seed_key(ctx, c, &cells[c as usize]));
         cell_key[c as usize] = u64::MAX;
     }
     keyed.sort_unstable();
@@ -2152,8 +2118,8 @@ fn group_with(ctx: &Ctx, scratch: &mut Scratch, full_redo: bool) -> Grouping {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+    use crate::frame;
     use crate::synthetic::{Camera, Primitive, Scene, render};
-    use crate::{frame, local};
     use rand::SeedableRng;
 
     /// The box on a wall with a strut (the bench scene) and a large cylinder (a smooth
@@ -2681,8 +2647,11 @@ mod tests {
         for_each_frame(|ctx| {
             let mut scratch = Scratch::default();
             smooth_components(ctx, &mut scratch);
-            for cell in scratch.cells.iter().filter(|c| c.solid()) {
-                assert_eq!(cell_seed_key(ctx, cell), cell_seed_key_scan(ctx, cell));
+            for (id, cell) in scratch.cells.iter().enumerate().filter(|(_, c)| c.solid()) {
+                let scan = cell_seed_key_scan(ctx, cell);
+                assert_eq!(cell_seed_key_rect(ctx, cell), scan);
+                // Phase 1's key, for the whole cell it fitted.
+                assert_eq!(ctx.local.cell_seed_key(id as u32, cell.count), Some(scan));
                 cells_seen += 1;
             }
             // The seeds of each component (left sorted in `keys`): every pixel outside solid
@@ -2784,7 +2753,7 @@ mod tests {
                 local: &lf,
                 params: &params,
             };
-            let key = cell_seed_key(&ctx, &cell);
+            let key = cell_seed_key_rect(&ctx, &cell);
             assert_eq!(key, cell_seed_key_scan(&ctx, &cell), "case {case}");
             let want = if case == 2 { second } else { first };
             assert_eq!(key as u32 as usize, want, "case {case}");

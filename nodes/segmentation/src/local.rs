@@ -107,6 +107,17 @@ pub struct LocalFits {
     /// The cells whose pixels hold the values of "no fit" since an earlier call (see
     /// [`BlankCells`]).
     blank: BlankCells,
+    /// Per fast-path cell id (index 0 unused): the lowest [`seed_key`] of its pixels and their
+    /// number, computed while the cell's outputs are in cache. Valid for the ids in
+    /// `plane_cell` only (the other entries are left from earlier calls).
+    cell_seed: Vec<CellSeed>,
+}
+
+/// The lowest [`seed_key`] of a fast-path cell's pixels, and how many pixels it has.
+#[derive(Clone, Copy, Debug, Default)]
+struct CellSeed {
+    key: u64,
+    pixels: u32,
 }
 
 /// Which cells of the outputs hold the values of "no fit" (of a cell without any return) from
@@ -123,6 +134,14 @@ struct BlankCells {
 }
 
 impl LocalFits {
+    /// The lowest [`seed_key`] of the pixels of fast-path cell `id`, if it has `pixels` pixels
+    /// (a caller that holds all of the cell's pixels gets it; one that holds a part, or asks
+    /// for an id without pixels, gets `None`).
+    pub(crate) fn cell_seed_key(&self, id: u32, pixels: u32) -> Option<u64> {
+        let seed = self.cell_seed.get(id as usize)?;
+        (id != 0 && seed.pixels == pixels).then_some(seed.key)
+    }
+
     /// The window used.
     pub fn window(&self) -> Window {
         self.window
@@ -1272,6 +1291,87 @@ fn jumps(
     }
 }
 
+/// Seed key of pixel `a` for the plane split of [`crate::grow`], from its local residual and
+/// predicted variance: the normalised residual `residual / expected` rounded to f32 (whose bits
+/// order like the non-negative values) above the pixel index, so that the keys order seeds by
+/// increasing residual, ties by index.
+#[inline]
+pub(crate) fn seed_key(residual_m2: f32, expected_m2: f32, a: u32) -> u64 {
+    let r = f64::from(residual_m2) / f64::from(expected_m2);
+    let bits = if r.is_finite() && r > 0.0 {
+        (r as f32).to_bits()
+    } else if r.is_finite() {
+        0
+    } else {
+        u32::MAX
+    };
+    (u64::from(bits) << 32) | u64::from(a)
+}
+
+/// The lowest [`seed_key`] of the pixels of the rectangle `(r0, r1, c0, c1)` (rows r0..r1,
+/// columns c0..c1) of images `w` pixels wide, by brute force.
+pub(crate) fn lowest_seed_key_scan(
+    residual_m2: &[f32],
+    expected_m2: &[f32],
+    w: usize,
+    (r0, r1, c0, c1): (usize, usize, usize, usize),
+) -> u64 {
+    let mut lowest = u64::MAX;
+    for r in r0..r1 {
+        for a in r * w + c0..r * w + c1 {
+            lowest = lowest.min(seed_key(residual_m2[a], expected_m2[a], a as u32));
+        }
+    }
+    lowest
+}
+
+/// [`lowest_seed_key_scan`] without a division per pixel. A fast-path cell's pixels share one
+/// residual `l3` (the block's), so the key `f32(l3 / e)` is lowest where the predicted variance
+/// `e` is highest: one pass takes the maximum `e*` (and checks that the residuals are equal),
+/// a second computes keys only for the pixels with `e >= e* (1 - 1e-6)`. Any other pixel's
+/// ratio exceeds `r* = l3 / e*` by a factor above `1 + 1e-6`, more than the 1.8e-7 by which two
+/// values rounding to one f32 can differ (half an ulp each side, also across a binade), so its
+/// key is higher. Rectangles that do not qualify (unequal residuals, `r*` outside f32's normal
+/// range) are scanned.
+pub(crate) fn lowest_seed_key(
+    residual_m2: &[f32],
+    expected_m2: &[f32],
+    w: usize,
+    rect: (usize, usize, usize, usize),
+) -> u64 {
+    let (res, exp) = (residual_m2, expected_m2);
+    let (r0, r1, c0, c1) = rect;
+    if r0 >= r1 || c0 >= c1 {
+        return u64::MAX;
+    }
+    let l3 = res[r0 * w + c0];
+    let mut e_max = f32::NEG_INFINITY;
+    let mut same = true;
+    for r in r0..r1 {
+        let span = r * w + c0..r * w + c1;
+        for (&e, &l) in exp[span.clone()].iter().zip(&res[span]) {
+            e_max = if e > e_max { e } else { e_max };
+            same &= l.to_bits() == l3.to_bits();
+        }
+    }
+    // The keys' ratios are formed in f64 from the stored (f32) values, as in `seed_key`.
+    let (l3, e_max) = (f64::from(l3), f64::from(e_max));
+    let r_star = l3 / e_max;
+    if !same || !(1e-30..=1e30).contains(&r_star) {
+        return lowest_seed_key_scan(res, exp, w, rect);
+    }
+    let e_lo = e_max * (1.0 - 1e-6);
+    let mut lowest = u64::MAX;
+    for r in r0..r1 {
+        for (a, &e) in (r * w + c0..).zip(&exp[r * w + c0..r * w + c1]) {
+            if f64::from(e) >= e_lo {
+                lowest = lowest.min(seed_key(res[a], e, a as u32));
+            }
+        }
+    }
+    lowest
+}
+
 /// The cell fast path and, in the cells that fail it, per-pixel fits (runs of such cells in a
 /// row of cells share one pass), then the second scale, one row of cells at a time.
 #[inline(never)]
@@ -1316,6 +1416,8 @@ fn fit_cells(
         blank.cells.clear();
     }
     blank.cells.resize(ncw * h.div_ceil(cell), false);
+    out.cell_seed
+        .resize(ncw * h.div_ceil(cell) + 1, CellSeed::default());
     let mut block = Vec::new();
     for r0 in (0..h).step_by(cell) {
         let r1 = (r0 + cell).min(h);
@@ -1379,6 +1481,10 @@ fn fit_cells(
                 for r in r0..r1 {
                     out.plane_cell[r * w + c0..r * w + c1].fill(id);
                 }
+                out.cell_seed[id as usize] = CellSeed {
+                    key: lowest_seed_key(&out.residual_m2, &out.expected_m2, w, (r0, r1, c0, c1)),
+                    pixels: ((r1 - r0) * (c1 - c0)) as u32,
+                };
             }
             let done = flat
                 || !(r0..r1).any(|r| {
