@@ -251,6 +251,22 @@ impl Cloud {
         f64::from(self.sigma[p])
     }
 
+    /// [`Cloud::point`] and [`Cloud::ray`] of the pixel at `row`, `col` with a return of
+    /// `range_m`, recomputed from the row basis by the back-projection's arithmetic (bit for
+    /// bit the values the images hold): reads the range alone, not the point and ray images.
+    #[inline(always)]
+    pub fn point_ray_at(
+        &self,
+        range_m: f32,
+        row: usize,
+        col: usize,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let ray = basis_ray(&self.row_ray_basis[row], self.column_sin_cos[col]);
+        let rf = f64::from(range_m);
+        let p = Vector3::new(ray.x * rf, ray.y * rf, ray.z * rf);
+        (p.cast::<f32>().cast(), ray.cast::<f32>().cast())
+    }
+
     /// `n . rays[i * width + j]` from the row basis (equal up to rounding).
     #[inline]
     pub fn ray_dot(&self, n: &Vector3<f64>, row: usize, col: usize) -> f64 {
@@ -258,6 +274,17 @@ impl Cloud {
         let (sa, ca) = self.column_sin_cos[col];
         sa * n.dot(a) + ca * n.dot(b) + n.dot(c)
     }
+}
+
+/// The ray of a pixel in f64 from its row's basis `[a, b, c]` ([`Cloud::row_ray_basis`]) and
+/// its column's `(sin, cos)` of azimuth: `sin a + cos b + c`.
+#[inline(always)]
+fn basis_ray([a, b, c]: &[Vector3<f64>; 3], (sa, ca): (f64, f64)) -> Vector3<f64> {
+    Vector3::new(
+        sa * a.x + ca * b.x + c.x,
+        sa * a.y + ca * b.y + c.y,
+        sa * a.z + ca * b.z + c.z,
+    )
 }
 
 /// Back-projects every pixel: `p = row_reference_from_scanner[i] * (range * d_ij)`.
@@ -314,7 +341,7 @@ pub fn back_project_into(frame: &RangeFrame, cloud: &mut Cloud) {
     // (which starts at +0 and so never is -0: the sum is the one of the valid points alone).
     let (mut sx, mut sy, mut sz) = (0.0f64, 0.0f64, 0.0f64);
     let (mut count, mut sanitized) = (0usize, 0usize);
-    for (i, [a, b, c]) in row_ray_basis.iter().enumerate() {
+    for (i, basis) in row_ray_basis.iter().enumerate() {
         let row = i * w..(i + 1) * w;
         let pixels = frame.range_m[row.clone()]
             .iter()
@@ -324,12 +351,8 @@ pub fn back_project_into(frame: &RangeFrame, cloud: &mut Cloud) {
             .zip(points[row.clone()].iter_mut())
             .zip(valid[row.clone()].iter_mut())
             .zip(sigma[row].iter_mut());
-        for ((((((&r, &sr), &(sa, ca)), ray_out), p_out), v_out), s_out) in pixels {
-            let ray = Vector3::new(
-                sa * a.x + ca * b.x + c.x,
-                sa * a.y + ca * b.y + c.y,
-                sa * a.z + ca * b.z + c.z,
-            );
+        for ((((((&r, &sr), &sin_cos), ray_out), p_out), v_out), s_out) in pixels {
+            let ray = basis_ray(basis, sin_cos);
             // Same tests as `RangeFrame::is_valid` and `RangeFrame::sigma`.
             let v = r.is_finite() & (r > 0.0);
             let rf = r as f64;

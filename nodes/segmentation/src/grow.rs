@@ -448,12 +448,26 @@ impl Ctx<'_> {
 
     #[inline]
     fn var_perp(&self, p: usize, n: &Vector3<f64>) -> f64 {
-        let s = self.cloud.sigma_m(p) * n.dot(&self.cloud.ray(p));
+        self.var_perp_ray(p, n, &self.cloud.ray(p))
+    }
+
+    /// [`Ctx::var_perp`] with the pixel's ray given.
+    #[inline]
+    fn var_perp_ray(&self, p: usize, n: &Vector3<f64>, ray: &Vector3<f64>) -> f64 {
+        let s = self.cloud.sigma_m(p) * n.dot(ray);
         s * s + self.params.residual_floor_m * self.params.residual_floor_m
     }
 
+    /// The point and ray of the valid pixel `p` in row `i` ([`Cloud::point_ray_at`]: from its
+    /// range, one image read instead of two).
+    #[inline(always)]
+    fn point_ray(&self, p: usize, i: usize) -> (Vector3<f64>, Vector3<f64>) {
+        self.cloud
+            .point_ray_at(self.frame.range_m[p], i, p - i * self.frame.width)
+    }
+
     /// True when the range jumps between the 4-neighbours `p` and `q` (the reference of
-    /// [`Ctx::neighbours_jump`] and the smooth test's flag).
+    /// [`Ctx::neighbours_jump_at`] and the smooth test's flag).
     #[cfg(test)]
     fn jump_between(&self, p: usize, q: usize) -> bool {
         let w = self.frame.width;
@@ -481,15 +495,8 @@ impl Ctx<'_> {
         .flatten()
     }
 
-    /// The 4-neighbours of `p` with the jump flag between `p` and each (as
-    /// [`Ctx::jump_between`], from the pixel's row and column computed once).
-    #[inline]
-    fn neighbours_jump(&self, p: usize) -> impl Iterator<Item = (usize, bool)> + use<'_> {
-        self.neighbours_jump_at(p, p / self.frame.width)
-            .map(|(q, _, jump)| (q, jump))
-    }
-
-    /// [`Ctx::neighbours_jump`] of pixel `p` in row `i`, with the row of each neighbour.
+    /// The 4-neighbours of pixel `p` in row `i`, each with its row and the jump flag between
+    /// `p` and it (as [`Ctx::jump_between`]).
     #[inline]
     fn neighbours_jump_at(
         &self,
@@ -696,16 +703,14 @@ fn split_planes(
     let k = ctx.params.grow_distance_sigma_factor;
     let mut pieces = Vec::new();
     let mut stack = Vec::new();
-    let add = |p: usize, m: &mut MomentSum| {
-        m.add(
-            &(ctx.cloud.point(p) - ctx.cloud.origin),
-            &ctx.cloud.ray(p),
-            ctx.cloud.sigma_m(p),
-        )
+    let add = |p: usize, (x, ray): (Vector3<f64>, Vector3<f64>), m: &mut MomentSum| {
+        m.add(&(x - ctx.cloud.origin), &ray, ctx.cloud.sigma_m(p))
     };
-    // Takes pixel q (and its whole cell) into the piece.
+    // Takes pixel q (and its whole cell) into the piece; `xr` gives its point and ray when
+    // they are read already.
     let take = |q: usize,
                 row: usize,
+                xr: Option<(Vector3<f64>, Vector3<f64>)>,
                 avail: &mut [u8],
                 piece: &mut Vec<u32>,
                 m: &mut MomentSum,
@@ -735,7 +740,7 @@ fn split_planes(
         } else {
             avail[q] = 0;
             piece.push(q as u32);
-            add(q, m);
+            add(q, xr.unwrap_or_else(|| ctx.point_ray(q, row)), m);
             stack.push((q, row));
         }
     };
@@ -751,18 +756,21 @@ fn split_planes(
         let mut m = MomentSum::default();
         let mut next_refit = 16usize;
         stack.clear();
-        take(s, s / w, avail, &mut piece, &mut m, &mut stack);
+        take(s, s / w, None, avail, &mut piece, &mut m, &mut stack);
         while let Some((p, i)) = stack.pop() {
             for (q, iq, jump) in ctx.neighbours_jump_at(p, i) {
                 if avail[q] == 0 {
                     continue;
                 }
+                let mut xr = None;
                 if !ctx.same_plane_cell(p, q) {
                     if jump {
                         continue;
                     }
-                    let dist = n.dot(&ctx.cloud.point(q)) - d;
-                    if dist * dist > k * k * ctx.var_perp(q, &n) {
+                    let (x, ray) = ctx.point_ray(q, iq);
+                    xr = Some((x, ray));
+                    let dist = n.dot(&x) - d;
+                    if dist * dist > k * k * ctx.var_perp_ray(q, &n, &ray) {
                         continue;
                     }
                     let dot = ctx.local.normal(q).dot(&n);
@@ -775,7 +783,7 @@ fn split_planes(
                         }
                     }
                 }
-                take(q, iq, avail, &mut piece, &mut m, &mut stack);
+                take(q, iq, xr, avail, &mut piece, &mut m, &mut stack);
                 if piece.len() >= next_refit {
                     while piece.len() >= next_refit {
                         next_refit *= 2;
@@ -1370,16 +1378,17 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
 #[inline]
 fn claim_of(ctx: &Ctx, regions: &[Work], q: usize, label_of: impl Fn(usize) -> u32) -> Option<u32> {
     let kb = ctx.params.boundary_sigma_factor;
-    let x = ctx.cloud.point(q);
+    let i = q / ctx.frame.width;
+    let (x, ray) = ctx.point_ray(q, i);
     let mut best: Option<(f64, u32)> = None;
-    for (nb, jump) in ctx.neighbours_jump(q) {
+    for (nb, _, jump) in ctx.neighbours_jump_at(q, i) {
         let l = label_of(nb);
         if l == 0 || jump {
             continue;
         }
         let model = &regions[l as usize - 1].model;
         let dist = model.distance(&x);
-        let score = dist * dist / ctx.var_perp(q, &model.normal_at(&x));
+        let score = dist * dist / ctx.var_perp_ray(q, &model.normal_at(&x), &ray);
         if score <= kb * kb && best.is_none_or(|(s, _)| score < s) {
             best = Some((score, l));
         }

@@ -1792,12 +1792,28 @@ mod tests {
     fn row_ray_basis_reproduces_the_rays() {
         // Law: rays[i w + j] is sin(az_j) a_i + cos(az_j) b_i + c_i rounded to f32, of unit
         // length to f32 rounding, and ray_dot equals the dot product with the stored ray up to
-        // that rounding.
-        let f = frame(40, 30, 5);
+        // that rounding; point_ray_at gives the stored point and ray of a pixel with a return
+        // bit for bit. The platform turns during the scan: every row has a basis of its own.
+        let cam = Camera {
+            width: 40,
+            height: 30,
+            scan_duration_s: 1.0,
+            platform_rate_rad_s: Vector3::new(0.05, -0.08, 0.03),
+            ..Camera::default()
+        };
+        let f = render(&Scene::box_on_wall(), &cam, &mut StdRng::seed_from_u64(5)).frame;
         let cloud = back_project(&f);
+        assert_ne!(cloud.row_ray_basis[0], cloud.row_ray_basis[29]);
         let n = Vector3::new(0.3, -0.5, 0.8).normalize();
+        let mut with_return = 0;
         for i in 0..30 {
             for j in 0..40 {
+                let p = i * 40 + j;
+                if cloud.valid[p] {
+                    let (x, ray) = cloud.point_ray_at(f.range_m[p], i, j);
+                    assert_eq!((x, ray), (cloud.point(p), cloud.ray(p)), "at ({i}, {j})");
+                    with_return += 1;
+                }
                 let [a, b, c] = cloud.row_ray_basis[i];
                 let (sa, ca) = cloud.column_sin_cos[j];
                 let d = cloud.ray(i * 40 + j);
@@ -1814,6 +1830,7 @@ mod tests {
                 assert!((cloud.ray_dot(&n, i, j) - n.dot(&d)).abs() < 2e-7);
             }
         }
+        assert!(with_return > 600, "{with_return} pixels with a return");
     }
 
     #[test]
