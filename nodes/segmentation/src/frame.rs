@@ -267,6 +267,15 @@ impl Cloud {
         (p.cast::<f32>().cast(), ray.cast::<f32>().cast())
     }
 
+    /// [`Cloud::ray`] of the pixel at `row`, `col`, recomputed from the row basis (bit for bit
+    /// the value the image holds, without reading it).
+    #[inline(always)]
+    pub fn ray_at(&self, row: usize, col: usize) -> Vector3<f64> {
+        basis_ray(&self.row_ray_basis[row], self.column_sin_cos[col])
+            .cast::<f32>()
+            .cast()
+    }
+
     /// `n . rays[i * width + j]` from the row basis (equal up to rounding).
     #[inline]
     pub fn ray_dot(&self, n: &Vector3<f64>, row: usize, col: usize) -> f64 {

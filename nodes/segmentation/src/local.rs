@@ -1629,7 +1629,8 @@ impl SecondScale {
             if (m[0] as usize) < self.min_pts {
                 continue;
             }
-            let ray = cloud.ray(p);
+            // The stored ray, recomputed (the ray image is out of cache at 640x480).
+            let ray = cloud.ray_at(i, j);
             let Some(MomentPlane {
                 l3,
                 l2,
@@ -1812,6 +1813,7 @@ mod tests {
                 if cloud.valid[p] {
                     let (x, ray) = cloud.point_ray_at(f.range_m[p], i, j);
                     assert_eq!((x, ray), (cloud.point(p), cloud.ray(p)), "at ({i}, {j})");
+                    assert_eq!(cloud.ray_at(i, j), ray);
                     with_return += 1;
                 }
                 let [a, b, c] = cloud.row_ray_basis[i];
