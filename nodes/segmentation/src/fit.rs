@@ -1225,16 +1225,33 @@ pub fn fit_plane_blocks(
     n0: &Vector3<f64>,
     floor_m: f64,
 ) -> Option<SurfaceFit> {
-    let npts = idx.len() + blocks.iter().map(|b| b.n as usize).sum::<usize>();
+    let pixels = idx.iter().map(|&p| {
+        let p = p as usize;
+        (points[p].cast(), rays[p].cast(), f64::from(sigmas[p]))
+    });
+    fit_plane_blocks_of(pixels, idx.len(), blocks, origin, m, n0, floor_m)
+}
+
+/// [`fit_plane_blocks`] of `count` pixels given as `(point, ray, range sigma)` (each the f64
+/// of the images' f32 values).
+pub(crate) fn fit_plane_blocks_of(
+    pixels: impl Iterator<Item = (Vector3<f64>, Vector3<f64>, f64)>,
+    count: usize,
+    blocks: &[&Moments],
+    origin: &Vector3<f64>,
+    m: &Moments,
+    n0: &Vector3<f64>,
+    floor_m: f64,
+) -> Option<SurfaceFit> {
+    let npts = count + blocks.iter().map(|b| b.n as usize).sum::<usize>();
     if npts < 3 {
         return None;
     }
     let floor2 = floor_m * floor_m;
     let (mut w_sum, mut sw, mut sww) = (0.0, Vector3::zeros(), Matrix3::zeros());
-    for &p in idx {
-        let p = p as usize;
-        let x = points[p].cast::<f64>() - origin;
-        let s = f64::from(sigmas[p]) * n0.dot(&rays[p].cast());
+    for (x, ray, sigma) in pixels {
+        let x = x - origin;
+        let s = sigma * n0.dot(&ray);
         let w = 1.0 / (s * s + floor2).max(1e-18);
         w_sum += w;
         sw += x * w;

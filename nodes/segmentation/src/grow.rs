@@ -8,7 +8,7 @@
 use crate::SegmentationParams;
 use crate::features::edge_contacts;
 use crate::fit::{
-    FitData, MomentSum, Moments, SurfaceFit, SurfaceModel, fit_cylinder, fit_plane_blocks,
+    FitData, MomentSum, Moments, SurfaceFit, SurfaceModel, fit_cylinder, fit_plane_blocks_of,
     fit_quadric, fit_sphere, refine_cylinder, refine_quadric, refine_sphere,
 };
 use crate::frame::{Cloud, RangeFrame};
@@ -2076,12 +2076,17 @@ fn group_with(ctx: &Ctx, scratch: &mut Scratch, full_redo: bool) -> Grouping {
                 let n0 = r.model.normal_at(&Vector3::zeros());
                 blocks.split(&r.core, &ctx.local.plane_cell, &scratch.cells, w);
                 let cell_moments = blocks.moments(&scratch.cells);
-                fit_plane_blocks(
-                    &blocks.rest,
+                // The points and rays from the ranges (the other pixels of a core are
+                // scattered over the point and ray images, out of cache at 640x480).
+                let pixels = blocks.rest.iter().map(|&q| {
+                    let q = q as usize;
+                    let (x, ray) = ctx.point_ray(q, (q as u32 / w as u32) as usize);
+                    (x, ray, ctx.cloud.sigma_m(q))
+                });
+                fit_plane_blocks_of(
+                    pixels,
+                    blocks.rest.len(),
                     &cell_moments,
-                    &ctx.cloud.points,
-                    &ctx.cloud.rays,
-                    &ctx.cloud.sigma,
                     &ctx.cloud.origin,
                     &r.moments,
                     &n0,
@@ -2127,6 +2132,7 @@ fn group_with(ctx: &Ctx, scratch: &mut Scratch, full_redo: bool) -> Grouping {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+    use crate::fit::fit_plane_blocks;
     use crate::frame;
     use crate::synthetic::{Camera, Primitive, Scene, render};
     use rand::SeedableRng;
