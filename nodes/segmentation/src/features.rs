@@ -7,7 +7,7 @@
 use crate::SegmentationParams;
 use crate::fit::{SurfaceFit, SurfaceModel};
 use crate::frame::{Cloud, RangeFrame};
-use crate::grow::{Contact, Grouping, contact_is_jump};
+use crate::grow::{Contact, Grouping, JumpTest};
 use nalgebra::{Matrix3, Vector3};
 use std::collections::BTreeMap;
 
@@ -709,6 +709,7 @@ pub(crate) fn build(
     );
     let mut edges: Vec<EdgeFeature> = Vec::new();
     let mut edge_of: BTreeMap<(u32, u32), usize> = BTreeMap::new();
+    let jump_test = JumpTest::new(frame, params);
     // The two surface points of each contact (projections of its pixels), reused.
     let mut mids: Vec<(Vector3<f64>, Vector3<f64>)> = Vec::new();
     let mut support: Vec<Vector3<f64>> = Vec::new();
@@ -718,11 +719,7 @@ pub(crate) fn build(
         }
         let (sa, sb) = (&surfaces[la as usize - 1], &surfaces[lb as usize - 1]);
         let (ma, mb): (SurfaceModel, SurfaceModel) = (sa.fit.model, sb.fit.model);
-        let jumps = list
-            .iter()
-            .filter(|c| contact_is_jump(frame, params, c))
-            .count();
-        let is_step = 2 * jumps > list.len();
+        let is_step = 2 * jump_test.count(list) > list.len();
         mids.clear();
         mids.extend(list.iter().map(|c| {
             (
@@ -888,7 +885,7 @@ pub(crate) fn build(
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
-    use crate::grow::contacts;
+    use crate::grow::{contact_is_jump, contacts};
     use crate::synthetic::{Camera, Primitive, Scene, render};
     use crate::{frame, grow, local};
     use rand::rngs::StdRng;

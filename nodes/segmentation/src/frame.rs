@@ -180,25 +180,38 @@ impl RangeFrame {
     /// Angular pitch of column `col` and row `row` [rad] (centred differences; one-sided at the
     /// border; a 1-pixel image uses 1 mrad).
     pub fn pixel_pitch_rad(&self, row: usize, col: usize) -> (f64, f64) {
-        fn pitch(v: &[f64], i: usize) -> f64 {
-            let n = v.len();
-            if n < 2 {
-                return 1e-3;
-            }
-            let (a, b) = if i == 0 {
-                (0, 1)
-            } else if i == n - 1 {
-                (n - 2, n - 1)
-            } else {
-                (i - 1, i + 1)
-            };
-            ((v[b] - v[a]) / (b - a) as f64).abs().max(1e-9)
-        }
-        (
-            pitch(&self.column_azimuth_rad, col),
-            pitch(&self.row_elevation_rad, row),
-        )
+        (self.column_pitch_rad(col), self.row_pitch_rad(row))
     }
+
+    /// Angular pitch of column `col` [rad] (the first of [`RangeFrame::pixel_pitch_rad`]).
+    #[inline]
+    pub fn column_pitch_rad(&self, col: usize) -> f64 {
+        pitch_at(&self.column_azimuth_rad, col)
+    }
+
+    /// Angular pitch of row `row` [rad] (the second of [`RangeFrame::pixel_pitch_rad`]).
+    #[inline]
+    pub fn row_pitch_rad(&self, row: usize) -> f64 {
+        pitch_at(&self.row_elevation_rad, row)
+    }
+}
+
+/// Centred difference of the angles `v` at `i` (one-sided at the ends; 1 mrad for fewer than
+/// two angles), at least 1e-9 rad.
+#[inline]
+fn pitch_at(v: &[f64], i: usize) -> f64 {
+    let n = v.len();
+    if n < 2 {
+        return 1e-3;
+    }
+    let (a, b) = if i == 0 {
+        (0, 1)
+    } else if i == n - 1 {
+        (n - 2, n - 1)
+    } else {
+        (i - 1, i + 1)
+    };
+    ((v[b] - v[a]) / (b - a) as f64).abs().max(1e-9)
 }
 
 /// Back-projected frame: unit rays and 3D points in the common (reference) frame.

@@ -13,7 +13,7 @@ use crate::fit::{
 };
 use crate::frame::{Cloud, RangeFrame};
 use crate::local::{
-    self, LocalFits, STATE_FLAT, STATE_INVALID, STATE_ROOF, STATE_STEP, jump_threshold,
+    self, LocalFits, STATE_FLAT, STATE_INVALID, STATE_ROOF, STATE_STEP, jump_threshold_tan,
 };
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
@@ -135,20 +135,54 @@ pub fn contacts(
 
 /// True when the ranges across a contact jump (an occluding step).
 pub fn contact_is_jump(frame: &RangeFrame, params: &SegmentationParams, c: &Contact) -> bool {
-    let (a, b) = (c.a as usize, c.b as usize);
-    let (ra, rb) = (frame.range_m[a] as f64, frame.range_m[b] as f64);
-    let (row, col) = (a / frame.width, a % frame.width);
-    let (paz, pel) = frame.pixel_pitch_rad(row, col);
-    let pitch = if c.horizontal { paz } else { pel };
-    (ra - rb).abs()
-        > jump_threshold(
+    JumpTest::new(frame, params).is_jump(c)
+}
+
+/// [`contact_is_jump`] for many contacts: the threshold's tangent computed once, the pitch of
+/// the contact's direction only, the same arithmetic (bit for bit the same decisions).
+pub(crate) struct JumpTest<'a> {
+    frame: &'a RangeFrame,
+    params: &'a SegmentationParams,
+    tan_max: f64,
+}
+
+impl<'a> JumpTest<'a> {
+    pub(crate) fn new(frame: &'a RangeFrame, params: &'a SegmentationParams) -> Self {
+        JumpTest {
+            frame,
             params,
-            ra.min(rb),
-            frame.sigma(a),
-            frame.sigma(b),
-            pitch,
-            c.gap as f64 + 1.0,
-        )
+            tan_max: params.max_incidence_angle_rad.tan(),
+        }
+    }
+
+    /// [`contact_is_jump`] of `c`.
+    #[inline]
+    pub(crate) fn is_jump(&self, c: &Contact) -> bool {
+        let frame = self.frame;
+        let (a, b) = (c.a as usize, c.b as usize);
+        let (ra, rb) = (frame.range_m[a] as f64, frame.range_m[b] as f64);
+        let w = frame.width.max(1);
+        let pitch = if c.horizontal {
+            frame.column_pitch_rad(a % w)
+        } else {
+            frame.row_pitch_rad(a / w)
+        };
+        (ra - rb).abs()
+            > jump_threshold_tan(
+                self.params,
+                self.tan_max,
+                ra.min(rb),
+                frame.sigma(a),
+                frame.sigma(b),
+                pitch,
+                c.gap as f64 + 1.0,
+            )
+    }
+
+    /// The contacts of `list` across a range jump.
+    pub(crate) fn count(&self, list: &[Contact]) -> usize {
+        list.iter().filter(|c| self.is_jump(c)).count()
+    }
 }
 
 pub(crate) struct Ctx<'a> {
@@ -1787,14 +1821,12 @@ fn group_with(ctx: &Ctx, scratch: &mut Scratch, full_redo: bool) -> Grouping {
     let mut labels = label_of(&regions, n, std::mem::take(&mut scratch.labels[0]));
     let mut current: Vec<u32> = (0..=regions.len() as u32).collect();
     let mut cts = edge_contacts(&labels, &ctx.cloud.valid, w, h, core_gap);
+    let jump_test = JumpTest::new(ctx.frame, p);
     loop {
         let mut pairs: Vec<((u32, u32), usize)> = cts
             .iter()
             .filter(|(_, v)| {
-                let jumps = v
-                    .iter()
-                    .filter(|c| contact_is_jump(ctx.frame, p, c))
-                    .count();
+                let jumps = jump_test.count(v);
                 2 * jumps < v.len()
             })
             .filter(|((a, b), v)| {
@@ -1914,10 +1946,7 @@ fn group_with(ctx: &Ctx, scratch: &mut Scratch, full_redo: bool) -> Grouping {
     loop {
         let mut occluded_by: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
         for (&(a, b), v) in &cts {
-            let jumps = v
-                .iter()
-                .filter(|c| contact_is_jump(ctx.frame, p, c))
-                .count();
+            let jumps = jump_test.count(v);
             if 2 * jumps <= v.len() || v.len() < p.min_edge_pixels as usize {
                 continue;
             }
@@ -2134,6 +2163,7 @@ mod tests {
     use super::*;
     use crate::fit::fit_plane_blocks;
     use crate::frame;
+    use crate::local::jump_threshold;
     use crate::synthetic::{Camera, Primitive, Scene, render};
     use rand::SeedableRng;
 
@@ -2559,6 +2589,47 @@ mod tests {
         assert!(
             merged_lists > 10,
             "too few contacts to compare ({merged_lists})"
+        );
+    }
+
+    /// The jump test of a contact is the threshold rule: the range difference across it
+    /// against `jump_threshold` at the nearer range, with both sigmas and the pitch of the
+    /// contact's direction at its first pixel, over gap + 1 pixels (the reference written out
+    /// with `pixel_pitch_rad`); both outcomes occur on the scenes' contacts.
+    #[test]
+    fn contact_jumps_follow_the_threshold_rule() {
+        let (mut jumps, mut smooth) = (0usize, 0usize);
+        for_each_frame(|ctx| {
+            let (fr, p) = (ctx.frame, ctx.params);
+            let (w, h) = (fr.width, fr.height);
+            let mut scratch = Scratch::default();
+            let comp = component_image(ctx, &mut scratch);
+            let test = JumpTest::new(fr, p);
+            for gap in [0usize, 3] {
+                for c in edge_contacts(&comp, &ctx.cloud.valid, w, h, gap)
+                    .values()
+                    .flatten()
+                {
+                    let (a, b) = (c.a as usize, c.b as usize);
+                    let (ra, rb) = (f64::from(fr.range_m[a]), f64::from(fr.range_m[b]));
+                    let (paz, pel) = fr.pixel_pitch_rad(a / w, a % w);
+                    let pitch = if c.horizontal { paz } else { pel };
+                    let (sa, sb) = (fr.sigma(a), fr.sigma(b));
+                    let t = jump_threshold(p, ra.min(rb), sa, sb, pitch, c.gap as f64 + 1.0);
+                    let want = (ra - rb).abs() > t;
+                    assert_eq!(test.is_jump(c), want, "contact {c:?}");
+                    assert_eq!(contact_is_jump(fr, p, c), want, "contact {c:?}");
+                    if want {
+                        jumps += 1;
+                    } else {
+                        smooth += 1;
+                    }
+                }
+            }
+        });
+        assert!(
+            jumps > 10 && smooth > 10,
+            "{jumps} jumps, {smooth} smooth contacts"
         );
     }
 

@@ -223,7 +223,7 @@ pub fn jump_threshold(
 }
 
 #[inline]
-fn jump_threshold_tan(
+pub(crate) fn jump_threshold_tan(
     p: &SegmentationParams,
     tan_max: f64,
     r: f64,
