@@ -562,12 +562,14 @@ impl Ctx<'_> {
     /// the reference of [`smooth_components`]).
     #[cfg(test)]
     fn smooth(&self, p: usize, q: usize, cos_tau: f64) -> bool {
-        self.smooth_across(p, q, self.jump_between(p, q), cos_tau)
+        let angle = SmoothAngle::new(cos_tau);
+        self.smooth_across(p, q, self.jump_between(p, q), &angle)
     }
 
     /// [`Ctx::smooth`] with the jump flag between the pixels given (`jump_between(p, q)`).
     #[inline]
-    fn smooth_across(&self, p: usize, q: usize, jump: bool, cos_tau: f64) -> bool {
+    fn smooth_across(&self, p: usize, q: usize, jump: bool, angle: &SmoothAngle) -> bool {
+        let cos_tau = angle.cos_tau;
         let (np, nq) = (self.local.normal(p), self.local.normal(q));
         if jump {
             return false;
@@ -575,7 +577,7 @@ impl Ctx<'_> {
         let dot = np.dot(&nq);
         if dot < cos_tau {
             // Allow for the noise of the two local normals (3 sigma per axis).
-            let tau = cos_tau.clamp(-1.0, 1.0).acos()
+            let tau = angle.tau
                 + 3.0
                     * (f64::from(self.local.normal_var_rad2[p])
                         + f64::from(self.local.normal_var_rad2[q]))
@@ -591,6 +593,22 @@ impl Ctx<'_> {
         let dp = np.dot(&d);
         let dq = nq.dot(&d);
         dp * dp <= tol2 && dq * dq <= tol2
+    }
+}
+
+/// The smooth test's normal angle: its cosine `cos_tau`, and `tau = acos(cos_tau)` (clamped
+/// to [-1, 1]) computed once, not per pair.
+struct SmoothAngle {
+    cos_tau: f64,
+    tau: f64,
+}
+
+impl SmoothAngle {
+    fn new(cos_tau: f64) -> Self {
+        SmoothAngle {
+            cos_tau,
+            tau: cos_tau.clamp(-1.0, 1.0).acos(),
+        }
     }
 }
 
@@ -1149,7 +1167,7 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
     let n = w * h;
     let states = &ctx.local.states;
     let cells = &ctx.local.plane_cell;
-    let cos_tau = ctx.params.grow_normal_angle_rad.cos();
+    let angle = SmoothAngle::new(ctx.params.grow_normal_angle_rad.cos());
     let max_cell = cells.iter().copied().max().unwrap_or(0) as usize;
     let nodes = n + max_cell;
     let parent = &mut scratch.parent;
@@ -1183,7 +1201,7 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
         } else {
             jump_down[p]
         };
-        if ctx.smooth_across(p, q, jump, cos_tau) {
+        if ctx.smooth_across(p, q, jump, &angle) {
             let (a, b) = if rp < rq { (rp, rq) } else { (rq, rp) };
             parent[b as usize] = a;
             return true;
