@@ -759,7 +759,7 @@ fn split_planes(
         m.add(&(x - ctx.cloud.origin), &ray, ctx.cloud.sigma_m(p))
     };
     // Takes pixel q (and its whole cell) into the piece; `xr` gives its point and ray when
-    // they are read already.
+    // the test computed them already.
     let take = |q: usize,
                 row: usize,
                 xr: Option<(Vector3<f64>, Vector3<f64>)>,
