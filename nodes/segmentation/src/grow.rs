@@ -501,7 +501,7 @@ impl Ctx<'_> {
     }
 
     /// True when the range jumps between the 4-neighbours `p` and `q` (the reference of
-    /// [`Ctx::neighbours_jump_at`] and the smooth test's flag).
+    /// [`Ctx::jump_to`] and the smooth test's flag).
     #[cfg(test)]
     fn jump_between(&self, p: usize, q: usize) -> bool {
         let w = self.frame.width;
@@ -529,25 +529,51 @@ impl Ctx<'_> {
         .flatten()
     }
 
-    /// The 4-neighbours of pixel `p` in row `i`, each with its row and the jump flag between
-    /// `p` and it (as [`Ctx::jump_between`]).
-    #[inline]
-    fn neighbours_jump_at(
+    /// The 4-neighbours of pixel `p` in row `i` (left, right, up, down) that pass `keep`, each
+    /// with its row, written to the front of `out`; returns how many. The jump flag between
+    /// `p` and one of them is [`Ctx::jump_to`], read only where a caller needs it (most
+    /// neighbours are passed over before: taken already, or unlabelled).
+    #[inline(always)]
+    fn neighbours_where(
         &self,
         p: usize,
         i: usize,
-    ) -> impl Iterator<Item = (usize, usize, bool)> + use<'_> {
+        keep: impl Fn(usize) -> bool,
+        out: &mut [(usize, usize); 4],
+    ) -> usize {
         let (w, h) = (self.frame.width, self.frame.height);
         let j = p - i * w;
+        let mut n = 0;
+        let near = [
+            (j > 0, p.wrapping_sub(1), i),
+            (j + 1 < w, p + 1, i),
+            (i > 0, p.wrapping_sub(w), i.wrapping_sub(1)),
+            (i + 1 < h, p + w, i + 1),
+        ];
+        for (inside, q, iq) in near {
+            if inside && keep(q) {
+                out[n] = (q, iq);
+                n += 1;
+            }
+        }
+        n
+    }
+
+    /// The jump flag between pixel `p` and its 4-neighbour `q` (as [`Ctx::jump_between`],
+    /// without checking that they are neighbours).
+    #[inline(always)]
+    fn jump_to(&self, p: usize, q: usize) -> bool {
+        let w = self.frame.width;
         let (right, down) = (&self.local.jump_right, &self.local.jump_down);
-        [
-            (j > 0).then(|| (p - 1, i, right[p - 1])),
-            (j + 1 < w).then(|| (p + 1, i, right[p])),
-            (i > 0).then(|| (p - w, i - 1, down[p - w])),
-            (i + 1 < h).then(|| (p + w, i + 1, down[p])),
-        ]
-        .into_iter()
-        .flatten()
+        if q + 1 == p {
+            right[q]
+        } else if q == p + 1 {
+            right[p]
+        } else if q + w == p {
+            down[q]
+        } else {
+            down[p]
+        }
     }
 
     /// True when `p` and `q` carry the plane of one fast-path cell of phase 1 (one plane
@@ -809,14 +835,17 @@ fn split_planes(
         let mut next_refit = 16usize;
         stack.clear();
         take(s, s / w, None, avail, &mut piece, &mut m, &mut stack);
+        let mut near = [(0, 0); 4];
         while let Some((p, i)) = stack.pop() {
-            for (q, iq, jump) in ctx.neighbours_jump_at(p, i) {
+            let found = ctx.neighbours_where(p, i, |q| avail[q] != 0, &mut near);
+            for &(q, iq) in &near[..found] {
+                // Taking an earlier neighbour's cell may have taken this one.
                 if avail[q] == 0 {
                     continue;
                 }
                 let mut xr = None;
                 if !ctx.same_plane_cell(p, q) {
-                    if jump {
+                    if ctx.jump_to(p, q) {
                         continue;
                     }
                     let (x, ray) = ctx.point_ray(q, iq);
@@ -1433,11 +1462,13 @@ fn claim_of(ctx: &Ctx, regions: &[Work], q: usize, label_of: impl Fn(usize) -> u
     let i = q / ctx.frame.width;
     let (x, ray) = ctx.point_ray(q, i);
     let mut best: Option<(f64, u32)> = None;
-    for (nb, _, jump) in ctx.neighbours_jump_at(q, i) {
-        let l = label_of(nb);
-        if l == 0 || jump {
+    let mut near = [(0, 0); 4];
+    let found = ctx.neighbours_where(q, i, |nb| label_of(nb) != 0, &mut near);
+    for &(nb, _) in &near[..found] {
+        if ctx.jump_to(q, nb) {
             continue;
         }
+        let l = label_of(nb);
         let model = &regions[l as usize - 1].model;
         let dist = model.distance(&x);
         let score = dist * dist / ctx.var_perp_ray(q, &model.normal_at(&x), &ray);
