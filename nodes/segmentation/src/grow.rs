@@ -2064,16 +2064,19 @@ fn group_with(ctx: &Ctx, scratch: &mut Scratch, full_redo: bool) -> Grouping {
     //    min_surface_pixels is noise, and the boundary pixels it took go back to the others:
     //    the reclaim is redone from the flat cores without it.
     let mut base_labels = labels;
+    let mut labels = std::mem::take(&mut scratch.labels[1]);
+    labels.clear();
     if current.iter().enumerate().any(|(k, &l)| l != k as u32) {
-        for l in base_labels.iter_mut() {
+        // Relabelled and copied in one pass.
+        labels.extend(base_labels.iter_mut().map(|l| {
             *l = current[*l as usize];
-        }
+            *l
+        }));
+    } else {
+        labels.extend_from_slice(&base_labels);
     }
     let mut base_len: Vec<usize> = regions.iter().map(|r| r.pixels.len()).collect();
     let growth = p.boundary_growth_px as usize + win.extra_px;
-    let mut labels = std::mem::take(&mut scratch.labels[1]);
-    labels.clear();
-    labels.extend_from_slice(&base_labels);
     reclaim(ctx, &mut regions, &mut labels, growth, scratch);
     // Each pass drops at least one region; after the third redo, the few left below the size
     // (that lost boundary pixels to a neighbour grown through a dropped one) are dropped
@@ -2188,9 +2191,12 @@ fn group_with(ctx: &Ctx, scratch: &mut Scratch, full_redo: bool) -> Grouping {
             }
         }
     }
-    for l in labels.iter_mut() {
-        if *l != 0 {
-            *l = keep[*l as usize - 1];
+    // (Every region kept, as a rule: then the labels stand as they are.)
+    if keep.iter().enumerate().any(|(k, &l)| l != k as u32 + 1) {
+        for l in labels.iter_mut() {
+            if *l != 0 {
+                *l = keep[*l as usize - 1];
+            }
         }
     }
     let noise_pixels = noise_pix
