@@ -1175,6 +1175,52 @@ struct Run {
     cell: u32,
 }
 
+/// The smooth components' union of flat pixel `p` and its right (`q = p + 1`) or lower
+/// (`q = p + w`) neighbour (union-find `parent`; pixel nodes `0..n`, then one node per
+/// fast-path cell): joined when `q` is flat and the pair passes the smooth test. Returns true
+/// when `p` and `q` are connected afterwards. (A function, not a closure, so that it is
+/// inlined at its calls.)
+#[inline(always)]
+fn smooth_join(
+    ctx: &Ctx,
+    angle: &SmoothAngle,
+    n: usize,
+    parent: &mut [u32],
+    p: usize,
+    q: usize,
+) -> bool {
+    let (states, cells) = (&ctx.local.states, &ctx.local.plane_cell);
+    if states[q] != STATE_FLAT {
+        return false;
+    }
+    let (cp, cq) = (cells[p], cells[q]);
+    if cp != 0 && cp == cq {
+        return true;
+    }
+    let node = |p: usize, c: u32| -> u32 {
+        if c != 0 {
+            (n + c as usize - 1) as u32
+        } else {
+            p as u32
+        }
+    };
+    let (rp, rq) = (uf_find(parent, node(p, cp)), uf_find(parent, node(q, cq)));
+    if rp == rq {
+        return true;
+    }
+    let jump = if q == p + 1 {
+        ctx.local.jump_right[p]
+    } else {
+        ctx.local.jump_down[p]
+    };
+    if ctx.smooth_across(p, q, jump, angle) {
+        let (a, b) = if rp < rq { (rp, rq) } else { (rq, rp) };
+        parent[b as usize] = a;
+        return true;
+    }
+    false
+}
+
 /// Smooth components of flat pixels (step 1 of [`group`]): pixels of one fast-path cell are
 /// one node of a union-find (connected without tests, as in the flood fill it replaces);
 /// other 4-neighbour pairs of flat pixels are joined when [`Ctx::smooth`] holds. Returns the
@@ -1210,33 +1256,6 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
             p as u32
         }
     };
-    // Joins p and its right (q = p + 1) or lower (q = p + w) neighbour.
-    let (jump_right, jump_down) = (&ctx.local.jump_right, &ctx.local.jump_down);
-    // Returns true when p and q are connected afterwards.
-    let join = |parent: &mut Vec<u32>, p: usize, q: usize| -> bool {
-        if states[q] != STATE_FLAT {
-            return false;
-        }
-        let (cp, cq) = (cells[p], cells[q]);
-        if cp != 0 && cp == cq {
-            return true;
-        }
-        let (rp, rq) = (uf_find(parent, node(p)), uf_find(parent, node(q)));
-        if rp == rq {
-            return true;
-        }
-        let jump = if q == p + 1 {
-            jump_right[p]
-        } else {
-            jump_down[p]
-        };
-        if ctx.smooth_across(p, q, jump, &angle) {
-            let (a, b) = if rp < rq { (rp, rq) } else { (rq, rp) };
-            parent[b as usize] = a;
-            return true;
-        }
-        false
-    };
     // Fast-path cells already connected to the cell at their right (the cells lie on a grid:
     // each row of a cell has the same right neighbour cell): the remaining pairs across that
     // border are skipped, as their union would change nothing.
@@ -1261,10 +1280,10 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
             if c == 0 {
                 if states[p] == STATE_FLAT {
                     if j + 1 < w {
-                        join(parent, p, p + 1);
+                        smooth_join(ctx, &angle, n, parent, p, p + 1);
                     }
                     if i + 1 < h {
-                        join(parent, p, p + w);
+                        smooth_join(ctx, &angle, n, parent, p, p + w);
                     }
                     j += 1;
                 } else if j + 8 <= w && no_flat_in_8(&states[p..p + 8]) {
@@ -1283,7 +1302,7 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
                 if e < w {
                     let d = cells[row + e];
                     if d == 0 || !right_linked[c as usize] {
-                        let linked = join(parent, row + e - 1, row + e);
+                        let linked = smooth_join(ctx, &angle, n, parent, row + e - 1, row + e);
                         right_linked[c as usize] = linked && d != 0;
                     }
                 }
@@ -1296,7 +1315,7 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
                         if d != 0 && d == linked_below {
                             continue;
                         }
-                        if join(parent, p, p + w) && d != 0 {
+                        if smooth_join(ctx, &angle, n, parent, p, p + w) && d != 0 {
                             linked_below = d;
                         }
                     }
@@ -1308,10 +1327,10 @@ fn smooth_components(ctx: &Ctx, scratch: &mut Scratch) {
                         continue;
                     }
                     if p + 1 < row + w {
-                        join(parent, p, p + 1);
+                        smooth_join(ctx, &angle, n, parent, p, p + 1);
                     }
                     if i + 1 < h {
-                        join(parent, p, p + w);
+                        smooth_join(ctx, &angle, n, parent, p, p + w);
                     }
                 }
             }
