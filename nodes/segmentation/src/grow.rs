@@ -2670,6 +2670,42 @@ mod tests {
     /// against `jump_threshold` at the nearer range, with both sigmas and the pitch of the
     /// contact's direction at its first pixel, over gap + 1 pixels (the reference written out
     /// with `pixel_pitch_rad`); both outcomes occur on the scenes' contacts.
+    /// `neighbours_where` gives the 4-neighbours inside the image that pass its filter, in the
+    /// order left, right, up, down, each with its row, and `jump_to` the flag `jump_between`
+    /// gives for each (both values occur).
+    #[test]
+    fn filtered_neighbours_and_their_jump_flags_follow_the_images() {
+        let (mut jumps, mut smooth) = (0usize, 0usize);
+        for_each_frame(|ctx| {
+            let w = ctx.frame.width;
+            let valid = &ctx.cloud.valid;
+            let mut near = [(0, 0); 4];
+            for p in 0..valid.len() {
+                let i = p / w;
+                let keep = |q: usize| valid[q] && !q.is_multiple_of(3);
+                let found = ctx.neighbours_where(p, i, keep, &mut near);
+                let want: Vec<(usize, usize)> = ctx
+                    .neighbours(p)
+                    .filter(|&q| keep(q))
+                    .map(|q| (q, q / w))
+                    .collect();
+                assert_eq!(&near[..found], &want[..], "at pixel {p}");
+                for &(q, _) in &want {
+                    let jump = ctx.jump_between(p, q);
+                    assert_eq!(ctx.jump_to(p, q), jump, "pixels {p}, {q}");
+                    if valid[p] {
+                        if jump {
+                            jumps += 1;
+                        } else {
+                            smooth += 1;
+                        }
+                    }
+                }
+            }
+        });
+        assert!(jumps > 10 && smooth > 10, "{jumps} jumps, {smooth} without");
+    }
+
     #[test]
     fn contact_jumps_follow_the_threshold_rule() {
         let (mut jumps, mut smooth) = (0usize, 0usize);
