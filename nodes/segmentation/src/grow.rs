@@ -796,12 +796,7 @@ fn split_planes(
         let c = plane_cell[q];
         if solid(c) {
             let cell = &cells[c as usize];
-            let (r0, r1, c0, c1) = (
-                cell.r0 as usize,
-                cell.r1 as usize,
-                cell.c0 as usize,
-                cell.c1 as usize,
-            );
+            let (r0, r1, c0, c1) = cell_rect(cell);
             for r in r0..r1 {
                 avail[r * w + c0..r * w + c1].fill(0);
                 piece.extend((r * w + c0..r * w + c1).map(|p| p as u32));
@@ -2666,10 +2661,6 @@ mod tests {
         );
     }
 
-    /// The jump test of a contact is the threshold rule: the range difference across it
-    /// against `jump_threshold` at the nearer range, with both sigmas and the pitch of the
-    /// contact's direction at its first pixel, over gap + 1 pixels (the reference written out
-    /// with `pixel_pitch_rad`); both outcomes occur on the scenes' contacts.
     /// `neighbours_where` gives the 4-neighbours inside the image that pass its filter, in the
     /// order left, right, up, down, each with its row, and `jump_to` the flag `jump_between`
     /// gives for each (both values occur).
@@ -2706,6 +2697,10 @@ mod tests {
         assert!(jumps > 10 && smooth > 10, "{jumps} jumps, {smooth} without");
     }
 
+    /// The jump test of a contact is the threshold rule: the range difference across it
+    /// against `jump_threshold` at the nearer range, with both sigmas and the pitch of the
+    /// contact's direction at its first pixel, over gap + 1 pixels (the reference written out
+    /// with `pixel_pitch_rad`); both outcomes occur on the scenes' contacts.
     #[test]
     fn contact_jumps_follow_the_threshold_rule() {
         let (mut jumps, mut smooth) = (0usize, 0usize);
