@@ -1,6 +1,7 @@
 //! Development aid: segments one scanner_driver frame (`docking_approach`, t = 300 s) in a loop
-//! and prints the mean time per frame of phase 1 alone and of the whole pipeline, for
-//! `perf record` or quick before/after checks.
+//! and prints the mean time per frame of the whole pipeline and of phase 1 alone
+//! (back-projection and local fits, their buffers reused as in `Segmenter`), for `perf record`
+//! or quick before/after checks.
 //! `cargo run --release -p segmentation --example profile -- WIDTH HEIGHT ITERATIONS`
 //! (`STATES=0` skips the phase-1 loop; `FINGERPRINT=1` prints a hash of the result instead;
 //! `HEMI=1` takes the frame of `hemisphere_sweep` at t = 0 s on its hemispheric raster, pi x pi
@@ -97,10 +98,14 @@ fn main() {
         }
     }
     let total = t0.elapsed().as_secs_f64() / iters as f64;
+    // Phase 1 with buffers reused from frame to frame, as `Segmenter` does.
+    let (mut cloud, mut scratch) = (frame::Cloud::default(), local::LocalScratch::default());
+    let mut fits = local::LocalFits::default();
     let t1 = Instant::now();
     for _ in 0..state_iters {
-        let cloud = frame::back_project(&rf);
-        surfaces += local::local_fits(&rf, &cloud, &params).states().len() & 1;
+        frame::back_project_into(&rf, &mut cloud);
+        local::local_fits_into(&rf, &cloud, &params, &mut scratch, &mut fits);
+        surfaces += fits.states().len() & 1;
     }
     let states = t1.elapsed().as_secs_f64() / state_iters.max(1) as f64;
     println!(
