@@ -15,6 +15,7 @@
 //!
 //! [`eval::hoover_metrics`] scores a label image against ground truth (Hoover et al. 1996) and
 //! [`eval_scanner`] does so on scanner_driver scenarios (the `segmentation_eval` command);
+//! [`exchange`] holds the files that let that command score another segmenter on the same frames;
 //! [`msgs`] converts from and to the ROS messages of `fts_msgs`; [`assembler`] matches the four
 //! scanner topics of a frame by stamp for the node.
 //!
@@ -35,6 +36,7 @@ pub mod assembler;
 mod error;
 pub mod eval;
 pub mod eval_scanner;
+pub mod exchange;
 pub mod features;
 pub mod fit;
 pub mod frame;

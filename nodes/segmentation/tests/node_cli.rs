@@ -42,3 +42,73 @@ fn eval_rejects_bad_arguments() {
         .unwrap();
     assert!(!out.status.success());
 }
+
+/// `segmentation_eval --export` then `--external --suffix fts` scores our own exported labels:
+/// the same table, line for line. A truncated label file and a missing one are refused with
+/// the file's name; `--export` and `--external` together are refused.
+#[test]
+fn eval_scores_exported_labels_as_its_own() {
+    let dir = std::env::temp_dir().join(format!("fts_seg_exchange_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let dir_s = dir.to_string_lossy().into_owned();
+    let frame = [
+        "--scenario",
+        "docking_approach",
+        "--time",
+        "300",
+        "--width",
+        "96",
+        "--height",
+        "72",
+    ];
+    let run = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_segmentation_eval"))
+            .args(frame)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let own = run(&["--export", &dir_s]);
+    assert!(own.status.success(), "{own:?}");
+    let base = dir.join("docking_approach_300_96x72");
+    for ext in [
+        "points.f32",
+        "truth.u16",
+        "truth_normals.txt",
+        "fts.labels.u16",
+        "fts.normals.txt",
+    ] {
+        let mut p = base.as_os_str().to_owned();
+        p.push(format!(".{ext}"));
+        let len = std::fs::metadata(&p).unwrap().len();
+        match ext {
+            "points.f32" => assert_eq!(len, 96 * 72 * 12),
+            "truth.u16" | "fts.labels.u16" => assert_eq!(len, 96 * 72 * 2),
+            _ => {}
+        }
+    }
+    let scored = run(&["--external", &dir_s, "--suffix", "fts"]);
+    assert!(scored.status.success(), "{scored:?}");
+    let table = String::from_utf8_lossy(&own.stdout);
+    assert!(table.contains("docking_approach"), "{table}");
+    assert_eq!(table, String::from_utf8_lossy(&scored.stdout));
+
+    // A label file one pixel short is named with the expected size.
+    let mut labels = base.as_os_str().to_owned();
+    labels.push(".fts.labels.u16");
+    std::fs::write(&labels, vec![0u8; 96 * 72 * 2 - 2]).unwrap();
+    let short = run(&["--external", &dir_s, "--suffix", "fts"]);
+    assert!(!short.status.success());
+    let err = String::from_utf8_lossy(&short.stderr);
+    assert!(
+        err.contains("fts.labels.u16") && err.contains(&format!("expected {}", 96 * 72 * 2)),
+        "{err}"
+    );
+    let missing = run(&["--external", &dir_s, "--suffix", "other"]);
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("other.labels.u16"));
+    let both = run(&["--export", &dir_s, "--external", &dir_s]);
+    assert!(!both.status.success());
+    assert!(String::from_utf8_lossy(&both.stderr).contains("exclude each other"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

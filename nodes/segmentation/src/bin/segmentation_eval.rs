@@ -4,16 +4,28 @@
 //! ```text
 //! segmentation_eval [--scenario NAME|FILE]... [--time S]... [--width W] [--height H]
 //!                   [--tolerance T] [--min-fraction F] [--params FILE] [--json]
+//!                   [--export DIR] [--external DIR [--suffix NAME]]
 //! ```
 //! Defaults: scenarios docking_approach, fast_tumble, strut_retrieval; times 150 s, 300 s,
 //! 450 s; 256x256; T = 0.8; large faces above 1% of the image; parameters from
 //! `config/segmentation.yaml` if present.
+//!
+//! Another segmenter is scored on the same frames in two steps (file formats:
+//! `segmentation::exchange`). `--export DIR` writes, per frame, `DIR/<scenario>_<t>_<W>x<H>`
+//! followed by `.points.f32` (the back-projected points), `.truth.u16` and
+//! `.truth_normals.txt` (ground truth), and `.fts.labels.u16` and `.fts.normals.txt` (our
+//! segmentation, in the form the other program is to write). `--external DIR --suffix NAME`
+//! then scores `<frame>.NAME.labels.u16` (and `<frame>.NAME.normals.txt` when present)
+//! instead of segmenting; `--suffix fts` reproduces our own figures.
 
 use anyhow::{Context as _, bail};
 use scanner_driver::scenario::Scenario;
 use scanner_driver::{ScannerParams, Simulator};
 use segmentation::SegmentationParams;
-use segmentation::eval_scanner::evaluate_frame;
+use segmentation::eval::{HooverReport, hoover_metrics};
+use segmentation::eval_scanner::{evaluate_frame, range_frame_of, truth_plane_normals};
+use segmentation::{SurfaceModel, exchange, frame};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 fn workspace_root() -> PathBuf {
@@ -58,6 +70,7 @@ fn main() -> anyhow::Result<()> {
     let (mut width, mut height, mut tol, mut min_fraction) = (256u32, 256u32, 0.8f64, 0.01f64);
     let mut params_file = None;
     let mut json = false;
+    let (mut export, mut external, mut suffix) = (None, None, String::from("external"));
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut val = |name: &str| args.next().with_context(|| format!("{name} needs a value"));
@@ -72,9 +85,12 @@ fn main() -> anyhow::Result<()> {
             }
             "--params" => params_file = Some(val("--params")?),
             "--json" => json = true,
+            "--export" => export = Some(PathBuf::from(val("--export")?)),
+            "--external" => external = Some(PathBuf::from(val("--external")?)),
+            "--suffix" => suffix = val("--suffix")?,
             "-h" | "--help" => {
                 println!(
-                    "usage: segmentation_eval [--scenario NAME|FILE]... [--time S]... [--width W] [--height H] [--tolerance T] [--min-fraction F] [--params FILE] [--json]"
+                    "usage: segmentation_eval [--scenario NAME|FILE]... [--time S]... [--width W] [--height H] [--tolerance T] [--min-fraction F] [--params FILE] [--json] [--export DIR] [--external DIR [--suffix NAME]]"
                 );
                 return Ok(());
             }
@@ -83,6 +99,15 @@ fn main() -> anyhow::Result<()> {
     }
     if !(0.5..=1.0).contains(&tol) {
         bail!("--tolerance {tol}: must be in [0.5, 1]");
+    }
+    if export.is_some() && external.is_some() {
+        bail!("--export and --external exclude each other (export first, then score)");
+    }
+    if suffix.is_empty() || suffix.contains(['/', '\\']) {
+        bail!("--suffix `{suffix}`: must be a non-empty name without path separators");
+    }
+    if let Some(dir) = &export {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     if scenarios.is_empty() {
         scenarios = vec![
@@ -124,16 +149,29 @@ fn main() -> anyhow::Result<()> {
         };
         sp.validate().context("scanner parameters")?;
         let mut sim = Simulator::new(sp, scenario).context("building the simulator")?;
+        let stem = path
+            .file_stem()
+            .map_or_else(|| s.clone(), |f| f.to_string_lossy().into_owned());
         for &t in &times {
             let frame = sim.generate(t);
-            let e = match evaluate_frame(&frame, &params, tol, min_fraction) {
-                Ok(e) => e,
-                Err(err) => {
-                    println!("{s:<24} {t:>7.1} rejected: {err}");
-                    continue;
+            let base = format!("{stem}_{t}_{width}x{height}");
+            let report = match &external {
+                Some(dir) => score_external(&frame, &dir.join(&base), &suffix, tol, min_fraction)?,
+                None => {
+                    let e = match evaluate_frame(&frame, &params, tol, min_fraction) {
+                        Ok(e) => e,
+                        Err(err) => {
+                            println!("{s:<24} {t:>7.1} rejected: {err}");
+                            continue;
+                        }
+                    };
+                    if let Some(dir) = &export {
+                        export_frame(&e, &dir.join(&base))?;
+                    }
+                    e.report
                 }
             };
-            let r = &e.report;
+            let r = &report;
             large_gt += r.large.ground_truth_regions;
             large_correct += r.large.correct;
             if json {
@@ -172,4 +210,80 @@ fn main() -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// `base` with `ext` appended (`base.ext`, keeping the dots of `base`'s time).
+fn with_ext(base: &Path, ext: &str) -> PathBuf {
+    let mut p = base.as_os_str().to_owned();
+    p.push(".");
+    p.push(ext);
+    PathBuf::from(p)
+}
+
+fn write(path: PathBuf, bytes: impl AsRef<[u8]>) -> anyhow::Result<()> {
+    std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))
+}
+
+/// The exchange files of one evaluated frame (`--export`).
+fn export_frame(e: &segmentation::eval_scanner::EvaluatedFrame, base: &Path) -> anyhow::Result<()> {
+    let cloud = frame::back_project(&e.range_frame);
+    write(
+        with_ext(base, "points.f32"),
+        exchange::encode_points(&cloud),
+    )?;
+    write(
+        with_ext(base, "truth.u16"),
+        exchange::encode_labels(&e.truth_labels),
+    )?;
+    write(
+        with_ext(base, "truth_normals.txt"),
+        exchange::encode_normals(&e.truth_normals),
+    )?;
+    let seg = &e.segmentation;
+    write(
+        with_ext(base, "fts.labels.u16"),
+        exchange::encode_labels(&seg.labels),
+    )?;
+    let normals: BTreeMap<u16, _> = seg
+        .surfaces
+        .iter()
+        .filter(|s| matches!(s.fit.model, SurfaceModel::Plane { .. }))
+        .map(|s| (s.id as u16, s.normal))
+        .collect();
+    write(
+        with_ext(base, "fts.normals.txt"),
+        exchange::encode_normals(&normals),
+    )
+}
+
+/// Hoover metrics of another segmenter's labels for `frame` (`--external`).
+fn score_external(
+    frame: &scanner_driver::Frame,
+    base: &Path,
+    suffix: &str,
+    tol: f64,
+    min_fraction: f64,
+) -> anyhow::Result<HooverReport> {
+    let (rf, truth) = range_frame_of(frame).context("converting the frame")?;
+    let path = with_ext(base, &format!("{suffix}.labels.u16"));
+    let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+    let labels = exchange::decode_labels(&bytes, rf.width, rf.height)
+        .with_context(|| format!("{}", path.display()))?;
+    let npath = with_ext(base, &format!("{suffix}.normals.txt"));
+    let normals = match std::fs::read_to_string(&npath) {
+        Ok(text) => {
+            exchange::decode_normals(&text).with_context(|| format!("{}", npath.display()))?
+        }
+        Err(err) if err.kind() == std::io::ErrorKind::NotFound => BTreeMap::new(),
+        Err(err) => return Err(err).with_context(|| format!("reading {}", npath.display())),
+    };
+    let truth_normals = truth_plane_normals(frame);
+    Ok(hoover_metrics(
+        &labels,
+        &truth,
+        tol,
+        min_fraction,
+        &truth_normals,
+        &normals,
+    ))
 }
