@@ -112,3 +112,39 @@ fn eval_scores_exported_labels_as_its_own() {
     assert!(String::from_utf8_lossy(&both.stderr).contains("exclude each other"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--repeat N` adds each frame's median segmentation time as a last column (and refuses to
+/// time files scored with `--external`).
+#[test]
+fn eval_repeat_adds_the_time_column() {
+    let out = Command::new(env!("CARGO_BIN_EXE_segmentation_eval"))
+        .args([
+            "--scenario",
+            "docking_approach",
+            "--time",
+            "300",
+            "--width",
+            "96",
+            "--height",
+            "72",
+            "--repeat",
+            "3",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{out:?}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let mut lines = text.lines();
+    assert!(lines.next().unwrap().trim_end().ends_with("ms"), "{text}");
+    let row: Vec<&str> = lines.next().unwrap().split_whitespace().collect();
+    assert_eq!(row[0], "docking_approach", "{text}");
+    assert_eq!(row.len(), 13, "{text}");
+    let ms: f64 = row[12].parse().unwrap();
+    assert!(ms > 0.0 && ms.is_finite(), "{text}");
+    let both = Command::new(env!("CARGO_BIN_EXE_segmentation_eval"))
+        .args(["--repeat", "3", "--external", "/nonexistent"])
+        .output()
+        .unwrap();
+    assert!(!both.status.success());
+    assert!(String::from_utf8_lossy(&both.stderr).contains("--repeat"));
+}

@@ -4,7 +4,7 @@
 //! ```text
 //! segmentation_eval [--scenario NAME|FILE]... [--time S]... [--width W] [--height H]
 //!                   [--tolerance T] [--min-fraction F] [--params FILE] [--json]
-//!                   [--export DIR] [--external DIR [--suffix NAME]]
+//!                   [--export DIR] [--external DIR [--suffix NAME]] [--repeat N]
 //! ```
 //! Defaults: scenarios docking_approach, fast_tumble, strut_retrieval; times 150 s, 300 s,
 //! 450 s; 256x256; T = 0.8; large faces above 1% of the image; parameters from
@@ -17,13 +17,18 @@
 //! segmentation, in the form the other program is to write). `--external DIR --suffix NAME`
 //! then scores `<frame>.NAME.labels.u16` (and `<frame>.NAME.normals.txt` when present)
 //! instead of segmenting; `--suffix fts` reproduces our own figures.
+//!
+//! `--repeat N` also segments each frame N more times with one reused `Segmenter` (as the node
+//! does) and adds the median of those times per frame (column `ms`, JSON `segment_ms`): the
+//! speed of a parameter set beside its accuracy. Like any timing on a shared machine, compare
+//! such figures only with runs made at the same time.
 
 use anyhow::{Context as _, bail};
 use scanner_driver::scenario::Scenario;
 use scanner_driver::{ScannerParams, Simulator};
-use segmentation::SegmentationParams;
 use segmentation::eval::{HooverReport, hoover_metrics};
 use segmentation::eval_scanner::{evaluate_frame, range_frame_of, truth_plane_normals};
+use segmentation::{SegmentationParams, Segmenter};
 use segmentation::{SurfaceModel, exchange, frame};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -71,6 +76,7 @@ fn main() -> anyhow::Result<()> {
     let mut params_file = None;
     let mut json = false;
     let (mut export, mut external, mut suffix) = (None, None, String::from("external"));
+    let mut repeat = 0usize;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut val = |name: &str| args.next().with_context(|| format!("{name} needs a value"));
@@ -88,9 +94,10 @@ fn main() -> anyhow::Result<()> {
             "--export" => export = Some(PathBuf::from(val("--export")?)),
             "--external" => external = Some(PathBuf::from(val("--external")?)),
             "--suffix" => suffix = val("--suffix")?,
+            "--repeat" => repeat = val("--repeat")?.parse::<usize>().context("--repeat")?,
             "-h" | "--help" => {
                 println!(
-                    "usage: segmentation_eval [--scenario NAME|FILE]... [--time S]... [--width W] [--height H] [--tolerance T] [--min-fraction F] [--params FILE] [--json] [--export DIR] [--external DIR [--suffix NAME]]"
+                    "usage: segmentation_eval [--scenario NAME|FILE]... [--time S]... [--width W] [--height H] [--tolerance T] [--min-fraction F] [--params FILE] [--json] [--export DIR] [--external DIR [--suffix NAME]] [--repeat N]"
                 );
                 return Ok(());
             }
@@ -105,6 +112,9 @@ fn main() -> anyhow::Result<()> {
     }
     if suffix.is_empty() || suffix.contains(['/', '\\']) {
         bail!("--suffix `{suffix}`: must be a non-empty name without path separators");
+    }
+    if repeat > 0 && external.is_some() {
+        bail!("--repeat times our segmentation; --external scores files instead");
     }
     if let Some(dir) = &export {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -123,7 +133,7 @@ fn main() -> anyhow::Result<()> {
     let (mut large_gt, mut large_correct) = (0u32, 0u32);
     if !json {
         println!(
-            "{:<24} {:>7} {:>5} {:>5} {:>5} {:>5} {:>5} {:>5} {:>5} {:>7} {:>9} {:>9}",
+            "{:<24} {:>7} {:>5} {:>5} {:>5} {:>5} {:>5} {:>5} {:>5} {:>7} {:>9} {:>9}{}",
             "scenario",
             "t [s]",
             "GT",
@@ -135,7 +145,8 @@ fn main() -> anyhow::Result<()> {
             "L>1%",
             "L corr",
             "mean [mrad]",
-            "max [mrad]"
+            "max [mrad]",
+            if repeat > 0 { "        ms" } else { "" }
         );
     }
     for s in &scenarios {
@@ -155,6 +166,7 @@ fn main() -> anyhow::Result<()> {
         for &t in &times {
             let frame = sim.generate(t);
             let base = format!("{stem}_{t}_{width}x{height}");
+            let mut segment_ms = None;
             let report = match &external {
                 Some(dir) => score_external(&frame, &dir.join(&base), &suffix, tol, min_fraction)?,
                 None => {
@@ -168,6 +180,9 @@ fn main() -> anyhow::Result<()> {
                     if let Some(dir) = &export {
                         export_frame(&e, &dir.join(&base))?;
                     }
+                    if repeat > 0 {
+                        segment_ms = Some(median_segment_ms(&e.range_frame, &params, repeat)?);
+                    }
                     e.report
                 }
             };
@@ -177,11 +192,11 @@ fn main() -> anyhow::Result<()> {
             if json {
                 println!(
                     "{}",
-                    serde_json::json!({"scenario": s, "time_s": t, "report": r})
+                    serde_json::json!({"scenario": s, "time_s": t, "report": r, "segment_ms": segment_ms})
                 );
             } else {
                 println!(
-                    "{:<24} {:>7.1} {:>5} {:>5} {:>5} {:>5} {:>5} {:>5} {:>5} {:>7} {:>9.2} {:>9.2}",
+                    "{:<24} {:>7.1} {:>5} {:>5} {:>5} {:>5} {:>5} {:>5} {:>5} {:>7} {:>9.2} {:>9.2}{}",
                     s,
                     t,
                     r.all.ground_truth_regions,
@@ -193,7 +208,8 @@ fn main() -> anyhow::Result<()> {
                     r.large.ground_truth_regions,
                     r.large.correct,
                     r.mean_normal_error_rad * 1e3,
-                    r.max_normal_error_rad * 1e3
+                    r.max_normal_error_rad * 1e3,
+                    segment_ms.map_or_else(String::new, |ms| format!(" {ms:>9.3}"))
                 );
             }
         }
@@ -286,4 +302,21 @@ fn score_external(
         &truth_normals,
         &normals,
     ))
+}
+
+/// Median time [ms] of `n` segmentations of `frame` by one reused [`Segmenter`] (`--repeat`).
+fn median_segment_ms(
+    frame: &segmentation::RangeFrame,
+    params: &SegmentationParams,
+    n: usize,
+) -> anyhow::Result<f64> {
+    let mut seg = Segmenter::new(params.clone()).context("parameters")?;
+    let mut ms = Vec::with_capacity(n);
+    for _ in 0..n {
+        let t0 = std::time::Instant::now();
+        seg.segment(frame).context("segmenting again")?;
+        ms.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    ms.sort_by(f64::total_cmp);
+    Ok(ms[n / 2])
 }
