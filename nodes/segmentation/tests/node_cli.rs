@@ -43,6 +43,16 @@ fn eval_rejects_bad_arguments() {
     assert!(!out.status.success());
 }
 
+/// `segmentation_eval` on docking_approach at t = 300 s, 96x72, with `extra` arguments.
+fn eval_on_small_frame(extra: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_segmentation_eval"))
+        .args(["--scenario", "docking_approach", "--time", "300"])
+        .args(["--width", "96", "--height", "72"])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
 /// `segmentation_eval --export` then `--external --suffix fts` scores our own exported labels:
 /// the same table, line for line. A truncated label file and a missing one are refused with
 /// the file's name; `--export` and `--external` together are refused.
@@ -51,23 +61,7 @@ fn eval_scores_exported_labels_as_its_own() {
     let dir = std::env::temp_dir().join(format!("fts_seg_exchange_{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let dir_s = dir.to_string_lossy().into_owned();
-    let frame = [
-        "--scenario",
-        "docking_approach",
-        "--time",
-        "300",
-        "--width",
-        "96",
-        "--height",
-        "72",
-    ];
-    let run = |extra: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_segmentation_eval"))
-            .args(frame)
-            .args(extra)
-            .output()
-            .unwrap()
-    };
+    let run = eval_on_small_frame;
     let own = run(&["--export", &dir_s]);
     assert!(own.status.success(), "{own:?}");
     let base = dir.join("docking_approach_300_96x72");
@@ -117,21 +111,7 @@ fn eval_scores_exported_labels_as_its_own() {
 /// time files scored with `--external`).
 #[test]
 fn eval_repeat_adds_the_time_column() {
-    let out = Command::new(env!("CARGO_BIN_EXE_segmentation_eval"))
-        .args([
-            "--scenario",
-            "docking_approach",
-            "--time",
-            "300",
-            "--width",
-            "96",
-            "--height",
-            "72",
-            "--repeat",
-            "3",
-        ])
-        .output()
-        .unwrap();
+    let out = eval_on_small_frame(&["--repeat", "3"]);
     assert!(out.status.success(), "{out:?}");
     let text = String::from_utf8_lossy(&out.stdout);
     let mut lines = text.lines();
