@@ -104,6 +104,17 @@ pub fn range_frame_of(frame: &Frame) -> Result<(RangeFrame, Vec<u16>), Segmentat
     Ok((range_frame, truth_labels))
 }
 
+/// Unit normals of the planar surfaces of `segmentation` by surface id (the label values), as
+/// [`hoover_metrics`] takes them.
+pub fn plane_normals(segmentation: &Segmentation) -> BTreeMap<u16, Vector3<f64>> {
+    segmentation
+        .surfaces
+        .iter()
+        .filter(|s| matches!(s.fit.model, crate::SurfaceModel::Plane { .. }))
+        .map(|s| (s.id as u16, s.normal))
+        .collect()
+}
+
 /// Renders nothing itself: converts a simulated `frame` to the scanner's messages, segments it
 /// and scores it at tolerance `t` (faces above `min_fraction` of the image count as large).
 pub fn evaluate_frame(
@@ -115,12 +126,7 @@ pub fn evaluate_frame(
     let (range_frame, truth_labels) = range_frame_of(frame)?;
     let segmentation = segment(&range_frame, params)?;
     let truth_normals = truth_plane_normals(frame);
-    let seg_normals: BTreeMap<u16, Vector3<f64>> = segmentation
-        .surfaces
-        .iter()
-        .filter(|s| matches!(s.fit.model, crate::SurfaceModel::Plane { .. }))
-        .map(|s| (s.id as u16, s.normal))
-        .collect();
+    let seg_normals = plane_normals(&segmentation);
     let report = hoover_metrics(
         &segmentation.labels,
         &truth_labels,

@@ -27,9 +27,11 @@ use anyhow::{Context as _, bail};
 use scanner_driver::scenario::Scenario;
 use scanner_driver::{ScannerParams, Simulator};
 use segmentation::eval::{HooverReport, hoover_metrics};
-use segmentation::eval_scanner::{evaluate_frame, range_frame_of, truth_plane_normals};
+use segmentation::eval_scanner::{
+    evaluate_frame, plane_normals, range_frame_of, truth_plane_normals,
+};
 use segmentation::{SegmentationParams, Segmenter};
-use segmentation::{SurfaceModel, exchange, frame};
+use segmentation::{exchange, frame};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -260,15 +262,9 @@ fn export_frame(e: &segmentation::eval_scanner::EvaluatedFrame, base: &Path) -> 
         with_ext(base, "fts.labels.u16"),
         exchange::encode_labels(&seg.labels),
     )?;
-    let normals: BTreeMap<u16, _> = seg
-        .surfaces
-        .iter()
-        .filter(|s| matches!(s.fit.model, SurfaceModel::Plane { .. }))
-        .map(|s| (s.id as u16, s.normal))
-        .collect();
     write(
         with_ext(base, "fts.normals.txt"),
-        exchange::encode_normals(&normals),
+        exchange::encode_normals(&plane_normals(seg)),
     )
 }
 
