@@ -132,6 +132,7 @@ class _Driver:
         from diagnostic_msgs.msg import DiagnosticArray
         from fts_msgs.msg import FeatureMap, ScanInfo
         from sensor_msgs.msg import Image
+        from visualization_msgs.msg import MarkerArray
 
         self.probe = probe
         n = probe.node
@@ -139,7 +140,9 @@ class _Driver:
                      for k in ("range", "range_sigma", "reflectance")}
         self.pubs["scan_info"] = n.create_publisher(ScanInfo, "/fts/scanner/scan_info", _reliable())
         self.features, self.states, self.labels, self.diagnostics = [], [], [], []
+        self.markers = []
         n.create_subscription(FeatureMap, "/fts/segmentation/features", self.features.append, _reliable())
+        n.create_subscription(MarkerArray, "/fts/segmentation/markers", self.markers.append, _reliable())
         n.create_subscription(Image, "/fts/segmentation/states", self.states.append, _best_effort())
         n.create_subscription(Image, "/fts/segmentation/labels", self.labels.append, _best_effort())
         n.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, _reliable())
@@ -182,6 +185,14 @@ class _Driver:
             except AssertionError:
                 continue
         raise AssertionError(f"no feature map for any of {attempts} frames")
+
+    def markers_of(self, stamp, timeout=20.0):
+        """The marker array of the frame of `stamp` (its markers carry the frame's stamp)."""
+        def found():
+            return next((a for a in self.markers if a.markers and a.markers[0].header.stamp == stamp), None)
+
+        self.probe.spin_until(lambda: found() is not None, timeout, f"the markers of stamp {stamp.sec}")
+        return found()
 
     def counter(self, key):
         for arr in reversed(self.diagnostics):
@@ -260,6 +271,28 @@ def test_rclpy_frame_gives_a_plane_and_a_quadric_with_images(ros_node, probe):
     labels = struct.unpack(f"<{W * H}H", bytes(lb.data)) if lb.is_bigendian == 0 else struct.unpack(f">{W * H}H", bytes(lb.data))
     on_cone = sum(1 for l, c in zip(labels, cone) if c and l == cone_s.id)
     assert on_cone >= 0.95 * truth, (on_cone, truth)
+    # The RViz markers of the same frame: a DELETEALL, then per surface its closed boundary (id
+    # = surface id = its label value), its id text and its normal arrow; per edge a segment; per
+    # vertex a sphere; all in the frame of the feature map.
+    from visualization_msgs.msg import Marker
+
+    ma = drv.markers_of(fm.header.stamp)
+    assert ma.markers[0].action == Marker.DELETEALL
+    assert all(m.header.frame_id == FRAME_ID for m in ma.markers)
+    by_ns = {}
+    for m in ma.markers[1:]:
+        by_ns.setdefault(m.ns, []).append(m)
+    ids = sorted(s.id for s in fm.surfaces)
+    for ns in ("surfaces", "surface_ids", "normals"):
+        assert sorted(m.id for m in by_ns.get(ns, [])) == ids, (ns, ids)
+    assert len(by_ns.get("edges", [])) == len(fm.edges)
+    assert len(by_ns.get("vertices", [])) == len(fm.vertices)
+    line = next(m for m in by_ns["surfaces"] if m.id == cone_s.id)
+    assert line.type == Marker.LINE_STRIP and len(line.points) == len(cone_s.boundary) + 1
+    assert (line.points[0].x, line.points[0].y, line.points[0].z) == \
+        (line.points[-1].x, line.points[-1].y, line.points[-1].z)
+    text = next(m for m in by_ns["surface_ids"] if m.id == cone_s.id)
+    assert text.text == f"{cone_s.id} quadric", text.text
 
 
 def test_malformed_frames_are_rejected_counted_and_survived(ros_node, probe):
@@ -294,6 +327,11 @@ def test_malformed_frames_are_rejected_counted_and_survived(ros_node, probe):
     until_counted("rejected.all_invalid", all_invalid)
     empty = drv.feature_map_of(stamp_holder["s"], timeout=10)
     assert (len(empty.surfaces), empty.valid_pixels) == (0, 0)
+    # Its markers only clear the display.
+    from visualization_msgs.msg import Marker
+
+    cleared = drv.markers_of(stamp_holder["s"], timeout=10)
+    assert [m.action for m in cleared.markers] == [Marker.DELETEALL]
     # Frames that never complete (their range image never comes): beyond max_pending_frames
     # the oldest is dropped and counted.
     def incomplete():

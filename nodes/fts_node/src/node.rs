@@ -43,7 +43,7 @@ impl<M: RosMessage> Publisher<M> {
         })
     }
 
-    /// Number of matched subscriptions.
+    /// The resolved topic name (namespace and remappings applied).
     pub fn topic(&self) -> &str {
         &self.topic
     }

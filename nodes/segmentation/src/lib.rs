@@ -42,6 +42,7 @@ pub mod fit;
 pub mod frame;
 pub mod grow;
 pub mod local;
+pub mod markers;
 pub mod msgs;
 mod params;
 pub mod synthetic;

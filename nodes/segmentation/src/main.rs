@@ -1,8 +1,10 @@
 //! The `segmentation` ROS 2 node: subscribes to the scanner's range, range_sigma, reflectance
 //! and scan_info topics (SENSOR QoS), matches them by stamp, segments each frame with the
-//! library and publishes `segmentation/states` (mono8), `segmentation/labels` (16UC1) and
-//! `segmentation/features` (fts_msgs/FeatureMap, reliable). Malformed or all-invalid frames are
-//! rejected with a counted diagnostic; nothing panics on input.
+//! library and publishes `segmentation/states` (mono8), `segmentation/labels` (16UC1),
+//! `segmentation/features` (fts_msgs/FeatureMap, reliable) and `segmentation/markers`
+//! (visualization_msgs/MarkerArray, reliable: the feature map drawn for RViz, see
+//! `segmentation::markers`). Malformed or all-invalid frames are rejected with a counted
+//! diagnostic; nothing panics on input.
 //!
 //! A rejected frame still gets a feature map: an empty one (no surfaces, edges or vertices,
 //! `valid_pixels` 0) with the frame's header and size, the reason in `/diagnostics`. Downstream,
@@ -13,8 +15,10 @@ use anyhow::Context as _;
 use fts_msgs::msg::{FeatureMap, ScanInfo};
 use fts_msgs::sensor_msgs::Image;
 use fts_msgs::std_msgs::Header;
+use fts_msgs::visualization_msgs::MarkerArray;
 use fts_node::{NodeParams, Qos};
 use segmentation::assembler::{FrameAssembler, TopicMessage};
+use segmentation::markers::feature_markers;
 use segmentation::{RangeFrame, SegmentationError, SegmentationParams, Segmenter};
 use serde::{Deserialize, Serialize};
 use std::process::ExitCode;
@@ -69,6 +73,7 @@ fn main() -> ExitCode {
         let states_pub = node.publisher::<Image>("segmentation/states", Qos::Sensor)?;
         let labels_pub = node.publisher::<Image>("segmentation/labels", Qos::Sensor)?;
         let features_pub = node.publisher::<FeatureMap>("segmentation/features", Qos::State)?;
+        let markers_pub = node.publisher::<MarkerArray>("segmentation/markers", Qos::State)?;
         let diagnostics = node.diagnostics();
         let mut assembler = FrameAssembler::new(node.params().0.max_pending_frames as usize);
         let mut reported = assembler.counters;
@@ -129,9 +134,14 @@ fn main() -> ExitCode {
                         range.header.stamp.sec,
                         range.header.stamp.nanosec
                     );
+                    let empty = empty_feature_map(range.header.clone(), &info);
+                    let markers = feature_markers(&empty).markers;
                     features_pub
-                        .publish(empty_feature_map(range.header.clone(), &info))
+                        .publish(empty)
                         .context("publishing the empty feature map of a rejected frame")?;
+                    markers_pub
+                        .publish(markers)
+                        .context("publishing the markers of a rejected frame")?;
                     diagnostics.tick("frames.rejected");
                     continue;
                 }
@@ -151,10 +161,11 @@ fn main() -> ExitCode {
                     ),
                 );
             }
-            // The feature map first: model_matching waits for it; the two images are for display.
-            features_pub
-                .publish(seg.to_feature_map())
-                .context("publishing features")?;
+            // The feature map first: model_matching waits for it; the images and markers are
+            // for display.
+            let map = seg.to_feature_map();
+            let markers = feature_markers(&map);
+            features_pub.publish(map).context("publishing features")?;
             let published = started.elapsed().as_secs_f64();
             states_pub
                 .publish(seg.states_image())
@@ -162,6 +173,10 @@ fn main() -> ExitCode {
             labels_pub
                 .publish(seg.labels_image())
                 .context("publishing labels")?;
+            diagnostics.add("markers.skipped_features", markers.skipped as u64);
+            markers_pub
+                .publish(markers.markers)
+                .context("publishing markers")?;
             diagnostics.set(
                 "last_received_after_scan_end_ms",
                 format!("{:.2}", received_s * 1e3),

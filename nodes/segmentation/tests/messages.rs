@@ -152,3 +152,90 @@ fn outputs_are_consistent() {
         assert!((v.position_covariance[1] - v.position_covariance[3]).abs() < 1e-15);
     }
 }
+
+/// The RViz markers of a feature map draw exactly its features: one closed boundary, one id
+/// text and one normal arrow per surface, one segment per edge, one sphere per vertex, all in
+/// the map's frame and stamp after a DELETEALL, with sizes of a fixed angle seen from the sensor.
+#[test]
+fn markers_draw_every_feature_of_the_map() {
+    use fts_msgs::geometry_msgs::Point;
+    use fts_msgs::visualization_msgs::Marker;
+    use segmentation::markers::{self, feature_markers};
+    use std::collections::BTreeSet;
+
+    let seg = segment(&frame(), &SegmentationParams::default()).unwrap();
+    let fm = seg.to_feature_map();
+    assert!(fm.surfaces.len() >= 3 && !fm.edges.is_empty() && !fm.vertices.is_empty());
+    let out = feature_markers(&fm);
+    assert_eq!(out.skipped, 0);
+    let all = &out.markers.markers;
+    assert_eq!(all[0].action, Marker::DELETEALL);
+    assert_eq!(
+        all.len(),
+        1 + 3 * fm.surfaces.len() + fm.edges.len() + fm.vertices.len()
+    );
+    let mut keys = BTreeSet::new();
+    for m in all {
+        assert_eq!(m.header, fm.header);
+        let q = &m.pose.orientation;
+        assert_eq!((q.x, q.y, q.z, q.w), (0.0, 0.0, 0.0, 1.0));
+        assert!(keys.insert((m.ns.clone(), m.id)), "{} {} twice", m.ns, m.id);
+    }
+    let norm = |p: &Point| (p.x * p.x + p.y * p.y + p.z * p.z).sqrt();
+    let of = |ns: &str, id: u32| {
+        all.iter()
+            .find(|m| m.ns == ns && m.id == id as i32)
+            .unwrap_or_else(|| panic!("no marker {ns} {id}"))
+    };
+    for s in &fm.surfaces {
+        let r = norm(&s.centroid);
+        let line = of(markers::NS_SURFACES, s.id);
+        assert_eq!(line.r#type, Marker::LINE_STRIP);
+        assert_eq!(line.points[..s.boundary.len()], s.boundary[..]);
+        assert_eq!(line.points.last(), s.boundary.first(), "closed");
+        assert!((line.scale.x - markers::LINE_WIDTH_RAD * r).abs() < 1e-12);
+        assert_eq!(line.color, markers::surface_color(s.id));
+        let text = of(markers::NS_SURFACE_IDS, s.id);
+        assert_eq!(text.r#type, Marker::TEXT_VIEW_FACING);
+        assert_eq!(text.pose.position, s.centroid);
+        assert!(
+            text.text.starts_with(&format!("{} ", s.id)),
+            "{}",
+            text.text
+        );
+        let arrow = of(markers::NS_NORMALS, s.id);
+        assert_eq!(arrow.points[0], s.centroid);
+        let tip = &arrow.points[1];
+        let d = [
+            tip.x - s.centroid.x,
+            tip.y - s.centroid.y,
+            tip.z - s.centroid.z,
+        ];
+        let len = markers::NORMAL_LENGTH_RAD * r;
+        let n = &s.normal;
+        for (a, b) in d.iter().zip([n.x, n.y, n.z]) {
+            assert!((a - len * b).abs() < 1e-9, "arrow {d:?} vs {len} x {n:?}");
+        }
+    }
+    for e in &fm.edges {
+        let line = of(markers::NS_EDGES, e.id);
+        assert_eq!(line.r#type, Marker::LINE_LIST);
+        assert_eq!(line.points, vec![e.start, e.end]);
+        assert_eq!(line.color, markers::edge_color(e.r#type));
+    }
+    for v in &fm.vertices {
+        let sphere = of(markers::NS_VERTICES, v.id);
+        assert_eq!(sphere.r#type, Marker::SPHERE);
+        assert_eq!(sphere.pose.position, v.position);
+        let d = markers::VERTEX_DIAMETER_RAD * norm(&v.position);
+        assert!((sphere.scale.x - d).abs() < 1e-12 && sphere.scale.z == sphere.scale.x);
+    }
+    // An empty map (a rejected frame) clears the display and draws nothing.
+    let empty = fts_msgs::msg::FeatureMap {
+        header: fm.header.clone(),
+        ..Default::default()
+    };
+    let m = feature_markers(&empty).markers.markers;
+    assert_eq!(m.len(), 1);
+    assert_eq!(m[0].action, Marker::DELETEALL);
+}
