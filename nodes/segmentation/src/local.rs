@@ -1512,6 +1512,15 @@ fn fit_cells(
             pf.fit_run(r0, r1, a, w, origin, fit, out);
         }
         if let Some(s) = second {
+            #[cfg(test)]
+            match tests::REFIT.with(std::cell::Cell::get) {
+                tests::Refit::Cached => {}
+                tests::Refit::Direct => {
+                    s.refit_direct(pf, r0, r1, origin, out);
+                    continue;
+                }
+                tests::Refit::None => continue,
+            }
             s.refit(pf, r0, r1, origin, out);
         }
     }
@@ -1574,6 +1583,15 @@ impl SecondScale {
                 && STATE_FLAT & 2 == 0
                 && STATE_INVALID & 2 == 0
         );
+        // The moment sums of the windows' columns: the windows of two neighbouring pixels of a
+        // row share all but one column, so each column's sum over the window's rows is computed
+        // once per row of windows. Slot `col % ring_len` holds column `col`'s sum for the
+        // windows of image row `i` when its tag is `i * w + col`.
+        let ring_len = 2 * sx + 1;
+        let mut ring: Vec<[f64; 11]> = Vec::new();
+        let mut tags: Vec<usize> = Vec::new();
+        let mut jump_flags: Vec<(bool, bool)> = Vec::new();
+        let mut jump_tags: Vec<usize> = Vec::new();
         let end = r1 * w;
         let mut next = r0 * w;
         while next < end {
@@ -1598,7 +1616,111 @@ impl SecondScale {
             // No range jump between two of the window's pixels (a jump to the right of the
             // last column or below the last row is outside the window; jumps are only ever
             // flagged at valid pixels). Checked on the flags before any moment is summed:
-            // most step pixels have one.
+            // most step pixels have one. Per column, cached like the moment sums: a jump to
+            // the right neighbour in one of the window's rows, a jump to the pixel below in one
+            // of its rows but the last.
+            if ring.is_empty() {
+                ring.resize(ring_len, [0.0; 11]);
+                tags.resize(ring_len, usize::MAX);
+                jump_flags.resize(ring_len, (false, false));
+                jump_tags.resize(ring_len, usize::MAX);
+            }
+            let mut jump = false;
+            let mut slot = ca % ring_len;
+            for col in ca..cb {
+                if jump_tags[slot] != i * w + col {
+                    jump_tags[slot] = i * w + col;
+                    jump_flags[slot] = (
+                        (ra..rb).any(|r| out.jump_right[r * w + col]),
+                        (ra..rb - 1).any(|r| out.jump_down[r * w + col]),
+                    );
+                }
+                let (right, down) = jump_flags[slot];
+                if (right && col + 1 < cb) || down {
+                    jump = true;
+                    break;
+                }
+                slot = if slot + 1 == ring_len { 0 } else { slot + 1 };
+            }
+            if jump {
+                continue;
+            }
+            // Moments of the window's valid pixels: its column sums (the columns not summed yet
+            // first), added in column order.
+            let mut m = [0.0f64; 11];
+            let mut slot = ca % ring_len;
+            for col in ca..cb {
+                if tags[slot] != i * w + col {
+                    tags[slot] = i * w + col;
+                    let mut sum = [0.0f64; 11];
+                    for r in ra..rb {
+                        let q = r * w + col;
+                        if cloud.valid[q] {
+                            let v = point_moments(
+                                &(cloud.points[q].cast() - origin),
+                                f64::from(sig[q]),
+                            );
+                            for c in 0..11 {
+                                sum[c] += v[c];
+                            }
+                        }
+                    }
+                    ring[slot] = sum;
+                }
+                let v = &ring[slot];
+                for c in 0..11 {
+                    m[c] += v[c];
+                }
+                slot = if slot + 1 == ring_len { 0 } else { slot + 1 };
+            }
+            if (m[0] as usize) < self.min_pts {
+                continue;
+            }
+            // The stored ray, recomputed (the ray image is out of cache at 640x480).
+            let ray = cloud.ray_at(i, j);
+            let Some(MomentPlane {
+                l3,
+                l2,
+                normal: nrm,
+                expected_m2: expected,
+            }) = MomentPlane::fit(&m[..], &ray, pf.floor2)
+            else {
+                continue;
+            };
+            if l2 > self.support2 * (2.0 * l3).max(expected) && l3 <= factor * expected {
+                out.states[p] = STATE_FLAT;
+                out.normals[p] = nrm.cast();
+                out.residual_m2[p] = l3 as f32;
+                out.expected_m2[p] = expected as f32;
+                out.normal_var_rad2[p] = (expected / (m[0] * l2)) as f32;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+impl SecondScale {
+    /// [`SecondScale::refit`] by brute force: each window's jump flags and moments read pixel
+    /// by pixel (the reference of the per-column caches).
+    fn refit_direct(
+        &self,
+        pf: &PixelFits<'_>,
+        r0: usize,
+        r1: usize,
+        origin: &Vector3<f64>,
+        out: &mut LocalFits,
+    ) {
+        let (w, h, cloud) = (pf.w, pf.h, pf.cloud);
+        let (sx, sy) = (self.sx, self.sy);
+        for p in r0 * w..r1 * w {
+            let factor = match out.states[p] {
+                STATE_STEP => self.step_factor,
+                STATE_ROOF => self.roof_factor,
+                _ => continue,
+            };
+            let (i, j) = (p / w, p % w);
+            let (ra, rb) = (i.saturating_sub(sy), (i + sy + 1).min(h));
+            let (ca, cb) = (j.saturating_sub(sx), (j + sx + 1).min(w));
             let jump = (ra..rb).any(|r| {
                 let down = r < i + sy && r + 1 < h;
                 out.jump_right[r * w + ca..r * w + cb - 1].contains(&true)
@@ -1607,29 +1729,26 @@ impl SecondScale {
             if jump {
                 continue;
             }
-            // Moments of the window's valid pixels.
+            // Each column's sum over the window's rows, the columns' sums added in order.
             let mut m = [0.0f64; 11];
-            for r in ra..rb {
-                let span = r * w + ca..r * w + cb;
-                let (valid, pts, sg) = (
-                    &cloud.valid[span.clone()],
-                    &cloud.points[span.clone()],
-                    &sig[span],
-                );
-                for k in 0..cb - ca {
-                    if !valid[k] {
-                        continue;
+            for c in ca..cb {
+                let mut col = [0.0f64; 11];
+                for r in ra..rb {
+                    let q = r * w + c;
+                    if cloud.valid[q] {
+                        let v = point_moments(&(cloud.points[q].cast() - origin), cloud.sigma_m(q));
+                        for k in 0..11 {
+                            col[k] += v[k];
+                        }
                     }
-                    let v = point_moments(&(pts[k].cast() - origin), f64::from(sg[k]));
-                    for c in 0..11 {
-                        m[c] += v[c];
-                    }
+                }
+                for k in 0..11 {
+                    m[k] += col[k];
                 }
             }
             if (m[0] as usize) < self.min_pts {
                 continue;
             }
-            // The stored ray, recomputed (the ray image is out of cache at 640x480).
             let ray = cloud.ray_at(i, j);
             let Some(MomentPlane {
                 l3,
@@ -1689,6 +1808,74 @@ mod tests {
             }
         }
         s
+    }
+
+    /// How `fit_cells` refits step and roof pixels in this thread's tests.
+    #[derive(Clone, Copy)]
+    pub(super) enum Refit {
+        /// [`SecondScale::refit`] (as outside tests).
+        Cached,
+        /// [`SecondScale::refit_direct`].
+        Direct,
+        /// No second scale.
+        None,
+    }
+
+    thread_local! {
+        pub(super) static REFIT: std::cell::Cell<Refit> = const { std::cell::Cell::new(Refit::Cached) };
+    }
+
+    #[test]
+    fn second_scale_refit_equals_the_direct_refit() {
+        // Law: the refit's per-column caches of jump flags and moment sums give exactly the
+        // states and fits of summing every window pixel by pixel (column by column), at several
+        // window sizes (3x3 to 7x5 second-scale windows), with occluding steps, silhouettes and
+        // holes.
+        let frames = [
+            frame(120, 90, 11),
+            frame(64, 48, 12),
+            without_returns_outside(frame(120, 90, 13), |i, j| (i / 7 + j / 13) % 3 == 0),
+            without_returns_outside(frame(120, 90, 14), |i, j| i > 30 || j < 50),
+        ];
+        let radii = [(2, 0.0), (4, 0.0), (2, 0.02)];
+        let mut refitted = 0;
+        for f in &frames {
+            for &(radius, angle) in &radii {
+                let params = SegmentationParams {
+                    window_radius_px: radius,
+                    window_half_angle_rad: angle,
+                    ..SegmentationParams::default()
+                };
+                let cloud = back_project(f);
+                let cached = local_fits(f, &cloud, &params);
+                REFIT.with(|c| c.set(Refit::Direct));
+                let direct = local_fits(f, &cloud, &params);
+                REFIT.with(|c| c.set(Refit::None));
+                let without = local_fits(f, &cloud, &params);
+                REFIT.with(|c| c.set(Refit::Cached));
+                let first_difference = (0..cached.states.len()).find(|&p| {
+                    cached.states[p] != direct.states[p]
+                        || cached.normals[p] != direct.normals[p]
+                        || cached.residual_m2[p].to_bits() != direct.residual_m2[p].to_bits()
+                        || cached.expected_m2[p].to_bits() != direct.expected_m2[p].to_bits()
+                        || cached.normal_var_rad2[p].to_bits()
+                            != direct.normal_var_rad2[p].to_bits()
+                });
+                assert_eq!(
+                    first_difference, None,
+                    "{}x{} radius {radius} angle {angle}",
+                    f.width, f.height
+                );
+                refitted += without
+                    .states
+                    .iter()
+                    .zip(&cached.states)
+                    .filter(|(a, b)| a != b)
+                    .count();
+            }
+        }
+        // The frames exercise the refit: pixels it turns flat.
+        assert!(refitted > 100, "{refitted}");
     }
 
     fn assert_same(a: &LocalFits, b: &LocalFits) {
