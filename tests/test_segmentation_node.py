@@ -140,11 +140,12 @@ class _Driver:
                      for k in ("range", "range_sigma", "reflectance")}
         self.pubs["scan_info"] = n.create_publisher(ScanInfo, "/fts/scanner/scan_info", _reliable())
         self.features, self.states, self.labels, self.diagnostics = [], [], [], []
-        self.markers = []
+        self.markers, self.colors = [], []
         n.create_subscription(FeatureMap, "/fts/segmentation/features", self.features.append, _reliable())
         n.create_subscription(MarkerArray, "/fts/segmentation/markers", self.markers.append, _reliable())
         n.create_subscription(Image, "/fts/segmentation/states", self.states.append, _best_effort())
         n.create_subscription(Image, "/fts/segmentation/labels", self.labels.append, _best_effort())
+        n.create_subscription(Image, "/fts/segmentation/labels_color", self.colors.append, _best_effort())
         n.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, _reliable())
         self.sec = 100
 
@@ -293,6 +294,18 @@ def test_rclpy_frame_gives_a_plane_and_a_quadric_with_images(ros_node, probe):
         (line.points[-1].x, line.points[-1].y, line.points[-1].z)
     text = next(m for m in by_ns["surface_ids"] if m.id == cone_s.id)
     assert text.text == f"{cone_s.id} quadric", text.text
+    # The display image of the frame (rgb8): the cone's labelled pixels in its markers' colour.
+    probe.spin_until(lambda: any(m.header.stamp == fm.header.stamp for m in drv.colors), 20,
+                     "the label colour image of the frame")
+    ci = next(m for m in drv.colors if m.header.stamp == fm.header.stamp)
+    assert (ci.encoding, ci.width, ci.height, ci.step, len(ci.data)) == ("rgb8", W, H, 3 * W, 3 * W * H)
+    c = line.color
+    data = bytes(ci.data)
+    cone_rgb = {tuple(data[3 * k:3 * k + 3]) for k, l in enumerate(labels) if l == cone_s.id}
+    assert len(cone_rgb) == 1, cone_rgb
+    (rgb,) = cone_rgb
+    # The marker's float colour rounded to 8 bits.
+    assert all(abs(b - x * 255.0) <= 0.5 + 1e-3 for b, x in zip(rgb, (c.r, c.g, c.b))), (rgb, c)
 
 
 def test_malformed_frames_are_rejected_counted_and_survived(ros_node, probe):

@@ -14,6 +14,8 @@ pub mod encodings {
     pub const TYPE_16UC1: &str = "16UC1";
     /// One 8-bit channel.
     pub const MONO8: &str = "mono8";
+    /// Three 8-bit channels, red, green, blue.
+    pub const RGB8: &str = "rgb8";
 }
 
 /// Why an image could not be read as the requested pixel type.

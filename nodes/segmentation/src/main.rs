@@ -1,9 +1,10 @@
 //! The `segmentation` ROS 2 node: subscribes to the scanner's range, range_sigma, reflectance
 //! and scan_info topics (SENSOR QoS), matches them by stamp, segments each frame with the
 //! library and publishes `segmentation/states` (mono8), `segmentation/labels` (16UC1),
-//! `segmentation/features` (fts_msgs/FeatureMap, reliable) and `segmentation/markers`
-//! (visualization_msgs/MarkerArray, reliable: the feature map drawn for RViz, see
-//! `segmentation::markers`). Malformed or all-invalid frames are rejected with a counted
+//! `segmentation/features` (fts_msgs/FeatureMap, reliable), and for display
+//! `segmentation/labels_color` (rgb8: each surface in the colour of its markers) and
+//! `segmentation/markers` (visualization_msgs/MarkerArray, reliable: the feature map drawn for
+//! RViz, see `segmentation::markers`). Malformed or all-invalid frames are rejected with a counted
 //! diagnostic; nothing panics on input.
 //!
 //! A rejected frame still gets a feature map: an empty one (no surfaces, edges or vertices,
@@ -72,6 +73,7 @@ fn main() -> ExitCode {
         let info_sub = node.subscription::<ScanInfo>("scanner/scan_info", Qos::Sensor)?;
         let states_pub = node.publisher::<Image>("segmentation/states", Qos::Sensor)?;
         let labels_pub = node.publisher::<Image>("segmentation/labels", Qos::Sensor)?;
+        let labels_color_pub = node.publisher::<Image>("segmentation/labels_color", Qos::Sensor)?;
         let features_pub = node.publisher::<FeatureMap>("segmentation/features", Qos::State)?;
         let markers_pub = node.publisher::<MarkerArray>("segmentation/markers", Qos::State)?;
         let diagnostics = node.diagnostics();
@@ -173,6 +175,9 @@ fn main() -> ExitCode {
             labels_pub
                 .publish(seg.labels_image())
                 .context("publishing labels")?;
+            labels_color_pub
+                .publish(seg.labels_color_image())
+                .context("publishing the label colour image")?;
             diagnostics.add("markers.skipped_features", markers.skipped as u64);
             markers_pub
                 .publish(markers.markers)

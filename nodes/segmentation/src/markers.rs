@@ -75,6 +75,22 @@ pub fn surface_color(id: u32) -> ColorRGBA {
     rgba(r + m, g + m, b + m, 1.0)
 }
 
+/// [`surface_color`] of `id` in 8-bit red, green, blue (rounded), as in
+/// [`crate::Segmentation::labels_color_image`].
+pub fn surface_rgb8(id: u32) -> [u8; 3] {
+    let c = surface_color(id);
+    [c.r, c.g, c.b].map(|x| (x * 255.0).round().clamp(0.0, 255.0) as u8)
+}
+
+/// Colour of a pixel without a return in [`crate::Segmentation::labels_color_image`].
+pub const RGB8_INVALID: [u8; 3] = [0, 0, 0];
+/// Colour of a step pixel in no surface (dark yellow).
+pub const RGB8_STEP: [u8; 3] = [110, 90, 0];
+/// Colour of a roof pixel in no surface (dark red).
+pub const RGB8_ROOF: [u8; 3] = [110, 20, 20];
+/// Colour of a flat pixel in no surface (a noise region; grey).
+pub const RGB8_FLAT_UNGROUPED: [u8; 3] = [70, 70, 70];
+
 /// The colour of an edge of kind `kind` (`fts_msgs/Edge` TYPE_*): convex roof red, concave roof
 /// blue, occluding step yellow, any other code grey.
 pub fn edge_color(kind: u8) -> ColorRGBA {

@@ -228,6 +228,42 @@ impl Segmentation {
         )
     }
 
+    /// The label image for display (rgb8): a surface's pixels in its colour
+    /// ([`crate::markers::surface_rgb8`] of its id, the colour of its markers), the other pixels
+    /// by state ([`crate::markers::RGB8_INVALID`], `RGB8_STEP`, `RGB8_ROOF`,
+    /// `RGB8_FLAT_UNGROUPED`).
+    pub fn labels_color_image(&self) -> Image {
+        use crate::markers::{
+            RGB8_FLAT_UNGROUPED, RGB8_INVALID, RGB8_ROOF, RGB8_STEP, surface_rgb8,
+        };
+        // The colours of the labels, computed once.
+        let max_label = self.labels.iter().copied().max().unwrap_or(0);
+        let palette: Vec<[u8; 3]> = (0..=u32::from(max_label)).map(surface_rgb8).collect();
+        let mut data = Vec::with_capacity(3 * self.labels.len());
+        for (&l, &s) in self.labels.iter().zip(&self.states) {
+            let rgb = if l != 0 {
+                palette[l as usize]
+            } else {
+                match s {
+                    crate::STATE_STEP => RGB8_STEP,
+                    crate::STATE_ROOF => RGB8_ROOF,
+                    crate::STATE_FLAT => RGB8_FLAT_UNGROUPED,
+                    _ => RGB8_INVALID,
+                }
+            };
+            data.extend_from_slice(&rgb);
+        }
+        Image {
+            header: self.header(),
+            height: self.height as u32,
+            width: self.width as u32,
+            encoding: fts_msgs::image::encodings::RGB8.to_string(),
+            is_bigendian: 0,
+            step: 3 * self.width as u32,
+            data,
+        }
+    }
+
     /// The composite symbolic feature map.
     pub fn to_feature_map(&self) -> FeatureMap {
         let surfaces = self

@@ -239,3 +239,45 @@ fn markers_draw_every_feature_of_the_map() {
     assert_eq!(m.len(), 1);
     assert_eq!(m[0].action, Marker::DELETEALL);
 }
+
+/// The display image: each surface's pixels in the colour of its markers, every other pixel by
+/// its state.
+#[test]
+fn label_colour_image_paints_surfaces_as_their_markers_and_the_rest_by_state() {
+    use segmentation::markers::{
+        RGB8_FLAT_UNGROUPED, RGB8_INVALID, RGB8_ROOF, RGB8_STEP, surface_color, surface_rgb8,
+    };
+    use segmentation::{STATE_FLAT, STATE_ROOF, STATE_STEP};
+
+    let seg = segment(&frame(), &SegmentationParams::default()).unwrap();
+    let img = seg.labels_color_image();
+    assert_eq!(img.encoding, "rgb8");
+    assert_eq!((img.width, img.height, img.step), (64, 48, 3 * 64));
+    assert_eq!(img.data.len(), 3 * 64 * 48);
+    assert_eq!(img.header, seg.header());
+    let mut by_state = [0usize; 4];
+    for (k, (&l, &s)) in seg.labels.iter().zip(&seg.states).enumerate() {
+        let rgb = &img.data[3 * k..3 * k + 3];
+        let want = if l != 0 {
+            surface_rgb8(u32::from(l))
+        } else {
+            by_state[s as usize] += 1;
+            match s {
+                STATE_STEP => RGB8_STEP,
+                STATE_ROOF => RGB8_ROOF,
+                STATE_FLAT => RGB8_FLAT_UNGROUPED,
+                _ => RGB8_INVALID,
+            }
+        };
+        assert_eq!(rgb, want, "pixel {k}: label {l}, state {s}");
+    }
+    // The frame has unlabelled roof or step pixels (the box's rims).
+    assert!(by_state[STATE_ROOF as usize] + by_state[STATE_STEP as usize] > 0);
+    // 8-bit rounding of the marker colour.
+    for id in 1..20 {
+        let (c, b) = (surface_color(id), surface_rgb8(id));
+        for (x, y) in [c.r, c.g, c.b].iter().zip(b) {
+            assert!((x * 255.0 - f32::from(y)).abs() <= 0.5, "{id}: {c:?} {b:?}");
+        }
+    }
+}
