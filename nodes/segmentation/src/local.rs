@@ -1516,7 +1516,7 @@ fn fit_cells(
             match tests::REFIT.with(std::cell::Cell::get) {
                 tests::Refit::Cached => {}
                 tests::Refit::Direct => {
-                    s.refit_direct(pf, r0, r1, origin, out);
+                    s.refit_direct(pf, r0..r1, origin, out);
                     continue;
                 }
                 tests::Refit::None => continue,
@@ -1573,7 +1573,7 @@ impl SecondScale {
         out: &mut LocalFits,
     ) {
         let (w, h, cloud) = (pf.w, pf.h, pf.cloud);
-        let (sx, sy) = (self.sx, self.sy);
+        let sx = self.sx;
         let sig = &cloud.sigma;
         // Step and roof codes have bit 1 set, flat and invalid ones do not: eight pixels
         // without a step or roof are passed over with one test.
@@ -1605,14 +1605,10 @@ impl SecondScale {
             }
             let p = next;
             next += 1;
-            let factor = match out.states[p] {
-                STATE_STEP => self.step_factor,
-                STATE_ROOF => self.roof_factor,
-                _ => continue,
+            let Some(factor) = self.factor(out.states[p]) else {
+                continue;
             };
-            let (i, j) = (p / w, p % w);
-            let (ra, rb) = (i.saturating_sub(sy), (i + sy + 1).min(h));
-            let (ca, cb) = (j.saturating_sub(sx), (j + sx + 1).min(w));
+            let (i, [ra, rb, ca, cb]) = (p / w, self.window(p, w, h));
             // No range jump between two of the window's pixels (a jump to the right of the
             // last column or below the last row is outside the window; jumps are only ever
             // flagged at valid pixels). Checked on the flags before any moment is summed:
@@ -1673,27 +1669,63 @@ impl SecondScale {
                 }
                 slot = if slot + 1 == ring_len { 0 } else { slot + 1 };
             }
-            if (m[0] as usize) < self.min_pts {
-                continue;
-            }
-            // The stored ray, recomputed (the ray image is out of cache at 640x480).
-            let ray = cloud.ray_at(i, j);
-            let Some(MomentPlane {
-                l3,
-                l2,
-                normal: nrm,
-                expected_m2: expected,
-            }) = MomentPlane::fit(&m[..], &ray, pf.floor2)
-            else {
-                continue;
-            };
-            if l2 > self.support2 * (2.0 * l3).max(expected) && l3 <= factor * expected {
-                out.states[p] = STATE_FLAT;
-                out.normals[p] = nrm.cast();
-                out.residual_m2[p] = l3 as f32;
-                out.expected_m2[p] = expected as f32;
-                out.normal_var_rad2[p] = (expected / (m[0] * l2)) as f32;
-            }
+            self.accept(pf, p, factor, &m, out);
+        }
+    }
+
+    /// The residual factor of a pixel of state `state` if it is refitted (step and roof).
+    #[inline]
+    fn factor(&self, state: u8) -> Option<f64> {
+        match state {
+            STATE_STEP => Some(self.step_factor),
+            STATE_ROOF => Some(self.roof_factor),
+            _ => None,
+        }
+    }
+
+    /// The rows `ra..rb` and columns `ca..cb` of pixel `p`'s window (clipped by the image).
+    #[inline]
+    fn window(&self, p: usize, w: usize, h: usize) -> [usize; 4] {
+        let (i, j) = (p / w, p % w);
+        [
+            i.saturating_sub(self.sy),
+            (i + self.sy + 1).min(h),
+            j.saturating_sub(self.sx),
+            (j + self.sx + 1).min(w),
+        ]
+    }
+
+    /// Pixel `p` (a step or roof pixel; `factor` its residual factor) becomes flat with the
+    /// plane of its window's moments `m` if that plane fits and is supported.
+    #[inline]
+    fn accept(
+        &self,
+        pf: &PixelFits<'_>,
+        p: usize,
+        factor: f64,
+        m: &[f64; 11],
+        out: &mut LocalFits,
+    ) {
+        if (m[0] as usize) < self.min_pts {
+            return;
+        }
+        // The stored ray, recomputed (the ray image is out of cache at 640x480).
+        let ray = pf.cloud.ray_at(p / pf.w, p % pf.w);
+        let Some(MomentPlane {
+            l3,
+            l2,
+            normal: nrm,
+            expected_m2: expected,
+        }) = MomentPlane::fit(&m[..], &ray, pf.floor2)
+        else {
+            return;
+        };
+        if l2 > self.support2 * (2.0 * l3).max(expected) && l3 <= factor * expected {
+            out.states[p] = STATE_FLAT;
+            out.normals[p] = nrm.cast();
+            out.residual_m2[p] = l3 as f32;
+            out.expected_m2[p] = expected as f32;
+            out.normal_var_rad2[p] = (expected / (m[0] * l2)) as f32;
         }
     }
 }
@@ -1705,22 +1737,16 @@ impl SecondScale {
     fn refit_direct(
         &self,
         pf: &PixelFits<'_>,
-        r0: usize,
-        r1: usize,
+        rows: std::ops::Range<usize>,
         origin: &Vector3<f64>,
         out: &mut LocalFits,
     ) {
-        let (w, h, cloud) = (pf.w, pf.h, pf.cloud);
-        let (sx, sy) = (self.sx, self.sy);
-        for p in r0 * w..r1 * w {
-            let factor = match out.states[p] {
-                STATE_STEP => self.step_factor,
-                STATE_ROOF => self.roof_factor,
-                _ => continue,
+        let (w, h, sy) = (pf.w, pf.h, self.sy);
+        for p in rows.start * w..rows.end * w {
+            let Some(factor) = self.factor(out.states[p]) else {
+                continue;
             };
-            let (i, j) = (p / w, p % w);
-            let (ra, rb) = (i.saturating_sub(sy), (i + sy + 1).min(h));
-            let (ca, cb) = (j.saturating_sub(sx), (j + sx + 1).min(w));
+            let (i, [ra, rb, ca, cb]) = (p / w, self.window(p, w, h));
             let jump = (ra..rb).any(|r| {
                 let down = r < i + sy && r + 1 < h;
                 out.jump_right[r * w + ca..r * w + cb - 1].contains(&true)
@@ -1735,8 +1761,9 @@ impl SecondScale {
                 let mut col = [0.0f64; 11];
                 for r in ra..rb {
                     let q = r * w + c;
-                    if cloud.valid[q] {
-                        let v = point_moments(&(cloud.points[q].cast() - origin), cloud.sigma_m(q));
+                    if pf.cloud.valid[q] {
+                        let x = pf.cloud.point(q) - origin;
+                        let v = point_moments(&x, pf.cloud.sigma_m(q));
                         for k in 0..11 {
                             col[k] += v[k];
                         }
@@ -1746,26 +1773,7 @@ impl SecondScale {
                     m[k] += col[k];
                 }
             }
-            if (m[0] as usize) < self.min_pts {
-                continue;
-            }
-            let ray = cloud.ray_at(i, j);
-            let Some(MomentPlane {
-                l3,
-                l2,
-                normal: nrm,
-                expected_m2: expected,
-            }) = MomentPlane::fit(&m[..], &ray, pf.floor2)
-            else {
-                continue;
-            };
-            if l2 > self.support2 * (2.0 * l3).max(expected) && l3 <= factor * expected {
-                out.states[p] = STATE_FLAT;
-                out.normals[p] = nrm.cast();
-                out.residual_m2[p] = l3 as f32;
-                out.expected_m2[p] = expected as f32;
-                out.normal_var_rad2[p] = (expected / (m[0] * l2)) as f32;
-            }
+            self.accept(pf, p, factor, &m, out);
         }
     }
 }
