@@ -236,22 +236,21 @@ impl Segmentation {
         use crate::markers::{
             RGB8_FLAT_UNGROUPED, RGB8_INVALID, RGB8_ROOF, RGB8_STEP, surface_rgb8,
         };
-        // The colours of the labels, computed once.
+        // The colours of the labels and of the states, computed once.
         let max_label = self.labels.iter().copied().max().unwrap_or(0);
         let palette: Vec<[u8; 3]> = (0..=u32::from(max_label)).map(surface_rgb8).collect();
-        let mut data = Vec::with_capacity(3 * self.labels.len());
-        for (&l, &s) in self.labels.iter().zip(&self.states) {
-            let rgb = if l != 0 {
-                palette[l as usize]
+        let mut by_state = [RGB8_INVALID; 256];
+        by_state[usize::from(crate::STATE_STEP)] = RGB8_STEP;
+        by_state[usize::from(crate::STATE_ROOF)] = RGB8_ROOF;
+        by_state[usize::from(crate::STATE_FLAT)] = RGB8_FLAT_UNGROUPED;
+        let mut data = vec![0u8; 3 * self.labels.len()];
+        let pixels = data.chunks_exact_mut(3).zip(&self.labels).zip(&self.states);
+        for ((rgb, &l), &s) in pixels {
+            rgb.copy_from_slice(if l != 0 {
+                &palette[usize::from(l)]
             } else {
-                match s {
-                    crate::STATE_STEP => RGB8_STEP,
-                    crate::STATE_ROOF => RGB8_ROOF,
-                    crate::STATE_FLAT => RGB8_FLAT_UNGROUPED,
-                    _ => RGB8_INVALID,
-                }
-            };
-            data.extend_from_slice(&rgb);
+                &by_state[usize::from(s)]
+            });
         }
         Image {
             header: self.header(),
