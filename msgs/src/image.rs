@@ -88,8 +88,8 @@ pub trait Pixel: Copy + Default {
     const SIZE: usize;
     /// Decode one pixel.
     fn read(bytes: &[u8], big_endian: bool) -> Self;
-    /// Encode one pixel, little endian.
-    fn write_le(self, out: &mut Vec<u8>);
+    /// Encode one pixel, little endian, into `out` (`SIZE` bytes).
+    fn write_le(self, out: &mut [u8]);
 }
 
 impl Pixel for f32 {
@@ -103,8 +103,8 @@ impl Pixel for f32 {
             f32::from_le_bytes(a)
         }
     }
-    fn write_le(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
+    fn write_le(self, out: &mut [u8]) {
+        out.copy_from_slice(&self.to_le_bytes());
     }
 }
 
@@ -119,8 +119,8 @@ impl Pixel for u16 {
             u16::from_le_bytes(a)
         }
     }
-    fn write_le(self, out: &mut Vec<u8>) {
-        out.extend_from_slice(&self.to_le_bytes());
+    fn write_le(self, out: &mut [u8]) {
+        out.copy_from_slice(&self.to_le_bytes());
     }
 }
 
@@ -130,8 +130,8 @@ impl Pixel for u8 {
     fn read(b: &[u8], _big_endian: bool) -> u8 {
         b[0]
     }
-    fn write_le(self, out: &mut Vec<u8>) {
-        out.push(self);
+    fn write_le(self, out: &mut [u8]) {
+        out[0] = self;
     }
 }
 
@@ -143,13 +143,11 @@ impl Pixel for u8 {
 pub fn image_from_pixels<P: Pixel>(header: Header, width: u32, height: u32, pixels: &[P]) -> Image {
     let n = width as usize * height as usize;
     debug_assert_eq!(pixels.len(), n, "pixel count must be width × height");
-    let mut data = Vec::with_capacity(n * P::SIZE);
-    for i in 0..n {
-        pixels
-            .get(i)
-            .copied()
-            .unwrap_or_default()
-            .write_le(&mut data);
+    // Presized and written in place (no capacity check per pixel); pixels beyond `pixels` stay
+    // zero, pixels beyond `n` are not written.
+    let mut data = vec![0u8; n * P::SIZE];
+    for (out, &p) in data.chunks_exact_mut(P::SIZE).zip(pixels) {
+        p.write_le(out);
     }
     Image {
         header,
