@@ -202,6 +202,15 @@ impl<P: NodeParams> FtsNode<P> {
         Header::new(self.now(), frame_id)
     }
 
+    /// The subscriptions discovered on `publisher`'s topic in the other participants of the
+    /// domain (by topic name: one whose QoS does not match is counted too). For outputs
+    /// that are only worth building while someone takes them (display clouds): a subscriber
+    /// gets them from the first message published after its discovery, as it would from a
+    /// publisher that always publishes.
+    pub fn subscription_count<M: RosMessage>(&self, publisher: &Publisher<M>) -> usize {
+        self.node.subscription_count(&publisher.topic)
+    }
+
     /// The underlying ros2-client node, for what this crate does not wrap.
     pub fn ros_node(&mut self) -> &mut ros2_client::Node {
         &mut self.node
