@@ -359,6 +359,64 @@ def test_malformed_frames_are_rejected_counted_and_survived(ros_node, probe):
     assert len(fm.surfaces) >= 2
 
 
+def test_labelled_cloud_is_built_only_while_someone_subscribes(ros_node, probe):
+    """segmentation/cloud (sensor_msgs/PointCloud2, organised): each pixel's point in the frame
+    (range times its ray: identity row attitudes here), NaN without return, its colour, surface
+    id and state. Without a subscriber it is not built, and those frames are counted."""
+    from sensor_msgs.msg import PointCloud2, PointField
+
+    ros_node("segmentation", wait_for=("segmentation", "/fts"), probe=probe, timeout=60)
+    drv = _Driver(probe)
+    drv.wait_for_node()
+    rng_m, sig, refl, cone = _scene(seed=4)
+    # The driver does not subscribe to the cloud: the node segments and counts the frame.
+    drv.segment(rng_m, sig, refl)
+    drv.wait_counter("cloud.frames_unsubscribed")
+    clouds = []
+    probe.node.create_subscription(PointCloud2, "/fts/segmentation/cloud", clouds.append, _best_effort())
+    probe.spin_until(lambda: probe.node.count_publishers("/fts/segmentation/cloud") > 0, 30,
+                     "the cloud's publisher")
+    # Until the node has discovered this subscription (and best effort may lose one), frames
+    # may come without a cloud: new frames until one does.
+    for _ in range(8):
+        fm = drv.segment(rng_m, sig, refl)
+        try:
+            probe.spin_until(lambda: any(c.header.stamp == fm.header.stamp for c in clouds), 5,
+                             f"the cloud of stamp {fm.header.stamp.sec}")
+            break
+        except AssertionError:
+            continue
+    else:
+        raise AssertionError(f"no cloud for any frame; {len(clouds)} clouds received")
+    pc = next(c for c in clouds if c.header.stamp == fm.header.stamp)
+    assert pc.header.frame_id == FRAME_ID
+    assert (pc.width, pc.height, pc.point_step, pc.row_step, len(pc.data)) == (W, H, 20, 20 * W, 20 * W * H)
+    assert [(f.name, f.offset, f.datatype, f.count) for f in pc.fields] == [
+        ("x", 0, PointField.FLOAT32, 1), ("y", 4, PointField.FLOAT32, 1), ("z", 8, PointField.FLOAT32, 1),
+        ("rgb", 12, PointField.FLOAT32, 1), ("label", 16, PointField.UINT16, 1), ("state", 18, PointField.UINT8, 1)]
+    assert not pc.is_bigendian
+    points = list(struct.iter_unpack("<fffIHBx", bytes(pc.data)))
+    az, el = _angles()
+    for k, (x, y, z, rgb, label, state) in enumerate(points):
+        i, j = divmod(k, W)
+        d = (math.cos(el[i]) * math.sin(az[j]), -math.sin(el[i]), math.cos(el[i]) * math.cos(az[j]))
+        r = rng_m[k]
+        # f32 coordinates of points a few metres away: 1e-6 relative.
+        assert all(abs(a - r * b) < 1e-5 * r for a, b in zip((x, y, z), d)), (k, (x, y, z), r)
+        assert rgb >> 24 == 0 and state in (1, 2, 3)
+    cone_s = max(fm.surfaces, key=lambda s: s.pixel_count if len(s.parameters) == 10 else -1)
+    truth = sum(cone)
+    on_cone = sum(1 for p, c in zip(points, cone) if c and p[4] == cone_s.id)
+    assert on_cone >= 0.95 * truth, (on_cone, truth)
+    # A surface's points all carry one colour; two surfaces differ.
+    colours = {}
+    for p in points:
+        if p[4]:
+            colours.setdefault(p[4], set()).add(p[3])
+    assert all(len(c) == 1 for c in colours.values()), colours
+    assert len({next(iter(c)) for c in colours.values()}) == len(colours)
+
+
 # ------------------------------------------------------------------ egocentric correction
 
 YAW_RATE = 0.5  # [rad/s] about the optical y axis (down) during the 0.1 s scan

@@ -6,13 +6,16 @@
 //!   default 256x256 and at 640x480 over the same field of view;
 //! - a cone frustum in front of a wall (256x256 over 20 deg), with and without the general
 //!   quadric order: the cost of the quadric on a frame where it is found (one quadric instead
-//!   of 5-7 facets).
+//!   of 5-7 facets);
+//! - the node's messages of a segmented scanner frame (feature map, markers, the three images,
+//!   the labelled cloud), built after each frame (`outputs_*`).
 #![allow(missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Rotation3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use segmentation::markers::feature_markers;
 use segmentation::synthetic::{Camera, Primitive, Scene, render};
 use segmentation::{
     RangeFrame, SegmentationParams, Segmenter, eval_scanner, frame, local, segment,
@@ -153,11 +156,52 @@ fn bench_quadric(c: &mut Criterion) {
     }
 }
 
+/// The messages the node builds from one segmented frame: what publishing costs on top of the
+/// segmentation, before serialisation.
+fn bench_outputs(c: &mut Criterion) {
+    let params = SegmentationParams::default();
+    for (w, h) in [(256u32, 256u32), (640, 480)] {
+        let Some(f) = eval_scanner::docking_approach_frame(w, h) else {
+            continue;
+        };
+        let Ok(mut segmenter) = Segmenter::new(params.clone()) else {
+            continue;
+        };
+        let Ok(seg) = segmenter.segment(&f) else {
+            continue;
+        };
+        let map = seg.to_feature_map();
+        c.bench_function(&format!("outputs_feature_map_{w}x{h}"), |b| {
+            b.iter(|| black_box(&seg).to_feature_map().surfaces.len())
+        });
+        c.bench_function(&format!("outputs_markers_{w}x{h}"), |b| {
+            b.iter(|| feature_markers(black_box(&map)).markers.markers.len())
+        });
+        c.bench_function(&format!("outputs_states_labels_{w}x{h}"), |b| {
+            b.iter(|| {
+                let s = black_box(&seg);
+                s.states_image().data.len() + s.labels_image().data.len()
+            })
+        });
+        c.bench_function(&format!("outputs_labels_color_{w}x{h}"), |b| {
+            b.iter(|| black_box(&seg).labels_color_image().data.len())
+        });
+        c.bench_function(&format!("outputs_cloud_{w}x{h}"), |b| {
+            b.iter(|| {
+                black_box(&seg)
+                    .labelled_cloud(segmenter.cloud())
+                    .map(|c| c.data.len())
+            })
+        });
+    }
+}
+
 criterion_group!(
     benches,
     bench,
     bench_states_reuse,
     bench_segment_reuse,
-    bench_quadric
+    bench_quadric,
+    bench_outputs
 );
 criterion_main!(benches);

@@ -143,6 +143,13 @@ impl Segmenter {
         Ok(())
     }
 
+    /// The back-projection of the last frame given to [`Self::segment`] (its points in the
+    /// frame's reference frame, one per pixel; empty before the first frame), for
+    /// [`Segmentation::labelled_cloud`].
+    pub fn cloud(&self) -> &frame::Cloud {
+        &self.buffers.cloud
+    }
+
     /// Segments one frame (phases 1 and 2).
     ///
     /// # Errors

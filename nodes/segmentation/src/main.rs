@@ -4,7 +4,10 @@
 //! `segmentation/features` (fts_msgs/FeatureMap, reliable), and for display
 //! `segmentation/labels_color` (rgb8: each surface in the colour of its markers) and
 //! `segmentation/markers` (visualization_msgs/MarkerArray, reliable: the feature map drawn for
-//! RViz, see `segmentation::markers`). Malformed or all-invalid frames are rejected with a counted
+//! RViz, see `segmentation::markers`) and `segmentation/cloud` (sensor_msgs/PointCloud2: the
+//! frame's points with their colour, surface id and state; built only while someone subscribes,
+//! the frames without a subscriber counted in `/diagnostics` as `cloud.frames_unsubscribed`).
+//! Malformed or all-invalid frames are rejected with a counted
 //! diagnostic; nothing panics on input.
 //!
 //! A rejected frame still gets a feature map: an empty one (no surfaces, edges or vertices,
@@ -14,7 +17,7 @@
 
 use anyhow::Context as _;
 use fts_msgs::msg::{FeatureMap, ScanInfo};
-use fts_msgs::sensor_msgs::Image;
+use fts_msgs::sensor_msgs::{Image, PointCloud2};
 use fts_msgs::std_msgs::Header;
 use fts_msgs::visualization_msgs::MarkerArray;
 use fts_node::{NodeParams, Qos};
@@ -76,6 +79,7 @@ fn main() -> ExitCode {
         let labels_color_pub = node.publisher::<Image>("segmentation/labels_color", Qos::Sensor)?;
         let features_pub = node.publisher::<FeatureMap>("segmentation/features", Qos::State)?;
         let markers_pub = node.publisher::<MarkerArray>("segmentation/markers", Qos::State)?;
+        let cloud_pub = node.publisher::<PointCloud2>("segmentation/cloud", Qos::Sensor)?;
         let diagnostics = node.diagnostics();
         let mut assembler = FrameAssembler::new(node.params().0.max_pending_frames as usize);
         let mut reported = assembler.counters;
@@ -182,6 +186,15 @@ fn main() -> ExitCode {
             markers_pub
                 .publish(markers.markers)
                 .context("publishing markers")?;
+            // The cloud (1.3 MB per 256x256 frame) only while someone takes it.
+            if node.subscription_count(&cloud_pub) > 0 {
+                match seg.labelled_cloud(segmenter.cloud()) {
+                    Ok(cloud) => cloud_pub.publish(cloud).context("publishing the cloud")?,
+                    Err(e) => diagnostics.error("cloud", e.to_string()),
+                }
+            } else {
+                diagnostics.count("cloud.frames_unsubscribed");
+            }
             diagnostics.set(
                 "last_received_after_scan_end_ms",
                 format!("{:.2}", received_s * 1e3),

@@ -1,13 +1,14 @@
 //! Conversions between the ROS messages of `fts_msgs` and the library types: the four scanner
-//! topics into a [`RangeFrame`], a [`Segmentation`] into `fts_msgs/FeatureMap` and the mono8
-//! state and 16UC1 label images.
+//! topics into a [`RangeFrame`], a [`Segmentation`] into `fts_msgs/FeatureMap`, the mono8
+//! state and 16UC1 label images, and for display the rgb8 label image and the labelled point
+//! cloud.
 
 use crate::{RangeFrame, Segmentation, SegmentationError, Stamp};
 use fts_msgs::builtin_interfaces::Time;
 use fts_msgs::geometry_msgs::{Point, Vector3 as MsgVector3};
 use fts_msgs::image::{ImageError, Pixel, image_from_pixels, pixels_from_image};
 use fts_msgs::msg::{Edge, FeatureMap, ScanInfo, Surface, Vertex};
-use fts_msgs::sensor_msgs::Image;
+use fts_msgs::sensor_msgs::{Image, PointCloud2, PointField};
 use fts_msgs::std_msgs::Header;
 use nalgebra::Vector3;
 
@@ -76,6 +77,29 @@ fn time_of(s: Stamp) -> Time {
         sec: s.sec,
         nanosec: s.nanosec,
     }
+}
+
+/// Bytes per point of [`Segmentation::labelled_cloud`]: x, y, z and rgb (4 bytes each), label
+/// (2), state (1), one byte of padding.
+pub const CLOUD_POINT_STEP: u32 = 20;
+
+/// The fields of [`Segmentation::labelled_cloud`]: x, y, z \[m\] and rgb (float32 at 0, 4, 8,
+/// 12), label (uint16 at 16), state (uint8 at 18).
+pub fn labelled_cloud_fields() -> Vec<PointField> {
+    let field = |name: &str, offset, datatype| PointField {
+        name: name.to_string(),
+        offset,
+        datatype,
+        count: 1,
+    };
+    vec![
+        field("x", 0, PointField::FLOAT32),
+        field("y", 4, PointField::FLOAT32),
+        field("z", 8, PointField::FLOAT32),
+        field("rgb", 12, PointField::FLOAT32),
+        field("label", 16, PointField::UINT16),
+        field("state", 18, PointField::UINT8),
+    ]
 }
 
 impl RangeFrame {
@@ -228,11 +252,11 @@ impl Segmentation {
         )
     }
 
-    /// The label image for display (rgb8): a surface's pixels in its colour
+    /// The colour of every pixel for display: a surface's pixels in its colour
     /// ([`crate::markers::surface_rgb8`] of its id, the colour of its markers), the other pixels
     /// by state ([`crate::markers::RGB8_INVALID`], `RGB8_STEP`, `RGB8_ROOF`,
-    /// `RGB8_FLAT_UNGROUPED`).
-    pub fn labels_color_image(&self) -> Image {
+    /// `RGB8_FLAT_UNGROUPED`), in raster order.
+    fn pixel_colours(&self) -> impl Iterator<Item = [u8; 3]> + '_ {
         use crate::markers::{
             RGB8_FLAT_UNGROUPED, RGB8_INVALID, RGB8_ROOF, RGB8_STEP, surface_rgb8,
         };
@@ -243,14 +267,21 @@ impl Segmentation {
         by_state[usize::from(crate::STATE_STEP)] = RGB8_STEP;
         by_state[usize::from(crate::STATE_ROOF)] = RGB8_ROOF;
         by_state[usize::from(crate::STATE_FLAT)] = RGB8_FLAT_UNGROUPED;
-        let mut data = vec![0u8; 3 * self.labels.len()];
-        let pixels = data.chunks_exact_mut(3).zip(&self.labels).zip(&self.states);
-        for ((rgb, &l), &s) in pixels {
-            rgb.copy_from_slice(if l != 0 {
-                &palette[usize::from(l)]
+        self.labels.iter().zip(&self.states).map(move |(&l, &s)| {
+            if l != 0 {
+                palette[usize::from(l)]
             } else {
-                &by_state[usize::from(s)]
-            });
+                by_state[usize::from(s)]
+            }
+        })
+    }
+
+    /// The label image for display (rgb8): each pixel in the colour [`Self::pixel_colours`]
+    /// gives it (a surface's pixels in the colour of its markers, the others by state).
+    pub fn labels_color_image(&self) -> Image {
+        let mut data = vec![0u8; 3 * self.labels.len()];
+        for (rgb, c) in data.chunks_exact_mut(3).zip(self.pixel_colours()) {
+            rgb.copy_from_slice(&c);
         }
         Image {
             header: self.header(),
@@ -261,6 +292,69 @@ impl Segmentation {
             step: 3 * self.width as u32,
             data,
         }
+    }
+
+    /// The segmented points for display and for point-cloud tools (RViz's PointCloud2 display,
+    /// `sensor_msgs_py.point_cloud2`): organised, `height` x `width`, in the frame's reference
+    /// frame (its `frame_id` at its stamp, the egocentric correction applied), with the fields
+    /// of [`labelled_cloud_fields`]: x y z \[m\] (NaN where there is no return), rgb (the
+    /// pixel's colour in [`Self::labels_color_image`], packed as PCL and RViz read it: the
+    /// float32 whose bits are `0x00RRGGBB`), label (the surface id, 0 = none) and state (the
+    /// `STATE_*` code). `cloud` is the back-projection of the same frame,
+    /// [`crate::Segmenter::cloud`] after the segmentation.
+    ///
+    /// # Errors
+    /// [`SegmentationError::Layout`] (image "cloud") when `cloud` does not hold one point per
+    /// pixel of this segmentation.
+    pub fn labelled_cloud(
+        &self,
+        cloud: &crate::frame::Cloud,
+    ) -> Result<PointCloud2, SegmentationError> {
+        let n = self.width * self.height;
+        if cloud.points.len() != n || cloud.valid.len() != n || self.labels.len() != n {
+            return Err(SegmentationError::Layout {
+                image: "cloud",
+                problem: format!(
+                    "{} points and {} validity flags for a {}x{} segmentation ({} labels)",
+                    cloud.points.len(),
+                    cloud.valid.len(),
+                    self.width,
+                    self.height,
+                    self.labels.len()
+                ),
+            });
+        }
+        let step = CLOUD_POINT_STEP as usize;
+        let mut data = vec![0u8; step * n];
+        let pixels = (cloud.points.iter().zip(&cloud.valid))
+            .zip(self.labels.iter().zip(&self.states))
+            .zip(self.pixel_colours());
+        for (out, (((p, &valid), (&label, &state)), [r, g, b])) in
+            data.chunks_exact_mut(step).zip(pixels)
+        {
+            let xyz = if valid {
+                [p.x, p.y, p.z]
+            } else {
+                [f32::NAN; 3]
+            };
+            for (k, v) in xyz.iter().enumerate() {
+                out[4 * k..4 * k + 4].copy_from_slice(&v.to_le_bytes());
+            }
+            out[12..16].copy_from_slice(&u32::from_be_bytes([0, r, g, b]).to_le_bytes());
+            out[16..18].copy_from_slice(&label.to_le_bytes());
+            out[18] = state;
+        }
+        Ok(PointCloud2 {
+            header: self.header(),
+            height: self.height as u32,
+            width: self.width as u32,
+            fields: labelled_cloud_fields(),
+            is_bigendian: false,
+            point_step: CLOUD_POINT_STEP,
+            row_step: CLOUD_POINT_STEP * self.width as u32,
+            data,
+            is_dense: self.valid_pixels as usize == n,
+        })
     }
 
     /// The composite symbolic feature map.

@@ -281,3 +281,110 @@ fn label_colour_image_paints_surfaces_as_their_markers_and_the_rest_by_state() {
         }
     }
 }
+
+/// The labelled cloud: one point per pixel (organised), in the reference frame (each row's
+/// scanner ray turned by its attitude, times the range), NaN where there is no return; its
+/// colour the label image's, its label and state the images'.
+#[test]
+fn labelled_cloud_holds_every_pixel_with_its_colour_label_and_state() {
+    use fts_msgs::sensor_msgs::PointField;
+    use nalgebra::{UnitQuaternion, Vector3};
+    use segmentation::Segmenter;
+    use segmentation::msgs::{CLOUD_POINT_STEP, labelled_cloud_fields};
+    use segmentation::synthetic::without_returns_outside;
+
+    // Returns cut to a band (pixels without return), rows turned about y by up to 10 mrad.
+    let mut f = without_returns_outside(frame(), |i, _| (4..44).contains(&i));
+    let h = f.height;
+    for (i, q) in f.row_reference_from_scanner.iter_mut().enumerate() {
+        *q = UnitQuaternion::from_euler_angles(0.0, 0.01 * (i as f64 / h as f64 - 0.5), 0.0);
+    }
+    let mut segmenter = Segmenter::new(SegmentationParams::default()).unwrap();
+    let seg = segmenter.segment(&f).unwrap();
+    let cloud = seg.labelled_cloud(segmenter.cloud()).unwrap();
+    let (w, n) = (f.width, f.width * f.height);
+    assert_eq!(cloud.header, seg.header());
+    assert_eq!((cloud.width, cloud.height), (w as u32, h as u32));
+    assert_eq!(cloud.point_step, 20);
+    assert_eq!(cloud.row_step, 20 * w as u32);
+    assert_eq!(cloud.data.len(), 20 * n);
+    assert!(!cloud.is_bigendian && !cloud.is_dense);
+    let fields: Vec<(&str, u32, u8)> = cloud
+        .fields
+        .iter()
+        .map(|f| (f.name.as_str(), f.offset, f.datatype))
+        .collect();
+    assert_eq!(
+        fields,
+        [
+            ("x", 0, PointField::FLOAT32),
+            ("y", 4, PointField::FLOAT32),
+            ("z", 8, PointField::FLOAT32),
+            ("rgb", 12, PointField::FLOAT32),
+            ("label", 16, PointField::UINT16),
+            ("state", 18, PointField::UINT8),
+        ]
+    );
+    assert!(cloud.fields.iter().all(|f| f.count == 1));
+    assert_eq!(cloud.fields, labelled_cloud_fields());
+    assert_eq!(cloud.point_step, CLOUD_POINT_STEP);
+    let rgb8 = seg.labels_color_image().data;
+    let f32_at = |b: &[u8], o: usize| f32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+    let (mut valid, mut labelled) = (0, 0);
+    for (k, pt) in cloud.data.chunks_exact(20).enumerate() {
+        let (i, j) = (k / w, k % w);
+        let xyz = Vector3::new(f32_at(pt, 0), f32_at(pt, 4), f32_at(pt, 8));
+        let r = f.range_m[k];
+        if r.is_finite() && r > 0.0 {
+            valid += 1;
+            let want = f.row_reference_from_scanner[i] * f.ray_scanner(i, j) * f64::from(r);
+            // f32 points of a few metres: rounding 1e-7 relative.
+            let err = (xyz.cast::<f64>() - want).norm();
+            assert!(
+                err < 1e-5 * want.norm(),
+                "pixel {k}: {xyz:?} against {want:?}"
+            );
+        } else {
+            assert!(
+                xyz.iter().all(|v| v.is_nan()),
+                "pixel {k} has no return: {xyz:?}"
+            );
+        }
+        // rgb: the float32 whose bits are 0x00RRGGBB (PCL, RViz), bytes b g r 0.
+        let bits = f32_at(pt, 12).to_bits();
+        let rgb = [(bits >> 16) as u8, (bits >> 8) as u8, bits as u8];
+        assert_eq!(bits >> 24, 0);
+        assert_eq!(rgb, rgb8[3 * k..3 * k + 3], "pixel {k}");
+        let label = u16::from_le_bytes([pt[16], pt[17]]);
+        assert_eq!(label, seg.labels[k], "pixel {k}");
+        assert_eq!(pt[18], seg.states[k], "pixel {k}");
+        labelled += usize::from(label != 0);
+    }
+    assert_eq!(valid, seg.valid_pixels as usize);
+    assert!(valid < n && labelled > 0);
+    // A back-projection of another frame is refused, naming the cloud.
+    let other = segmentation::frame::back_project(
+        &render(
+            &Scene::box_on_wall(),
+            &Camera {
+                width: 32,
+                height: 24,
+                ..Camera::default()
+            },
+            &mut ChaCha8Rng::seed_from_u64(2),
+        )
+        .frame,
+    );
+    match seg.labelled_cloud(&other) {
+        Err(SegmentationError::Layout {
+            image: "cloud",
+            problem,
+        }) => {
+            assert!(
+                problem.contains("768 points") && problem.contains("64x48"),
+                "{problem}"
+            )
+        }
+        r => panic!("expected a layout error, got {r:?}"),
+    }
+}
