@@ -92,17 +92,23 @@ fn bench_states_reuse(c: &mut Criterion) {
     }
 }
 
+/// The docking frame at 256x256 and 640x480 (those that render), each with a [`Segmenter`] of
+/// the default parameters.
+fn scanner_frames() -> Vec<(u32, u32, RangeFrame, Segmenter)> {
+    [(256u32, 256u32), (640, 480)]
+        .into_iter()
+        .filter_map(|(w, h)| {
+            let f = eval_scanner::docking_approach_frame(w, h)?;
+            let segmenter = Segmenter::new(SegmentationParams::default()).ok()?;
+            Some((w, h, f, segmenter))
+        })
+        .collect()
+}
+
 /// The whole pipeline with a [`Segmenter`] keeping every phase's buffers between frames (what
 /// a node segmenting frame after frame pays; `segment_*` allocates them per call).
 fn bench_segment_reuse(c: &mut Criterion) {
-    let params = SegmentationParams::default();
-    for (w, h) in [(256u32, 256u32), (640, 480)] {
-        let Some(f) = eval_scanner::docking_approach_frame(w, h) else {
-            continue;
-        };
-        let Ok(mut segmenter) = Segmenter::new(params.clone()) else {
-            continue;
-        };
+    for (w, h, f, mut segmenter) in scanner_frames() {
         c.bench_function(&format!("segment_reuse_scanner_{w}x{h}"), |b| {
             b.iter(|| segmenter.segment(black_box(&f)).map(|s| s.surfaces.len()))
         });
@@ -159,14 +165,7 @@ fn bench_quadric(c: &mut Criterion) {
 /// The messages the node builds from one segmented frame: what publishing costs on top of the
 /// segmentation, before serialisation.
 fn bench_outputs(c: &mut Criterion) {
-    let params = SegmentationParams::default();
-    for (w, h) in [(256u32, 256u32), (640, 480)] {
-        let Some(f) = eval_scanner::docking_approach_frame(w, h) else {
-            continue;
-        };
-        let Ok(mut segmenter) = Segmenter::new(params.clone()) else {
-            continue;
-        };
+    for (w, h, f, mut segmenter) in scanner_frames() {
         let Ok(seg) = segmenter.segment(&f) else {
             continue;
         };
