@@ -8,15 +8,21 @@ use segmentation::msgs::frame_to_messages;
 use segmentation::synthetic::{Camera, Scene, render};
 use segmentation::{RangeFrame, SegmentationError, SegmentationParams, segment};
 
+/// The box on its wall at 64x48 pixels.
 fn frame() -> RangeFrame {
+    frame_of(64, 48, 1)
+}
+
+/// The box on its wall at `width` x `height` pixels, noise seeded with `seed`.
+fn frame_of(width: usize, height: usize, seed: u64) -> RangeFrame {
     render(
         &Scene::box_on_wall(),
         &Camera {
-            width: 64,
-            height: 48,
+            width,
+            height,
             ..Camera::default()
         },
-        &mut ChaCha8Rng::seed_from_u64(1),
+        &mut ChaCha8Rng::seed_from_u64(seed),
     )
     .frame
 }
@@ -363,18 +369,7 @@ fn labelled_cloud_holds_every_pixel_with_its_colour_label_and_state() {
     assert_eq!(valid, seg.valid_pixels as usize);
     assert!(valid < n && labelled > 0);
     // A back-projection of another frame is refused, naming the cloud.
-    let other = segmentation::frame::back_project(
-        &render(
-            &Scene::box_on_wall(),
-            &Camera {
-                width: 32,
-                height: 24,
-                ..Camera::default()
-            },
-            &mut ChaCha8Rng::seed_from_u64(2),
-        )
-        .frame,
-    );
+    let other = segmentation::frame::back_project(&frame_of(32, 24, 2));
     match seg.labelled_cloud(&other) {
         Err(SegmentationError::Layout {
             image: "cloud",
