@@ -2,10 +2,15 @@
 //! parameters, seeded) at four points of the approach: 100 m (t = 0 s, few pixels hit), 30 m
 //! (t = 100 s), 5 m (t = 300 s, ~80 % hit) and 3 m (t = 550 s, every pixel hits).
 //! Throughput is in simulated returns (pixels) per second; hits, the modulation mode and the accuracy
-//! (rms range error against truth vs the rms model σ) are printed once per case.
+//! (rms range error against truth vs the rms model σ) are printed once per case. Also the
+//! conversion of one frame into its messages (`messages_256x256`).
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use fts_msgs::builtin_interfaces::Time;
+use fts_msgs::std_msgs::Header;
+use scanner_driver::messages::{frame_messages, point_cloud};
+use scanner_driver::params::FrameParams;
 use scanner_driver::scenario::Scenario;
 use scanner_driver::{ScannerParams, Simulator};
 use std::hint::black_box;
@@ -59,5 +64,40 @@ fn frames(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, frames);
+/// The messages of one frame (t = 300 s, 5 m: most pixels hit): every topic's message with the
+/// point cloud, and the point cloud alone.
+fn messages(c: &mut Criterion) {
+    let root = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/scenarios/docking_approach.yaml"
+    );
+    let Ok(scenario) = Scenario::load(root) else {
+        eprintln!("cannot load {root}");
+        return;
+    };
+    let Ok(mut sim) = Simulator::new(ScannerParams::default(), scenario) else {
+        eprintln!("cannot build the simulator");
+        return;
+    };
+    let f = sim.generate(300.0);
+    let frames = FrameParams::default();
+    let stamp = Time {
+        sec: 300,
+        nanosec: 0,
+    };
+    let header = Header {
+        stamp,
+        frame_id: frames.optical.clone(),
+    };
+    let mut g = c.benchmark_group("messages_256x256");
+    g.bench_function("all_with_points", |b| {
+        b.iter(|| frame_messages(black_box(&f), stamp, &frames, true))
+    });
+    g.bench_function("points", |b| {
+        b.iter(|| point_cloud(black_box(&f), header.clone()))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, frames, messages);
 criterion_main!(benches);

@@ -69,10 +69,14 @@ fn transform(header: Header, child: &str, iso: &Isometry3<f64>) -> TransformStam
 pub fn point_cloud(frame: &Frame, header: Header) -> PointCloud2 {
     let (w, h) = (frame.raster.width as u32, frame.raster.height as u32);
     let r = &frame.raster;
-    let mut data = Vec::with_capacity((w * h * POINT_STEP) as usize);
+    // Presized and written point by point in place (no capacity check per value).
+    let mut data = vec![0u8; (w * h * POINT_STEP) as usize];
+    let mut records = data.chunks_exact_mut(POINT_STEP as usize);
     for i in 0..r.height {
-        let q = frame.row_reference_from_scanner[i];
-        for j in 0..r.width {
+        // The row's attitude as a matrix: 9 multiply-adds per point instead of a quaternion's
+        // rotation (the same rotation to 1e-16).
+        let q = frame.row_reference_from_scanner[i].to_rotation_matrix();
+        for (j, out) in (0..r.width).zip(records.by_ref()) {
             let k = i * r.width + j;
             let range = frame.range_m[k];
             let p = if range.is_nan() {
@@ -81,15 +85,16 @@ pub fn point_cloud(frame: &Frame, header: Header) -> PointCloud2 {
                 q * (r.direction(i, j) * range as f64)
             };
             let t = r.pixel_time_offset_s(i, j);
-            for v in [
+            let values = [
                 p.x as f32,
                 p.y as f32,
                 p.z as f32,
                 frame.reflectance[k],
                 frame.range_sigma_m[k],
                 t as f32,
-            ] {
-                data.extend_from_slice(&v.to_le_bytes());
+            ];
+            for (o, v) in out.chunks_exact_mut(4).zip(values) {
+                o.copy_from_slice(&v.to_le_bytes());
             }
         }
     }
