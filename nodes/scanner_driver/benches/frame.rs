@@ -15,13 +15,19 @@ use scanner_driver::scenario::Scenario;
 use scanner_driver::{ScannerParams, Simulator};
 use std::hint::black_box;
 
-fn frames(c: &mut Criterion) {
+/// config/scenarios/docking_approach.yaml (None, after a message, if it does not load).
+fn docking_scenario() -> Option<Scenario> {
     let root = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../config/scenarios/docking_approach.yaml"
     );
-    let Ok(scenario) = Scenario::load(root) else {
-        eprintln!("cannot load {root}");
+    Scenario::load(root)
+        .map_err(|e| eprintln!("cannot load {root}: {e}"))
+        .ok()
+}
+
+fn frames(c: &mut Criterion) {
+    let Some(scenario) = docking_scenario() else {
         return;
     };
     let params = ScannerParams::default();
@@ -67,12 +73,7 @@ fn frames(c: &mut Criterion) {
 /// The messages of one frame (t = 300 s, 5 m: most pixels hit): every topic's message with the
 /// point cloud, and the point cloud alone.
 fn messages(c: &mut Criterion) {
-    let root = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../config/scenarios/docking_approach.yaml"
-    );
-    let Ok(scenario) = Scenario::load(root) else {
-        eprintln!("cannot load {root}");
+    let Some(scenario) = docking_scenario() else {
         return;
     };
     let Ok(mut sim) = Simulator::new(ScannerParams::default(), scenario) else {
