@@ -45,7 +45,8 @@ scanner_driver:
     # Scanner mount in base_link (URDF fixed joint, docs/architecture.md): xyz [m], rpy [rad].
     scanner_mount_xyz_m: [0.6, 0.0, 0.45]
     scanner_mount_rpy_rad: [0.0, 0.0, 0.0]
-    # Publish the organised point cloud scanner/points (x y z reflectance range_sigma t, float32).
+    # Publish the organised point cloud scanner/points (x y z reflectance range_sigma t, float32),
+    # built only in frames when the topic has a subscriber.
     publish_points: true
     # Publish TF: odom -> base_link and scanner_optical_frame -> target_truth per frame,
     # base_link -> scanner_link -> scanner_optical_frame latched on /tf_static.

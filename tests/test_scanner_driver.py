@@ -72,6 +72,31 @@ def test_one_stamp_per_frame_across_topics(ros_node, probe):
     assert [f.name for f in pc.fields] == ["x", "y", "z", "reflectance", "range_sigma", "t"]
 
 
+def test_points_are_built_only_while_subscribed(ros_node, probe):
+    """No pipeline node reads scanner/points: without a subscriber the node does not build the
+    cloud and counts the frame in /diagnostics; a subscriber gets clouds."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    ros_node("scanner_driver", *ARGS, wait_for=("scanner_driver", "/fts"), probe=probe)
+    arrays = []
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics", arrays.append, 10)
+
+    def unsubscribed():
+        for arr in reversed(arrays):
+            for st in arr.status:
+                if "scanner_driver" in st.name:
+                    for kv in st.values:
+                        if kv.key == "points.frames_unsubscribed":
+                            return int(kv.value)
+        return 0
+
+    probe.spin_until(lambda: unsubscribed() >= 2, 30, "points.frames_unsubscribed >= 2")
+    clouds = probe.collect("/fts/scanner/points", PointCloud2, n=2, timeout=30)
+    for pc in clouds:
+        assert (pc.width, pc.height, pc.point_step) == (W, H, 24)
+        assert pc.header.frame_id == "scanner_optical_frame"
+
+
 def test_parameters_are_declared(ros_node, probe):
     ros_node("scanner_driver", *ARGS, wait_for=("scanner_driver", "/fts"), probe=probe)
     p = probe.get_parameters("/fts/scanner_driver", ["width", "frame_rate_hz", "radiometry.laser_power_w", "modulation.names"])

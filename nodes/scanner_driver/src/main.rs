@@ -2,7 +2,8 @@
 //! library, or a hardware backend) at `frame_rate_hz` and publishes, per frame and with one stamp
 //! (the mid-scan time):
 //! `scanner/range`, `scanner/reflectance`, `scanner/range_sigma` (sensor_msgs/Image 32FC1),
-//! `scanner/scan_info` (fts_msgs/ScanInfo), `scanner/points` (sensor_msgs/PointCloud2), the truth
+//! `scanner/scan_info` (fts_msgs/ScanInfo), `scanner/points` (sensor_msgs/PointCloud2, only while
+//! it has a subscriber), the truth
 //! topics `sim/target_truth` (nav_msgs/Odometry) and `sim/labels` (16UC1), and TF
 //! (`odom → base_link`, `scanner_optical_frame → target_truth`; `base_link → scanner_link →
 //! scanner_optical_frame` on /tf_static). With `attitude_source: imu` the platform attitude comes
@@ -218,8 +219,14 @@ fn main() -> ExitCode {
                         info_pub.publish(msgs.scan_info),
                     ];
                     let pipeline_published = t_pub.elapsed().as_secs_f64();
+                    // Only while someone takes it (no pipeline node does; RViz, rosbag and
+                    // `ros2 topic echo` do, from the first frame after their discovery).
                     if let Some(pp) = &points_pub {
-                        results.push(pp.publish(point_cloud(&frame, header)));
+                        if node.subscription_count(pp) > 0 {
+                            results.push(pp.publish(point_cloud(&frame, header)));
+                        } else {
+                            diagnostics.count("points.frames_unsubscribed");
+                        }
                     }
                     if backend.has_truth() {
                         results.push(truth_pub.publish(msgs.truth));

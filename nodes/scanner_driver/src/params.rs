@@ -125,7 +125,8 @@ pub struct ScannerParams {
     pub scanner_mount_xyz_m: Vec<f64>,
     /// Scanner mount in base_link: roll, pitch, yaw \[rad\].
     pub scanner_mount_rpy_rad: Vec<f64>,
-    /// Publish `/fts/scanner/points`.
+    /// Publish `/fts/scanner/points` (built only in frames when it has a subscriber; the others
+    /// are counted as `points.frames_unsubscribed` in `/diagnostics`).
     pub publish_points: bool,
     /// Publish TF (odom → base_link, base_link → scanner_link → scanner_optical_frame,
     /// scanner_optical_frame → target_truth).
