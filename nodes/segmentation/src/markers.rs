@@ -18,7 +18,7 @@
 //! A feature whose points are not all finite, or whose id does not fit a marker id (`int32`), is
 //! left out and counted in [`FeatureMarkers::skipped`].
 
-use fts_msgs::geometry_msgs::{Point, Pose, Quaternion, Vector3};
+use fts_msgs::geometry_msgs::{Point, Pose, Vector3};
 use fts_msgs::msg::{Edge, FeatureMap, Surface};
 use fts_msgs::std_msgs::{ColorRGBA, Header};
 use fts_msgs::visualization_msgs::{Marker, MarkerArray};
@@ -135,19 +135,15 @@ fn size_at(angle_rad: f64, at: &Point) -> f64 {
     (angle_rad * norm(at)).max(MIN_SIZE_M)
 }
 
+/// The pose at `p` with the identity orientation (`Quaternion::default()`).
 fn pose_at(p: Point) -> Pose {
     Pose {
         position: p,
-        orientation: Quaternion {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-            w: 1.0,
-        },
+        ..Default::default()
     }
 }
 
-/// A marker of `header` with the identity pose (points in the header's frame).
+/// A marker of `header` with the identity pose (the default: points in the header's frame).
 fn marker(header: &Header, ns: &str, id: i32, r#type: i32) -> Marker {
     Marker {
         header: header.clone(),
@@ -155,11 +151,6 @@ fn marker(header: &Header, ns: &str, id: i32, r#type: i32) -> Marker {
         id,
         r#type,
         action: Marker::ADD,
-        pose: pose_at(Point {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-        }),
         ..Default::default()
     }
 }
