@@ -86,11 +86,11 @@ def test_points_are_built_only_while_subscribed(ros_node, probe):
             for st in arr.status:
                 if "scanner_driver" in st.name:
                     for kv in st.values:
-                        if kv.key == "points.frames_unsubscribed":
+                        if kv.key == "unsubscribed./fts/scanner/points":
                             return int(kv.value)
         return 0
 
-    probe.spin_until(lambda: unsubscribed() >= 2, 30, "points.frames_unsubscribed >= 2")
+    probe.spin_until(lambda: unsubscribed() >= 2, 30, "unsubscribed./fts/scanner/points >= 2")
     clouds = probe.collect("/fts/scanner/points", PointCloud2, n=2, timeout=30)
     for pc in clouds:
         assert (pc.width, pc.height, pc.point_step) == (W, H, 24)

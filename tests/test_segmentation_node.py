@@ -371,7 +371,7 @@ def test_labelled_cloud_is_built_only_while_someone_subscribes(ros_node, probe):
     rng_m, sig, refl, cone = _scene(seed=4)
     # The driver does not subscribe to the cloud: the node segments and counts the frame.
     drv.segment(rng_m, sig, refl)
-    drv.wait_counter("cloud.frames_unsubscribed")
+    drv.wait_counter("unsubscribed./fts/segmentation/cloud")
     clouds = []
     probe.node.create_subscription(PointCloud2, "/fts/segmentation/cloud", clouds.append, _best_effort())
     probe.spin_until(lambda: probe.node.count_publishers("/fts/segmentation/cloud") > 0, 30,

@@ -211,6 +211,19 @@ impl<P: NodeParams> FtsNode<P> {
         self.node.subscription_count(&publisher.topic)
     }
 
+    /// Whether `publisher`'s topic has a subscription ([`Self::subscription_count`]), for an
+    /// output built only while someone takes it. When it has none, the frame is counted in
+    /// `/diagnostics` as `unsubscribed.<topic>` (as a refused message is as
+    /// `dropped.publish.<topic>`).
+    pub fn has_subscribers<M: RosMessage>(&self, publisher: &Publisher<M>) -> bool {
+        let wanted = self.subscription_count(publisher) > 0;
+        if !wanted {
+            self.diagnostics
+                .count(&format!("unsubscribed.{}", publisher.topic));
+        }
+        wanted
+    }
+
     /// The underlying ros2-client node, for what this crate does not wrap.
     pub fn ros_node(&mut self) -> &mut ros2_client::Node {
         &mut self.node

@@ -221,12 +221,8 @@ fn main() -> ExitCode {
                     let pipeline_published = t_pub.elapsed().as_secs_f64();
                     // Only while someone takes it (no pipeline node does; RViz, rosbag and
                     // `ros2 topic echo` do, from the first frame after their discovery).
-                    if let Some(pp) = &points_pub {
-                        if node.subscription_count(pp) > 0 {
-                            results.push(pp.publish(point_cloud(&frame, header)));
-                        } else {
-                            diagnostics.count("points.frames_unsubscribed");
-                        }
+                    if let Some(pp) = points_pub.as_ref().filter(|pp| node.has_subscribers(pp)) {
+                        results.push(pp.publish(point_cloud(&frame, header)));
                     }
                     if backend.has_truth() {
                         results.push(truth_pub.publish(msgs.truth));

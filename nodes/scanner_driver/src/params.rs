@@ -126,7 +126,7 @@ pub struct ScannerParams {
     /// Scanner mount in base_link: roll, pitch, yaw \[rad\].
     pub scanner_mount_rpy_rad: Vec<f64>,
     /// Publish `/fts/scanner/points` (built only in frames when it has a subscriber; the others
-    /// are counted as `points.frames_unsubscribed` in `/diagnostics`).
+    /// are counted as `unsubscribed./fts/scanner/points` in `/diagnostics`).
     pub publish_points: bool,
     /// Publish TF (odom → base_link, base_link → scanner_link → scanner_optical_frame,
     /// scanner_optical_frame → target_truth).

@@ -6,7 +6,7 @@
 //! `segmentation/markers` (visualization_msgs/MarkerArray, reliable: the feature map drawn for
 //! RViz, see `segmentation::markers`) and `segmentation/cloud` (sensor_msgs/PointCloud2: the
 //! frame's points with their colour, surface id and state; built only while someone subscribes,
-//! the frames without a subscriber counted in `/diagnostics` as `cloud.frames_unsubscribed`).
+//! the frames without a subscriber counted in `/diagnostics` as `unsubscribed./fts/segmentation/cloud`).
 //! Malformed or all-invalid frames are rejected with a counted
 //! diagnostic; nothing panics on input.
 //!
@@ -187,13 +187,11 @@ fn main() -> ExitCode {
                 .publish(markers.markers)
                 .context("publishing markers")?;
             // The cloud (1.3 MB per 256x256 frame) only while someone takes it.
-            if node.subscription_count(&cloud_pub) > 0 {
+            if node.has_subscribers(&cloud_pub) {
                 match seg.labelled_cloud(segmenter.cloud()) {
                     Ok(cloud) => cloud_pub.publish(cloud).context("publishing the cloud")?,
                     Err(e) => diagnostics.error("cloud", e.to_string()),
                 }
-            } else {
-                diagnostics.count("cloud.frames_unsubscribed");
             }
             diagnostics.set(
                 "last_received_after_scan_end_ms",
