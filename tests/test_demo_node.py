@@ -156,6 +156,16 @@ def test_node_and_namespace_remap(demo, probe):
     assert probe.list_parameters("/y/renamed")
 
 
+def test_name_rules_for_another_node_leave_this_one(demo, probe):
+    """As rcl: `-r other:__node:=x` and `-r other:__ns:=/y` are rules for the node named other
+    (the launch scripts pass one command line to every node)."""
+    demo("--ros-args", "-r", "other_node:__node:=hijacked", "-r", "other_node:__ns:=/hijacked_ns",
+         "-r", "demo_node:__ns:=/mine", ns="/mine")
+    probe.wait_for_topic("/mine/demo/pose", "geometry_msgs/msg/PoseStamped")
+    assert "/mine/demo_node" in probe.node_names()
+    assert not [n for n in probe.node_names() if "hijacked" in n]
+
+
 def test_topic_remap(demo, probe):
     demo("--ros-args", "-r", "demo/pose:=/elsewhere/pose", "-r", "/fts/demo/echo_out:=echoed")
     probe.wait_for_topic("/elsewhere/pose", "geometry_msgs/msg/PoseStamped")
@@ -239,6 +249,43 @@ def test_use_sim_time_stamps_follow_clock(demo, probe):
                 if (m.header.stamp.sec, m.header.stamp.nanosec) == (1234, 500000000)]
 
     probe.spin_until(stamped_from_clock, 15, "a pose stamped with the /clock time 1234.5 s")
+
+
+def test_use_sim_time_set_at_run_time_is_put_back_and_reported(demo, probe):
+    """use_sim_time is chosen at start-up. ros2-client's parameter service answers a run-time
+    set itself (successful), so the node puts the value back, warns in /diagnostics, and keeps
+    the system clock: `ros2 param get` shows the clock the node really uses."""
+    import time
+
+    from rosgraph_msgs.msg import Clock
+
+    demo()
+    clock = probe.publisher("/clock", Clock)
+    sim = Clock()
+    sim.clock.sec, sim.clock.nanosec = 1234, 500000000
+
+    def stamps():
+        return [m.header.stamp.sec for m in probe.collect("/fts/demo/pose", PoseStamped, n=1)]
+
+    assert all(abs(s - time.time()) < 60 for s in stamps()), "system time before the set"
+    probe.set_parameters(FQ, {"use_sim_time": True})
+    probe.spin_until(lambda: probe.get_parameters(FQ, ["use_sim_time"]) == {"use_sim_time": False},
+                     15, "use_sim_time put back to false")
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    def refusal():
+        for a in probe.collect("/diagnostics", DiagnosticArray, n=1, timeout=20):
+            for st in a.status:
+                counted = any(kv.key == "use_sim_time" and int(kv.value) >= 1 for kv in st.values)
+                if "demo_node" in st.name and counted:
+                    return st.message
+        return None
+
+    probe.spin_until(lambda: refusal() is not None, 20, "use_sim_time counted in /diagnostics")
+    assert "restart it with -p use_sim_time:=true" in refusal()
+    for _ in range(3):
+        clock.publish(sim)
+        assert all(abs(s - time.time()) < 60 for s in stamps()), "still the system clock"
 
 
 # ------------------------------------------------------------------ parameter services

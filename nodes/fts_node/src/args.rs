@@ -30,13 +30,33 @@ pub struct Remap {
     pub to: String,
 }
 
+/// What a [`NameRule`] sets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NameTarget {
+    /// `__node` (or `__name`): the node's name.
+    Name,
+    /// `__ns`: the node's namespace.
+    Namespace,
+}
+
+/// A node name or namespace rule, `-r [node:]__node:=NAME` or `-r [node:]__ns:=/NS`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NameRule {
+    /// Node the rule is restricted to, if any (as rcl: a `__node` rule is matched against the
+    /// node's name in its code, a `__ns` rule against its name after the `__node` rules).
+    pub node: Option<String>,
+    /// What it sets.
+    pub target: NameTarget,
+    /// The name (checked), or the namespace (checked and normalised: `/a/b`).
+    pub value: String,
+}
+
 /// Everything the ROS command line says.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RosArgs {
-    /// `-r __node:=NAME` (or `__name`).
-    pub node_name: Option<String>,
-    /// `-r __ns:=/NS`.
-    pub namespace: Option<String>,
+    /// `-r [node:]__node:=NAME` (or `__name`) and `-r [node:]__ns:=/NS`, in order: see
+    /// [`RosArgs::node_name`] and [`RosArgs::namespace`].
+    pub name_rules: Vec<NameRule>,
     /// Topic remaps in order.
     pub remaps: Vec<Remap>,
     /// Parameter sources in order.
@@ -160,6 +180,33 @@ pub fn normalise_namespace(ns: &str) -> Result<String, ArgsError> {
     Ok(format!("/{body}"))
 }
 
+impl RosArgs {
+    /// The node's name: the last `__node` rule for every node or for `default_name` (a rule
+    /// for another node, `-r other:__node:=x`, is not this node's), else `default_name`.
+    pub fn node_name(&self, default_name: &str) -> String {
+        self.last_rule(NameTarget::Name, default_name)
+            .unwrap_or(default_name)
+            .to_string()
+    }
+
+    /// The node's namespace: the last `__ns` rule for every node or for the node's name (after
+    /// its `__node` rules), else `default_namespace`.
+    pub fn namespace(&self, default_name: &str, default_namespace: &str) -> String {
+        let name = self.node_name(default_name);
+        self.last_rule(NameTarget::Namespace, &name)
+            .unwrap_or(default_namespace)
+            .to_string()
+    }
+
+    fn last_rule(&self, target: NameTarget, node: &str) -> Option<&str> {
+        self.name_rules
+            .iter()
+            .rev()
+            .find(|r| r.target == target && r.node.as_deref().is_none_or(|n| n == node))
+            .map(|r| r.value.as_str())
+    }
+}
+
 /// Parses the arguments after the program name.
 pub fn parse_ros_args<I, S>(args: I) -> Result<RosArgs, ArgsError>
 where
@@ -198,9 +245,17 @@ where
                 match from.as_str() {
                     "__node" | "__name" => {
                         check_node_name(&to)?;
-                        out.node_name = Some(to);
+                        out.name_rules.push(NameRule {
+                            node,
+                            target: NameTarget::Name,
+                            value: to,
+                        });
                     }
-                    "__ns" => out.namespace = Some(normalise_namespace(&to)?),
+                    "__ns" => out.name_rules.push(NameRule {
+                        node,
+                        target: NameTarget::Namespace,
+                        value: normalise_namespace(&to)?,
+                    }),
                     _ => out.remaps.push(Remap { node, from, to }),
                 }
             }
@@ -262,8 +317,8 @@ mod tests {
             "DEBUG",
         ])
         .unwrap();
-        assert_eq!(a.node_name.as_deref(), Some("scan2"));
-        assert_eq!(a.namespace.as_deref(), Some("/robot1"));
+        assert_eq!(a.node_name("scanner_driver"), "scan2");
+        assert_eq!(a.namespace("scanner_driver", "/fts"), "/robot1");
         assert_eq!(
             a.remaps,
             vec![Remap {
@@ -314,6 +369,42 @@ mod tests {
             parse_ros_args(["--ros-args", "-r", "__ns:=/a//b"]),
             Err(ArgsError::BadName { .. })
         ));
+    }
+
+    #[test]
+    fn name_rules_for_another_node_are_not_applied() {
+        let a = parse_ros_args([
+            "--ros-args",
+            "-r",
+            "scanner_driver:__node:=scanner",
+            "-r",
+            "scanner_driver:__ns:=/elsewhere",
+            "-r",
+            "scanner:__ns:=/renamed_ns",
+        ])
+        .unwrap();
+        // Another node: neither its name rule nor its namespace rules.
+        assert_eq!(a.node_name("segmentation"), "segmentation");
+        assert_eq!(a.namespace("segmentation", "/fts"), "/fts");
+        // The named node: its name, then the namespace rule for that new name (as rcl matches
+        // a `__ns` rule against the name after the `__node` rules).
+        assert_eq!(a.node_name("scanner_driver"), "scanner");
+        assert_eq!(a.namespace("scanner_driver", "/fts"), "/renamed_ns");
+        // Rules for every node apply to all; the last rule wins.
+        let b = parse_ros_args([
+            "--ros-args",
+            "-r",
+            "__ns:=/a",
+            "-r",
+            "segmentation:__node:=seg",
+            "-r",
+            "__ns:=/b",
+        ])
+        .unwrap();
+        assert_eq!(b.node_name("segmentation"), "seg");
+        assert_eq!(b.namespace("segmentation", "/fts"), "/b");
+        assert_eq!(b.node_name("pose_kalman"), "pose_kalman");
+        assert_eq!(b.namespace("pose_kalman", "/fts"), "/b");
     }
 
     #[test]

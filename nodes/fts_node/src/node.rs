@@ -157,6 +157,7 @@ impl<P: NodeParams> FtsNode<P> {
 
     /// The current (validated) parameters.
     pub fn params(&self) -> P {
+        self.keep_use_sim_time(self.use_sim_time());
         self.shared
             .lock()
             .unwrap_or_else(|e| e.into_inner())
@@ -174,7 +175,12 @@ impl<P: NodeParams> FtsNode<P> {
         self.diagnostics.clone()
     }
 
-    /// Whether the `use_sim_time` parameter is true.
+    /// Whether the `use_sim_time` parameter is true. It is fixed at start-up (the `/clock`
+    /// subscription is made then). ros2-client's parameter service handles `use_sim_time`
+    /// itself and accepts a set at run time; [`FtsNode::now`], [`FtsNode::params`] and
+    /// [`FtsNode::has_subscribers`] (which the nodes call per frame) put such a change back
+    /// and say so in the log and in `/diagnostics` (`use_sim_time`), so that `ros2 param get`
+    /// shows the clock the node really uses.
     pub fn use_sim_time(&self) -> bool {
         let s = self.shared.lock().unwrap_or_else(|e| e.into_inner());
         matches!(
@@ -183,10 +189,35 @@ impl<P: NodeParams> FtsNode<P> {
         )
     }
 
+    /// Puts back a run-time change of `use_sim_time` (see [`FtsNode::use_sim_time`]).
+    fn keep_use_sim_time(&self, fixed: bool) {
+        let now = self.node.get_parameter("use_sim_time");
+        if now == Some(ParameterValue::Boolean(fixed)) {
+            return;
+        }
+        let why = format!(
+            "use_sim_time was set to {} at run time: refused (put back to {fixed}); the node \
+             chooses its clock at start-up, restart it with -p use_sim_time:={}",
+            now.as_ref()
+                .map_or_else(|| "(not set)".to_string(), params::display_value),
+            !fixed
+        );
+        tracing::warn!("{why}");
+        self.diagnostics.warn("use_sim_time", why);
+        if let Err(e) = self
+            .node
+            .set_parameter("use_sim_time", ParameterValue::Boolean(fixed))
+        {
+            tracing::warn!("could not put use_sim_time back: {e}");
+        }
+    }
+
     /// Current ROS time: the latest `/clock` when `use_sim_time` is true (zero before the first
     /// clock message, as rclcpp), else the system clock.
     pub fn now(&self) -> Time {
-        if self.use_sim_time() {
+        let sim = self.use_sim_time();
+        self.keep_use_sim_time(sim);
+        if sim {
             Time::from_nanos(
                 self.sim_time_ns
                     .load(std::sync::atomic::Ordering::SeqCst)
@@ -216,6 +247,7 @@ impl<P: NodeParams> FtsNode<P> {
     /// `/diagnostics` as `unsubscribed.<topic>` (as a refused message is as
     /// `dropped.publish.<topic>`).
     pub fn has_subscribers<M: RosMessage>(&self, publisher: &Publisher<M>) -> bool {
+        self.keep_use_sim_time(self.use_sim_time());
         let wanted = self.subscription_count(publisher) > 0;
         if !wanted {
             self.diagnostics
@@ -373,7 +405,7 @@ pub fn load_params<P: NodeParams>(
                 }
                 None => Err(ParamError::WrongType {
                     expected: type_name(declared).into(),
-                    value: format!("{value:?}"),
+                    value: params::display_value(&value),
                     name: pname,
                     source_desc: source,
                 }),
@@ -462,14 +494,8 @@ fn build_node<P: NodeParams>(
     args: RosArgs,
     shutdown: watch::Receiver<bool>,
 ) -> anyhow::Result<FtsNode<P>> {
-    let name = args
-        .node_name
-        .clone()
-        .unwrap_or_else(|| default_name.to_string());
-    let namespace = args
-        .namespace
-        .clone()
-        .unwrap_or_else(|| DEFAULT_NAMESPACE.to_string());
+    let name = args.node_name(default_name);
+    let namespace = args.namespace(default_name, DEFAULT_NAMESPACE);
     let (map, typed) =
         load_params::<P>(&args, &name, &namespace).map_err(|e| anyhow::anyhow!("{e}"))?;
     let shared = Arc::new(Mutex::new(Shared {
@@ -505,11 +531,6 @@ fn build_node<P: NodeParams>(
         if matches!(value, ParameterValue::NotSet) {
             return Err(format!("parameter '{pname}' cannot be undeclared"));
         }
-        if pname == "use_sim_time" {
-            return Err("parameter 'use_sim_time' is read-only while the node runs (the /clock \
-                 subscription is made at start-up); restart with -p use_sim_time:=true"
-                .to_string());
-        }
         if !dynamic.contains(&pname) {
             return Err(format!(
                 "parameter '{pname}' is read-only while the node runs; restart with -p {pname}:=VALUE"
@@ -536,7 +557,7 @@ fn build_node<P: NodeParams>(
             Ok(p) => {
                 s.typed = p.clone();
                 let _ = tx.send(p);
-                tracing::info!("parameter {pname} set to {value:?}");
+                tracing::info!("parameter {pname} set to {}", params::display_value(value));
                 Ok(())
             }
             Err(e) => Err(e.to_string()),
@@ -586,14 +607,8 @@ where
     }
     crate::logging::init(args.log_level.as_deref(), !args.disable_stdout);
     // Parameter problems are found before any DDS traffic.
-    let name = args
-        .node_name
-        .clone()
-        .unwrap_or_else(|| default_name.to_string());
-    let namespace = args
-        .namespace
-        .clone()
-        .unwrap_or_else(|| DEFAULT_NAMESPACE.to_string());
+    let name = args.node_name(default_name);
+    let namespace = args.namespace(default_name, DEFAULT_NAMESPACE);
     if let Err(e) = load_params::<P>(&args, &name, &namespace) {
         eprintln!("{name}: error: {e}");
         return ExitCode::from(2);
@@ -629,7 +644,8 @@ where
         });
         // ros2-client's own /clock reader uses the type builtin_interfaces/Time, which does not
         // match rosgraph_msgs/Clock publishers: keep our own simulated clock. Only with
-        // use_sim_time (fixed at start-up), since the two readers' types conflict in discovery.
+        // use_sim_time (fixed at start-up): the two readers' types conflict in the participant
+        // (RustDDS logs an inconsistent topic), which a node on the system clock need not show.
         if node.use_sim_time() {
             let clock =
                 node.subscription::<fts_msgs::rosgraph_msgs::Clock>("/clock", Qos::Sensor)?;

@@ -178,8 +178,72 @@ fn param_to_json(v: &ParameterValue) -> Json {
     }
 }
 
-/// Rebuilds the typed struct from flattened parameters and validates it.
+/// Rebuilds the typed struct from flattened parameters and validates it. An error names the
+/// parameter: a non-finite double (which the struct's JSON form cannot hold), or the first
+/// parameter that the struct refuses on its own (the others at their defaults), e.g. `-1` for
+/// an unsigned integer.
 pub fn unflatten<P: NodeParams>(map: &ParamMap) -> Result<P, ParamError> {
+    for (name, v) in map {
+        let finite = match v {
+            ParameterValue::Double(d) => d.is_finite(),
+            ParameterValue::DoubleArray(a) => a.iter().all(|d| d.is_finite()),
+            _ => true,
+        };
+        if !finite {
+            return Err(ParamError::Invalid(format!(
+                "{name} = {}: must be finite",
+                display_value(v)
+            )));
+        }
+    }
+    build::<P>(map)
+        .map_err(|e| {
+            // Which parameter: the first one that fails alone.
+            let culprit = flatten(&P::default()).ok().and_then(|defaults| {
+                map.iter().find(|(name, v)| {
+                    let mut alone = defaults.clone();
+                    alone.insert((*name).clone(), (*v).clone());
+                    build::<P>(&alone).is_err()
+                })
+            });
+            match culprit {
+                Some((name, v)) => {
+                    ParamError::Invalid(format!("{name} = {}: {e}", display_value(v)))
+                }
+                None => ParamError::Invalid(e.to_string()),
+            }
+        })
+        .and_then(|p| {
+            p.validate().map_err(ParamError::Invalid)?;
+            Ok(p)
+        })
+}
+
+/// A parameter value as a user writes it (`1.5`, `abc`, `[1, 2]`, `NaN`).
+pub fn display_value(v: &ParameterValue) -> String {
+    fn list<T: std::fmt::Display>(a: &[T]) -> String {
+        let items: Vec<String> = a.iter().map(ToString::to_string).collect();
+        format!("[{}]", items.join(", "))
+    }
+    match v {
+        ParameterValue::NotSet => "(not set)".into(),
+        ParameterValue::Boolean(b) => b.to_string(),
+        ParameterValue::Integer(i) => i.to_string(),
+        ParameterValue::Double(d) => format!("{d:?}"),
+        ParameterValue::String(s) => format!("'{s}'"),
+        ParameterValue::ByteArray(a) => list(a),
+        ParameterValue::BooleanArray(a) => list(a),
+        ParameterValue::IntegerArray(a) => list(a),
+        ParameterValue::DoubleArray(a) => list(a),
+        ParameterValue::StringArray(a) => {
+            let items: Vec<String> = a.iter().map(|s| format!("'{s}'")).collect();
+            format!("[{}]", items.join(", "))
+        }
+    }
+}
+
+/// The struct of the flattened parameters (no validation).
+fn build<P: NodeParams>(map: &ParamMap) -> Result<P, ParamError> {
     let mut root = serde_json::Map::new();
     for (name, v) in map {
         let mut node = &mut root;
@@ -199,10 +263,7 @@ pub fn unflatten<P: NodeParams>(map: &ParamMap) -> Result<P, ParamError> {
         }
         node.insert(parts[parts.len() - 1].to_string(), param_to_json(v));
     }
-    let p: P = serde_json::from_value(Json::Object(root))
-        .map_err(|e| ParamError::Invalid(e.to_string()))?;
-    p.validate().map_err(ParamError::Invalid)?;
-    Ok(p)
+    serde_json::from_value(Json::Object(root)).map_err(|e| ParamError::Invalid(e.to_string()))
 }
 
 /// Human name of a parameter type.
@@ -397,12 +458,14 @@ mod tests {
         enabled: bool,
         weights: Vec<f64>,
         inner: Inner,
+        slots: u32,
     }
     impl Default for P {
         fn default() -> Self {
             P {
                 rate_hz: 10.0,
                 count: 3,
+                slots: 4,
                 frame_id: "scanner_optical_frame".into(),
                 enabled: true,
                 weights: vec![1.0, 2.0],
@@ -420,6 +483,42 @@ mod tests {
             }
             Ok(())
         }
+    }
+
+    #[test]
+    fn unflatten_errors_name_the_parameter() {
+        let defaults = flatten(&P::default()).unwrap();
+        let with = |name: &str, v: ParameterValue| {
+            let mut m = defaults.clone();
+            m.insert(name.into(), v);
+            unflatten::<P>(&m).unwrap_err().to_string()
+        };
+        // Non-finite doubles (no JSON form).
+        assert_eq!(
+            with("rate_hz", ParameterValue::Double(f64::NAN)),
+            "invalid parameter rate_hz = NaN: must be finite"
+        );
+        assert_eq!(
+            with(
+                "weights",
+                ParameterValue::DoubleArray(vec![1.0, f64::INFINITY])
+            ),
+            "invalid parameter weights = [1, inf]: must be finite"
+        );
+        // A value the field's type refuses (an unsigned integer given -1).
+        let e = with("slots", ParameterValue::Integer(-1));
+        assert!(e.starts_with("invalid parameter slots = -1: "), "{e}");
+        assert!(e.contains("u32"), "{e}");
+        let e = with("inner.gain", ParameterValue::String("abc".into()));
+        assert!(
+            e.starts_with("invalid parameter inner.gain = 'abc': "),
+            "{e}"
+        );
+        // The struct's own validation keeps its message.
+        assert_eq!(
+            with("rate_hz", ParameterValue::Double(500.0)),
+            "invalid parameter rate_hz = 500: must be in (0, 100]"
+        );
     }
 
     #[test]
