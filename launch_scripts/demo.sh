@@ -17,11 +17,23 @@ REPORT=""
 ARGS=()
 while [ $# -gt 0 ]; do
   case "$1" in
-    --report) REPORT="${2:?--report needs a folder}"; shift 2 ;;
+    --report) REPORT="$(fts_value "$1" "a folder" "${@:2}")" || exit 2; shift 2 ;;
+    -h|--help)
+      echo "usage: $0 [options]: the docking demo (the whole suite and fts_monitor), then Table 1"
+      echo "Options of the demo:"
+      echo "  --duration S        run length (default 120 s: the approach from 100 m to docking distance)"
+      echo "  --report DIR        report folder (default reports/demo-<date>)"
+      echo "  --scenario FILE     scenario (default config/scenarios/docking_demo.yaml)"
+      echo "  --domain ID         ROS_DOMAIN_ID (default: the environment's, else a random one in 100..199)"
+      echo "and those of every launch script:"
+      fts_usage
+      exit 0 ;;
+    --) ARGS+=("$@"); break ;;
     *) ARGS+=("$1"); shift ;;
   esac
 done
 fts_parse_args "${ARGS[@]+"${ARGS[@]}"}"
+[ -z "$REPORT" ] || REPORT="$(fts_abs "$REPORT")"
 FTS_DURATION="${FTS_DURATION:-120}"
 SCENARIO="${FTS_SCENARIO:-$FTS_ROOT/config/scenarios/docking_demo.yaml}"
 [ -f "$SCENARIO" ] || fts_die "scenario '$SCENARIO' not found"
@@ -33,32 +45,41 @@ NODES=(scanner_driver segmentation model_matching pose_kalman obstacle_avoidance
 fts_ensure_built "${NODES[@]}" fts_monitor
 echo "docking demo: scenario $(basename "$SCENARIO"), ${FTS_DURATION} s, ROS_DOMAIN_ID=$ROS_DOMAIN_ID, logs in $FTS_LOGS" >&2
 trap fts_stop_all EXIT
-# shellcheck disable=SC2046
-fts_start scanner_driver $(fts_scenario_args)
+fts_start_scanner
 for n in "${NODES[@]:1}"; do fts_start "$n"; done
 # The monitor runs in the foreground of the set: its progress line goes to the terminal.
 mkdir -p "$FTS_LOGS"
 (cd "$FTS_ROOT" && exec "$(fts_bin_dir)/fts_monitor" --ros-args -r "__ns:=$FTS_NS" \
    -p "duration_s:=$FTS_DURATION" -p "report_dir:=$REPORT" -p "scenario:=$(basename "$SCENARIO" .yaml)" \
-   "${FTS_EXTRA[@]}") 2> "$FTS_LOGS/fts_monitor.log" | tee "$FTS_LOGS/fts_monitor.out" &
+   "${FTS_EXTRA[@]}") 2> "$FTS_LOGS/fts_monitor.log" > >(tee "$FTS_LOGS/fts_monitor.out") &
+# The monitor's own pid (the subshell execs it; its output goes through tee).
 MONITOR=$!
-# Supervise: the run ends when the monitor finishes (or a node fails, or Ctrl-C).
+# Supervise: the run ends when the monitor finishes (or a node fails, or Ctrl-C / SIGTERM, on
+# which the monitor writes the report of the run so far).
 FTS_DURATION=""
 status=0
-trap 'kill -INT $MONITOR 2>/dev/null || true' INT TERM
+signal_status=0
+trap 'signal_status=130; kill -INT $MONITOR 2>/dev/null || true' INT
+trap 'signal_status=143; kill -INT $MONITOR 2>/dev/null || true' TERM
 while kill -0 "$MONITOR" 2>/dev/null; do
   for i in "${!FTS_PIDS[@]}"; do
     if ! kill -0 "${FTS_PIDS[$i]}" 2>/dev/null; then
       echo "demo: ${FTS_NAMES[$i]} stopped; last lines of its log:" >&2
       tail -n 15 "$FTS_LOGS/${FTS_NAMES[$i]}.log" >&2 || true
-      pkill -INT -f "fts_monitor --ros-args -r __ns:=$FTS_NS" 2>/dev/null || true
+      kill -INT "$MONITOR" 2>/dev/null || true
       status=1
       break 2
     fi
   done
   sleep 0.5
 done
-wait "$MONITOR" 2>/dev/null || status=1
+# wait returns early when a trapped signal arrives: wait again while the monitor runs.
+monitor_rc=0
+while :; do
+  monitor_rc=0; wait "$MONITOR" 2>/dev/null || monitor_rc=$?
+  kill -0 "$MONITOR" 2>/dev/null || break
+done
+[ "$monitor_rc" = 0 ] || [ "$signal_status" != 0 ] || status=1
 trap - INT TERM
 # CPU of each node over the run (user + system time from /proc, as % of one core).
 {
@@ -82,4 +103,5 @@ if [ -f "$REPORT/table1.txt" ]; then
 else
   echo "demo: no report was written (see $FTS_LOGS)" >&2; status=1
 fi
+[ "$signal_status" = 0 ] || status=$signal_status
 exit $status
