@@ -313,7 +313,8 @@ def run_node(ros_domain) -> Callable[..., Completed]:
 
 def qos_preset(name: str):
     """The suite's presets (docs/architecture.md) as rclpy QoS profiles, for subscribers that
-    must match our publishers: "sensor" (best effort, keep last 5, volatile), "state" (reliable,
+    must match our publishers: "sensor" (best effort, keep last 5, volatile: what REP-2003 asks
+    of a sensor data consumer; our sensor publishers are reliable), "state" (reliable,
     keep last 10, volatile), "latched" (reliable, transient local, depth 1)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 

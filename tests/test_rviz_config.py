@@ -1,9 +1,9 @@
 """config/fts_sensing.rviz, the RViz view of the suite, against the suite itself.
 
 Read as RViz reads it (YAML): every display's topic is one the README's topic table lists, with
-the message type that display draws, and with a QoS its publisher matches (a reliable reader gets
-nothing from a best-effort SENSOR publisher; that mismatch is the usual reason RViz shows no
-cloud). Then live: with the five nodes running, an rclpy subscriber with each display's own QoS
+the message type that display draws, and with the QoS REP-2003 asks of a sensor data consumer
+(best effort on SENSOR topics: the latest frame, without making the publisher resend lost
+fragments of large images to RViz). Then live: with the five nodes running, an rclpy subscriber with each display's own QoS
 receives that display's messages, and TF joins each message's frame to the view's fixed frame.
 """
 
@@ -74,7 +74,7 @@ def test_every_display_reads_a_listed_topic_of_its_type_with_a_matching_qos():
         assert topic in table, f"{d['Name']}: {topic} is not in the README's topic table"
         msg_type, preset = table[topic]
         assert msg_type == DISPLAY_TYPES[d["Class"]], (d["Name"], topic, msg_type)
-        # A SENSOR publisher is best effort: a reliable reader would never match it.
+        # REP-2003: sensor data is read best effort (its publishers are reliable, so either matches).
         if preset == "SENSOR":
             assert t["Reliability Policy"] == "Best Effort", (d["Name"], topic)
         assert t["Durability Policy"] == "Volatile", (d["Name"], topic)

@@ -40,6 +40,20 @@ def test_images_encoding_size_frame_and_rate(ros_node, probe):
         assert m.encoding == enc and (m.width, m.height) == (W, H) and m.header.frame_id == "scanner_optical_frame"
 
 
+def test_sensor_topics_reach_reliable_and_best_effort_subscribers(ros_node, probe):
+    """REP-2003: drivers publish sensor data reliable, so that a default (reliable) subscriber,
+    as `ros2 topic echo` and RViz make, receives it as well as a SensorData (best-effort) one."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    ros_node("scanner_driver", *ARGS, wait_for=("scanner_driver", "/fts"), probe=probe)
+    for rel in (ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT):
+        got = probe.collect("/fts/scanner/range", Image, n=2, timeout=30,
+                            qos=QoSProfile(depth=5, reliability=rel))
+        assert len(got) == 2 and got[0].encoding == "32FC1", rel
+    info = probe.node.get_publishers_info_by_topic("/fts/scanner/range")
+    assert [i.qos_profile.reliability for i in info] == [ReliabilityPolicy.RELIABLE]
+
+
 def test_one_stamp_per_frame_across_topics(ros_node, probe):
     from fts_msgs.msg import ScanInfo
 

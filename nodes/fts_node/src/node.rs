@@ -287,8 +287,12 @@ impl<P: NodeParams> FtsNode<P> {
         String,
     )> {
         let resolved = self.resolve(name);
-        let profile =
-            qos::apply_overrides(preset.profile(), &resolved, endpoint, &self.qos_overrides);
+        let profile = qos::apply_overrides(
+            preset.profile_for(endpoint),
+            &resolved,
+            endpoint,
+            &self.qos_overrides,
+        );
         let ros_name = Name::parse(&resolved)
             .map_err(|e| anyhow::anyhow!("invalid topic name '{resolved}': {e:?}"))?;
         let topic = self
@@ -673,6 +677,18 @@ where
             node.fully_qualified_name(),
             context.domain_id()
         );
+        // A body busy in a long computation (a frame of a huge raster, a matcher at its
+        // iteration limit) is not polled, so the select below cannot see the signal. A worker
+        // thread watches for it too and ends the process if the node has not stopped in time.
+        tokio::spawn(async {
+            let s = shutdown_signal().await;
+            let limit = GRACEFUL_SHUTDOWN + std::time::Duration::from_secs(3);
+            std::thread::spawn(move || {
+                std::thread::sleep(limit);
+                eprintln!("did not stop within {limit:?} of {s} (busy in a computation): exiting");
+                std::process::exit(1);
+            });
+        });
         let body = body(node);
         tokio::pin!(body);
         tokio::select! {

@@ -13,7 +13,10 @@ use std::time::Duration;
 /// The suite's QoS presets (REP-2003 for sensor data).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Qos {
-    /// Best effort, volatile, keep last 5: images, point clouds, scan metadata.
+    /// Sensor data (images, point clouds, scan metadata), as REP-2003 asks of drivers and their
+    /// consumers: published reliable (so that a default reliable subscriber, RViz or `ros2
+    /// topic echo`, receives it, and a best-effort one too), subscribed best effort (the
+    /// latest frame matters, not every one); volatile, keep last 5 either way.
     Sensor,
     /// Reliable, volatile, keep last 10: estimates, reports, feature maps.
     State,
@@ -22,7 +25,18 @@ pub enum Qos {
 }
 
 impl Qos {
-    /// The profile of the preset.
+    /// The profile of the preset for a publisher or a subscription (they differ for
+    /// [`Qos::Sensor`] only).
+    pub fn profile_for(self, endpoint: Endpoint) -> QosProfile {
+        match (self, endpoint) {
+            (Qos::Sensor, Endpoint::Publisher) => {
+                Qos::State.profile().history(History::KeepLast { depth: 5 })
+            }
+            _ => self.profile(),
+        }
+    }
+
+    /// The profile of the preset (a subscription's; see [`Qos::profile_for`]).
     pub fn profile(self) -> QosProfile {
         let reliable = Reliability::Reliable {
             // A slow reliable reader must not stall a pipeline stage for long.
@@ -153,6 +167,22 @@ mod tests {
     #[test]
     fn presets() {
         assert_eq!(Qos::Sensor.profile().reliability, Reliability::BestEffort);
+        // REP-2003: sensor data is published reliable, read best effort.
+        let sensor_pub = Qos::Sensor.profile_for(Endpoint::Publisher);
+        assert!(matches!(
+            sensor_pub.reliability,
+            Reliability::Reliable { .. }
+        ));
+        assert_eq!(sensor_pub.history, History::KeepLast { depth: 5 });
+        assert_eq!(sensor_pub.durability, Durability::Volatile);
+        assert_eq!(
+            Qos::Sensor.profile_for(Endpoint::Subscription),
+            Qos::Sensor.profile()
+        );
+        assert_eq!(
+            Qos::State.profile_for(Endpoint::Publisher),
+            Qos::State.profile()
+        );
         assert_eq!(
             Qos::Sensor.profile().history,
             History::KeepLast { depth: 5 }
