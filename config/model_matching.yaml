@@ -35,7 +35,7 @@ model_matching:
     free_rotation_starts: 16
     # Hypotheses per model verified in full against the range points.
     verified_hypotheses_per_model: 8
-    # Gauss-Newton iterations of the feature-level pose refinement.
+    # Gauss-Newton iterations of the feature-level pose refinement, [1, 100].
     refinement_iterations: 10
     # Floors on the 1-sigma uncertainty of scene normals [rad] and offsets/points [m] used by the fit.
     min_normal_sigma_rad: 0.002

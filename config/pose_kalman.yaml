@@ -7,7 +7,7 @@ pose_kalman:
     reference_frame: scanner_optical_frame
     # Target body frame (odometry child_frame_id, TF child). Default target.
     target_frame: target
-    # Publication rate of the predicted state [Hz]. Default 50. Range (0, 1000].
+    # Publication rate of the predicted state [Hz]. Default 50. Range [0.001, 1000].
     publish_rate_hz: 50.0
     # Also subscribe to matching/match for the model's symmetry-equivalent poses. Default true.
     use_equivalent_poses: true

@@ -14,7 +14,7 @@ scanner_driver:
     # (the paper's Table 1 bearing +-10 deg).
     fov_azimuth_rad: 0.3490658503988659
     fov_elevation_rad: 0.3490658503988659
-    # Frame rate [Hz], (0, 1000]. Every image of a frame carries the mid-scan stamp.
+    # Frame rate [Hz], [0.001, 1000]. Every image of a frame carries the mid-scan stamp.
     frame_rate_hz: 10.0
     # Fraction of the frame period the slow (elevation) mirror spends scanning, (0, 1]; the rest is
     # its retrace. Scan duration = scan_duty / frame_rate_hz.

@@ -48,7 +48,8 @@ pub struct MatchParams {
     /// Hypotheses per model verified against the range points in full (after the screening).
     /// Default 8.
     pub verified_hypotheses_per_model: usize,
-    /// Gauss-Newton iterations of the pose refinement. Default 10.
+    /// Gauss-Newton iterations of the pose refinement, [1, 100]. Default 10 (it converges in
+    /// 3-5 on the benchmark scenes).
     pub refinement_iterations: usize,
     /// Floor on the 1-sigma uncertainty of a scene plane normal used by the fit [rad]. Default 0.002.
     pub min_normal_sigma_rad: f64,
@@ -312,12 +313,13 @@ impl MatchParams {
             1,
             ">= 1",
         )?;
-        at_least(
-            "refinement_iterations",
-            self.refinement_iterations,
-            1,
-            ">= 1",
-        )?;
+        if !(1..=100).contains(&self.refinement_iterations) {
+            return Err(ParamError {
+                name: "refinement_iterations",
+                value: self.refinement_iterations.to_string(),
+                allowed: "in [1, 100]",
+            });
+        }
         pos("min_normal_sigma_rad", self.min_normal_sigma_rad)?;
         pos("min_offset_sigma_m", self.min_offset_sigma_m)?;
         at_least(

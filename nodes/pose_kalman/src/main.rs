@@ -805,7 +805,7 @@ mod tests {
         });
         assert_eq!(
             bad.validate().unwrap_err(),
-            "publish_rate_hz = 0: must be in (0, 1000]"
+            "publish_rate_hz = 0: must be in [0.001, 1000]"
         );
     }
 

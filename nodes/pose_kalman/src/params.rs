@@ -42,7 +42,7 @@ pub struct Params {
     pub reference_frame: String,
     /// Target body frame (`child_frame_id` of odometry and TF). Default `target`.
     pub target_frame: String,
-    /// Rate at which the node publishes the predicted state \[Hz\]. Default 50. Range (0, 1000].
+    /// Rate at which the node publishes the predicted state \[Hz\]. Default 50. Range [0.001, 1000].
     pub publish_rate_hz: f64,
     /// Also subscribe to `matching/match` (fts_msgs/ModelMatch) to receive the model's symmetry-equivalent
     /// poses. Default true.
@@ -284,7 +284,12 @@ impl Params {
             });
         }
         let p = self.publish_rate_hz;
-        check("publish_rate_hz", p, p > 0.0 && p <= 1000.0, "(0, 1000]")?;
+        check(
+            "publish_rate_hz",
+            p,
+            (0.001..=1000.0).contains(&p),
+            "[0.001, 1000]",
+        )?;
         let w = self.match_wait_s;
         check("match_wait_s", w, (0.0..=1.0).contains(&w), "[0, 1]")?;
         let n = self.mean_motion_radps;

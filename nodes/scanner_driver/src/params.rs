@@ -97,7 +97,7 @@ pub struct ScannerParams {
     pub fov_azimuth_rad: f64,
     /// Full elevation field of view \[rad\], (0, π].
     pub fov_elevation_rad: f64,
-    /// Frame rate \[Hz\], (0, 1000].
+    /// Frame rate \[Hz\], [0.001, 1000] (a frame at least every 1000 s).
     pub frame_rate_hz: f64,
     /// Fraction of the frame period spent scanning (the slow mirror's retrace takes the rest), (0, 1].
     pub scan_duty: f64,
@@ -216,10 +216,10 @@ impl ScannerParams {
         range_check(
             "frame_rate_hz",
             self.frame_rate_hz,
-            0.0,
+            0.001,
             1000.0,
-            true,
-            "must be in (0, 1000]",
+            false,
+            "must be in [0.001, 1000]",
         )?;
         range_check(
             "scan_duty",
