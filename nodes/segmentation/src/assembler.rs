@@ -39,6 +39,10 @@ pub struct AssemblerCounters {
     pub duplicates: u64,
     /// Frames completed.
     pub completed: u64,
+    /// Stamps that jumped back by more than [`FrameAssembler::STAMP_JUMP_S`] from the last
+    /// completed frame (a clock reset, a rosbag loop, a publisher restarted, or one frame
+    /// stamped in the future before): matching restarted from that message.
+    pub stamp_jumps: u64,
 }
 
 /// Which topic a message came from.
@@ -65,6 +69,12 @@ pub struct FrameAssembler {
 }
 
 impl FrameAssembler {
+    /// A message older than the last completed frame by more than this \[s\] is not a late
+    /// part of an earlier frame (a keep-last stream delivers those within a few frames) but a
+    /// jump of the publisher's clock: the assembler starts over from it instead of dropping
+    /// every frame from then on.
+    pub const STAMP_JUMP_S: f64 = 5.0;
+
     /// An assembler holding at most `max_pending` incomplete frames (at least 1).
     pub fn new(max_pending: usize) -> Self {
         Self {
@@ -86,9 +96,18 @@ impl FrameAssembler {
             TopicMessage::ScanInfo(m) => m.header.stamp,
         };
         let key = (t.sec, t.nanosec);
-        if self.last_completed.is_some_and(|l| key <= l) {
-            self.counters.dropped_late += 1;
-            return None;
+        if let Some(l) = self.last_completed.filter(|&l| key <= l) {
+            let back_s =
+                (f64::from(l.0) - f64::from(key.0)) + (f64::from(l.1) - f64::from(key.1)) * 1e-9;
+            if back_s <= Self::STAMP_JUMP_S {
+                self.counters.dropped_late += 1;
+                return None;
+            }
+            // The clock jumped back: what is pending belongs to the old time line.
+            self.counters.stamp_jumps += 1;
+            self.counters.dropped_incomplete += self.pending.len() as u64;
+            self.pending.clear();
+            self.last_completed = None;
         }
         let entry = self.pending.entry(key).or_default();
         let dup = match msg {
@@ -169,5 +188,34 @@ mod tests {
         assert!(a.push(TopicMessage::ScanInfo(Box::new(info(4)))).is_some());
         assert_eq!(a.counters.dropped_incomplete, 2);
         assert_eq!(a.pending(), 0);
+    }
+
+    fn frame(a: &mut FrameAssembler, sec: i32) -> Option<FrameMessages> {
+        a.push(TopicMessage::Range(img(sec)));
+        a.push(TopicMessage::RangeSigma(img(sec)));
+        a.push(TopicMessage::Reflectance(img(sec)));
+        a.push(TopicMessage::ScanInfo(Box::new(info(sec))))
+    }
+
+    #[test]
+    fn a_clock_that_jumps_back_restarts_matching() {
+        let mut a = FrameAssembler::new(4);
+        assert!(frame(&mut a, 100).is_some());
+        // Late by up to STAMP_JUMP_S: a late part of an earlier frame, dropped.
+        assert!(frame(&mut a, 96).is_none());
+        assert_eq!(a.counters.dropped_late, 4);
+        assert_eq!(a.counters.stamp_jumps, 0);
+        // A bag loop back to t = 1 s: frames are matched again (not dropped for ever).
+        a.push(TopicMessage::Range(img(101))); // pending, of the old time line
+        assert!(frame(&mut a, 1).is_some());
+        assert!(frame(&mut a, 2).is_some());
+        assert_eq!(a.counters.stamp_jumps, 1);
+        assert_eq!(a.counters.dropped_incomplete, 1);
+        // One frame stamped far in the future, then the real clock again.
+        assert!(frame(&mut a, i32::MAX).is_some());
+        assert!(frame(&mut a, 3).is_some());
+        assert!(frame(&mut a, 4).is_some());
+        assert_eq!(a.counters.stamp_jumps, 2);
+        assert_eq!(a.counters.completed, 6);
     }
 }

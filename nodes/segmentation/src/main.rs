@@ -107,6 +107,15 @@ fn main() -> ExitCode {
                 "dropped.duplicate_messages",
                 c.duplicates - reported.duplicates,
             );
+            if c.stamp_jumps > reported.stamp_jumps {
+                let why = format!(
+                    "the scanner's stamps jumped back by more than {} s (a clock reset, a rosbag \
+                     loop or a frame stamped in the future): frame matching restarted",
+                    FrameAssembler::STAMP_JUMP_S
+                );
+                tracing::warn!("{why}");
+                diagnostics.warn("stamp_jumps", why);
+            }
             reported = c;
             let Some(frame) = complete else { continue };
             let (Some(range), Some(sigma), Some(refl), Some(info)) = (
@@ -129,8 +138,22 @@ fn main() -> ExitCode {
                     diagnostics.warn("parameters", e.to_string());
                 }
             }
-            let result = RangeFrame::from_messages(&range, &sigma, &refl, &info)
-                .and_then(|f| segmenter.segment(&f));
+            let result = RangeFrame::from_messages_gated(&range, &sigma, &refl, &info).and_then(
+                |(f, gated)| {
+                    if gated > 0 {
+                        diagnostics.add("gated_pixels", gated as u64);
+                        diagnostics.warn(
+                            "gated_frames",
+                            format!(
+                                "{gated} ranges outside the scan_info window [{}, {}] m (or \
+                                 beyond 1e7 m) taken as no return",
+                                info.min_range_m, info.max_range_m
+                            ),
+                        );
+                    }
+                    segmenter.segment(&f)
+                },
+            );
             let seg = match result {
                 Ok(seg) => seg,
                 Err(e) => {

@@ -102,16 +102,62 @@ pub fn labelled_cloud_fields() -> Vec<PointField> {
     ]
 }
 
+/// Largest range taken as a return when the ScanInfo gives no range window \[m\] (the scanner's
+/// own `max_range_m` is at most 1e7 m).
+pub const MAX_PLAUSIBLE_RANGE_M: f32 = 1e7;
+
+/// Marks as "no return" (NaN) the ranges a scanner with this ScanInfo cannot have measured:
+/// outside its window `[min_range_m, max_range_m]` (when the ScanInfo gives one: both finite,
+/// `0 <= min < max`) by more than 10 of the pixel's sigmas plus 1 cm, and beyond
+/// [`MAX_PLAUSIBLE_RANGE_M`] in any case. Such a pixel (a corrupted value, a unit error) would
+/// otherwise be a point kilometres away that moves the frame's moment origin and breaks every
+/// fit. Returns how many pixels it marked.
+pub fn gate_ranges(range_m: &mut [f32], range_sigma_m: &[f32], scan_info: &ScanInfo) -> usize {
+    let (lo, hi) = (scan_info.min_range_m, scan_info.max_range_m);
+    let window = (lo.is_finite() && hi.is_finite() && lo >= 0.0 && hi > lo).then_some((lo, hi));
+    let mut gated = 0;
+    for (r, &s) in range_m.iter_mut().zip(range_sigma_m) {
+        if !(r.is_finite() && *r > 0.0) {
+            continue;
+        }
+        let margin = 0.01
+            + 10.0
+                * if s.is_finite() && s > 0.0 {
+                    f64::from(s)
+                } else {
+                    0.0
+                };
+        let v = f64::from(*r);
+        let outside = window.is_some_and(|(lo, hi)| v < lo - margin || v > hi + margin);
+        if outside || *r > MAX_PLAUSIBLE_RANGE_M {
+            *r = f32::NAN;
+            gated += 1;
+        }
+    }
+    gated
+}
+
 impl RangeFrame {
     /// Builds a frame from the scanner topics of one frame, checking encodings (32FC1), sizes,
     /// steps, byte order, that every stamp equals the range image's, and every ScanInfo array
-    /// length and value.
+    /// length and value. Ranges outside the ScanInfo's window are no returns ([`gate_ranges`]).
     pub fn from_messages(
         range: &Image,
         range_sigma: &Image,
         reflectance: &Image,
         scan_info: &ScanInfo,
     ) -> Result<RangeFrame, SegmentationError> {
+        Self::from_messages_gated(range, range_sigma, reflectance, scan_info).map(|(f, _)| f)
+    }
+
+    /// [`RangeFrame::from_messages`], with the number of ranges [`gate_ranges`] marked as no
+    /// return (for diagnostics).
+    pub fn from_messages_gated(
+        range: &Image,
+        range_sigma: &Image,
+        reflectance: &Image,
+        scan_info: &ScanInfo,
+    ) -> Result<(RangeFrame, usize), SegmentationError> {
         let (w, h) = (range.width, range.height);
         if w == 0 || h == 0 {
             return Err(SegmentationError::Size {
@@ -147,8 +193,9 @@ impl RangeFrame {
                 expected_height: h,
             });
         }
-        let range_m = read_image::<f32>(range, "range", w, h)?;
+        let mut range_m = read_image::<f32>(range, "range", w, h)?;
         let range_sigma_m = read_image::<f32>(range_sigma, "range_sigma", w, h)?;
+        let gated = gate_ranges(&mut range_m, &range_sigma_m, scan_info);
         let refl = read_image::<f32>(reflectance, "reflectance", w, h)?;
         let (wu, hu) = (w as usize, h as usize);
         let len = |field: &'static str, found: usize, expected: usize| {
@@ -203,6 +250,7 @@ impl RangeFrame {
             stamp_of(&stamp),
             range.header.frame_id.clone(),
         )
+        .map(|f| (f, gated))
     }
 }
 

@@ -383,3 +383,55 @@ fn labelled_cloud_holds_every_pixel_with_its_colour_label_and_state() {
         r => panic!("expected a layout error, got {r:?}"),
     }
 }
+
+#[test]
+fn ranges_outside_the_scan_window_are_no_returns() {
+    let f = frame();
+    let reference = segment(&f, &SegmentationParams::default()).unwrap();
+    let (mut r, s, refl, mut info) = frame_to_messages(&f);
+    let finite: Vec<f32> = f
+        .range_m
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .collect();
+    let (near, far) = finite
+        .iter()
+        .fold((f32::MAX, 0.0f32), |(a, b), &v| (a.min(v), b.max(v)));
+    info.min_range_m = f64::from(near) - 0.001;
+    info.max_range_m = f64::from(far) + 0.001;
+    // Inside the window (the margin is 1 cm and 10 sigma): nothing gated, the same frame.
+    let (back, gated) = RangeFrame::from_messages_gated(&r, &s, &refl, &info).unwrap();
+    assert_eq!(gated, 0);
+    assert_eq!(
+        back,
+        RangeFrame::from_messages(&r, &s, &refl, &info).unwrap()
+    );
+    // Three corrupted pixels: one beyond the window, one short of it, one at 1e12 m.
+    let mut ranges: Vec<f32> = pixels_from_image(&r).unwrap();
+    let valid: Vec<usize> = (0..ranges.len())
+        .filter(|&i| ranges[i].is_finite())
+        .collect();
+    let bad = [valid[10], valid[valid.len() / 2], valid[valid.len() - 10]];
+    ranges[bad[0]] = far + 5.0;
+    ranges[bad[1]] = (near - 0.5).max(1e-3);
+    ranges[bad[2]] = 1e12;
+    r = fts_msgs::image::image_from_pixels(r.header.clone(), r.width, r.height, &ranges);
+    let (gated_frame, gated) = RangeFrame::from_messages_gated(&r, &s, &refl, &info).unwrap();
+    assert_eq!(gated, 3);
+    for &i in &bad {
+        assert!(gated_frame.range_m[i].is_nan(), "pixel {i} kept");
+    }
+    // The segmentation then sees three pixels without return, not a point 1e12 m away: the same
+    // surfaces as the clean frame.
+    let seg = segment(&gated_frame, &SegmentationParams::default()).unwrap();
+    assert_eq!(seg.surfaces.len(), reference.surfaces.len());
+    for (a, b) in seg.surfaces.iter().zip(&reference.surfaces) {
+        assert!((a.pixel_count as i64 - b.pixel_count as i64).abs() <= 3);
+    }
+    // Without a window (a ScanInfo that leaves both at 0) only the absolute limit applies.
+    info.min_range_m = 0.0;
+    info.max_range_m = 0.0;
+    let (_, gated) = RangeFrame::from_messages_gated(&r, &s, &refl, &info).unwrap();
+    assert_eq!(gated, 1);
+}
