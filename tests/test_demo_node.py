@@ -235,6 +235,21 @@ def test_log_level_filters_rosout(demo, probe):
     assert infos == []
 
 
+def test_log_level_of_another_logger_leaves_the_node_at_info(demo, probe):
+    """As rcl: --log-level NAME:=LEVEL sets that logger only (here RustDDS's), and
+    --log-level demo_node:=warn the node's own."""
+    from rcl_interfaces.msg import Log
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    logs = []
+    probe.node.create_subscription(Log, "/rosout", logs.append,
+                                   QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                                              durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    demo("--ros-args", "--log-level", "rustdds:=warn")
+    probe.spin_until(lambda: [m for m in logs if m.name == "demo_node" and m.level == Log.INFO], 10,
+                     "an INFO line of demo_node on /rosout")
+
+
 def test_use_sim_time_stamps_follow_clock(demo, probe):
     from rosgraph_msgs.msg import Clock
 

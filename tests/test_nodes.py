@@ -187,3 +187,31 @@ def test_obstacle_stop_is_latched_and_report_published(ros_node, probe):
     assert stop.data in (True, False)
     (report,) = probe.collect("/fts/obstacles/report", ObstacleReport, n=1, qos=_reliable(), timeout=30)
     assert len(report.links) > 10, "every link of the telerobot is reported"
+
+
+def test_a_refused_atomic_set_leaves_the_parameters_as_they_were(ros_node, probe):
+    """SetParametersAtomically with two values that are valid alone but not together: refused,
+    and the node's parameters (what it uses and what ros2 param get shows) are unchanged, so a
+    later unrelated set is judged against the real values."""
+    from rcl_interfaces.srv import SetParametersAtomically
+    from rclpy.parameter import Parameter
+
+    fq = "/fts/pose_kalman"
+    ros_node("pose_kalman", wait_for=("pose_kalman", "/fts"), probe=probe, timeout=60)
+    before = probe.get_parameters(fq, ["coasting_after_s", "reinit_timeout_s"])
+    assert before == {"coasting_after_s": 0.5, "reinit_timeout_s": 5.0}, before
+    # coasting_after_s must be <= reinit_timeout_s: 4 <= 5 and 0.5 <= 3 hold alone, 4 <= 3 not.
+    req = SetParametersAtomically.Request(parameters=[
+        Parameter("coasting_after_s", value=4.0).to_parameter_msg(),
+        Parameter("reinit_timeout_s", value=3.0).to_parameter_msg(),
+    ])
+    r = probe.call(SetParametersAtomically, f"{fq}/set_parameters_atomically", req)
+    assert not r.result.successful
+    # An unrelated set must not be refused because of a value the node never took.
+    ((ok, reason),) = probe.set_parameters(fq, {"mahalanobis_gate_chi2": 25.0}).values()
+    assert ok, reason
+    # And the refused pair's second value is not in the node's own map.
+    ((ok, reason),) = probe.set_parameters(fq, {"coasting_after_s": 4.5}).values()
+    after = probe.get_parameters(fq, ["coasting_after_s", "reinit_timeout_s"])
+    assert after["reinit_timeout_s"] == 5.0, after
+    assert ok == (after["coasting_after_s"] == 4.5), (ok, reason, after)

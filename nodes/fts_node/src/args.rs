@@ -63,6 +63,8 @@ pub struct RosArgs {
     pub params: Vec<ParamSource>,
     /// `--log-level LEVEL` (lower case).
     pub log_level: Option<String>,
+    /// `--log-level NAME:=LEVEL`, in order: the level of one logger (lower case).
+    pub logger_levels: Vec<(String, String)>,
     /// `--disable-rosout-logs` given.
     pub disable_rosout: bool,
     /// `--disable-stdout-logs` given.
@@ -181,6 +183,19 @@ pub fn normalise_namespace(ns: &str) -> Result<String, ArgsError> {
 }
 
 impl RosArgs {
+    /// The level of the node's own logger: the last `--log-level NAME:=LEVEL` for its logger
+    /// name (`name`, or rcl's `ns.name` with dots, e.g. `fts.segmentation`), else the last
+    /// `--log-level LEVEL`.
+    pub fn node_log_level(&self, name: &str, namespace: &str) -> Option<&str> {
+        let dotted = format!("{}.{name}", namespace.trim_matches('/').replace('/', "."));
+        self.logger_levels
+            .iter()
+            .rev()
+            .find(|(l, _)| l == name || *l == dotted)
+            .map(|(_, level)| level.as_str())
+            .or(self.log_level.as_deref())
+    }
+
     /// The node's name: the last `__node` rule for every node or for `default_name` (a rule
     /// for another node, `-r other:__node:=x`, is not this node's), else `default_name`.
     pub fn node_name(&self, default_name: &str) -> String {
@@ -268,14 +283,22 @@ where
             "--params-file" => out.params.push(ParamSource::File(PathBuf::from(value(a)?))),
             "--log-level" => {
                 let v = value(a)?;
-                let level = v.rsplit(":=").next().unwrap_or(&v).to_ascii_lowercase();
+                let (logger, level) = match v.split_once(":=") {
+                    Some((name, level)) => (Some(name.to_string()), level.to_ascii_lowercase()),
+                    None => (None, v.to_ascii_lowercase()),
+                };
                 if !matches!(
                     level.as_str(),
                     "debug" | "info" | "warn" | "error" | "fatal" | "unset"
-                ) {
+                ) || logger.as_deref() == Some("")
+                {
                     return Err(ArgsError::BadLogLevel(v));
                 }
-                out.log_level = Some(level);
+                match logger {
+                    // As rcl: NAME:=LEVEL sets that logger only.
+                    Some(name) => out.logger_levels.push((name, level)),
+                    None => out.log_level = Some(level),
+                }
             }
             "--disable-rosout-logs" => out.disable_rosout = true,
             "--enable-rosout-logs" => out.disable_rosout = false,
@@ -405,6 +428,33 @@ mod tests {
         assert_eq!(b.namespace("segmentation", "/fts"), "/b");
         assert_eq!(b.node_name("pose_kalman"), "pose_kalman");
         assert_eq!(b.namespace("pose_kalman", "/fts"), "/b");
+    }
+
+    #[test]
+    fn logger_levels_apply_to_their_logger() {
+        let a = parse_ros_args([
+            "--ros-args",
+            "--log-level",
+            "warn",
+            "--log-level",
+            "rustdds:=debug",
+            "--log-level",
+            "fts.segmentation:=ERROR",
+        ])
+        .unwrap();
+        assert_eq!(a.node_log_level("segmentation", "/fts"), Some("error"));
+        assert_eq!(a.node_log_level("pose_kalman", "/fts"), Some("warn"));
+        assert_eq!(
+            a.logger_levels[0],
+            ("rustdds".to_string(), "debug".to_string())
+        );
+        let b = parse_ros_args(["--ros-args", "--log-level", "segmentation:=debug"]).unwrap();
+        assert_eq!(b.node_log_level("segmentation", "/fts"), Some("debug"));
+        assert_eq!(b.node_log_level("scanner_driver", "/fts"), None);
+        assert!(matches!(
+            parse_ros_args(["--ros-args", "--log-level", ":=debug"]),
+            Err(ArgsError::BadLogLevel(_))
+        ));
     }
 
     #[test]

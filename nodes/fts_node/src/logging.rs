@@ -68,15 +68,28 @@ impl<S: Subscriber> Layer<S> for RosoutLayer {
 }
 
 /// Installs the subscriber. `level` is the `--log-level` value; `RUST_LOG` refines it.
-pub fn init(level: Option<&str>, stdout: bool) {
-    let base = match level.unwrap_or("info") {
+pub fn init(level: Option<&str>, logger_levels: &[(String, String)], stdout: bool) {
+    let to_filter = |level: &str| match level {
         "debug" => "debug",
         "warn" => "warn",
         "error" | "fatal" => "error",
         _ => "info",
     };
-    // RustDDS is chatty (it warns about every fragmented sample): errors only unless RUST_LOG asks.
-    let default = format!("{base},rustdds=error,ros2_client=warn");
+    let base = to_filter(level.unwrap_or("info"));
+    // RustDDS is chatty (it warns about every fragmented sample): errors only unless RUST_LOG or
+    // `--log-level rustdds:=LEVEL` asks.
+    let level_of = |logger: &str, default: &str| {
+        logger_levels
+            .iter()
+            .rev()
+            .find(|(l, _)| l == logger)
+            .map_or(default.to_string(), |(_, v)| to_filter(v).to_string())
+    };
+    let default = format!(
+        "{base},rustdds={},ros2_client={}",
+        level_of("rustdds", "error"),
+        level_of("ros2_client", "warn")
+    );
     let filter = std::env::var("RUST_LOG")
         .ok()
         .and_then(|s| EnvFilter::try_new(s).ok())

@@ -554,11 +554,14 @@ fn build_node<P: NodeParams>(
         if s.map.get(pname) == Some(value) {
             return Ok(());
         }
-        s.map.insert(pname.to_string(), value.clone());
+        // The map changes only if the whole struct accepts the value: a refused set (the second
+        // of an atomic pair whose two values conflict) leaves the node's map as ROS shows it.
         let mut typed_map = s.map.clone();
+        typed_map.insert(pname.to_string(), value.clone());
         typed_map.retain(|k, _| k != "use_sim_time" && !k.starts_with("qos_overrides."));
         match params::unflatten::<P>(&typed_map) {
             Ok(p) => {
+                s.map.insert(pname.to_string(), value.clone());
                 s.typed = p.clone();
                 let _ = tx.send(p);
                 tracing::info!("parameter {pname} set to {}", params::display_value(value));
@@ -609,7 +612,14 @@ where
         println!("{}", usage(default_name));
         return ExitCode::SUCCESS;
     }
-    crate::logging::init(args.log_level.as_deref(), !args.disable_stdout);
+    crate::logging::init(
+        args.node_log_level(
+            &args.node_name(default_name),
+            &args.namespace(default_name, DEFAULT_NAMESPACE),
+        ),
+        &args.logger_levels,
+        !args.disable_stdout,
+    );
     // Parameter problems are found before any DDS traffic.
     let name = args.node_name(default_name);
     let namespace = args.namespace(default_name, DEFAULT_NAMESPACE);

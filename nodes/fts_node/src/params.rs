@@ -288,6 +288,11 @@ pub fn coerce(declared: &ParameterValue, given: &ParameterValue) -> Option<Param
     use ParameterValue as V;
     Some(match (declared, given) {
         (V::Double(_), V::Integer(i)) => V::Double(*i as f64),
+        // rcl's YAML reads these as booleans (YAML 1.1), serde_yaml as strings (YAML 1.2).
+        (V::Boolean(_), V::String(s)) => V::Boolean(rcl_bool(s)?),
+        (V::BooleanArray(_), V::StringArray(a)) => {
+            V::BooleanArray(a.iter().map(|s| rcl_bool(s)).collect::<Option<_>>()?)
+        }
         (V::DoubleArray(_), V::IntegerArray(a)) => {
             V::DoubleArray(a.iter().map(|x| *x as f64).collect())
         }
@@ -300,6 +305,16 @@ pub fn coerce(declared: &ParameterValue, given: &ParameterValue) -> Option<Param
         (d, g) if std::mem::discriminant(d) == std::mem::discriminant(g) => g.clone(),
         _ => return None,
     })
+}
+
+/// The booleans of rcl's parameter YAML beyond `true`/`false`: `yes`/`on` and `no`/`off` in
+/// the three spellings rcl takes (`yes`, `Yes`, `YES`).
+fn rcl_bool(s: &str) -> Option<bool> {
+    match s {
+        "yes" | "Yes" | "YES" | "on" | "On" | "ON" | "true" | "True" | "TRUE" => Some(true),
+        "no" | "No" | "NO" | "off" | "Off" | "OFF" | "false" | "False" | "FALSE" => Some(false),
+        _ => None,
+    }
 }
 
 /// Parses a YAML scalar or sequence into a parameter value (as rcl parses `-p` values).
@@ -543,6 +558,32 @@ mod tests {
             Some(V::DoubleArray(vec![1.0]))
         );
         assert_eq!(coerce(&V::String("a".into()), &V::Boolean(true)), None);
+        // rcl's YAML booleans, for boolean parameters only.
+        for (s, b) in [
+            ("yes", true),
+            ("On", true),
+            ("TRUE", true),
+            ("no", false),
+            ("OFF", false),
+        ] {
+            assert_eq!(
+                coerce(&V::Boolean(!b), &V::String(s.into())),
+                Some(V::Boolean(b))
+            );
+        }
+        assert_eq!(coerce(&V::Boolean(true), &V::String("maybe".into())), None);
+        assert_eq!(coerce(&V::Boolean(true), &V::String("y".into())), None);
+        assert_eq!(
+            coerce(&V::String("x".into()), &V::String("yes".into())),
+            Some(V::String("yes".into()))
+        );
+        assert_eq!(
+            coerce(
+                &V::BooleanArray(vec![]),
+                &V::StringArray(vec!["on".into(), "no".into()])
+            ),
+            Some(V::BooleanArray(vec![true, false]))
+        );
     }
 
     #[test]
