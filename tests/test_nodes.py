@@ -215,3 +215,35 @@ def test_a_refused_atomic_set_leaves_the_parameters_as_they_were(ros_node, probe
     after = probe.get_parameters(fq, ["coasting_after_s", "reinit_timeout_s"])
     assert after["reinit_timeout_s"] == 5.0, after
     assert ok == (after["coasting_after_s"] == 4.5), (ok, reason, after)
+
+
+def test_model_matching_does_not_mix_a_feature_map_and_range_frame_of_two_frames(ros_node, probe):
+    """A feature map whose frame_id is not its range frame's: the range points are not used for
+    verification (counted and named in /diagnostics) instead of being mixed with features in
+    another frame."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from fts_msgs.msg import FeatureMap
+
+    ros_node("scanner_driver", wait_for=("scanner_driver", "/fts"), probe=probe, timeout=60)
+    ros_node("segmentation", "--ros-args", "-r", "segmentation/features:=segmentation/features_raw",
+             wait_for=("segmentation", "/fts"), probe=probe, timeout=60)
+    ros_node("model_matching", wait_for=("model_matching", "/fts"), probe=probe, timeout=60)
+    relay = probe.node.create_publisher(FeatureMap, "/fts/segmentation/features", _reliable())
+
+    def relabel(m):
+        m.header.frame_id = "base_link"
+        relay.publish(m)
+
+    probe.node.create_subscription(FeatureMap, "/fts/segmentation/features_raw", relabel, _reliable())
+
+    def rejection():
+        for a in probe.collect("/diagnostics", DiagnosticArray, n=1, timeout=20):
+            for st in a.status:
+                if "model_matching" in st.name and "its feature map in 'base_link'" in st.message:
+                    return st.message
+        return None
+
+    found = []
+    probe.spin_until(lambda: found.append(rejection()) or found[-1] is not None, 90,
+                     "the frame mismatch named in /diagnostics")
+    assert "is in 'scanner_optical_frame'" in found[-1], found[-1]

@@ -26,6 +26,14 @@ pub enum InputError {
     /// The range image and scan info disagree or the scan info is inconsistent.
     #[error("range image / scan info: {0}")]
     Scan(String),
+    /// The range frame is in another frame than its feature map.
+    #[error("the range image is in '{range}', its feature map in '{map}': not used")]
+    FrameMismatch {
+        /// The range image's frame_id.
+        range: String,
+        /// The feature map's frame_id.
+        map: String,
+    },
 }
 
 /// What the conversion of a feature map skipped, for `/diagnostics`.
@@ -363,10 +371,18 @@ pub fn seconds(t: &fts_msgs::builtin_interfaces::Time) -> f64 {
     f64::from(t.sec) + f64::from(t.nanosec) * 1e-9
 }
 
+/// Largest relative speed taken from an odometry twist \[m/s\] (docking and proximity
+/// operations are below a few m/s; beyond this the twist is a corrupted message).
+pub const MAX_TWIST_SPEED_M_S: f64 = 100.0;
+/// Largest relative angular rate taken from an odometry twist \[rad/s\] (a fast tumble is
+/// under 1 rad/s; 10 rad/s turns the target through 0.5 rad in a 50 ms scan).
+pub const MAX_TWIST_RATE_RAD_S: f64 = 10.0;
+
 /// A tracking prediction from pose_kalman's odometry (`scanner_from_target` with the target's twist in
 /// the target frame), extrapolated at constant velocity to `stamp_s`, with the twist in reference axes
 /// as the scan motion to de-skew with. `None` when the odometry is not
-/// in `frame_id`, not finite, or older (or newer) than `max_age_s`.
+/// in `frame_id`, not finite, older (or newer) than `max_age_s`, or its twist beyond
+/// [`MAX_TWIST_SPEED_M_S`] or [`MAX_TWIST_RATE_RAD_S`].
 pub fn prediction_from_odometry(
     odom: &fts_msgs::nav_msgs::Odometry,
     frame_id: &str,
@@ -388,6 +404,9 @@ pub fn prediction_from_odometry(
     let v = Vector3::new(v.x, v.y, v.z);
     let w = Vector3::new(w.x, w.y, w.z);
     if !(v.iter().all(|x| x.is_finite()) && w.iter().all(|x| x.is_finite())) {
+        return None;
+    }
+    if v.norm() > MAX_TWIST_SPEED_M_S || w.norm() > MAX_TWIST_RATE_RAD_S {
         return None;
     }
     // Twist in the child (target) frame: p' = p + R v dt, R' = R exp(w dt).
@@ -443,10 +462,12 @@ impl RangeBuffer {
     }
 
     /// The range frame with exactly this stamp, if both parts arrived (`None`), or the conversion
-    /// error.
+    /// error; [`InputError::FrameMismatch`] if its image is not in `frame_id` (the feature map's;
+    /// an empty name on either side is not checked).
     pub fn take(
         &mut self,
         stamp: &fts_msgs::builtin_interfaces::Time,
+        frame_id: &str,
     ) -> Option<Result<RangeFrame, InputError>> {
         let i = self.images.iter().position(|m| m.header.stamp == *stamp)?;
         let j = self.infos.iter().position(|m| m.header.stamp == *stamp)?;
@@ -456,6 +477,71 @@ impl RangeBuffer {
         let t = seconds(stamp);
         self.images.retain(|m| seconds(&m.header.stamp) > t);
         self.infos.retain(|m| seconds(&m.header.stamp) > t);
+        let range_frame = &image.header.frame_id;
+        if !range_frame.is_empty() && !frame_id.is_empty() && range_frame != frame_id {
+            return Some(Err(InputError::FrameMismatch {
+                range: range_frame.clone(),
+                map: frame_id.to_string(),
+            }));
+        }
         Some(range_frame_from_msgs(&image, &info))
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    fn odometry(v: [f64; 3], w: [f64; 3]) -> fts_msgs::nav_msgs::Odometry {
+        let mut o = fts_msgs::nav_msgs::Odometry::default();
+        o.header.frame_id = "scanner_optical_frame".into();
+        o.header.stamp.sec = 10;
+        o.pose.pose.position.z = 20.0;
+        (
+            o.twist.twist.linear.x,
+            o.twist.twist.linear.y,
+            o.twist.twist.linear.z,
+        ) = (v[0], v[1], v[2]);
+        (
+            o.twist.twist.angular.x,
+            o.twist.twist.angular.y,
+            o.twist.twist.angular.z,
+        ) = (w[0], w[1], w[2]);
+        o
+    }
+
+    #[test]
+    fn odometry_predicts_at_constant_velocity_and_refuses_implausible_twists() {
+        let frame = "scanner_optical_frame";
+        let p = prediction_from_odometry(
+            &odometry([0.0, 0.0, -0.5], [0.0, 0.1, 0.0]),
+            frame,
+            "m",
+            10.2,
+            1.0,
+        )
+        .unwrap();
+        // p' = p + v dt (identity attitude at first), within the rotation over 0.2 s.
+        assert!((p.scanner_from_target.translation.vector.z - 19.9).abs() < 1e-12);
+        assert!((p.scanner_from_target.rotation.angle() - 0.02).abs() < 1e-12);
+        // Beyond the plausible speed or rate: a corrupted message, no prediction.
+        for (v, w) in [
+            ([1e6, 0.0, 0.0], [0.0; 3]),
+            ([0.0; 3], [0.0, 0.0, 1e6]),
+            ([0.0, 0.0, MAX_TWIST_SPEED_M_S * 1.01], [0.0; 3]),
+            ([0.0; 3], [MAX_TWIST_RATE_RAD_S * 1.01, 0.0, 0.0]),
+        ] {
+            assert!(prediction_from_odometry(&odometry(v, w), frame, "m", 10.2, 1.0).is_none());
+        }
+        // Another frame, or too old.
+        assert!(
+            prediction_from_odometry(&odometry([0.0; 3], [0.0; 3]), "other", "m", 10.2, 1.0)
+                .is_none()
+        );
+        assert!(
+            prediction_from_odometry(&odometry([0.0; 3], [0.0; 3]), frame, "m", 12.0, 1.0)
+                .is_none()
+        );
     }
 }

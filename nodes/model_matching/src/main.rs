@@ -126,7 +126,7 @@ fn main() -> ExitCode {
                     let received_ros_s = node.now().as_secs_f64();
                     diagnostics.tick("feature_maps");
                     let header = map.header.clone();
-                    let frame = match buffer.take(&header.stamp) {
+                    let frame = match buffer.take(&header.stamp, &header.frame_id) {
                         Some(Ok(f)) => Some(f),
                         Some(Err(e)) => {
                             diagnostics.warn("rejected.range_frame", e.to_string());
