@@ -623,9 +623,17 @@ where
     // Parameter problems are found before any DDS traffic.
     let name = args.node_name(default_name);
     let namespace = args.namespace(default_name, DEFAULT_NAMESPACE);
-    if let Err(e) = load_params::<P>(&args, &name, &namespace) {
-        eprintln!("{name}: error: {e}");
-        return ExitCode::from(2);
+    match load_params::<P>(&args, &name, &namespace) {
+        Err(e) => {
+            eprintln!("{name}: error: {e}");
+            return ExitCode::from(2);
+        }
+        Ok((_, typed)) => {
+            if let Err(e) = typed.check_resources() {
+                eprintln!("{name}: error: {e}");
+                return ExitCode::from(2);
+            }
+        }
     }
     let runtime = match tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)

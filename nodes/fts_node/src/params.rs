@@ -25,6 +25,13 @@ pub trait NodeParams:
     /// range, e.g. `"frame_rate_hz = -1: must be in (0, 1000]"`.
     fn validate(&self) -> Result<(), String>;
 
+    /// Checks what the parameters name outside the node (the files it loads at start-up: a
+    /// scenario, a URDF, a model library), before the node joins the ROS graph: an error is one
+    /// line on stderr and exit status 2, as for a bad parameter value. Default: nothing to check.
+    fn check_resources(&self) -> Result<(), String> {
+        Ok(())
+    }
+
     /// Names of the parameters the node can change while running (`ros2 param set`). All others
     /// are refused with a reason.
     fn dynamic_parameters() -> &'static [&'static str] {

@@ -41,6 +41,19 @@ impl NodeParams for Params {
             .validate()
             .map_err(|e| format!("{} = {}: must be {}", e.name, e.value, e.allowed))
     }
+
+    /// The model library loads and holds the models asked for (before the node joins the graph).
+    fn check_resources(&self) -> Result<(), String> {
+        let library = fts_models::ModelLibrary::load_dir(&self.0.model_directory).map_err(|e| {
+            format!(
+                "model_directory = {}: loading the model library: {e}",
+                self.0.model_directory
+            )
+        })?;
+        prepare_library(&library, &self.0.model_ids)
+            .map(|_| ())
+            .map_err(|e| format!("model_ids = {:?}: {e}", self.0.model_ids))
+    }
 }
 
 /// A no-match outcome with its reason.
