@@ -247,3 +247,15 @@ def test_model_matching_does_not_mix_a_feature_map_and_range_frame_of_two_frames
     probe.spin_until(lambda: found.append(rejection()) or found[-1] is not None, 90,
                      "the frame mismatch named in /diagnostics")
     assert "is in 'scanner_optical_frame'" in found[-1], found[-1]
+
+
+@pytest.mark.parametrize("args, named", [
+    (["-p", "model_directory:=/no/such/dir"], "model_directory = /no/such/dir"),
+    (["-p", "model_ids:=[no_such_model]"], "no_such_model"),
+])
+def test_model_library_problems_are_one_error_line_before_dds(run_node, args, named):
+    r = run_node("model_matching", "--ros-args", *args)
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    lines = r.error_lines()
+    assert len(lines) == 1 and named in lines[0], lines
+    assert "up on ROS domain" not in r.stderr, "the node joined the graph first"
