@@ -182,8 +182,9 @@ fn main() -> ExitCode {
             diagnostics.set("vertices", seg.vertices.len());
             diagnostics.set("noise_regions", seg.noise_regions);
             if seg.sanitized_sigma_pixels > 0 {
+                diagnostics.add("sanitized_sigma_pixels", seg.sanitized_sigma_pixels as u64);
                 diagnostics.warn(
-                    "sanitized_sigma_pixels",
+                    "sanitized_sigma_frames",
                     format!(
                         "{} pixels had a non-finite or negative range sigma",
                         seg.sanitized_sigma_pixels
