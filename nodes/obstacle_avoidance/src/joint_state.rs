@@ -32,6 +32,8 @@ pub struct UpdateSummary {
     pub unknown: usize,
     /// Non-finite positions in this message.
     pub non_finite: usize,
+    /// Names of fixed or mimic joints in this message (ignored).
+    pub dependent: usize,
 }
 
 /// The merged joint state of one robot.
@@ -41,6 +43,7 @@ pub struct JointStateTracker {
     received: Vec<bool>,
     stats: JointStateStats,
     unknown_seen: BTreeSet<String>,
+    dependent_seen: BTreeSet<String>,
 }
 
 /// How many distinct unknown names are remembered for reporting.
@@ -54,6 +57,7 @@ impl JointStateTracker {
             received: vec![false; model.joints().len()],
             stats: JointStateStats::default(),
             unknown_seen: BTreeSet::new(),
+            dependent_seen: BTreeSet::new(),
         }
     }
 
@@ -86,7 +90,11 @@ impl JointStateTracker {
             };
             let j = &model.joints()[ji];
             if !j.is_independent() {
-                self.stats.dependent_names += 1;
+                s.dependent += 1;
+                // Bounded by the model's joints: only model names get here.
+                if !self.dependent_seen.contains(n) {
+                    self.dependent_seen.insert(n.clone());
+                }
                 continue;
             }
             if !q.is_finite() {
@@ -106,6 +114,7 @@ impl JointStateTracker {
         self.stats.messages += 1;
         self.stats.unknown_names += s.unknown as u64;
         self.stats.non_finite += s.non_finite as u64;
+        self.stats.dependent_names += s.dependent as u64;
         Ok(s)
     }
 
@@ -120,6 +129,14 @@ impl JointStateTracker {
     /// Up to 32 distinct unknown names seen.
     pub fn unknown_names(&self) -> impl Iterator<Item = &str> {
         self.unknown_seen.iter().map(String::as_str)
+    }
+    /// The distinct fixed or mimic joint names received (ignored), in name order.
+    pub fn dependent_names(&self) -> impl Iterator<Item = &str> {
+        self.dependent_seen.iter().map(String::as_str)
+    }
+    /// How many distinct fixed or mimic joint names were received.
+    pub fn dependent_names_seen(&self) -> usize {
+        self.dependent_seen.len()
     }
     /// Independent joints never received (still at their defaults).
     pub fn missing<'a>(&'a self, model: &'a RobotModel) -> impl Iterator<Item = &'a str> + 'a {

@@ -14,7 +14,7 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use fts_msgs::geometry_msgs::{Point, Pose, Quaternion, Vector3};
@@ -70,6 +70,43 @@ fn bound<T>(m: &mut BTreeMap<i64, T>, diag: &Diagnostics, what: &str) {
     while m.len() > MAX_PENDING {
         m.pop_first();
         diag.count(&format!("dropped.unmatched_{what}"));
+    }
+}
+
+/// Files a part of a frame under its stamp. A part whose stamp is already pending replaces the
+/// earlier one (the newer message wins) and the replaced one is counted as
+/// `dropped.duplicate_{what}`; then the oldest parts beyond [`MAX_PENDING`] are dropped and
+/// counted as `dropped.unmatched_{what}`.
+fn insert_pending<T>(m: &mut BTreeMap<i64, T>, k: i64, v: T, diag: &Diagnostics, what: &str) {
+    if m.insert(k, v).is_some() {
+        diag.count(&format!("dropped.duplicate_{what}"));
+    }
+    bound(m, diag, what);
+}
+
+/// How often a recurring, harmless-but-notable input problem is raised to WARN again.
+const REPEAT_WARNING_PERIOD: Duration = Duration::from_secs(60);
+
+/// Rate limit of a WARN about a set of names: due when the set grew, or when the last one is at
+/// least [`REPEAT_WARNING_PERIOD`] old.
+#[derive(Default)]
+struct RepeatWarning {
+    last: Option<(Instant, usize)>,
+}
+
+impl RepeatWarning {
+    /// Whether to warn now about `distinct` names seen so far; records the warning if so.
+    fn due(&mut self, distinct: usize, now: Instant) -> bool {
+        let due = match self.last {
+            None => true,
+            Some((t, n)) => {
+                distinct > n || now.saturating_duration_since(t) >= REPEAT_WARNING_PERIOD
+            }
+        };
+        if due {
+            self.last = Some((now, distinct));
+        }
+        due
     }
 }
 
@@ -333,6 +370,7 @@ fn main() -> ExitCode {
             node.subscription::<JointTrajectory>("obstacles/check_trajectory", Qos::State)?;
 
         let mut last_stop: Option<bool> = None;
+        let mut dependent_warning = RepeatWarning::default();
         let mut pending = Pending::default();
         let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / params.report_rate_hz));
         loop {
@@ -366,33 +404,42 @@ fn main() -> ExitCode {
                     diag.set("joint_states.non_finite", js.non_finite);
                     diag.set("joint_states.rejected", js.rejected_messages);
                     diag.set("joint_states.out_of_limits", js.out_of_limits);
+                    diag.set("joint_states.dependent_names", js.dependent_names);
                     diag.set("joint_states.never_received", state.joints().missing(state.checker().model()).count());
                 }
                 m = joints_sub.recv() => {
                     diag.count("received.joint_states");
                     match state.update_joint_state(&m.name, &m.position) {
-                        Ok(s) if s.unknown > 0 => {
-                            let names: Vec<&str> = state.joints().unknown_names().collect();
-                            diag.warn("joint_states", format!("unknown joint names (first seen): {}", names.join(", ")));
+                        Ok(s) => {
+                            if s.unknown > 0 {
+                                let names: Vec<&str> = state.joints().unknown_names().collect();
+                                diag.warn("joint_states", format!("unknown joint names (first seen): {}", names.join(", ")));
+                            }
+                            if s.dependent > 0 && dependent_warning.due(state.joints().dependent_names_seen(), Instant::now()) {
+                                let names: Vec<&str> = state.joints().dependent_names().collect();
+                                diag.warn(
+                                    "joint_states",
+                                    format!(
+                                        "positions of fixed or mimic joints ignored (mimics follow their source joint; counted in joint_states.dependent_names): {}",
+                                        names.join(", ")
+                                    ),
+                                );
+                            }
                         }
-                        Ok(_) => {}
                         Err(e) => diag.warn("joint_states", e.to_string()),
                     }
                 }
                 m = range_sub.recv() => {
                     diag.count("received.range");
-                    pending.range.insert(stamp_ns(&m.header), m);
-                    bound(&mut pending.range, &diag, "range");
+                    insert_pending(&mut pending.range, stamp_ns(&m.header), m, &diag, "range");
                 }
                 m = sigma_sub.recv() => {
                     diag.count("received.range_sigma");
-                    pending.sigma.insert(stamp_ns(&m.header), m);
-                    bound(&mut pending.sigma, &diag, "range_sigma");
+                    insert_pending(&mut pending.sigma, stamp_ns(&m.header), m, &diag, "range_sigma");
                 }
                 m = info_sub.recv() => {
                     diag.count("received.scan_info");
-                    pending.info.insert(stamp_ns(&m.header), m);
-                    bound(&mut pending.info, &diag, "scan_info");
+                    insert_pending(&mut pending.info, stamp_ns(&m.header), m, &diag, "scan_info");
                 }
                 m = traj_sub.recv() => {
                     diag.count("received.check_trajectory");
@@ -452,4 +499,47 @@ fn main() -> ExitCode {
             }
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_replaced_pending_part_is_counted_and_the_newer_kept() {
+        let d = Diagnostics::new("/fts/test");
+        let mut m = BTreeMap::new();
+        insert_pending(&mut m, 7, "first", &d, "range");
+        insert_pending(&mut m, 8, "other stamp", &d, "range");
+        assert_eq!(d.counter("dropped.duplicate_range"), 0, "distinct stamps");
+        insert_pending(&mut m, 7, "second", &d, "range");
+        insert_pending(&mut m, 7, "third", &d, "range");
+        assert_eq!(d.counter("dropped.duplicate_range"), 2);
+        assert_eq!(m.get(&7), Some(&"third"));
+        assert_eq!(m.len(), 2);
+        // Every message is accounted for: pending + duplicates + unmatched = inserted.
+        for k in 100..110 {
+            insert_pending(&mut m, k, "x", &d, "range");
+        }
+        let inserted = 4 + 10;
+        let accounted = m.len() as u64
+            + d.counter("dropped.duplicate_range")
+            + d.counter("dropped.unmatched_range");
+        assert_eq!(m.len(), MAX_PENDING);
+        assert_eq!(accounted, inserted);
+        assert_eq!(d.counter("dropped.duplicate_scan_info"), 0, "per topic");
+    }
+
+    #[test]
+    fn repeat_warning_is_due_for_new_names_or_after_its_period() {
+        let t0 = Instant::now();
+        let mut w = RepeatWarning::default();
+        assert!(w.due(1, t0), "first sighting");
+        assert!(!w.due(1, t0 + Duration::from_secs(1)), "not per message");
+        assert!(!w.due(1, t0 + Duration::from_secs(59)));
+        assert!(w.due(2, t0 + Duration::from_secs(59)), "a new name");
+        let t1 = t0 + Duration::from_secs(59);
+        assert!(!w.due(2, t1 + Duration::from_secs(30)));
+        assert!(w.due(2, t1 + REPEAT_WARNING_PERIOD), "once in a while");
+    }
 }

@@ -661,8 +661,8 @@ fn build_joint(j: &urdf_rs::Joint, parent: usize, child: usize) -> Result<Joint>
             });
         }
     };
-    if !finite_pose(&j.origin) {
-        return Err(bad("origin has a non-finite value".into()));
+    if let Some(reason) = origin_problem(&j.origin) {
+        return Err(bad(reason));
     }
     let a = Vector3::from(j.axis.xyz.0);
     let axis = if kind == JointKind::Fixed {
@@ -701,8 +701,40 @@ fn build_joint(j: &urdf_rs::Joint, parent: usize, child: usize) -> Result<Joint>
     })
 }
 
-fn positive(v: f64) -> bool {
-    v.is_finite() && v > 0.0
+/// Smallest collision size (box side, radius, length) accepted [m]; sizes must be above it.
+pub const MIN_SIZE_M: f64 = 1e-6;
+/// Largest collision size accepted [m]. Shapes are stored in f32: this keeps every size finite
+/// and non-zero in f32 with room for the arithmetic on it.
+pub const MAX_SIZE_M: f64 = 1e4;
+/// Largest |x|, |y|, |z| of a collision origin, of a joint origin and of a scaled mesh vertex [m].
+pub const MAX_OFFSET_M: f64 = 1e4;
+
+/// A size in (MIN_SIZE_M, MAX_SIZE_M] (false for NaN).
+fn size_ok(v: f64) -> bool {
+    v > MIN_SIZE_M && v <= MAX_SIZE_M
+}
+
+fn size_range() -> String {
+    format!("in ({MIN_SIZE_M:e}, {MAX_SIZE_M:e}] m")
+}
+
+/// An offset within +-MAX_OFFSET_M (false for NaN).
+fn offset_ok(v: f64) -> bool {
+    v.abs() <= MAX_OFFSET_M
+}
+
+/// Why an origin is refused: a non-finite value, or a translation beyond [`MAX_OFFSET_M`].
+fn origin_problem(p: &urdf_rs::Pose) -> Option<String> {
+    if !finite_pose(p) {
+        return Some("origin has a non-finite value".into());
+    }
+    if !p.xyz.0.iter().all(|&v| offset_ok(v)) {
+        return Some(format!(
+            "origin xyz {:?} m: each component must be within +-{MAX_OFFSET_M:e} m",
+            p.xyz.0
+        ));
+    }
+    None
 }
 
 /// Rotation taking parry's cylinder axis (y) to the URDF cylinder axis (z).
@@ -731,11 +763,11 @@ fn build_link_shapes(l: &urdf_rs::Link, resolver: &MeshResolver) -> Result<Vec<C
         })
         .collect();
     for (c, r) in l.collision.iter().zip(&raws) {
-        if !finite_pose(&c.origin) {
+        if let Some(reason) = origin_problem(&c.origin) {
             return Err(Error::InvalidGeometry {
                 link: l.name.clone(),
                 element: r.name.clone(),
-                reason: "origin has a non-finite value".into(),
+                reason,
             });
         }
     }
@@ -752,10 +784,13 @@ fn build_link_shapes(l: &urdf_rs::Link, resolver: &MeshResolver) -> Result<Vec<C
         let urdf_rs::Geometry::Cylinder { radius, length } = r.geom else {
             continue;
         };
-        if !positive(radius) || !positive(length) {
+        if !size_ok(radius) || !size_ok(length) {
             return Err(invalid(
                 r,
-                format!("cylinder radius {radius} length {length} must be > 0"),
+                format!(
+                    "cylinder radius {radius:?} length {length:?} m: each must be {}",
+                    size_range()
+                ),
             ));
         }
         let axis = r.origin.rotation * Vector3::z();
@@ -801,8 +836,15 @@ fn build_link_shapes(l: &urdf_rs::Link, resolver: &MeshResolver) -> Result<Vec<C
         let origin32 = to32(&r.origin);
         let (kind, iso, shape) = match &r.geom {
             urdf_rs::Geometry::Box { size } => {
-                if !size.0.iter().all(|&v| positive(v)) {
-                    return Err(invalid(r, format!("box size {:?} must be > 0", size.0)));
+                if !size.0.iter().all(|&v| size_ok(v)) {
+                    return Err(invalid(
+                        r,
+                        format!(
+                            "box size {:?} m: each side must be {}",
+                            size.0,
+                            size_range()
+                        ),
+                    ));
                 }
                 (
                     ShapeKind::Box,
@@ -815,8 +857,11 @@ fn build_link_shapes(l: &urdf_rs::Link, resolver: &MeshResolver) -> Result<Vec<C
                 )
             }
             urdf_rs::Geometry::Sphere { radius } => {
-                if !positive(*radius) {
-                    return Err(invalid(r, format!("sphere radius {radius} must be > 0")));
+                if !size_ok(*radius) {
+                    return Err(invalid(
+                        r,
+                        format!("sphere radius {radius:?} m must be {}", size_range()),
+                    ));
                 }
                 (
                     ShapeKind::Sphere,
@@ -833,10 +878,14 @@ fn build_link_shapes(l: &urdf_rs::Link, resolver: &MeshResolver) -> Result<Vec<C
                 )
             }
             urdf_rs::Geometry::Capsule { radius, length } => {
-                if !positive(*radius) || !length.is_finite() || *length < 0.0 {
+                if !size_ok(*radius) || !(*length == 0.0 || size_ok(*length)) {
                     return Err(invalid(
                         r,
-                        format!("capsule radius {radius} length {length} invalid"),
+                        format!(
+                            "capsule radius {radius:?} length {length:?} m: the radius must be {0}, \
+                             the length 0 or {0}",
+                            size_range()
+                        ),
                     ));
                 }
                 let iso = Isometry3::from_parts(r.origin.translation, r.origin.rotation * y_to_z());
@@ -855,16 +904,28 @@ fn build_link_shapes(l: &urdf_rs::Link, resolver: &MeshResolver) -> Result<Vec<C
                     ));
                 }
                 let pts = load_mesh_points(&l.name, &r.name, filename, resolver)?;
+                // Scaled in f64 and bounded before the conversion to f32 (never infinite).
                 let pts: Vec<Point3<f32>> = pts
                     .into_iter()
                     .map(|p| {
-                        Point3::new(
-                            p.x * scale[0] as f32,
-                            p.y * scale[1] as f32,
-                            p.z * scale[2] as f32,
-                        )
+                        let q = [
+                            f64::from(p.x) * scale[0],
+                            f64::from(p.y) * scale[1],
+                            f64::from(p.z) * scale[2],
+                        ];
+                        if q.iter().all(|&v| offset_ok(v)) {
+                            Ok(Point3::new(q[0] as f32, q[1] as f32, q[2] as f32))
+                        } else {
+                            Err(invalid(
+                                r,
+                                format!(
+                                    "mesh '{filename}' vertex {q:?} m (scale {scale:?}): each \
+                                     coordinate must be within +-{MAX_OFFSET_M:e} m"
+                                ),
+                            ))
+                        }
                     })
-                    .collect();
+                    .collect::<Result<_>>()?;
                 let hull = SharedShape::convex_hull(&pts).ok_or_else(|| {
                     invalid(r, format!("mesh '{filename}' is degenerate (flat or < 4 distinct vertices): no convex hull"))
                 })?;

@@ -303,3 +303,36 @@ fn joint_state_merge_and_unknown_counting() {
     assert_eq!(t.unknown_names().collect::<Vec<_>>(), vec!["bogus"]);
     assert!(t.missing(&m).any(|j| j == "left_shoulder_roll_joint"));
 }
+
+/// Fixed and mimic joint names are ignored but never silently: each is counted per message and
+/// the distinct names are remembered for the WARN; the mimic still follows its source joint.
+#[test]
+fn joint_state_counts_fixed_and_mimic_names() {
+    let (m, _) = load(&repo().join("urdf/fts_telerobot.urdf"));
+    let mut t = JointStateTracker::new(&m);
+    let n = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let names = n(&[
+        "left_finger_a_joint",
+        "left_finger_b_joint",
+        "scanner_mount_joint",
+    ]);
+    for k in 1..=3u64 {
+        let s = t.update(&m, &names, &[0.01, 0.5, 7.0]).unwrap();
+        assert_eq!((s.applied, s.dependent, s.unknown), (1, 2, 0));
+        assert_eq!(t.stats().dependent_names, 2 * k, "counted per message");
+    }
+    assert_eq!(
+        t.dependent_names().collect::<Vec<_>>(),
+        vec!["left_finger_b_joint", "scanner_mount_joint"]
+    );
+    assert_eq!(t.dependent_names_seen(), 2);
+    assert_eq!(
+        t.positions().0[m.joint_index("left_finger_b_joint").unwrap()],
+        0.01,
+        "the mimic follows its source, not the ignored value"
+    );
+    // A message without them counts nothing more.
+    let s = t.update(&m, &n(&["left_finger_a_joint"]), &[0.02]).unwrap();
+    assert_eq!(s.dependent, 0);
+    assert_eq!(t.stats().dependent_names, 6);
+}

@@ -198,3 +198,130 @@ fn capsule_extension_and_cylinder_axis() {
         assert!((aabb.maxs.y - 0.1).abs() < 1e-5);
     }
 }
+
+/// A one-link robot whose collision element `c` has `geometry` at `xyz`.
+fn one_shape(geometry: &str, xyz: &str) -> String {
+    format!(
+        r#"<robot name="r"><link name="probe_link"><collision name="c"><origin xyz="{xyz}"/>
+        <geometry>{geometry}</geometry></collision></link></robot>"#
+    )
+}
+
+/// Shapes are stored in f32: a size that fits in f64 but becomes infinite or zero in f32 (or is
+/// beyond the stated bound, 1e4 m, or below 1e-6 m) is refused naming the link, the element and
+/// the value; every accepted shape has a finite, non-empty f32 bounding box.
+#[test]
+fn refuses_geometry_that_does_not_fit_in_f32() {
+    let geometries = |v: &str| {
+        vec![
+            format!(r#"<box size="{v} 1 1"/>"#),
+            format!(r#"<box size="1 1 {v}"/>"#),
+            format!(r#"<sphere radius="{v}"/>"#),
+            format!(r#"<cylinder radius="{v}" length="1"/>"#),
+            format!(r#"<cylinder radius="0.1" length="{v}"/>"#),
+            format!(r#"<capsule radius="{v}" length="1"/>"#),
+            format!(r#"<capsule radius="0.1" length="{v}"/>"#),
+        ]
+    };
+    for v in ["1e39", "1e-50", "-1", "0", "20000", "1e-7", "NaN", "inf"] {
+        for g in geometries(v) {
+            if v == "0" && g.starts_with("<capsule radius=\"0.1\"") {
+                continue; // a capsule of length 0 is a sphere
+            }
+            match load_str(&one_shape(&g, "0 0 0")) {
+                Err(e @ Error::InvalidGeometry { .. }) => {
+                    let msg = e.to_string();
+                    let shown = if v == "1e39" || v == "1e-50" || v == "1e-7" {
+                        v.to_owned()
+                    } else {
+                        format!("{:?}", v.parse::<f64>().unwrap())
+                    };
+                    assert!(
+                        msg.contains("probe_link") && msg.contains("'c'") && msg.contains(&shown),
+                        "{g}: {msg} (value shown as {shown})"
+                    );
+                    assert!(msg.contains("1e4"), "{g}: the bound is stated: {msg}");
+                }
+                other => panic!("{g} accepted or wrong error: {other:?}"),
+            }
+        }
+    }
+    for v in ["1e4", "1.5", "2e-6"] {
+        for g in geometries(v) {
+            let m = load_str(&one_shape(&g, "0 0 0")).unwrap_or_else(|e| panic!("{g}: {e}"));
+            let s = &m.links()[0].shapes[0];
+            let aabb = s.shape.compute_aabb(&s.link_from_shape);
+            let ext = aabb.maxs - aabb.mins;
+            assert!(
+                ext.iter().all(|e| e.is_finite() && *e > 0.0),
+                "{g}: f32 extents {ext:?}"
+            );
+        }
+    }
+    // A zero-length capsule is a sphere.
+    load_str(&one_shape(r#"<capsule radius="0.1" length="0"/>"#, "0 0 0")).unwrap();
+}
+
+/// Collision and joint origins beyond +-1e4 m (e.g. 1e39 m, infinite in f32) are refused naming
+/// the link or joint and the value; 1e4 m is accepted and stays finite in f32.
+#[test]
+fn refuses_origins_that_do_not_fit_in_f32() {
+    for xyz in ["1e39 0 0", "0 -1e39 0", "0 0 20000"] {
+        let g = r#"<sphere radius="0.1"/>"#;
+        match load_str(&one_shape(g, xyz)) {
+            Err(e @ Error::InvalidGeometry { .. }) => {
+                let msg = e.to_string();
+                assert!(
+                    msg.contains("probe_link") && msg.contains("origin") && msg.contains("1e4"),
+                    "{xyz}: {msg}"
+                );
+            }
+            other => panic!("origin {xyz} accepted or wrong error: {other:?}"),
+        }
+        let s = format!(
+            r#"<robot name="r"><link name="a"/><link name="b"/><joint name="far_joint" type="fixed">
+            <origin xyz="{xyz}"/><parent link="a"/><child link="b"/></joint></robot>"#
+        );
+        match load_str(&s) {
+            Err(e @ Error::InvalidJoint { .. }) => {
+                let msg = e.to_string();
+                assert!(
+                    msg.contains("far_joint") && msg.contains("origin") && msg.contains("1e4"),
+                    "{xyz}: {msg}"
+                );
+            }
+            other => panic!("joint origin {xyz} accepted or wrong error: {other:?}"),
+        }
+    }
+    let m = load_str(&one_shape(r#"<sphere radius="0.1"/>"#, "-1e4 1e4 0")).unwrap();
+    let s = &m.links()[0].shapes[0];
+    assert!(
+        s.link_from_shape
+            .translation
+            .vector
+            .iter()
+            .all(|v| v.is_finite())
+    );
+    assert_eq!(s.link_from_shape.translation.vector.x, -1e4);
+}
+
+/// A mesh scale that puts vertices beyond 1e4 m (infinite in f32 for 1e39) is refused.
+#[test]
+fn refuses_mesh_scale_beyond_f32() {
+    let stl = fixtures().join("ur5/meshes/wrist3.stl");
+    for scale in ["1e39 1 1", "1e6 1e6 1e6"] {
+        let g = format!(r#"<mesh filename="{}" scale="{scale}"/>"#, stl.display());
+        match load_str(&one_shape(&g, "0 0 0")) {
+            Err(e @ Error::InvalidGeometry { .. }) => {
+                let msg = e.to_string();
+                assert!(
+                    msg.contains("probe_link") && msg.contains("scale") && msg.contains("1e4"),
+                    "{scale}: {msg}"
+                );
+            }
+            other => panic!("mesh scale {scale} accepted or wrong error: {other:?}"),
+        }
+    }
+    let g = format!(r#"<mesh filename="{}" scale="2 2 2"/>"#, stl.display());
+    load_str(&one_shape(&g, "0 0 0")).unwrap();
+}
