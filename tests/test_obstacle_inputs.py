@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import struct
 
+import pytest
+
 NODE = "obstacle_avoidance"
 FRAME_ID = "scanner_optical_frame"
 
@@ -139,3 +141,15 @@ def test_parts_replaced_by_a_duplicate_stamp_are_counted(ros_node, probe):
         assert int(v.get(f"dropped.duplicate_{topic}", "0")) == received - 1, (topic, v)
         assert int(v.get(f"dropped.unmatched_{topic}", "0")) == 0, (topic, v)
     assert "frames.rejected" not in v and "frames.without_sigma" not in v, v
+
+
+@pytest.mark.parametrize("args, named", [
+    (["-p", "urdf_path:=/no/such/robot.urdf"], "urdf_path = /no/such/robot.urdf"),
+    (["-p", "base_frame:=no_such_link"], "no_such_link"),
+])
+def test_robot_problems_are_one_error_line_before_dds(run_node, args, named):
+    r = run_node("obstacle_avoidance", "--ros-args", *args)
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    lines = r.error_lines()
+    assert len(lines) == 1 and named in lines[0], lines
+    assert "up on ROS domain" not in r.stderr, "the node joined the graph first"

@@ -42,6 +42,24 @@ impl NodeParams for NodeConfig {
     fn validate(&self) -> Result<(), String> {
         self.0.validate().map_err(|e| e.to_string())
     }
+
+    /// The robot loads (URDF, meshes, its frames), before the node joins the graph.
+    fn check_resources(&self) -> Result<(), String> {
+        load_robot(&self.0)
+            .map(|_| ())
+            .map_err(|e| format!("{e:#}"))
+    }
+}
+
+/// The checker of the robot of `params.urdf_path` (found from the current directory upwards,
+/// meshes also under `AMENT_PREFIX_PATH`).
+fn load_robot(params: &Params) -> anyhow::Result<ObstacleAvoidance> {
+    let cwd = std::env::current_dir().context("current directory")?;
+    let roots: Vec<PathBuf> = std::env::var_os("AMENT_PREFIX_PATH")
+        .map(|v| std::env::split_paths(&v).collect())
+        .unwrap_or_default();
+    ObstacleAvoidance::load(params.clone(), &cwd, &roots)
+        .with_context(|| format!("urdf_path = {}", params.urdf_path))
 }
 
 /// Frames waiting for their other parts, by stamp [ns].
@@ -340,12 +358,7 @@ fn verdict_msg(v: &TrajectoryVerdict, header: Header) -> VerdictMsg {
 fn main() -> ExitCode {
     fts_node::main::<NodeConfig, _, _>("obstacle_avoidance", |mut node| async move {
         let params = node.params().0;
-        let cwd = std::env::current_dir().context("current directory")?;
-        let roots: Vec<PathBuf> = std::env::var_os("AMENT_PREFIX_PATH")
-            .map(|v| std::env::split_paths(&v).collect())
-            .unwrap_or_default();
-        let mut state = ObstacleAvoidance::load(params.clone(), &cwd, &roots)
-            .with_context(|| format!("loading robot from urdf_path = {}", params.urdf_path))?;
+        let mut state = load_robot(&params)?;
         tracing::info!(
             "robot '{}': {} links, {} joints, {} self-collision pairs checked, {} allowed",
             state.checker().model().name(),
