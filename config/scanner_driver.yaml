@@ -42,6 +42,15 @@ scanner_driver:
     # first message, counted in /diagnostics).
     attitude_source: profile
     imu_topic: platform/imu
+    # With attitude_source imu: how long beyond the newest Imu sample (or before the oldest) the
+    # attitude is extrapolated with the sample's angular velocity [s], (0, 3600]; frames farther
+    # out hold the attitude reached at the limit and are counted as imu.stale (WARN) in /diagnostics.
+    imu_timeout_s: 0.5
+    # With attitude_source imu: an Imu sample older than the newest held by more than this [s] is a
+    # clock jump (restarted IMU, looping bag, a sample stamped in the future before it): the
+    # attitude track restarts from it (imu.track_reset, WARN). A sample less out of order is
+    # refused (rejected.imu.invalid). (0, 1e6].
+    imu_clock_jump_s: 2.0
     # Scanner mount in base_link (URDF fixed joint, docs/architecture.md): xyz [m], rpy [rad].
     scanner_mount_xyz_m: [0.6, 0.0, 0.45]
     scanner_mount_rpy_rad: [0.0, 0.0, 0.0]

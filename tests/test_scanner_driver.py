@@ -123,3 +123,126 @@ def test_bad_parameter_is_one_clear_error(run_node):
     assert r.returncode != 0
     lines = r.error_lines()
     assert len(lines) == 1 and "frame_rate_hz" in lines[0] and "-1" in lines[0], lines
+
+
+def test_use_sim_time_stamps_start_at_the_clock(ros_node, probe):
+    """With use_sim_time the node waits for the first /clock before it starts its frame clock
+    (logged once; nothing is published meanwhile), then stamps its frames from that time."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    n = ros_node("scanner_driver", *ARGS, "-p", "use_sim_time:=true",
+                 wait_for=("scanner_driver", "/fts"), probe=probe)
+    got = []
+    probe.node.create_subscription(Image, "/fts/scanner/range", got.append,
+                                   QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT))
+    probe.spin_until(lambda: "waiting for /clock" in n.output(), 10, "'waiting for /clock' in the log")
+    probe.spin_for(2.0)
+    assert got == [], f"frames published before any /clock: stamps {[stamp(m) for m in got]}"
+
+    # /clock from 1000 s, advancing with the wall clock at 20 Hz.
+    T0 = 1000.0
+    clock = probe.publisher("/clock", Clock)
+    t_wall0 = time.monotonic()
+
+    def tick():
+        c = Clock()
+        t = T0 + (time.monotonic() - t_wall0)
+        c.clock.sec, c.clock.nanosec = int(t), int((t % 1.0) * 1e9)
+        clock.publish(c)
+
+    probe.node.create_timer(0.05, tick)
+    probe.spin_until(lambda: len(got) >= 3, 30, "3 range images after /clock started")
+    elapsed = time.monotonic() - t_wall0
+    s = [stamp(m) for m in got]
+    assert all(T0 <= x <= T0 + elapsed + 1.0 for x in s), f"stamps {s}, /clock {T0}..{T0 + elapsed:.1f} s"
+    assert n.output().count("waiting for /clock") == 1, n.output()[-2000:]
+
+
+def test_use_sim_time_without_clock_still_shuts_down(ros_node, probe):
+    n = ros_node("scanner_driver", *ARGS, "-p", "use_sim_time:=true",
+                 wait_for=("scanner_driver", "/fts"), probe=probe)
+    probe.spin_until(lambda: "waiting for /clock" in n.output(), 10, "'waiting for /clock' in the log")
+    t0 = time.monotonic()
+    assert n.stop(timeout=5.0) == 0
+    assert time.monotonic() - t0 < 5.0
+
+
+def test_imu_clock_jump_restarts_the_track_and_a_stopped_imu_is_held(ros_node, probe):
+    """attitude_source imu: one Imu stamped 1e6 s ahead does not lock out the later samples (the
+    track restarts: imu.track_reset); when the Imu stops, base_link's attitude is held, not
+    extrapolated, and the frames are counted as imu.stale with the status at WARN."""
+    import math
+
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from sensor_msgs.msg import Imu
+    from tf2_msgs.msg import TFMessage
+
+    ros_node("scanner_driver", *ARGS, "-p", "attitude_source:=imu",
+             wait_for=("scanner_driver", "/fts"), probe=probe)
+    diags, yaws = [], []
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+
+    def on_tf(m):
+        for t in m.transforms:
+            if t.child_frame_id == "base_link":
+                q = t.transform.rotation
+                yaws.append((time.monotonic(), 2.0 * math.atan2(q.z, q.w)))
+
+    probe.node.create_subscription(TFMessage, "/tf", on_tf, 50)
+    imu = probe.publisher("/fts/platform/imu", Imu)
+    rate = 0.2
+    sent = {"n": 0, "stop": False}
+    t_wall0 = time.time()
+
+    def send(t, yaw):
+        m = Imu()
+        m.header.stamp.sec, m.header.stamp.nanosec = int(t), int((t % 1.0) * 1e9)
+        m.orientation.z, m.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        m.angular_velocity.z = rate
+        imu.publish(m)
+
+    def tick():
+        if sent["stop"]:
+            return
+        t = time.time()
+        send(t, rate * (t - t_wall0))
+        sent["n"] += 1
+        if sent["n"] == 25:
+            send(t + 1e6, 0.0)
+
+    probe.node.create_timer(0.02, tick)
+
+    def status():
+        for arr in reversed(diags):
+            for st in arr.status:
+                if "scanner_driver" in st.name:
+                    return st, {kv.key: kv.value for kv in st.values}
+        return None, {}
+
+    probe.spin_until(lambda: int(status()[1].get("received.imu", 0)) >= 80, 30, "80 Imu samples received")
+    st, v = status()
+    assert int(v.get("imu.track_reset", 0)) == 1, v
+    assert int(v.get("rejected.imu.invalid", 0)) == 0, v
+    assert int(v.get("imu.stale", 0)) == 0, v
+    sent["stop"] = True
+    probe.spin_until(lambda: int(status()[1].get("imu.stale", 0)) >= 3, 20, "imu.stale >= 3")
+    st, v = status()
+    assert st.level == DiagnosticStatus.WARN and "imu.stale" in st.message, (st.level, st.message)
+    # Held: base_link's yaw no longer changes from frame to frame (0.2 rad/s would add 0.04 rad).
+    t_stop = time.monotonic()
+    probe.spin_until(lambda: sum(1 for t, _ in yaws if t > t_stop) >= 5, 20, "5 TF frames after the stop")
+    after = [y for t, y in yaws if t > t_stop]
+    assert max(after) - min(after) < 1e-6, after
+
+
+def test_a_scenario_that_cannot_load_is_one_error_line_before_dds(run_node, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("objects: [ {model: no_such_model} ]\n")
+    for value, named in [("/no/such/scenario.yaml", "scenario_file = /no/such/scenario.yaml"),
+                         (str(bad), f"scenario_file = {bad}")]:
+        r = run_node("scanner_driver", "--ros-args", "-p", f"scenario_file:={value}")
+        assert r.returncode == 2, (r.returncode, r.stderr)
+        lines = r.error_lines()
+        assert len(lines) == 1 and named in lines[0], lines
+        assert "up on ROS domain" not in r.stderr, "the node joined the graph first"

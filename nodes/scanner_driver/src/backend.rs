@@ -2,6 +2,7 @@
 //! AMCW device backend can replace it without touching the node.
 
 use crate::error::ScannerError;
+use crate::motion::AttitudePush;
 use crate::sim::{Frame, PlatformAttitude, Simulator};
 
 /// A source of range frames.
@@ -14,13 +15,15 @@ pub trait ScannerBackend: Send {
     fn acquire(&mut self, t_start_s: f64) -> Result<Frame, ScannerError>;
 
     /// Feed a platform attitude sample (`odom ← base_link`, quaternion x y z w, body rate \[rad/s\]) at
-    /// `t_s` on the backend clock. Backends that do not use it ignore it.
+    /// `t_s` on the backend clock. Backends that do not use it ignore it (and return
+    /// [`AttitudePush::Appended`]); [`AttitudePush::Restarted`] says the sample restarted the
+    /// attitude track (a clock jump), which the node reports.
     fn platform_attitude(
         &mut self,
         t_s: f64,
         xyzw: [f64; 4],
         rate_rad_s: [f64; 3],
-    ) -> Result<(), ScannerError>;
+    ) -> Result<AttitudePush, ScannerError>;
 
     /// Whether the backend produces simulation truth (target odometry, labels).
     fn has_truth(&self) -> bool;
@@ -57,12 +60,12 @@ impl ScannerBackend for SimulatedScanner {
         t_s: f64,
         xyzw: [f64; 4],
         rate_rad_s: [f64; 3],
-    ) -> Result<(), ScannerError> {
+    ) -> Result<AttitudePush, ScannerError> {
         match self.sim.platform_attitude_mut() {
             PlatformAttitude::External(track) => track
                 .push(t_s, xyzw, rate_rad_s)
                 .map_err(|e| ScannerError::Backend(e.to_string())),
-            PlatformAttitude::Profile(_) => Ok(()),
+            PlatformAttitude::Profile(_) => Ok(AttitudePush::Appended),
         }
     }
 

@@ -7,7 +7,10 @@
 //! topics `sim/target_truth` (nav_msgs/Odometry) and `sim/labels` (16UC1), and TF
 //! (`odom → base_link`, `scanner_optical_frame → target_truth`; `base_link → scanner_link →
 //! scanner_optical_frame` on /tf_static). With `attitude_source: imu` the platform attitude comes
-//! from sensor_msgs/Imu on `imu_topic`.
+//! from sensor_msgs/Imu on `imu_topic` (extrapolated for at most `imu_timeout_s` past the last
+//! sample, then held: `imu.stale`; a jump back of the Imu clock by more than `imu_clock_jump_s`
+//! restarts the attitude track: `imu.track_reset`). With `use_sim_time` the frame clock starts at
+//! the first `/clock` message (the node waits for it).
 //!
 //! Large images over Fast DDS need bigger socket buffers on the receiving side (see
 //! `/work/shared/reference/ros2-interop.md`): `FASTDDS_BUILTIN_TRANSPORTS="DEFAULT?sockets_size=4MB"`.
@@ -21,6 +24,7 @@ use fts_node::{NodeParams, Qos};
 use scanner_driver::ScannerParams;
 use scanner_driver::backend::{ScannerBackend, SimulatedScanner};
 use scanner_driver::messages::{frame_messages, point_cloud, static_transforms};
+use scanner_driver::motion::AttitudePush;
 use scanner_driver::scenario::Scenario;
 use scanner_driver::sim::Simulator;
 use serde::{Deserialize, Serialize};
@@ -36,6 +40,16 @@ struct Params(ScannerParams);
 impl NodeParams for Params {
     fn validate(&self) -> Result<(), String> {
         self.0.validate().map_err(|e| e.to_string())
+    }
+
+    /// The scenario loads with its models, and the simulator accepts it (before the node joins
+    /// the graph).
+    fn check_resources(&self) -> Result<(), String> {
+        let scenario = Scenario::load(resolve_scenario(&self.0.scenario_file))
+            .map_err(|e| format!("scenario_file = {}: {e}", self.0.scenario_file))?;
+        Simulator::new(self.0.clone(), scenario)
+            .map(|_| ())
+            .map_err(|e| format!("scenario_file = {}: {e}", self.0.scenario_file))
     }
 }
 
@@ -121,7 +135,21 @@ fn main() -> ExitCode {
         diagnostics.set("backend", backend.name());
         diagnostics.set("attitude_source", &p.attitude_source);
 
-        // The simulator clock starts now; ROS stamps are start + simulator time.
+        // The simulator clock starts now; ROS stamps are start + simulator time. With
+        // use_sim_time, `now()` is 0 until the first /clock message: wait for it, so that stamps
+        // start at the /clock time (the body is dropped on SIGINT/SIGTERM while it waits).
+        if node.use_sim_time() {
+            let mut waiting_logged = false;
+            while node.now().as_nanos() <= 0 {
+                if !waiting_logged {
+                    tracing::info!("use_sim_time: waiting for /clock");
+                    diagnostics.set("clock", "waiting for /clock");
+                    waiting_logged = true;
+                }
+                tokio::time::sleep(Duration::from_millis(10)).await;
+            }
+            diagnostics.set("clock", "/clock");
+        }
         let start_ros = node.now();
         let start = Instant::now();
         // Latched static TF; the publisher lives as long as the loop below.
@@ -256,6 +284,16 @@ fn main() -> ExitCode {
                         diagnostics.warn("attitude.waiting_for_imu", format!("no Imu on {} yet: frames use identity platform attitude", p.imu_topic));
                         diagnostics.count("frames.without_attitude");
                     }
+                    if p.attitude_source == "imu" && s.attitude_available {
+                        diagnostics.set("imu.gap_s", format!("{:.3}", s.attitude_gap_s));
+                    }
+                    if s.attitude_stale {
+                        diagnostics.warn("imu.stale", format!(
+                            "frame {:.3}: no Imu sample on {} within {:.3} s of the scan (more than imu_timeout_s = {} s): \
+                             platform attitude held, not extrapolated",
+                            stamp.as_secs_f64(), p.imu_topic, s.attitude_gap_s, p.imu_timeout_s
+                        ));
+                    }
                     if render_ahead {
                         let delay_s = (period.as_secs_f64() - 3.0 * render_s).clamp(0.0, 0.5 * period.as_secs_f64());
                         let at = tokio::time::Instant::from_std(start + Duration::from_secs_f64(t_start + scan_duration + delay_s));
@@ -287,7 +325,21 @@ fn main() -> ExitCode {
                         Ok((q, w)) => {
                             let t = (m.header.stamp.as_nanos() - start_ros.as_nanos()) as f64 * 1e-9;
                             match backend.platform_attitude(t, q, w) {
-                                Ok(()) => diagnostics.count("received.imu"),
+                                Ok(AttitudePush::Appended) => diagnostics.count("received.imu"),
+                                Ok(AttitudePush::Restarted { previous_newest_s, dropped }) => {
+                                    diagnostics.count("received.imu");
+                                    let why = format!(
+                                        "Imu stamp {:.3} s is {:.3} s older than the newest held ({:.3} s; \
+                                         more than imu_clock_jump_s = {} s): clock jump, restarted IMU, looping bag or a \
+                                         sample stamped in the future; attitude track restarted ({dropped} samples dropped)",
+                                        m.header.stamp.as_secs_f64(),
+                                        previous_newest_s - t,
+                                        start_ros.as_secs_f64() + previous_newest_s,
+                                        p.imu_clock_jump_s
+                                    );
+                                    tracing::warn!("{why}");
+                                    diagnostics.warn("imu.track_reset", why);
+                                }
                                 Err(e) => diagnostics.warn("rejected.imu.invalid", e.to_string()),
                             }
                         }

@@ -193,12 +193,26 @@ impl PlatformProfile {
     }
 }
 
+/// Default of [`AttitudeTrack`]'s staleness limit (parameter `imu_timeout_s`) \[s\].
+pub const DEFAULT_IMU_TIMEOUT_S: f64 = 0.5;
+/// Default of [`AttitudeTrack`]'s clock-jump limit (parameter `imu_clock_jump_s`) \[s\].
+pub const DEFAULT_IMU_CLOCK_JUMP_S: f64 = 2.0;
+
 /// Platform attitude received from outside (an IMU): timestamped orientations, interpolated by slerp
-/// between samples and extrapolated with the last angular velocity beyond the newest one.
-#[derive(Debug, Clone, Default, PartialEq)]
+/// between samples and extrapolated with the nearest sample's angular velocity beyond them, for at
+/// most `timeout_s`; farther out the attitude reached at that limit is held (and reported stale).
+#[derive(Debug, Clone, PartialEq)]
 pub struct AttitudeTrack {
     samples: std::collections::VecDeque<(f64, UnitQuaternion<f64>, Vector3<f64>)>,
     capacity: usize,
+    timeout_s: f64,
+    clock_jump_s: f64,
+}
+
+impl Default for AttitudeTrack {
+    fn default() -> Self {
+        AttitudeTrack::new(2)
+    }
 }
 
 /// Why an attitude sample was refused.
@@ -210,27 +224,79 @@ pub enum AttitudeSampleError {
     /// The orientation quaternion has (near) zero norm.
     #[error("attitude quaternion has zero norm")]
     ZeroQuaternion,
-    /// Older than the newest sample held.
+    /// Older than the newest sample held (by no more than the clock-jump limit).
     #[error("attitude sample at {0} s is older than the newest held")]
     OutOfOrder(f64),
 }
 
+/// What [`AttitudeTrack::push`] did with an accepted sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AttitudePush {
+    /// Appended after the samples held.
+    Appended,
+    /// The sample was older than the newest held by more than the clock-jump limit (a clock jump,
+    /// a restarted IMU, a looping bag, or a sample stamped in the future before it): every sample
+    /// held was dropped and the track restarted from this one.
+    Restarted {
+        /// Stamp of the newest sample that was held \[s\].
+        previous_newest_s: f64,
+        /// Number of samples dropped.
+        dropped: usize,
+    },
+}
+
+/// The attitude read from an [`AttitudeTrack`] at one time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackAttitude {
+    /// `odom_from_base_link`.
+    pub rotation: UnitQuaternion<f64>,
+    /// How far the time lies outside the samples held (after the newest or before the oldest)
+    /// \[s\]; 0 between them.
+    pub gap_s: f64,
+    /// Whether `gap_s` exceeds the staleness limit: the attitude is held at the limit, not
+    /// extrapolated further.
+    pub stale: bool,
+}
+
 impl AttitudeTrack {
-    /// A track holding up to `capacity` samples (≥ 2).
+    /// A track holding up to `capacity` samples (≥ 2), with the default staleness limit
+    /// [`DEFAULT_IMU_TIMEOUT_S`] and clock-jump limit [`DEFAULT_IMU_CLOCK_JUMP_S`].
     pub fn new(capacity: usize) -> AttitudeTrack {
         AttitudeTrack {
             samples: Default::default(),
             capacity: capacity.max(2),
+            timeout_s: DEFAULT_IMU_TIMEOUT_S,
+            clock_jump_s: DEFAULT_IMU_CLOCK_JUMP_S,
         }
     }
 
+    /// Sets the limits: `timeout_s` \[s\], how far beyond the samples the attitude is extrapolated
+    /// before it is held; `clock_jump_s` \[s\], how much older than the newest sample a sample must
+    /// be to restart the track rather than be refused as out of order. Non-finite or negative
+    /// values are taken as 0 (validated parameters never are).
+    pub fn with_limits(mut self, timeout_s: f64, clock_jump_s: f64) -> AttitudeTrack {
+        let clean = |x: f64| if x.is_finite() && x > 0.0 { x } else { 0.0 };
+        self.timeout_s = clean(timeout_s);
+        self.clock_jump_s = clean(clock_jump_s);
+        self
+    }
+
+    /// The staleness limit \[s\].
+    pub fn timeout_s(&self) -> f64 {
+        self.timeout_s
+    }
+
     /// Add a sample: time \[s\], orientation `odom_from_base_link` (x, y, z, w; normalised here), body rate \[rad/s\].
+    ///
+    /// A sample older than the newest held is refused ([`AttitudeSampleError::OutOfOrder`]) unless
+    /// it is older by more than the clock-jump limit: then the track restarts from it
+    /// ([`AttitudePush::Restarted`]).
     pub fn push(
         &mut self,
         t: f64,
         xyzw: [f64; 4],
         rate_rad_s: [f64; 3],
-    ) -> Result<(), AttitudeSampleError> {
+    ) -> Result<AttitudePush, AttitudeSampleError> {
         if !t.is_finite() || xyzw.iter().chain(rate_rad_s.iter()).any(|x| !x.is_finite()) {
             return Err(AttitudeSampleError::NonFinite);
         }
@@ -238,14 +304,23 @@ impl AttitudeTrack {
         let Some(q) = UnitQuaternion::try_new(q, 1e-9) else {
             return Err(AttitudeSampleError::ZeroQuaternion);
         };
-        if self.samples.back().is_some_and(|s| s.0 > t) {
-            return Err(AttitudeSampleError::OutOfOrder(t));
+        let mut outcome = AttitudePush::Appended;
+        if let Some(&(newest, _, _)) = self.samples.back() {
+            if newest - t > self.clock_jump_s {
+                outcome = AttitudePush::Restarted {
+                    previous_newest_s: newest,
+                    dropped: self.samples.len(),
+                };
+                self.samples.clear();
+            } else if newest > t {
+                return Err(AttitudeSampleError::OutOfOrder(t));
+            }
         }
         if self.samples.len() == self.capacity {
             self.samples.pop_front();
         }
         self.samples.push_back((t, q, Vector3::from(rate_rad_s)));
-        Ok(())
+        Ok(outcome)
     }
 
     /// Number of samples held.
@@ -258,15 +333,31 @@ impl AttitudeTrack {
         self.samples.is_empty()
     }
 
-    /// Orientation at `t`, or `None` before the first sample arrives.
+    /// Orientation at `t`, or `None` before the first sample arrives (see [`Self::sample`]).
     pub fn at(&self, t: f64) -> Option<UnitQuaternion<f64>> {
+        self.sample(t).map(|s| s.rotation)
+    }
+
+    /// Orientation at `t` with how far `t` lies outside the samples, or `None` before the first
+    /// sample arrives. Outside the samples the nearest one is extrapolated with its rate for at
+    /// most the staleness limit; beyond it the attitude at the limit is held.
+    pub fn sample(&self, t: f64) -> Option<TrackAttitude> {
         let first = self.samples.front()?;
-        if t <= first.0 {
-            return Some(first.1 * UnitQuaternion::from_scaled_axis(first.2 * (t - first.0)));
-        }
         let last = self.samples.back()?;
+        let outside = |s: &(f64, UnitQuaternion<f64>, Vector3<f64>), dt: f64| {
+            let gap_s = dt.abs();
+            let held = dt.clamp(-self.timeout_s, self.timeout_s);
+            TrackAttitude {
+                rotation: s.1 * UnitQuaternion::from_scaled_axis(s.2 * held),
+                gap_s,
+                stale: gap_s > self.timeout_s,
+            }
+        };
+        if t <= first.0 {
+            return Some(outside(first, t - first.0));
+        }
         if t >= last.0 {
-            return Some(last.1 * UnitQuaternion::from_scaled_axis(last.2 * (t - last.0)));
+            return Some(outside(last, t - last.0));
         }
         let k = self.samples.partition_point(|s| s.0 <= t);
         let (a, b) = (&self.samples[k - 1], &self.samples[k]);
@@ -275,6 +366,10 @@ impl AttitudeTrack {
         } else {
             0.0
         };
-        Some(a.1.slerp(&b.1, s))
+        Some(TrackAttitude {
+            rotation: a.1.slerp(&b.1, s),
+            gap_s: 0.0,
+            stale: false,
+        })
     }
 }

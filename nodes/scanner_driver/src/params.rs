@@ -121,6 +121,16 @@ pub struct ScannerParams {
     pub attitude_source: String,
     /// Imu topic used when `attitude_source` is `imu` (relative names resolve in the node namespace).
     pub imu_topic: String,
+    /// With `attitude_source: imu`, how long beyond the newest Imu sample (or before the oldest) the
+    /// platform attitude is extrapolated with the sample's angular velocity \[s\], (0, 3600]. Frames
+    /// farther out hold the attitude reached at this limit and are counted as `imu.stale` (WARN) in
+    /// `/diagnostics`.
+    pub imu_timeout_s: f64,
+    /// With `attitude_source: imu`, an Imu sample older than the newest held by more than this \[s\]
+    /// is taken as a clock jump (restarted IMU, looping bag, or a sample stamped in the future
+    /// before it): the attitude track restarts from it, counted as `imu.track_reset` (WARN) in
+    /// `/diagnostics`. A sample less out of order is refused (`rejected.imu.invalid`). (0, 1e6].
+    pub imu_clock_jump_s: f64,
     /// Scanner mount in base_link: xyz \[m\] (URDF fixed joint `scanner_joint`).
     pub scanner_mount_xyz_m: Vec<f64>,
     /// Scanner mount in base_link: roll, pitch, yaw \[rad\].
@@ -158,6 +168,8 @@ impl Default for ScannerParams {
             pose_sampling: "per_row_linear".into(),
             attitude_source: "profile".into(),
             imu_topic: "platform/imu".into(),
+            imu_timeout_s: crate::motion::DEFAULT_IMU_TIMEOUT_S,
+            imu_clock_jump_s: crate::motion::DEFAULT_IMU_CLOCK_JUMP_S,
             scanner_mount_xyz_m: vec![0.60, 0.0, 0.45],
             scanner_mount_rpy_rad: vec![0.0, 0.0, 0.0],
             publish_points: true,
@@ -290,6 +302,22 @@ impl ScannerParams {
                 "must name a topic when attitude_source is `imu`",
             ));
         }
+        range_check(
+            "imu_timeout_s",
+            self.imu_timeout_s,
+            0.0,
+            3600.0,
+            true,
+            "must be in (0, 3600] s",
+        )?;
+        range_check(
+            "imu_clock_jump_s",
+            self.imu_clock_jump_s,
+            0.0,
+            1e6,
+            true,
+            "must be in (0, 1e6] s",
+        )?;
         for (n, v) in [
             ("scanner_mount_xyz_m", &self.scanner_mount_xyz_m),
             ("scanner_mount_rpy_rad", &self.scanner_mount_rpy_rad),

@@ -106,6 +106,13 @@ pub struct FrameStats {
     pub median_range_m: f64,
     /// Whether the platform attitude was available (false: external source with no sample yet).
     pub attitude_available: bool,
+    /// External (IMU) attitude: the largest distance of the frame's first and last pixel times
+    /// from the samples held (after the newest or before the oldest) \[s\]; 0 when the samples
+    /// cover the scan, and with the scenario's profile.
+    pub attitude_gap_s: f64,
+    /// Whether `attitude_gap_s` exceeds `imu_timeout_s`: part of the frame uses the attitude held
+    /// at that limit, not extrapolated further.
+    pub attitude_stale: bool,
 }
 
 /// Ground truth of the target (`objects[0]`) at the frame stamp.
@@ -291,7 +298,9 @@ impl Simulator {
             0.5 / raster.dwell_s
         };
         let platform = if params.attitude_source == "imu" {
-            PlatformAttitude::External(AttitudeTrack::new(4096))
+            PlatformAttitude::External(
+                AttitudeTrack::new(4096).with_limits(params.imu_timeout_s, params.imu_clock_jump_s),
+            )
         } else {
             PlatformAttitude::Profile(scenario.platform.clone())
         };
@@ -362,6 +371,19 @@ impl Simulator {
         }
     }
 
+    /// With an external (IMU) attitude, the largest distance of `t_sim_a` and `t_sim_b` from the
+    /// samples held \[s\] and whether it exceeds the staleness limit; `(0, false)` with the profile
+    /// or before the first sample.
+    pub fn attitude_gap_s(&self, t_sim_a: f64, t_sim_b: f64) -> (f64, bool) {
+        match &self.platform {
+            PlatformAttitude::Profile(_) => (0.0, false),
+            PlatformAttitude::External(track) => [t_sim_a, t_sim_b]
+                .iter()
+                .filter_map(|&t| track.sample(t))
+                .fold((0.0, false), |(g, st), s| (g.max(s.gap_s), st || s.stale)),
+        }
+    }
+
     fn odom_from_optical(&self, t_sim: f64) -> Isometry3<f64> {
         Isometry3::from_parts(Translation3::identity(), self.odom_from_base(t_sim).0)
             * self.base_from_optical
@@ -422,8 +444,17 @@ impl Simulator {
         let mut labels = vec![0u16; n];
         let mut snr_db = vec![f32::NAN; n];
         let mut true_range_m = vec![f32::NAN; n];
+        let (attitude_gap_s, attitude_stale) = self.attitude_gap_s(
+            stamp + self.raster.pixel_time_offset_s(0, 0),
+            stamp
+                + self
+                    .raster
+                    .pixel_time_offset_s(h.saturating_sub(1), w.saturating_sub(1)),
+        );
         let mut stats = FrameStats {
             attitude_available: self.odom_from_base(stamp).1,
+            attitude_gap_s,
+            attitude_stale,
             ..Default::default()
         };
         let rad = self.params.radiometry.clone();

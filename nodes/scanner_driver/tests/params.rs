@@ -40,6 +40,9 @@ fn defaults_are_valid_and_bad_values_are_named() {
         "attitude_source",
         "gps",
     );
+    check(|p| p.imu_timeout_s = 0.0, "imu_timeout_s", "0");
+    check(|p| p.imu_timeout_s = f64::NAN, "imu_timeout_s", "NaN");
+    check(|p| p.imu_clock_jump_s = -1.0, "imu_clock_jump_s", "-1");
     check(
         |p| p.radiometry.laser_power_w = 0.0,
         "radiometry.laser_power_w",

@@ -432,3 +432,72 @@ fn imu_attitude_drives_the_platform_through_the_backend_trait() {
     }
     assert!(n > 5000);
 }
+
+#[test]
+fn imu_stop_holds_the_platform_attitude_and_marks_frames_stale() {
+    use scanner_driver::backend::{ScannerBackend, SimulatedScanner};
+    use scanner_driver::motion::AttitudePush;
+    let sc = scene(
+        "imu_stale",
+        &[("wall", &wall_model(0.5))],
+        &wall_scenario(10.0, ""),
+    );
+    let mut p = params(32, 32);
+    p.attitude_source = "imu".into();
+    p.imu_timeout_s = 0.5;
+    p.imu_clock_jump_s = 2.0;
+    let mut b = SimulatedScanner::new(Simulator::new(p, sc).unwrap());
+    // Yawing at 0.3 rad/s at 100 Hz for 1 s, then the IMU stops.
+    for k in 0..=100 {
+        let t = k as f64 * 0.01;
+        let q = nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, 0.3 * t);
+        assert_eq!(
+            b.platform_attitude(t, [q.i, q.j, q.k, q.w], [0.0, 0.0, 0.3])
+                .unwrap(),
+            AttitudePush::Appended
+        );
+    }
+    // Frame 0 (scan 0..0.09 s) is covered by the samples.
+    let f = b.acquire(0.0).unwrap();
+    assert!(f.stats.attitude_available && !f.stats.attitude_stale);
+    assert_eq!(f.stats.attitude_gap_s, 0.0);
+    // Frames long after the IMU stopped: the yaw stays at the value reached at the limit.
+    let held = 0.3 * 1.5;
+    for t_start in [2.0, 5.0, 60.0] {
+        let f = b.acquire(t_start).unwrap();
+        let yaw = f.odom_from_base_link.euler_angles().2;
+        assert!((yaw - held).abs() < 1e-9, "t {t_start}: yaw {yaw}");
+        assert!(f.stats.attitude_stale, "t {t_start}");
+        assert!(
+            f.stats.attitude_gap_s > t_start - 1.0,
+            "{}",
+            f.stats.attitude_gap_s
+        );
+        assert!(
+            f.row_reference_from_scanner
+                .iter()
+                .all(|r| r.angle() < 1e-12),
+            "no motion within a held frame"
+        );
+    }
+    // A jump back of the IMU clock restarts the track; the next frame is fresh again.
+    let q = nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, -0.2);
+    assert!(
+        b.platform_attitude(0.5, [q.i, q.j, q.k, q.w], [0.0; 3])
+            .is_err(),
+        "0.5 s older than the newest: refused as out of order"
+    );
+    let r = b.platform_attitude(-5.0, [q.i, q.j, q.k, q.w], [0.0; 3]);
+    assert!(
+        matches!(r, Ok(AttitudePush::Restarted { dropped: 101, .. })),
+        "{r:?}"
+    );
+    for k in 1..=100 {
+        let t = -5.0 + k as f64 * 0.01;
+        b.platform_attitude(t, [q.i, q.j, q.k, q.w], [0.0; 3])
+            .unwrap();
+    }
+    let f = b.acquire(-4.5).unwrap();
+    assert!(!f.stats.attitude_stale);
+    assert!((f.odom_from_base_link.euler_angles().2 + 0.2).abs() < 1e-9);
+}
