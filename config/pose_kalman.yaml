@@ -89,6 +89,12 @@ pose_kalman:
     # Status "lost" (outputs not published) and re-initialisation on the next measurement after this long
     # without an accepted measurement [s]. Default 5.0. Range (0, 3600].
     reinit_timeout_s: 5.0
+    # Outlier stamps: a measurement stamped more than reinit_timeout_s after the newest accepted one, or
+    # more than max(history_s, reinit_timeout_s) before the newest, while the track is not lost (a zero,
+    # future or stale stamp) is rejected and counted (rejected.stamp_jump), unless this many consecutive
+    # ones agree on a new time line (a clock reset, a restarted source): the track is then re-initialised
+    # on them once (reinitialised.stamp_jump, WARN). 1 = no protection. Default 3. Range [1, 100].
+    stamp_jump_confirmations: 3
     # Status "initialising" until this many measurements were accepted since (re)initialisation.
     # Default 3. Range [1, 1000].
     tracking_after_measurements: 3

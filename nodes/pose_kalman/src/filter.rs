@@ -20,12 +20,23 @@
 //!   with the state before each. A measurement older than the newest one but inside that window is inserted
 //!   in stamp order and the filter is re-run from the stored state before it (robot_localization's
 //!   "smooth lagged data"). Older ones are rejected and counted; one older than the newest by more than
-//!   `max(history_s, reinit_timeout_s)` is taken as the clock jumping back, and re-initialises the filter. A
-//!   measurement with the same stamp as one already accepted is a duplicate (counted, ignored) — this is how
-//!   the pose and the match of the same frame combine.
-//! * Re-initialisation: once [`Params::reinit_timeout_s`] has passed without an accepted measurement, the next
-//!   valid one initialises the filter afresh (position and attitude from the measurement and its covariance,
-//!   relative velocity and rate zero with the initial sigmas).
+//!   `max(history_s, reinit_timeout_s)` is taken as the clock jumping back (below). A measurement with the
+//!   same stamp as one already accepted is a duplicate (counted, ignored) — this is how the pose and the
+//!   match of the same frame combine.
+//! * Re-initialisation: once [`Params::reinit_timeout_s`] has passed without an accepted measurement (the
+//!   track is lost), the next valid one initialises the filter afresh (position and attitude from the
+//!   measurement and its covariance, relative velocity and rate zero with the initial sigmas), whatever its
+//!   stamp.
+//! * Outlier stamps (policy): while the track is not lost at the time a measurement is processed (the
+//!   `now_s` of [`PoseFilter::process_at`]; [`PoseFilter::process`] takes the stamp itself), a measurement
+//!   that would end it by its stamp alone — later than the newest accepted one by more than
+//!   `reinit_timeout_s` (a future stamp), or older than the newest by more than
+//!   `max(history_s, reinit_timeout_s)` (a zero or stale stamp, a clock jumping back) — is rejected
+//!   ([`Rejection::StampJump`], counted) and leaves the track, its history and its time line alone. Only
+//!   when [`Params::stamp_jump_confirmations`] consecutive such measurements agree on a new time line
+//!   (stamps increasing, each within `reinit_timeout_s` of the previous: a clock reset, a restarted source)
+//!   is the track re-initialised, once, on them (the first initialises, the others update;
+//!   [`Counters::stamp_jump_reinitialisations`]).
 
 use std::collections::VecDeque;
 
@@ -127,6 +138,22 @@ pub enum Rejection {
         /// The window \[s\].
         history_s: f64,
     },
+    /// The stamp is implausibly far from the time line of a track that is not lost (see the module
+    /// documentation: outlier stamps).
+    #[error(
+        "stamp {stamp_s:.3} s is {jump_s:+.3} s from the track's newest measurement while the track is not lost: rejected as an outlier stamp ({seen} of the {needed} consecutive measurements on a new time line that re-initialise, stamp_jump_confirmations)"
+    )]
+    StampJump {
+        /// The measurement's stamp \[s\].
+        stamp_s: f64,
+        /// Its distance from the track's time line (the newest accepted measurement, forward; the newest
+        /// measurement, backward) \[s\].
+        jump_s: f64,
+        /// Consecutive measurements on this new time line so far, this one included.
+        seen: u32,
+        /// [`Params::stamp_jump_confirmations`].
+        needed: u32,
+    },
     /// Same stamp as a measurement already accepted.
     #[error("duplicate: a measurement with stamp {stamp_s} s was already accepted")]
     Duplicate {
@@ -172,6 +199,11 @@ pub struct Counters {
     pub rejected_late: u64,
     /// Ignored as duplicates of an accepted stamp.
     pub duplicates: u64,
+    /// Rejected as outlier stamps ([`Rejection::StampJump`]).
+    pub rejected_stamp_jump: u64,
+    /// Re-initialisations on [`Params::stamp_jump_confirmations`] consecutive measurements agreeing on a new
+    /// time line (a clock reset or a restarted source; also in `reinitialisations`).
+    pub stamp_jump_reinitialisations: u64,
     /// Rejected for a numerical failure.
     pub rejected_numerical: u64,
     /// Late measurements inserted in order with the filter re-run.
@@ -293,6 +325,8 @@ pub struct PoseFilter {
     body_from_reference: UnitQuaternion<f64>,
     state: Option<State>,
     history: VecDeque<Entry>,
+    /// Consecutive outlier-stamp measurements that may start a new time line (oldest first).
+    new_timeline: Vec<Clean>,
     counters: Counters,
 }
 
@@ -325,6 +359,7 @@ impl PoseFilter {
             body_from_reference: UnitQuaternion::from_euler_angles(r, p, y),
             state: None,
             history: VecDeque::new(),
+            new_timeline: Vec::new(),
             counters: Counters::default(),
         })
     }
@@ -373,14 +408,30 @@ impl PoseFilter {
     pub fn reset(&mut self) {
         self.state = None;
         self.history.clear();
+        self.new_timeline.clear();
         self.counters = Counters::default();
     }
 
-    /// Processes one measurement (see the module documentation for the policies).
+    /// Processes one measurement at the time of its own stamp: [`Self::process_at`] with `now_s =
+    /// m.stamp_s` (for replays and in-process pipelines, where a measurement is processed when it is
+    /// stamped). A future stamp cannot then be told from the end of a long gap, and re-initialises a track
+    /// as the first measurement after `reinit_timeout_s` does; a stamp far in the past is an outlier stamp.
     ///
     /// # Errors
     /// The [`Rejection`] that kept the measurement out; it is counted in [`Counters`].
     pub fn process(&mut self, m: &PoseMeasurement) -> Result<Accepted, Rejection> {
+        self.process_at(m, m.stamp_s)
+    }
+
+    /// Processes one measurement (see the module documentation for the policies) at time `now_s` on the
+    /// stamps' clock (the node's ROS time when it is received): a track with an accepted measurement within
+    /// `reinit_timeout_s` of `now_s` is not lost, and a single measurement whose stamp is far from its time
+    /// line is rejected as an outlier stamp rather than restarting it. A non-finite `now_s` is taken as the
+    /// stamp ([`Self::process`]).
+    ///
+    /// # Errors
+    /// The [`Rejection`] that kept the measurement out; it is counted in [`Counters`].
+    pub fn process_at(&mut self, m: &PoseMeasurement, now_s: f64) -> Result<Accepted, Rejection> {
         self.counters.received += 1;
         let clean = match self.sanitise(m) {
             Ok(c) => c,
@@ -389,6 +440,17 @@ impl PoseFilter {
                 return Err(e);
             }
         };
+        let now_s = if now_s.is_finite() {
+            now_s
+        } else {
+            clean.stamp_s
+        };
+        if let Some(jump_s) = self.stamp_jump(&clean, now_s) {
+            let result = self.off_timeline(clean, jump_s);
+            self.count(&result);
+            return result;
+        }
+        self.new_timeline.clear();
         let frame_change = self
             .state
             .as_ref()
@@ -493,6 +555,7 @@ impl PoseFilter {
             Err(Rejection::Gated { .. }) => c.rejected_outlier += 1,
             Err(Rejection::TooOld { .. }) => c.rejected_late += 1,
             Err(Rejection::Duplicate { .. }) => c.duplicates += 1,
+            Err(Rejection::StampJump { .. }) => c.rejected_stamp_jump += 1,
             Err(Rejection::Numerical(_)) => c.rejected_numerical += 1,
         }
     }
@@ -514,6 +577,82 @@ impl PoseFilter {
             .collect();
         v.reverse();
         v
+    }
+
+    /// The jump of `m`'s stamp off the time line of a track that is not lost at `now_s` (module
+    /// documentation: outlier stamps), or `None` when `m` is on it, when there is no track or when the
+    /// track is lost.
+    fn stamp_jump(&self, m: &Clean, now_s: f64) -> Option<f64> {
+        let s = self.state.as_ref()?;
+        let timeout = self.params.reinit_timeout_s;
+        if now_s - s.last_accepted_s > timeout {
+            return None;
+        }
+        let forward = m.stamp_s - s.last_accepted_s;
+        if forward > timeout {
+            return Some(forward);
+        }
+        let latest = self.history.back().map_or(s.t_s, |e| e.m.stamp_s);
+        let back = latest - m.stamp_s;
+        (back > self.params.history_s.max(timeout)).then_some(-back)
+    }
+
+    /// An outlier-stamp measurement (`jump_s` off the track's time line): rejected, unless it completes a
+    /// run of [`Params::stamp_jump_confirmations`] consecutive ones on a new time line, which then
+    /// re-initialises the track.
+    fn off_timeline(&mut self, m: Clean, jump_s: f64) -> Result<Accepted, Rejection> {
+        let timeout = self.params.reinit_timeout_s;
+        match self.new_timeline.last() {
+            Some(last) if (m.stamp_s - last.stamp_s).abs() <= SAME_STAMP_S => {
+                return Err(Rejection::Duplicate { stamp_s: m.stamp_s });
+            }
+            Some(last) if m.stamp_s > last.stamp_s && m.stamp_s - last.stamp_s <= timeout => {}
+            _ => self.new_timeline.clear(),
+        }
+        let stamp_s = m.stamp_s;
+        self.new_timeline.push(m);
+        let needed = self.params.stamp_jump_confirmations.max(1);
+        let seen = u32::try_from(self.new_timeline.len()).unwrap_or(u32::MAX);
+        if seen < needed {
+            return Err(Rejection::StampJump {
+                stamp_s,
+                jump_s,
+                seen,
+                needed,
+            });
+        }
+        // A new time line: start again on it, as if the filter had started with these measurements (the
+        // adaptive noise scale, which describes the sensor, is kept).
+        let run = std::mem::take(&mut self.new_timeline);
+        let previous = self.state.take();
+        self.history.clear();
+        let mut state: Option<State> = None;
+        for c in run {
+            let before = state.clone();
+            let (next, r) = match &state {
+                None => (
+                    Some(self.initialise(&c, previous.as_ref())),
+                    Ok(Accepted::Initialised {
+                        reinitialised: true,
+                    }),
+                ),
+                Some(s) => self.step(Some(s), &c, &[]),
+            };
+            if next.is_some() {
+                state = next;
+            }
+            self.history.push_back(Entry {
+                m: c,
+                before,
+                accepted: r.is_ok(),
+            });
+        }
+        self.state = state;
+        self.prune();
+        self.counters.stamp_jump_reinitialisations += 1;
+        Ok(Accepted::Initialised {
+            reinitialised: true,
+        })
     }
 
     fn prune(&mut self) {

@@ -80,6 +80,7 @@ impl NodeParams for NodeConfig {
             "history_s",
             "coasting_after_s",
             "reinit_timeout_s",
+            "stamp_jump_confirmations",
             "tracking_after_measurements",
             "converged_velocity_sigma_mps",
             "converged_angular_rate_sigma_radps",
@@ -195,7 +196,7 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
                 while pending.front().is_some_and(|(t, _)| t.elapsed() >= wait) {
                     if let Some((_, m)) = pending.pop_front() {
                         let m = with_attitude(&params, &filter, &mut platform, &diag, m);
-                        handle(&mut filter, &diag, &mut throttle, "pose", m);
+                        handle(&mut filter, &diag, &mut throttle, "pose", m, node.now().as_secs_f64());
                     }
                 }
                 publish_now = true;
@@ -209,6 +210,8 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
                 match filter.set_params(&next) {
                     Ok(()) => {
                         wait = Duration::from_secs_f64(next.match_wait_s);
+                        // The platform TF is kept for the filter's re-filtering window and 2 s more.
+                        platform.set_history_s(next.history_s + 2.0);
                         params = next;
                         tracing::info!("filter parameters updated");
                     }
@@ -218,7 +221,7 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
             m = pose_sub.recv() => {
                 diag.tick("received.pose");
                 let meas = check_frame(&params, &m.header)
-                    .map(|()| measurement(&m.header, &m.pose, &[]));
+                    .and_then(|()| measurement(&m.header, &m.pose, &[]));
                 match meas {
                     Ok(meas) if match_sub.is_some() && !wait.is_zero() => {
                         pending.push_back((Instant::now(), meas));
@@ -226,13 +229,15 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
                         while pending.len() > 1000 {
                             if let Some((_, m)) = pending.pop_front() {
                                 let m = with_attitude(&params, &filter, &mut platform, &diag, m);
-                                publish_now |= handle(&mut filter, &diag, &mut throttle, "pose", m);
+                                let now = node.now().as_secs_f64();
+                                publish_now |= handle(&mut filter, &diag, &mut throttle, "pose", m, now);
                             }
                         }
                     }
                     meas => {
                         let meas = meas.and_then(|m| with_attitude(&params, &filter, &mut platform, &diag, m));
-                        publish_now |= handle(&mut filter, &diag, &mut throttle, "pose", meas);
+                        let now = node.now().as_secs_f64();
+                        publish_now |= handle(&mut filter, &diag, &mut throttle, "pose", meas, now);
                     }
                 }
             }
@@ -248,14 +253,15 @@ async fn run(mut node: FtsNode<NodeConfig>) -> anyhow::Result<()> {
                     diag.count("matches.centroid");
                 }
                 let meas = check_frame(&params, &m.header)
-                    .map(|()| measurement(&m.header, &m.pose, &m.equivalent_poses));
+                    .and_then(|()| measurement(&m.header, &m.pose, &m.equivalent_poses));
                 if let Ok(meas) = &meas {
                     let before = pending.len();
                     pending.retain(|(_, p)| p.stamp_s != meas.stamp_s);
                     diag.add("measurements.superseded_by_match", (before - pending.len()) as u64);
                 }
                 let meas = meas.and_then(|m| with_attitude(&params, &filter, &mut platform, &diag, m));
-                publish_now |= handle(&mut filter, &diag, &mut throttle, "match", meas);
+                let now = node.now().as_secs_f64();
+                publish_now |= handle(&mut filter, &diag, &mut throttle, "match", meas, now);
             }
             m = recv_optional(&tf_sub) => {
                 add_tf(&mut platform, &diag, &m, false);
@@ -301,6 +307,16 @@ fn add_tf(platform: &mut PlatformTransforms, diag: &Diagnostics, m: &TFMessage, 
             );
             continue;
         };
+        if !is_static && t.header.stamp.nanosec >= 1_000_000_000 {
+            diag.warn(
+                "tf.invalid",
+                format!(
+                    "TF {} -> {}: stamp nanosec {} must be below 1e9",
+                    t.header.frame_id, t.child_frame_id, t.header.stamp.nanosec
+                ),
+            );
+            continue;
+        }
         let r = if is_static {
             platform
                 .add_static(&t.header.frame_id, &t.child_frame_id, iso)
@@ -436,18 +452,35 @@ fn to_pose(p: &gm::Pose) -> pose_kalman::Pose {
     }
 }
 
+/// A stamp in seconds; refused when `nanosec` is out of range (≥ 1e9: not a builtin_interfaces/Time)
+/// or the stamp is zero (the header was never set).
+fn stamp_s(t: &Time) -> Result<f64, String> {
+    if t.nanosec >= 1_000_000_000 {
+        return Err(format!(
+            "stamp {} s + {} ns: nanosec must be below 1e9",
+            t.sec, t.nanosec
+        ));
+    }
+    if t.sec == 0 && t.nanosec == 0 {
+        return Err("stamp is zero (header stamp not set)".into());
+    }
+    Ok(t.as_secs_f64())
+}
+
+/// The measurement of a pose message; an invalid stamp is refused (`rejected.invalid_stamp`).
 fn measurement(
     header: &Header,
     pose: &PoseWithCovariance,
     equivalents: &[gm::Pose],
-) -> PoseMeasurement {
-    PoseMeasurement {
-        stamp_s: header.stamp.as_secs_f64(),
+) -> Result<PoseMeasurement, (&'static str, String)> {
+    let stamp_s = stamp_s(&header.stamp).map_err(|e| ("rejected.invalid_stamp", e))?;
+    Ok(PoseMeasurement {
+        stamp_s,
         pose: to_pose(&pose.pose),
         covariance: pose.covariance,
         equivalent_poses: equivalents.iter().map(to_pose).collect(),
         odom_from_reference: None,
-    }
+    })
 }
 
 fn handle(
@@ -456,6 +489,7 @@ fn handle(
     throttle: &mut Throttle,
     source: &'static str,
     meas: Result<PoseMeasurement, (&'static str, String)>,
+    now_s: f64,
 ) -> bool {
     let m = match meas {
         Ok(m) => m,
@@ -468,8 +502,19 @@ fn handle(
         }
     };
     let before = *filter.counters();
-    let result = filter.process(&m);
+    let before_newest = filter.last_accepted_s();
+    let result = filter.process_at(&m, now_s);
     let after = *filter.counters();
+    if after.stamp_jump_reinitialisations > before.stamp_jump_reinitialisations {
+        let e = format!(
+            "{source} at t = {:.3} s: {} consecutive measurements on a new time line (clock reset or restarted source; the track's newest was at {:.3} s): track re-initialised",
+            m.stamp_s,
+            filter.params().stamp_jump_confirmations,
+            before_newest.unwrap_or(f64::NAN),
+        );
+        diag.warn("reinitialised.stamp_jump", e.clone());
+        tracing::warn!("{e}");
+    }
     for (key, n, what) in [
         (
             "measurements.floored_variances",
@@ -523,7 +568,8 @@ fn handle(
                 Rejection::Invalid(_) => "rejected.invalid",
                 Rejection::Gated { .. } => "rejected.outlier",
                 Rejection::TooOld { .. } => "rejected.late",
-                _ => "rejected.numerical",
+                Rejection::StampJump { .. } => "rejected.stamp_jump",
+                Rejection::Numerical(_) | Rejection::Duplicate { .. } => "rejected.numerical",
             };
             diag.warn(key, e.to_string());
             if throttle.ready(key) {
@@ -542,6 +588,8 @@ fn report(diag: &Diagnostics, filter: &PoseFilter, est: Option<&Estimate>) {
         rejected_outlier,
         rejected_late,
         duplicates,
+        rejected_stamp_jump,
+        stamp_jump_reinitialisations,
         rejected_numerical,
         refiltered,
         floored_variances,
@@ -565,6 +613,11 @@ fn report(diag: &Diagnostics, filter: &PoseFilter, est: Option<&Estimate>) {
         ("filter.rejected_outlier", rejected_outlier),
         ("filter.rejected_late", rejected_late),
         ("filter.duplicates", duplicates),
+        ("filter.rejected_stamp_jump", rejected_stamp_jump),
+        (
+            "filter.stamp_jump_reinitialisations",
+            stamp_jump_reinitialisations,
+        ),
         ("filter.rejected_numerical", rejected_numerical),
         ("filter.refiltered_late", refiltered),
         ("filter.floored_variances", floored_variances),
@@ -821,7 +874,8 @@ mod tests {
         let q = UnitQuaternion::from_euler_angles(0.1, -0.4, 2.9);
         let m = pose_msg(100.0, q);
         check_frame(&params, &m.header).unwrap();
-        f.process(&measurement(&m.header, &m.pose, &[])).unwrap();
+        f.process(&measurement(&m.header, &m.pose, &[]).unwrap())
+            .unwrap();
         let e = f.estimate(100.0).unwrap();
         let out = pose_message(&params, &e);
         assert_eq!(out.header.frame_id, "scanner_optical_frame");
@@ -867,7 +921,7 @@ mod tests {
         let mut platform = PlatformTransforms::new("odom", "scanner_optical_frame", 3.0, 0.3);
         let meas = |t: f64| {
             let m = pose_msg(t, UnitQuaternion::identity());
-            measurement(&m.header, &m.pose, &[])
+            measurement(&m.header, &m.pose, &[]).unwrap()
         };
         // No TF at all: used unstabilised, counted.
         let m = with_attitude(&params, &filter, &mut platform, &diag, meas(1.0)).unwrap();
@@ -927,6 +981,100 @@ mod tests {
         };
         let m = with_attitude(&off, &filter, &mut platform, &diag, meas(1.5)).unwrap();
         assert!(m.odom_from_reference.is_none());
+    }
+
+    /// A stamp with nanosec ≥ 1e9 is not a builtin_interfaces/Time, and a zero one was never set: both
+    /// refused with their reason, never turned into seconds.
+    #[test]
+    fn invalid_stamps_are_refused_with_a_named_reason() {
+        let mut m = pose_msg(10.0, UnitQuaternion::identity());
+        m.header.stamp = Time {
+            sec: 10,
+            nanosec: 999_999_999,
+        };
+        let ok = measurement(&m.header, &m.pose, &[]).unwrap();
+        assert!((ok.stamp_s - 10.999_999_999).abs() < 1e-9);
+        for (stamp, what) in [
+            (
+                Time {
+                    sec: 10,
+                    nanosec: 1_000_000_000,
+                },
+                "nanosec",
+            ),
+            (
+                Time {
+                    sec: 10,
+                    nanosec: u32::MAX,
+                },
+                "nanosec",
+            ),
+            (Time { sec: 0, nanosec: 0 }, "zero"),
+        ] {
+            m.header.stamp = stamp;
+            let (key, e) = measurement(&m.header, &m.pose, &[]).unwrap_err();
+            assert_eq!(key, "rejected.invalid_stamp");
+            assert!(e.contains(what), "{e}");
+        }
+        // Through the node's handling: counted under its key, the filter never sees it.
+        let diag = Diagnostics::new("pose_kalman");
+        let mut throttle = Throttle(Default::default());
+        let mut filter = PoseFilter::new(&Params::default()).unwrap();
+        let meas = measurement(&m.header, &m.pose, &[]);
+        assert!(!handle(
+            &mut filter,
+            &diag,
+            &mut throttle,
+            "pose",
+            meas,
+            1.0
+        ));
+        assert_eq!(diag.counter("rejected.invalid_stamp"), 1);
+        assert_eq!(filter.counters().received, 0);
+        // TF with such a stamp: refused, counted.
+        let mut t = tf(1.0, "odom", "base_link", nalgebra::Isometry3::identity());
+        t.transforms[0].header.stamp.nanosec = 1_000_000_000;
+        let mut platform = PlatformTransforms::new("odom", "scanner_optical_frame", 3.0, 0.3);
+        add_tf(&mut platform, &diag, &t, false);
+        assert_eq!(diag.counter("tf.invalid"), 1);
+        assert!(platform.newest_s().is_none());
+    }
+
+    /// The node's side of outlier stamps: a lone future stamp while the track is alive (by the node's
+    /// clock) is rejected under `rejected.stamp_jump` and the track goes on; three on a new time line
+    /// re-initialise it once, with a WARN under `reinitialised.stamp_jump`; after a genuine gap (the track
+    /// lost by the node's clock) the next measurement re-initialises without one.
+    #[test]
+    fn outlier_stamps_are_counted_and_a_new_time_line_warned() {
+        let diag = Diagnostics::new("pose_kalman");
+        let mut throttle = Throttle(Default::default());
+        let mut filter = PoseFilter::new(&Params::default()).unwrap();
+        let mut feed = |filter: &mut PoseFilter, stamp_s: f64, now_s: f64| {
+            let m = pose_msg(stamp_s, UnitQuaternion::identity());
+            let meas = measurement(&m.header, &m.pose, &[]);
+            handle(filter, &diag, &mut throttle, "pose", meas, now_s)
+        };
+        for k in 0..20 {
+            let t = 100.0 + 0.1 * k as f64;
+            assert!(feed(&mut filter, t, t + 0.05));
+        }
+        assert!(!feed(&mut filter, 161.95, 102.0));
+        assert_eq!(diag.counter("rejected.stamp_jump"), 1);
+        assert!(feed(&mut filter, 102.0, 102.05));
+        assert_eq!(filter.counters().reinitialisations, 0);
+        for k in 0..3 {
+            let t = 162.1 + 0.1 * k as f64;
+            feed(&mut filter, t, 102.1 + 0.1 * k as f64);
+        }
+        assert_eq!(diag.counter("rejected.stamp_jump"), 3);
+        assert_eq!(diag.counter("reinitialised.stamp_jump"), 1);
+        assert_eq!(filter.counters().reinitialisations, 1);
+        assert_eq!(filter.state_time_s(), Some(162.3));
+        // A genuine gap: lost at 170 by the node's clock, re-initialised by the next, no stamp-jump WARN.
+        assert!(feed(&mut filter, 170.0, 170.05));
+        assert_eq!(filter.counters().reinitialisations, 2);
+        assert_eq!(diag.counter("reinitialised.stamp_jump"), 1);
+        assert_eq!(diag.counter("rejected.stamp_jump"), 3);
     }
 
     #[test]

@@ -157,6 +157,16 @@ pub struct Params {
     /// After this long without an accepted measurement the estimate is `lost` (not published) and the next
     /// valid measurement re-initialises the filter \[s\]. Default 5.0. Range (0, 3600].
     pub reinit_timeout_s: f64,
+    /// Outlier stamps: a measurement whose stamp would end a track that is not lost — later than the newest
+    /// accepted measurement by more than `reinit_timeout_s`, or older than the newest by more than
+    /// `max(history_s, reinit_timeout_s)`, while at the time it is processed the track has had an accepted
+    /// measurement within `reinit_timeout_s` (a zero, future or stale stamp) — is rejected and counted, unless
+    /// this many consecutive such measurements agree on a new time line (stamps increasing, each within
+    /// `reinit_timeout_s` of the previous: a clock reset or a restarted source), when the track is
+    /// re-initialised on them once. 1: the first measurement on a new time line re-initialises (no outlier
+    /// protection). A lost track is re-initialised by the next measurement whatever its stamp. Default 3.
+    /// Range [1, 100].
+    pub stamp_jump_confirmations: u32,
     /// Status stays `initialising` until this many measurements were accepted since (re)initialisation
     /// (velocity and rate need at least two). Default 3. Range [1, 1000].
     pub tracking_after_measurements: u32,
@@ -234,6 +244,7 @@ impl Default for Params {
             history_s: 1.0,
             coasting_after_s: 0.5,
             reinit_timeout_s: 5.0,
+            stamp_jump_confirmations: 3,
             tracking_after_measurements: 3,
             converged_velocity_sigma_mps: 0.06,
             converged_angular_rate_sigma_radps: 5e-3,
@@ -459,6 +470,14 @@ impl Params {
             v > 0.0 && v <= 1e9,
             "(0, 1e9]",
         )?;
+        let k = self.stamp_jump_confirmations;
+        if !(1..=100).contains(&k) {
+            return Err(Error::InvalidParameter {
+                name: "stamp_jump_confirmations",
+                value: k.to_string(),
+                allowed: "[1, 100]",
+            });
+        }
         let k = self.reacquire_after_gated;
         if k == 1 || k > 1000 {
             return Err(Error::InvalidParameter {

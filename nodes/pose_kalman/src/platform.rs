@@ -103,6 +103,28 @@ impl PlatformTrack {
         self.samples.clear();
     }
 
+    /// Changes how long samples are kept (as in [`Self::new`]): a shorter history drops the samples now
+    /// too old at once; a longer one keeps every later sample for longer (those already dropped do not
+    /// come back).
+    pub fn set_history_s(&mut self, history_s: f64) {
+        self.history_s = history_s.max(0.0);
+        self.prune();
+    }
+
+    fn prune(&mut self) {
+        let Some(&(newest_s, _)) = self.samples.back() else {
+            return;
+        };
+        while self.samples.len() > 3
+            && self
+                .samples
+                .front()
+                .is_some_and(|s| s.0 < newest_s - self.history_s)
+        {
+            self.samples.pop_front();
+        }
+    }
+
     /// Adds a sample. A sample with the stamp of the newest replaces it.
     ///
     /// # Errors
@@ -123,14 +145,7 @@ impl PlatformTrack {
             }
         }
         self.samples.push_back((stamp_s, odom_from_reference));
-        while self.samples.len() > 3
-            && self
-                .samples
-                .front()
-                .is_some_and(|s| s.0 < stamp_s - self.history_s)
-        {
-            self.samples.pop_front();
-        }
+        self.prune();
         Ok(())
     }
 
@@ -293,6 +308,19 @@ impl PlatformTransforms {
             .max_by(f64::total_cmp)
     }
 
+    /// Changes how long the time-varying samples are kept, for every track ([`PlatformTrack::set_history_s`]).
+    pub fn set_history_s(&mut self, history_s: f64) {
+        self.history_s = history_s;
+        for t in self.dynamic.values_mut() {
+            t.set_history_s(history_s);
+        }
+    }
+
+    /// How long the time-varying samples are kept \[s\].
+    pub fn history_s(&self) -> f64 {
+        self.history_s
+    }
+
     /// Forgets the time-varying samples (the static transforms stay).
     pub fn clear_dynamic(&mut self) {
         self.dynamic.clear();
@@ -399,6 +427,44 @@ mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
     use approx::assert_relative_eq;
+
+    /// Law: after `set_history_s` the transforms hold exactly the samples a buffer built with that history
+    /// holds for the samples that came after the change; a shorter history drops the old ones at once.
+    #[test]
+    fn history_can_be_resized() {
+        let iso = Isometry3::identity();
+        let mut pt = PlatformTransforms::new("odom", "base_link", 3.0, 0.3);
+        for k in 0..=100 {
+            pt.add_dynamic(0.1 * k as f64, "odom", "base_link", iso)
+                .unwrap();
+        }
+        assert!(
+            pt.motion_at(6.0).is_err(),
+            "4 s before the newest, history 3 s"
+        );
+        pt.set_history_s(12.0);
+        assert_eq!(pt.history_s(), 12.0);
+        let mut fresh = PlatformTransforms::new("odom", "base_link", 12.0, 0.3);
+        for k in 101..=200 {
+            pt.add_dynamic(0.1 * k as f64, "odom", "base_link", iso)
+                .unwrap();
+            fresh
+                .add_dynamic(0.1 * k as f64, "odom", "base_link", iso)
+                .unwrap();
+        }
+        assert!(
+            pt.motion_at(10.5).is_ok(),
+            "9.5 s before the newest, history 12 s"
+        );
+        assert_eq!(pt.dynamic["base_link"].len(), 121, "8 s to 20 s");
+        pt.set_history_s(1.0);
+        assert!(pt.motion_at(18.5).is_err());
+        assert!(pt.motion_at(19.5).is_ok());
+        // Shrunk: as a buffer built with 1 s from the start.
+        fresh.set_history_s(1.0);
+        assert_eq!(pt.dynamic["base_link"], fresh.dynamic["base_link"]);
+        assert_eq!(pt.dynamic["base_link"].len(), 11);
+    }
 
     /// The docking scenario's platform: roll/pitch/yaw sinusoids, scanner on a lever arm.
     fn platform(t: f64) -> Isometry3<f64> {

@@ -365,15 +365,234 @@ fn reinitialises_after_timeout_and_clock_jump() {
     assert_eq!(e.status, Status::Initialising);
     assert!((e.state.position_m - far.pose.position_m).norm() < 1e-12);
     assert_eq!(f.counters().reinitialisations, 1);
-    // Clock jumps back by 100 s.
+    // The clock jumps back by 6.2 s (beyond max(history_s, reinit_timeout_s)) while the track is alive:
+    // the first two measurements on the new time line are outlier stamps, the third (stamp_jump_confirmations
+    // = 3) re-initialises the track on all three, once.
+    for t in [0.3, 0.4] {
+        assert!(matches!(
+            f.process(&good(t)),
+            Err(Rejection::StampJump { .. })
+        ));
+    }
     assert_eq!(
-        f.process(&good(0.3)).unwrap(),
+        f.process(&good(0.5)).unwrap(),
         Accepted::Initialised {
             reinitialised: true
         }
     );
     assert_eq!(f.counters().reinitialisations, 2);
-    assert_eq!(f.state_time_s(), Some(0.3));
+    assert_eq!(f.counters().stamp_jump_reinitialisations, 1);
+    assert_eq!(f.counters().rejected_stamp_jump, 2);
+    assert_eq!(f.state_time_s(), Some(0.5));
+    assert!(matches!(
+        f.process(&good(0.6)),
+        Ok(Accepted::Updated { .. })
+    ));
+}
+
+/// 10 Hz measurements of a moving target from `t0_s` on, `n` of them.
+fn moving(n: usize, t0_s: f64) -> Vec<PoseMeasurement> {
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let noise = Noise::matcher();
+    let mut x = truth0();
+    let mut ms = vec![];
+    for k in 0..n {
+        if k > 0 {
+            propagate_truth(&mut rng, &mut x, 0.1, LIN_ASD, ANG_ASD, 10);
+        }
+        ms.push(noise.measure(&mut rng, t0_s + k as f64 * 0.1, &x.p, &x.q));
+    }
+    ms
+}
+
+/// Received 50 ms after its stamp.
+const LATENCY_S: f64 = 0.05;
+
+/// Law: a single measurement with an outlier stamp (60 s in the future, or zero) while the track is alive
+/// changes nothing — every later result and the final estimate equal those of a filter that never saw
+/// it — and is counted as a stamp jump; without the protection (stamp_jump_confirmations = 1) it restarts
+/// the track (so the law can fail).
+#[test]
+fn a_lone_outlier_stamp_leaves_a_live_track_alone() {
+    let ms = moving(80, 100.0);
+    let mut clean = PoseFilter::new(&Params::default()).unwrap();
+    let mut hit = PoseFilter::new(&Params::default()).unwrap();
+    let mut unprotected = PoseFilter::new(&Params {
+        stamp_jump_confirmations: 1,
+        ..Params::default()
+    })
+    .unwrap();
+    for (k, m) in ms.iter().enumerate() {
+        let now = m.stamp_s + LATENCY_S;
+        let r = clean.process_at(m, now);
+        assert_eq!(hit.process_at(m, now), r, "frame {k}");
+        let _ = unprotected.process_at(m, now);
+        if k == 40 || k == 60 {
+            let mut outlier = m.clone();
+            outlier.stamp_s = if k == 40 { m.stamp_s + 60.0 } else { 0.0 };
+            let e = hit.process_at(&outlier, now + 0.01).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    Rejection::StampJump {
+                        seen: 1,
+                        needed: 3,
+                        ..
+                    }
+                ),
+                "{e}"
+            );
+            assert!(e.to_string().contains("outlier stamp"), "{e}");
+            assert_eq!(
+                unprotected.process_at(&outlier, now + 0.01).unwrap(),
+                Accepted::Initialised {
+                    reinitialised: true
+                }
+            );
+        }
+    }
+    let a = clean.estimate(108.0).unwrap();
+    let b = hit.estimate(108.0).unwrap();
+    assert_eq!(a.state.position_m, b.state.position_m);
+    assert_eq!(a.state.velocity_mps, b.state.velocity_mps);
+    assert_eq!(a.state.inertial_rate_radps, b.state.inertial_rate_radps);
+    assert_eq!(a.covariance, b.covariance);
+    assert_eq!(a.status, b.status);
+    let c = hit.counters();
+    assert_eq!(c.rejected_stamp_jump, 2);
+    assert_eq!(c.reinitialisations, 0);
+    assert_eq!(c.stamp_jump_reinitialisations, 0);
+    assert_eq!(c.received, clean.counters().received + 2);
+    // The unprotected filter lost its track twice to each outlier (on it, then on the next good one).
+    assert_eq!(unprotected.counters().reinitialisations, 4);
+    assert_ne!(
+        unprotected.estimate(108.0).unwrap().covariance,
+        a.covariance
+    );
+    // `process` (the stamp taken as the processing time) rejects the zero stamp too.
+    let mut f = PoseFilter::new(&Params::default()).unwrap();
+    for m in &ms[..40] {
+        let _ = f.process(m);
+    }
+    let mut zero = ms[40].clone();
+    zero.stamp_s = 0.0;
+    assert!(matches!(f.process(&zero), Err(Rejection::StampJump { .. })));
+    assert!(!matches!(
+        f.process(&ms[40]),
+        Ok(Accepted::Initialised { .. })
+    ));
+    assert_eq!(f.counters().reinitialisations, 0);
+}
+
+/// A clock reset or a restarted source: `stamp_jump_confirmations` (3) consecutive measurements agreeing
+/// on a new time line (increasing, each within reinit_timeout_s of the previous) re-initialise the track
+/// once, on all of them; outlier stamps that are not consecutive, or do not form a time line, never do.
+#[test]
+fn consecutive_stamps_on_a_new_time_line_reinitialise_once() {
+    let ms = moving(40, 100.0);
+    let track = |f: &mut PoseFilter| {
+        for m in &ms {
+            let _ = f.process_at(m, m.stamp_s + LATENCY_S);
+        }
+    };
+    let last = ms[39].stamp_s;
+    for (name, offset_s, now_offset_s) in [
+        ("restarted source 60 s ahead", 60.0, 0.0),
+        ("clock reset to 0 (the receiver's too)", -last, -last),
+    ] {
+        let mut f = PoseFilter::new(&Params::default()).unwrap();
+        track(&mut f);
+        let before = *f.counters();
+        let new_line: Vec<PoseMeasurement> = moving(10, last + 0.1 + offset_s);
+        for (i, m) in new_line.iter().enumerate() {
+            let now = last + 0.1 * (i + 1) as f64 + LATENCY_S + now_offset_s;
+            let r = f.process_at(m, now);
+            match i {
+                0 | 1 => assert!(
+                    matches!(r, Err(Rejection::StampJump { seen, .. }) if seen as usize == i + 1),
+                    "{name}: {r:?}"
+                ),
+                2 => {
+                    assert_eq!(
+                        r,
+                        Ok(Accepted::Initialised {
+                            reinitialised: true
+                        }),
+                        "{name}"
+                    );
+                    assert_eq!(f.state_time_s(), Some(m.stamp_s), "{name}");
+                }
+                _ => assert!(matches!(r, Ok(Accepted::Updated { .. })), "{name}: {r:?}"),
+            }
+        }
+        let c = f.counters();
+        assert_eq!(c.reinitialisations - before.reinitialisations, 1, "{name}");
+        assert_eq!(c.stamp_jump_reinitialisations, 1, "{name}");
+        assert_eq!(c.rejected_stamp_jump, 2, "{name}");
+        // The new track follows the new time line.
+        let e = f.estimate(new_line[9].stamp_s).unwrap();
+        assert!(
+            (e.state.position_m - new_line[9].pose.position_m).norm() < 0.05,
+            "{name}"
+        );
+    }
+
+    // Not consecutive (a good measurement between them), or not a time line (the second more than
+    // reinit_timeout_s after the first): never re-initialised.
+    let mut f = PoseFilter::new(&Params::default()).unwrap();
+    track(&mut f);
+    let mut t = last;
+    for k in 0..6 {
+        t += 0.1;
+        let mut o = ms[39].clone();
+        o.stamp_s = t + 60.0 + if k % 2 == 0 { 0.0 } else { 10.0 * k as f64 };
+        assert!(matches!(
+            f.process_at(&o, t + LATENCY_S),
+            Err(Rejection::StampJump { seen: 1, .. })
+        ));
+        if k % 3 == 2 {
+            t += 0.1;
+            let mut g = ms[39].clone();
+            g.stamp_s = t;
+            let _ = f.process_at(&g, t + LATENCY_S);
+        }
+    }
+    assert_eq!(f.counters().reinitialisations, 0);
+    assert_eq!(f.counters().rejected_stamp_jump, 6);
+}
+
+/// The documented behaviour for genuine gaps is kept: once no measurement was accepted for
+/// reinit_timeout_s (the track is lost at the time the next one is processed), the next measurement
+/// re-initialises the track at once, whatever its stamp.
+#[test]
+fn a_lost_track_is_reinitialised_by_the_next_measurement() {
+    let ms = moving(20, 100.0);
+    let mut f = PoseFilter::new(&Params::default()).unwrap();
+    for m in &ms {
+        let _ = f.process_at(m, m.stamp_s + LATENCY_S);
+    }
+    // 10 s without measurements, then a measurement stamped now.
+    let mut after_gap = ms[19].clone();
+    after_gap.stamp_s = 112.0;
+    assert_eq!(
+        f.process_at(&after_gap, 112.0 + LATENCY_S).unwrap(),
+        Accepted::Initialised {
+            reinitialised: true
+        }
+    );
+    // Lost again (6 s later by the receiver's clock), and the clock went back: re-initialised at once.
+    let mut back = ms[0].clone();
+    back.stamp_s = 50.0;
+    assert_eq!(
+        f.process_at(&back, 118.5).unwrap(),
+        Accepted::Initialised {
+            reinitialised: true
+        }
+    );
+    let c = f.counters();
+    assert_eq!(c.reinitialisations, 2);
+    assert_eq!(c.stamp_jump_reinitialisations, 0);
+    assert_eq!(c.rejected_stamp_jump, 0);
 }
 
 proptest::proptest! {
