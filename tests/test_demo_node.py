@@ -340,9 +340,12 @@ def test_rosout_carries_the_node_log(demo, probe):
     probe.node.create_subscription(Log, "/rosout", logs.append,
                                    QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                                               durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    demo()
+    node = demo()
     probe.spin_until(lambda: [m for m in logs if m.name == "demo_node" and m.level == Log.INFO and m.msg],
                      10, "an INFO line of demo_node on /rosout")
+    # Each line once on stderr (ros2-client echoes /rosout records as its own tracing events).
+    out = node.output()
+    assert out.count("up on ROS domain") == 1 and "[rosout]" not in out, out
 
 
 def test_dynamic_parameter_set_changes_output(demo, probe):

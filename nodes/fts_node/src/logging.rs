@@ -90,10 +90,13 @@ pub fn init(level: Option<&str>, logger_levels: &[(String, String)], stdout: boo
         level_of("rustdds", "error"),
         level_of("ros2_client", "warn")
     );
+    // ros2-client repeats every /rosout record as a tracing event of its own (target
+    // ros2_client::rosout): each line would be printed twice.
+    const NO_ECHO: &str = "ros2_client::rosout=off";
     let filter = std::env::var("RUST_LOG")
         .ok()
-        .and_then(|s| EnvFilter::try_new(s).ok())
-        .unwrap_or_else(|| EnvFilter::new(default));
+        .and_then(|s| EnvFilter::try_new(format!("{s},{NO_ECHO}")).ok())
+        .unwrap_or_else(|| EnvFilter::new(format!("{default},{NO_ECHO}")));
     let fmt = stdout.then(|| {
         tracing_subscriber::fmt::layer()
             .with_writer(std::io::stderr)
