@@ -256,7 +256,7 @@ pub fn scene_from_feature_map(map: &FeatureMap) -> Result<(Scene, InputReport), 
 /// [`InputError::Image`] for a wrong encoding or size, [`InputError::Scan`] for inconsistent metadata.
 pub fn range_frame_from_msgs(range: &Image, info: &ScanInfo) -> Result<RangeFrame, InputError> {
     let pixels: Vec<f32> = fts_msgs::image::pixels_of_size(range, info.width, info.height)
-        .map_err(|e| InputError::Image(format!("{e:?}")))?;
+        .map_err(|e| InputError::Image(e.to_string()))?;
     let mut rows = Vec::with_capacity(info.row_reference_from_scanner.len());
     for (i, q) in info.row_reference_from_scanner.iter().enumerate() {
         rows.push(q.to_unit().ok_or_else(|| {

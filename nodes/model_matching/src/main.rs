@@ -164,7 +164,9 @@ fn main() -> ExitCode {
                             Ok((scene, report)) => {
                                 if !report.skipped_surfaces.is_empty() {
                                     diagnostics.add("rejected.surfaces", report.skipped_surfaces.len() as u64);
-                                    diagnostics.warn("rejected.surfaces.last", format!("{:?}", report.skipped_surfaces));
+                                    let last: Vec<String> = report.skipped_surfaces.iter().map(|(id, why)| format!("surface {id}: {why}")).collect();
+                                    diagnostics.set("rejected.surfaces.last", last.join("; "));
+                                    diagnostics.warn("rejected.surfaces.frames", last.join("; "));
                                 }
                                 diagnostics.add("ignored.quadric_surfaces", report.ignored_quadrics.len() as u64);
                                 diagnostics.add("rejected.edges", report.skipped_edges as u64);
