@@ -354,6 +354,26 @@ def test_malformed_frames_are_rejected_counted_and_survived(ros_node, probe):
             drv.pubs["range_sigma"].publish(_image(s, sig))
 
     until_counted("dropped.incomplete_frames", incomplete)
+    # Parts whose stamps differ by 1 us never make a frame: said in words, not only counted.
+    from builtin_interfaces.msg import Time
+
+    def off_by_a_microsecond():
+        for _ in range(4):
+            s = drv.stamp()
+            drv.pubs["scan_info"].publish(_scan_info(s))
+            drv.pubs["range_sigma"].publish(_image(s, sig))
+            drv.pubs["reflectance"].publish(_image(s, refl))
+            drv.pubs["range"].publish(_image(Time(sec=s.sec, nanosec=1000), rng_m))
+
+    until_counted("frames.never_complete", off_by_a_microsecond)
+    # A scan info in another frame than its images: rejected with the reason.
+    def other_frame():
+        s = drv.stamp()
+        info = _scan_info(s)
+        info.header.frame_id = "base_link"
+        drv.publish(s, rng_m, sig, refl, info=info)
+
+    until_counted("rejected.frame_id_mismatch", other_frame)
     # The node still segments a good frame.
     fm = drv.segment(rng_m, sig, refl)
     assert len(fm.surfaces) >= 2

@@ -55,6 +55,16 @@ pub enum SegmentationError {
         /// Nanoseconds of the range image.
         expected_nanosec: u32,
     },
+    /// The images and ScanInfo of one frame name different frames.
+    #[error("frame_id of `{image}` is '{found}', the range image's '{expected}'")]
+    FrameIdMismatch {
+        /// Which message.
+        image: &'static str,
+        /// Its frame_id.
+        found: String,
+        /// The range image's frame_id.
+        expected: String,
+    },
     /// A ScanInfo array has the wrong length.
     #[error("ScanInfo.{field} has {found} entries, expected {expected}")]
     ScanInfoLength {

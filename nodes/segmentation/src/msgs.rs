@@ -184,6 +184,22 @@ impl RangeFrame {
                 });
             }
         }
+        // The four parts must describe one frame: the same frame_id (an empty one, as an rclpy
+        // harness may leave it, is not checked).
+        let frame = &range.header.frame_id;
+        for (name, f) in [
+            ("range_sigma", &range_sigma.header.frame_id),
+            ("reflectance", &reflectance.header.frame_id),
+            ("scan_info", &scan_info.header.frame_id),
+        ] {
+            if !f.is_empty() && !frame.is_empty() && f != frame {
+                return Err(SegmentationError::FrameIdMismatch {
+                    image: name,
+                    found: f.clone(),
+                    expected: frame.clone(),
+                });
+            }
+        }
         if (scan_info.width, scan_info.height) != (w, h) {
             return Err(SegmentationError::Size {
                 image: "scan_info",

@@ -435,3 +435,37 @@ fn ranges_outside_the_scan_window_are_no_returns() {
     let (_, gated) = RangeFrame::from_messages_gated(&r, &s, &refl, &info).unwrap();
     assert_eq!(gated, 1);
 }
+
+#[test]
+fn parts_of_one_frame_must_name_one_frame() {
+    let f = frame();
+    let (r, s, refl, info) = frame_to_messages(&f);
+    assert!(!r.header.frame_id.is_empty());
+    let mut other = info.clone();
+    other.header.frame_id = "base_link".into();
+    let e = RangeFrame::from_messages(&r, &s, &refl, &other).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            SegmentationError::FrameIdMismatch {
+                image: "scan_info",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("'base_link'"), "{e}");
+    let mut other = s.clone();
+    other.header.frame_id = "elsewhere".into();
+    assert!(matches!(
+        RangeFrame::from_messages(&r, &other, &refl, &info),
+        Err(SegmentationError::FrameIdMismatch {
+            image: "range_sigma",
+            ..
+        })
+    ));
+    // An empty frame_id (an rclpy harness that leaves it unset) is not a mismatch.
+    let mut unset = refl.clone();
+    unset.header.frame_id.clear();
+    assert!(RangeFrame::from_messages(&r, &s, &unset, &info).is_ok());
+}
