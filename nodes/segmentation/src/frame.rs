@@ -111,6 +111,29 @@ impl RangeFrame {
                 }
             }
         }
+        // A raster's angles run one way: columns and rows in strictly monotonic order (equal or
+        // shuffled angles put several pixels on one ray, and every window fit breaks).
+        for (field, values) in [
+            ("column_azimuth_rad", &column_azimuth_rad),
+            ("row_elevation_rad", &row_elevation_rad),
+        ] {
+            let rising = values.len() < 2 || values[1] > values[0];
+            if let Some(index) = values
+                .windows(2)
+                .position(|p| if rising { p[1] <= p[0] } else { p[1] >= p[0] })
+            {
+                return Err(SegmentationError::ScanInfoValue {
+                    field,
+                    index: index + 1,
+                    problem: format!(
+                        "{} after {}: the angles must be strictly {}",
+                        values[index + 1],
+                        values[index],
+                        if rising { "increasing" } else { "decreasing" }
+                    ),
+                });
+            }
+        }
         for (index, q) in row_reference_from_scanner.iter().enumerate() {
             if !q.coords.iter().all(|c| c.is_finite()) {
                 return Err(SegmentationError::ScanInfoValue {

@@ -469,3 +469,38 @@ fn parts_of_one_frame_must_name_one_frame() {
     unset.header.frame_id.clear();
     assert!(RangeFrame::from_messages(&r, &s, &unset, &info).is_ok());
 }
+
+#[test]
+fn raster_angles_must_be_strictly_monotonic() {
+    let f = frame();
+    let (r, s, refl, info) = frame_to_messages(&f);
+    assert!(RangeFrame::from_messages(&r, &s, &refl, &info).is_ok());
+    let mut equal = info.clone();
+    equal.column_azimuth_rad = vec![0.1; f.width];
+    let e = RangeFrame::from_messages(&r, &s, &refl, &equal).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            SegmentationError::ScanInfoValue {
+                field: "column_azimuth_rad",
+                index: 1,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("strictly"), "{e}");
+    let mut shuffled = info.clone();
+    shuffled.row_elevation_rad.swap(3, 7);
+    assert!(matches!(
+        RangeFrame::from_messages(&r, &s, &refl, &shuffled),
+        Err(SegmentationError::ScanInfoValue {
+            field: "row_elevation_rad",
+            ..
+        })
+    ));
+    // Either direction is a raster (rows top to bottom, or a mirror scanning the other way).
+    let mut reversed = info.clone();
+    reversed.column_azimuth_rad.reverse();
+    assert!(RangeFrame::from_messages(&r, &s, &refl, &reversed).is_ok());
+}
