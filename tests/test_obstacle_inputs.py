@@ -153,3 +153,46 @@ def test_robot_problems_are_one_error_line_before_dds(run_node, args, named):
     lines = r.error_lines()
     assert len(lines) == 1 and named in lines[0], lines
     assert "up on ROS domain" not in r.stderr, "the node joined the graph first"
+
+
+def test_a_long_trajectory_check_does_not_hold_up_the_reports(ros_node, probe):
+    """A trajectory of 40 full swings of the shoulder (about 15k samples) is checked on another
+    thread: the clearance reports keep their rate while it runs, and its verdict arrives."""
+    import time
+
+    from builtin_interfaces.msg import Duration
+    from fts_msgs.msg import ObstacleReport, TrajectoryVerdict
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    # With the scanner's frames, the arm is checked against real occupancy (without any the
+    # check is quick and the test would prove nothing).
+    ros_node("scanner_driver", wait_for=("scanner_driver", "/fts"), probe=probe, timeout=60)
+    ros_node(NODE, wait_for=(NODE, "/fts"), probe=probe, timeout=60)
+    diag = _Diagnostics(probe)
+    probe.spin_until(lambda: diag.number("occupied_voxels") > 100, 60,
+                     f"occupied voxels from the scans (last: {diag.values()})")
+    reports, verdicts = [], []
+    probe.node.create_subscription(ObstacleReport, "/fts/obstacles/report",
+                                   lambda m: reports.append(time.monotonic()), _reliable())
+    probe.node.create_subscription(TrajectoryVerdict, "/fts/obstacles/trajectory_verdict",
+                                   verdicts.append, _reliable())
+    pub = probe.node.create_publisher(JointTrajectory, "/fts/obstacles/check_trajectory", _reliable())
+    _wait_matched(probe, [pub])
+    probe.spin_until(lambda: len(reports) >= 5, 30, "clearance reports")
+    m = JointTrajectory()
+    m.joint_names = ["left_shoulder_roll_joint"]
+    for k in range(40):
+        p = JointTrajectoryPoint()
+        p.positions = [2.5 if k % 2 == 0 else -2.5]
+        p.time_from_start = Duration(sec=k + 1)
+        m.points.append(p)
+    t0 = time.monotonic()
+    pub.publish(m)
+    probe.spin_until(lambda: verdicts, 120, "the verdict of the long trajectory")
+    t1 = time.monotonic()
+    assert verdicts[0].samples_checked > 10000, verdicts[0]
+    during = [t for t in reports if t0 <= t <= t1]
+    gaps = [b - a for a, b in zip([t0] + during, during + [t1])]
+    # Reports at 10 Hz: a gap of a second means the check held the node's loop.
+    assert max(gaps) < 1.0, (f"check took {t1 - t0:.2f} s, longest gap between reports "
+                             f"{max(gaps):.2f} s")

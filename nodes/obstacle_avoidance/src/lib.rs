@@ -84,6 +84,23 @@ fn add(a: &mut InsertStats, b: &InsertStats) {
     a.bricks_forgotten += b.bricks_forgotten;
 }
 
+/// A trajectory check on a snapshot of the node's state ([`ObstacleAvoidance::trajectory_check`]).
+#[derive(Debug, Clone)]
+pub struct TrajectoryCheck {
+    checker: Checker,
+    index: ObstacleIndex,
+    current: JointPositions,
+    unknown_as_occupied: bool,
+}
+
+impl TrajectoryCheck {
+    /// The verdict on `traj` (from the joint positions of the snapshot).
+    pub fn run(&self, traj: &Trajectory) -> Result<TrajectoryVerdict> {
+        self.checker
+            .check_trajectory(&self.index, traj, &self.current, self.unknown_as_occupied)
+    }
+}
+
 /// The node's state: robot, joint state, occupancy, and the cached obstacle index.
 #[derive(Debug, Clone)]
 pub struct ObstacleAvoidance {
@@ -131,7 +148,11 @@ impl ObstacleAvoidance {
         let path =
             find_upwards(Path::new(&params.urdf_path), cwd).ok_or_else(|| Error::UrdfRead {
                 path: PathBuf::from(&params.urdf_path),
-                message: format!("not found in {} or any directory above it", cwd.display()),
+                message: if Path::new(&params.urdf_path).is_absolute() {
+                    "no such file".to_string()
+                } else {
+                    format!("not found in {} or any directory above it", cwd.display())
+                },
             })?;
         let mut resolver = MeshResolver::for_urdf_file(&path);
         for (n, d) in params.packages() {
@@ -249,19 +270,34 @@ impl ObstacleAvoidance {
 
     /// Predictive check of a trajectory from the current joint state.
     pub fn check_trajectory(&mut self, traj: &Trajectory) -> Result<TrajectoryVerdict> {
+        let check = self.trajectory_check();
+        let result = check.run(traj);
+        self.count_trajectory(&result);
+        result
+    }
+
+    /// What a trajectory check needs, taken now (the robot, the current joint positions and the
+    /// obstacle index of the current occupancy): it can run on another thread while this state
+    /// goes on integrating scans and joint states. Count its result with
+    /// [`ObstacleAvoidance::count_trajectory`].
+    pub fn trajectory_check(&mut self) -> TrajectoryCheck {
         self.ensure_index();
-        let q = self.joints.positions().clone();
-        let unknown = self.params.unknown_as_occupied;
-        let idx = self.index.get_or_insert_with(|| ObstacleIndex::empty(0.05));
-        match self.checker.check_trajectory(idx, traj, &q, unknown) {
-            Ok(v) => {
-                self.counters.trajectories += 1;
-                Ok(v)
-            }
-            Err(e) => {
-                self.counters.trajectories_rejected += 1;
-                Err(e)
-            }
+        TrajectoryCheck {
+            checker: self.checker.clone(),
+            index: self
+                .index
+                .clone()
+                .unwrap_or_else(|| ObstacleIndex::empty(0.05)),
+            current: self.joints.positions().clone(),
+            unknown_as_occupied: self.params.unknown_as_occupied,
+        }
+    }
+
+    /// Counts the result of a [`TrajectoryCheck`] in [`Counters`].
+    pub fn count_trajectory(&mut self, result: &Result<TrajectoryVerdict>) {
+        match result {
+            Ok(_) => self.counters.trajectories += 1,
+            Err(_) => self.counters.trajectories_rejected += 1,
         }
     }
 }

@@ -381,6 +381,11 @@ fn main() -> ExitCode {
         let info_sub = node.subscription::<ScanInfo>("scanner/scan_info", Qos::Sensor)?;
         let traj_sub =
             node.subscription::<JointTrajectory>("obstacles/check_trajectory", Qos::State)?;
+        // Verdicts of the trajectory checks running on blocking threads, in the order they end.
+        let (verdict_tx, mut verdict_rx) = tokio::sync::mpsc::unbounded_channel::<(
+            fts_msgs::std_msgs::Header,
+            obstacle_avoidance::Result<TrajectoryVerdict>,
+        )>();
 
         let mut last_stop: Option<bool> = None;
         let mut dependent_warning = RepeatWarning::default();
@@ -456,8 +461,19 @@ fn main() -> ExitCode {
                 }
                 m = traj_sub.recv() => {
                     diag.count("received.check_trajectory");
+                    // On a snapshot, on a blocking thread: a long trajectory (thousands of
+                    // samples) must not hold up the reports, the stop flag and the scans.
                     let header = node.header(&base);
-                    let v = match state.check_trajectory(&trajectory(&m)) {
+                    let check = state.trajectory_check();
+                    let traj = trajectory(&m);
+                    let done = verdict_tx.clone();
+                    tokio::task::spawn_blocking(move || {
+                        let _ = done.send((header, check.run(&traj)));
+                    });
+                }
+                Some((header, result)) = verdict_rx.recv() => {
+                    state.count_trajectory(&result);
+                    let v = match result {
                         Ok(v) => v,
                         Err(e) => {
                             diag.warn("trajectory", e.to_string());
