@@ -94,7 +94,7 @@ pub enum ArgsError {
     #[error("unknown ROS argument '{0}'")]
     UnknownRosFlag(String),
     /// An invalid log level.
-    #[error("invalid log level '{0}' (debug, info, warn, error, fatal)")]
+    #[error("invalid log level '{0}' (debug, info, warn, error, fatal, unset, or LOGGER:=LEVEL)")]
     BadLogLevel(String),
     /// A node name or namespace that ROS does not allow.
     #[error("invalid {what} '{value}': {why}")]
