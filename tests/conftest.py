@@ -286,6 +286,14 @@ class Completed:
     def error_lines(self) -> list[str]:
         return [line for line in self.stderr.splitlines() if line.strip()]
 
+    def assert_one_error_before_dds(self, named: str) -> None:
+        """Status 2 and one error line containing `named`, printed before the node joined the
+        ROS graph (as for any bad parameter value)."""
+        assert self.returncode == 2, (self.returncode, self.stderr)
+        lines = self.error_lines()
+        assert len(lines) == 1 and named in lines[0], lines
+        assert "up on ROS domain" not in self.stderr, "the node joined the graph first"
+
 
 @pytest.fixture
 def run_node(ros_domain) -> Callable[..., Completed]:

@@ -255,7 +255,4 @@ def test_model_matching_does_not_mix_a_feature_map_and_range_frame_of_two_frames
 ])
 def test_model_library_problems_are_one_error_line_before_dds(run_node, args, named):
     r = run_node("model_matching", "--ros-args", *args)
-    assert r.returncode == 2, (r.returncode, r.stderr)
-    lines = r.error_lines()
-    assert len(lines) == 1 and named in lines[0], lines
-    assert "up on ROS domain" not in r.stderr, "the node joined the graph first"
+    r.assert_one_error_before_dds(named)

@@ -149,10 +149,7 @@ def test_parts_replaced_by_a_duplicate_stamp_are_counted(ros_node, probe):
 ])
 def test_robot_problems_are_one_error_line_before_dds(run_node, args, named):
     r = run_node("obstacle_avoidance", "--ros-args", *args)
-    assert r.returncode == 2, (r.returncode, r.stderr)
-    lines = r.error_lines()
-    assert len(lines) == 1 and named in lines[0], lines
-    assert "up on ROS domain" not in r.stderr, "the node joined the graph first"
+    r.assert_one_error_before_dds(named)
 
 
 def test_a_long_trajectory_check_does_not_hold_up_the_reports(ros_node, probe):

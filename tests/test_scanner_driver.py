@@ -241,8 +241,4 @@ def test_a_scenario_that_cannot_load_is_one_error_line_before_dds(run_node, tmp_
     bad.write_text("objects: [ {model: no_such_model} ]\n")
     for value, named in [("/no/such/scenario.yaml", "scenario_file = /no/such/scenario.yaml"),
                          (str(bad), f"scenario_file = {bad}")]:
-        r = run_node("scanner_driver", "--ros-args", "-p", f"scenario_file:={value}")
-        assert r.returncode == 2, (r.returncode, r.stderr)
-        lines = r.error_lines()
-        assert len(lines) == 1 and named in lines[0], lines
-        assert "up on ROS domain" not in r.stderr, "the node joined the graph first"
+        run_node("scanner_driver", "--ros-args", "-p", f"scenario_file:={value}").assert_one_error_before_dds(named)
