@@ -67,6 +67,7 @@ fts_parse_args() {
     esac
   done
   case "$FTS_PROFILE" in release|debug) ;; *) fts_die "--profile must be release or debug, not '$FTS_PROFILE'" ;; esac
+  [[ "$FTS_NS" == /* ]] || fts_die "--ns must be an absolute namespace (start with '/'), not '$FTS_NS'"
   if [ -n "${ROS_DOMAIN_ID:-}" ] && ! [[ "$ROS_DOMAIN_ID" =~ ^[0-9]+$ && $((10#$ROS_DOMAIN_ID)) -le 232 ]]; then
     fts_die "ROS_DOMAIN_ID='$ROS_DOMAIN_ID' is not a domain id (0..232)"
   fi

@@ -35,6 +35,7 @@ def _run(script: str, *args: str, env=None, cwd=None, timeout=30) -> subprocess.
     (["--domain", "08x"], "is not a domain id"),
     (["--domain", "233"], "is not a domain id"),
     (["--bogus"], "unknown option '--bogus'"),
+    (["--ns", "robot1"], "--ns must be an absolute namespace (start with '/'), not 'robot1'"),
     (["--params", "no/such/file.yaml"], "params file 'no/such/file.yaml' not found"),
 ])
 def test_bad_options_are_one_error_line_with_status_2(args, message):

@@ -163,8 +163,14 @@ pub fn normalise_namespace(ns: &str) -> Result<String, ArgsError> {
         value: ns.into(),
         why,
     };
-    let trimmed = ns.trim_end_matches('/');
-    let body = trimmed.strip_prefix('/').unwrap_or(trimmed);
+    // As rcl: `__ns` remaps to a fully qualified namespace.
+    let Some(body) = ns
+        .trim_end_matches('/')
+        .strip_prefix('/')
+        .or((ns == "/").then_some(""))
+    else {
+        return Err(bad("must be absolute (start with '/')"));
+    };
     if body.is_empty() {
         return Ok("/".into());
     }
@@ -392,6 +398,14 @@ mod tests {
             parse_ros_args(["--ros-args", "-r", "__ns:=/a//b"]),
             Err(ArgsError::BadName { .. })
         ));
+        assert!(matches!(
+            parse_ros_args(["--ros-args", "-r", "__ns:=relative"]),
+            Err(ArgsError::BadName {
+                why: "must be absolute (start with '/')",
+                ..
+            })
+        ));
+        assert!(parse_ros_args(["--ros-args", "-r", "__ns:=/"]).is_ok());
     }
 
     #[test]
