@@ -259,11 +259,19 @@ pub fn range_frame_from_msgs(range: &Image, info: &ScanInfo) -> Result<RangeFram
         .map_err(|e| InputError::Image(e.to_string()))?;
     let mut rows = Vec::with_capacity(info.row_reference_from_scanner.len());
     for (i, q) in info.row_reference_from_scanner.iter().enumerate() {
-        rows.push(q.to_unit().ok_or_else(|| {
-            InputError::Scan(format!(
-                "row_reference_from_scanner[{i}] is not a valid quaternion"
-            ))
-        })?);
+        // As segmentation: a row attitude must be a unit quaternion (within 1e-3), not one that
+        // normalising would turn into a large rotation.
+        let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
+        rows.push(
+            q.to_unit()
+                .filter(|_| (norm - 1.0).abs() <= 1e-3)
+                .ok_or_else(|| {
+                    InputError::Scan(format!(
+                        "row_reference_from_scanner[{i}] = ({}, {}, {}, {}) has norm {norm}, expected 1",
+                        q.x, q.y, q.z, q.w
+                    ))
+                })?,
+        );
     }
     let frame = RangeFrame {
         width: info.width as usize,
@@ -509,6 +517,38 @@ mod tests {
             o.twist.twist.angular.z,
         ) = (w[0], w[1], w[2]);
         o
+    }
+
+    #[test]
+    fn row_attitudes_must_be_unit_quaternions() {
+        let (w, h) = (3u32, 2u32);
+        let image = fts_msgs::image::image_from_pixels(
+            fts_msgs::std_msgs::Header::default(),
+            w,
+            h,
+            &[10.0f32; 6],
+        );
+        let mut info = ScanInfo {
+            width: w,
+            height: h,
+            column_azimuth_rad: vec![-0.01, 0.0, 0.01],
+            row_elevation_rad: vec![0.005, -0.005],
+            row_time_offset_s: vec![0.0, 0.01],
+            column_time_offset_s: vec![0.0, 0.001, 0.002],
+            row_reference_from_scanner: vec![Default::default(); 2],
+            ..Default::default()
+        };
+        assert!(range_frame_from_msgs(&image, &info).is_ok());
+        // w = 0 left as 1e-3-norm quaternions: normalising them would turn the rows by large
+        // rotations.
+        info.row_reference_from_scanner[1].w = 0.0;
+        info.row_reference_from_scanner[1].x = 1e-3;
+        let e = range_frame_from_msgs(&image, &info).unwrap_err();
+        assert!(
+            e.to_string().contains("row_reference_from_scanner[1]"),
+            "{e}"
+        );
+        assert!(e.to_string().contains("norm"), "{e}");
     }
 
     #[test]
