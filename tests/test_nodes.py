@@ -256,3 +256,13 @@ def test_model_matching_does_not_mix_a_feature_map_and_range_frame_of_two_frames
 def test_model_library_problems_are_one_error_line_before_dds(run_node, args, named):
     r = run_node("model_matching", "--ros-args", *args)
     r.assert_one_error_before_dds(named)
+
+
+@pytest.mark.parametrize("node, args, named", [
+    ("scanner_driver", ["-p", "attitude_source:=imu", "-p", "imu_topic:=bad name"], "imu_topic = bad name"),
+    ("segmentation", ["-r", "scanner/range:=bad//x"], "invalid topic name 'bad//x'"),
+    ("pose_kalman", ["-r", "__ns:=relative"], "must be absolute"),
+])
+def test_bad_names_are_one_error_line_before_dds(run_node, node, args, named):
+    """As rcl, which checks remap rules and names when it parses them."""
+    run_node(node, "--ros-args", *args).assert_one_error_before_dds(named)

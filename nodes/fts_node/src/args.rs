@@ -156,6 +156,38 @@ pub fn check_node_name(name: &str) -> Result<(), ArgsError> {
     Ok(())
 }
 
+/// Checks a topic name as ROS writes it: absolute (`/a/b`), relative (`a/b`) or private
+/// (`~/a`); tokens of letters, digits and `_`, not starting with a digit, no `//`, no trailing
+/// `/`.
+pub fn check_topic_name(name: &str) -> Result<(), ArgsError> {
+    let bad = |why| ArgsError::BadName {
+        what: "topic name",
+        value: name.into(),
+        why,
+    };
+    let body = name
+        .strip_prefix("~/")
+        .or_else(|| name.strip_prefix('/'))
+        .unwrap_or(name);
+    if body.is_empty() {
+        return Err(bad("must not be empty"));
+    }
+    for tok in body.split('/') {
+        if tok.is_empty() {
+            return Err(bad("must not contain '//' or end with '/'"));
+        }
+        if !tok.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            return Err(bad(
+                "only letters, digits, '_' and '/' are allowed (and a leading '~/')",
+            ));
+        }
+        if tok.starts_with(|c: char| c.is_ascii_digit()) {
+            return Err(bad("a token must not start with a digit"));
+        }
+    }
+    Ok(())
+}
+
 /// Checks and normalises a namespace (leading `/`, no trailing `/`).
 pub fn normalise_namespace(ns: &str) -> Result<String, ArgsError> {
     let bad = |why| ArgsError::BadName {
@@ -277,7 +309,12 @@ where
                         target: NameTarget::Namespace,
                         value: normalise_namespace(&to)?,
                     }),
-                    _ => out.remaps.push(Remap { node, from, to }),
+                    _ => {
+                        // As rcl: a remap rule's names are checked when it is parsed.
+                        check_topic_name(&from)?;
+                        check_topic_name(&to)?;
+                        out.remaps.push(Remap { node, from, to })
+                    }
                 }
             }
             "-p" | "--param" => {
@@ -406,6 +443,24 @@ mod tests {
             })
         ));
         assert!(parse_ros_args(["--ros-args", "-r", "__ns:=/"]).is_ok());
+        for bad in [
+            "scanner/range:=bad name",
+            "scanner/range:=a//b",
+            "x y:=/ok",
+            "a:=/1b",
+        ] {
+            assert!(
+                matches!(
+                    parse_ros_args(["--ros-args", "-r", bad]),
+                    Err(ArgsError::BadName {
+                        what: "topic name",
+                        ..
+                    })
+                ),
+                "{bad}"
+            );
+        }
+        assert!(parse_ros_args(["--ros-args", "-r", "~/out:=/abs/in_1"]).is_ok());
     }
 
     #[test]

@@ -45,6 +45,10 @@ impl NodeParams for Params {
     /// The scenario loads with its models, and the simulator accepts it (before the node joins
     /// the graph).
     fn check_resources(&self) -> Result<(), String> {
+        if self.0.attitude_source == "imu" {
+            fts_node::args::check_topic_name(&self.0.imu_topic)
+                .map_err(|e| format!("imu_topic = {}: {e}", self.0.imu_topic))?;
+        }
         let scenario = Scenario::load(resolve_scenario(&self.0.scenario_file))
             .map_err(|e| format!("scenario_file = {}: {e}", self.0.scenario_file))?;
         Simulator::new(self.0.clone(), scenario)
