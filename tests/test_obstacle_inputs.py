@@ -163,11 +163,20 @@ def test_a_long_trajectory_check_does_not_hold_up_the_reports(ros_node, probe):
 
     # With the scanner's frames, the arm is checked against real occupancy (without any the
     # check is quick and the test would prove nothing).
+    from visualization_msgs.msg import MarkerArray
+
     ros_node("scanner_driver", wait_for=("scanner_driver", "/fts"), probe=probe, timeout=60)
-    ros_node(NODE, wait_for=(NODE, "/fts"), probe=probe, timeout=60)
+    ros_node(NODE, "--ros-args", "-p", "marker_max_voxels:=10", wait_for=(NODE, "/fts"), probe=probe,
+             timeout=60)
     diag = _Diagnostics(probe)
     probe.spin_until(lambda: diag.number("occupied_voxels") > 100, 60,
                      f"occupied voxels from the scans (last: {diag.values()})")
+    # The occupancy markers hold at most marker_max_voxels cells; the others are counted.
+    (arr,) = probe.collect("/fts/obstacles/markers", MarkerArray, n=1, qos=_reliable(), timeout=20)
+    cubes = [m for m in arr.markers if m.ns == "occupied"]
+    assert cubes and len(cubes[0].points) == 10, [len(m.points) for m in cubes]
+    probe.spin_until(lambda: diag.number("markers.truncated_voxels") > 0, 20,
+                     f"markers.truncated_voxels counted (last: {diag.values()})")
     reports, verdicts = [], []
     probe.node.create_subscription(ObstacleReport, "/fts/obstacles/report",
                                    lambda m: reports.append(time.monotonic()), _reliable())

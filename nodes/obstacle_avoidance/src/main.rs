@@ -244,7 +244,12 @@ fn color(s: ClearanceStatus) -> ColorRGBA {
     ColorRGBA { r, g, b, a: 1.0 }
 }
 
-fn markers(state: &mut ObstacleAvoidance, r: &ClearanceReport, header: Header) -> MarkerArray {
+fn markers(
+    state: &mut ObstacleAvoidance,
+    r: &ClearanceReport,
+    header: Header,
+    truncated: &Diagnostics,
+) -> MarkerArray {
     let p = state.params().clone();
     let res = p.voxel_size_m;
     let identity = Pose {
@@ -280,21 +285,21 @@ fn markers(state: &mut ObstacleAvoidance, r: &ClearanceReport, header: Header) -
         },
         ..Default::default()
     };
-    for (c, unknown) in state
+    // The occupied cells (unknown space treated as occupied is not drawn), at most
+    // marker_max_voxels of them: the rest are counted (markers.truncated_voxels).
+    let mut occupied = state
         .index()
         .cube_centers()
         .into_iter()
-        .take(p.marker_max_voxels as usize)
-    {
-        if unknown {
-            continue;
-        }
+        .filter(|&(_, unknown)| !unknown);
+    for (c, _) in occupied.by_ref().take(p.marker_max_voxels as usize) {
         cubes.points.push(Point {
             x: f64::from(c.x),
             y: f64::from(c.y),
             z: f64::from(c.z),
         });
     }
+    truncated.add("markers.truncated_voxels", occupied.count() as u64);
     let mut lines = Marker {
         header,
         ns: "closest_points".into(),
@@ -409,7 +414,7 @@ fn main() -> ExitCode {
                         }
                         last_stop = Some(r.stop);
                     }
-                    if let Err(e) = marker_pub.publish(markers(&mut state, &r, header)) {
+                    if let Err(e) = marker_pub.publish(markers(&mut state, &r, header, &diag)) {
                         tracing::warn!("markers: {e:#}");
                     }
                     diag.tick("reports");
