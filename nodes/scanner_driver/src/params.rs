@@ -337,6 +337,14 @@ impl ScannerParams {
             if v.trim().is_empty() {
                 return Err(invalid(n, "''", "must not be empty"));
             }
+            // tf2 refuses frame ids with a leading '/' (REP-105 names are bare) or spaces.
+            if v.starts_with('/') || v.chars().any(char::is_whitespace) {
+                return Err(invalid(
+                    n,
+                    format!("'{v}'"),
+                    "must be a tf2 frame id (no leading '/', no spaces)",
+                ));
+            }
         }
         let r = &self.radiometry;
         for (n, v, lo, hi, open) in [

@@ -73,6 +73,17 @@ fn defaults_are_valid_and_bad_values_are_named() {
         "scanner_mount_xyz_m",
         "[0.0]",
     );
+    check(|p| p.frames.odom = "/odom".into(), "frames.odom", "'/odom'");
+    check(
+        |p| p.frames.optical = "scanner optical".into(),
+        "frames.optical",
+        "no spaces",
+    );
+    check(
+        |p| p.frame_rate_hz = 1e-20,
+        "frame_rate_hz",
+        "[0.001, 1000]",
+    );
 }
 
 #[test]
