@@ -449,4 +449,28 @@ mod tests {
         .unwrap_err();
         assert!(e.to_string().contains("min_score"), "{e}");
     }
+
+    #[test]
+    fn refinement_iterations_are_bounded() {
+        for (n, ok) in [
+            (0, false),
+            (1, true),
+            (100, true),
+            (101, false),
+            (1_000_000_000, false),
+        ] {
+            let p = MatchParams {
+                refinement_iterations: n,
+                ..MatchParams::default()
+            };
+            let r = p.validate();
+            assert_eq!(r.is_ok(), ok, "{n}: {r:?}");
+            if let Err(e) = r {
+                assert_eq!(
+                    (e.name, e.allowed),
+                    ("refinement_iterations", "in [1, 100]")
+                );
+            }
+        }
+    }
 }
