@@ -45,7 +45,7 @@ pub struct InputReport {
     /// segmentation output that no model face (plane, cylinder, sphere) corresponds to, left out
     /// of the matching and counted apart from the malformed ones.
     pub ignored_quadrics: Vec<u32>,
-    /// Edges skipped (unknown type or surface).
+    /// Edges skipped (unknown type or surface, or a surface joined to itself).
     pub skipped_edges: usize,
     /// Vertices skipped (non-finite).
     pub skipped_vertices: usize,
@@ -225,7 +225,8 @@ pub fn scene_from_feature_map(map: &FeatureMap) -> Result<(Scene, InputReport), 
                 continue;
             }
         };
-        if !known(e.surface_a) || !known(e.surface_b) {
+        // An edge joins two surfaces that exist; one from a surface to itself is no edge.
+        if !known(e.surface_a) || !known(e.surface_b) || e.surface_a == e.surface_b {
             report.skipped_edges += 1;
             continue;
         }

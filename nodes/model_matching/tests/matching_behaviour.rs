@@ -250,6 +250,24 @@ fn malformed_surfaces_are_skipped_and_counted() {
 }
 
 #[test]
+fn an_edge_from_a_surface_to_itself_is_skipped_and_counted() {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let pose = random_pose(&mut rng, 30.0, 0.02);
+    let m = common::matcher();
+    let model = m.models().iter().find(|x| x.id == "box_satellite").unwrap();
+    let scanner = SyntheticScanner::default();
+    let f = scanner.render(model, &pose, &mut rng);
+    let mut map = scanner.feature_map(model, &pose, &f, &mut rng);
+    assert!(!map.edges.is_empty());
+    let (scene, report) = scene_from_feature_map(&map).unwrap();
+    let edges = scene.edges.len();
+    assert_eq!(report.skipped_edges, 0);
+    map.edges[0].surface_b = map.edges[0].surface_a;
+    let (scene, report) = scene_from_feature_map(&map).unwrap();
+    assert_eq!((scene.edges.len(), report.skipped_edges), (edges - 1, 1));
+}
+
+#[test]
 fn unknown_model_ids_are_rejected() {
     let e = model_matching::prepare_library(&common::library(), &["nope".into()]).unwrap_err();
     assert!(
