@@ -214,15 +214,20 @@ fn partial_occlusion_still_matches() {
     }
 }
 
-#[test]
-fn malformed_surfaces_are_skipped_and_counted() {
-    let mut rng = ChaCha8Rng::seed_from_u64(8);
+/// The feature map of the box satellite at 30 m in a random attitude (noise seeded with `seed`).
+fn box_satellite_map(seed: u64) -> fts_msgs::msg::FeatureMap {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let pose = random_pose(&mut rng, 30.0, 0.02);
     let m = common::matcher();
     let model = m.models().iter().find(|x| x.id == "box_satellite").unwrap();
     let scanner = SyntheticScanner::default();
     let f = scanner.render(model, &pose, &mut rng);
-    let mut map = scanner.feature_map(model, &pose, &f, &mut rng);
+    scanner.feature_map(model, &pose, &f, &mut rng)
+}
+
+#[test]
+fn malformed_surfaces_are_skipped_and_counted() {
+    let mut map = box_satellite_map(8);
     let n = map.surfaces.len();
     map.surfaces[0].parameters[0] = f64::NAN;
     map.surfaces[1].parameters.pop();
@@ -251,13 +256,7 @@ fn malformed_surfaces_are_skipped_and_counted() {
 
 #[test]
 fn an_edge_from_a_surface_to_itself_is_skipped_and_counted() {
-    let mut rng = ChaCha8Rng::seed_from_u64(9);
-    let pose = random_pose(&mut rng, 30.0, 0.02);
-    let m = common::matcher();
-    let model = m.models().iter().find(|x| x.id == "box_satellite").unwrap();
-    let scanner = SyntheticScanner::default();
-    let f = scanner.render(model, &pose, &mut rng);
-    let mut map = scanner.feature_map(model, &pose, &f, &mut rng);
+    let mut map = box_satellite_map(9);
     assert!(!map.edges.is_empty());
     let (scene, report) = scene_from_feature_map(&map).unwrap();
     let edges = scene.edges.len();
