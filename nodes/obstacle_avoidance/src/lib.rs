@@ -25,6 +25,7 @@ pub mod params;
 pub mod robot;
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use nalgebra::{Isometry3, Point3};
 
@@ -87,8 +88,8 @@ fn add(a: &mut InsertStats, b: &InsertStats) {
 /// A trajectory check on a snapshot of the node's state ([`ObstacleAvoidance::trajectory_check`]).
 #[derive(Debug, Clone)]
 pub struct TrajectoryCheck {
-    checker: Checker,
-    index: ObstacleIndex,
+    checker: Arc<Checker>,
+    index: Arc<ObstacleIndex>,
     current: JointPositions,
     unknown_as_occupied: bool,
 }
@@ -101,15 +102,16 @@ impl TrajectoryCheck {
     }
 }
 
-/// The node's state: robot, joint state, occupancy, and the cached obstacle index.
+/// The node's state: robot, joint state, occupancy, and the cached obstacle index (both
+/// read-only once built, shared with [`TrajectoryCheck`]s).
 #[derive(Debug, Clone)]
 pub struct ObstacleAvoidance {
     params: Params,
-    checker: Checker,
+    checker: Arc<Checker>,
     joints: JointStateTracker,
     map: OccupancyMap,
     scanner: usize,
-    index: Option<ObstacleIndex>,
+    index: Option<Arc<ObstacleIndex>>,
     counters: Counters,
 }
 
@@ -129,7 +131,11 @@ impl ObstacleAvoidance {
                     robot: model.name().to_owned(),
                 })?;
         let joints = JointStateTracker::new(&model);
-        let checker = Checker::new(model, &params.base_frame, params.check_config())?;
+        let checker = Arc::new(Checker::new(
+            model,
+            &params.base_frame,
+            params.check_config(),
+        )?);
         Ok(Self {
             map: OccupancyMap::new(params.occupancy_config()),
             params,
@@ -226,9 +232,14 @@ impl ObstacleAvoidance {
         }
     }
 
-    fn ensure_index(&mut self) {
-        if self.index.is_some() && !self.params.unknown_as_occupied {
-            return;
+    /// The obstacle index of the current occupancy, built when the cached one is stale.
+    fn ensure_index(&mut self) -> Arc<ObstacleIndex> {
+        if let Some(idx) = self
+            .index
+            .as_ref()
+            .filter(|_| !self.params.unknown_as_occupied)
+        {
+            return Arc::clone(idx);
         }
         let idx = if self.params.unknown_as_occupied {
             let poses = self.link_poses();
@@ -249,23 +260,23 @@ impl ObstacleAvoidance {
         } else {
             ObstacleIndex::build(&self.map, None)
         };
-        self.index = Some(idx);
+        Arc::clone(self.index.insert(Arc::new(idx)))
     }
 
     /// The obstacle index (rebuilt after each scan; in unknown-as-occupied mode at every call, since
     /// the robot's own volume is excluded at its current pose).
-    pub fn index(&mut self) -> &ObstacleIndex {
-        self.ensure_index();
-        self.index.get_or_insert_with(|| ObstacleIndex::empty(0.05))
+    pub fn index(&mut self) -> Arc<ObstacleIndex> {
+        self.ensure_index()
     }
 
     /// Full check at the current joint state.
     pub fn report(&mut self) -> ClearanceReport {
-        self.ensure_index();
-        let q = self.joints.positions().clone();
-        let unknown = self.params.unknown_as_occupied;
-        let idx = self.index.get_or_insert_with(|| ObstacleIndex::empty(0.05));
-        self.checker.check(idx, &q, unknown)
+        let idx = self.ensure_index();
+        self.checker.check(
+            &idx,
+            self.joints.positions(),
+            self.params.unknown_as_occupied,
+        )
     }
 
     /// Predictive check of a trajectory from the current joint state.
@@ -281,13 +292,9 @@ impl ObstacleAvoidance {
     /// goes on integrating scans and joint states. Count its result with
     /// [`ObstacleAvoidance::count_trajectory`].
     pub fn trajectory_check(&mut self) -> TrajectoryCheck {
-        self.ensure_index();
         TrajectoryCheck {
-            checker: self.checker.clone(),
-            index: self
-                .index
-                .clone()
-                .unwrap_or_else(|| ObstacleIndex::empty(0.05)),
+            index: self.ensure_index(),
+            checker: Arc::clone(&self.checker),
             current: self.joints.positions().clone(),
             unknown_as_occupied: self.params.unknown_as_occupied,
         }
