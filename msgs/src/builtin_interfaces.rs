@@ -43,6 +43,12 @@ impl Time {
     pub fn as_nanos(&self) -> i64 {
         self.sec as i64 * 1_000_000_000 + self.nanosec as i64
     }
+
+    /// Whether `nanosec` is within the second (`< 1e9`), as builtin_interfaces requires; a
+    /// message can carry any value.
+    pub fn is_normalised(&self) -> bool {
+        self.nanosec < 1_000_000_000
+    }
 }
 
 /// [builtin_interfaces/Duration](https://github.com/ros2/rcl_interfaces/blob/rolling/builtin_interfaces/msg/Duration.msg).

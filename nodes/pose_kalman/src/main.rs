@@ -307,7 +307,7 @@ fn add_tf(platform: &mut PlatformTransforms, diag: &Diagnostics, m: &TFMessage, 
             );
             continue;
         };
-        if !is_static && t.header.stamp.nanosec >= 1_000_000_000 {
+        if !is_static && !t.header.stamp.is_normalised() {
             diag.warn(
                 "tf.invalid",
                 format!(
@@ -455,7 +455,7 @@ fn to_pose(p: &gm::Pose) -> pose_kalman::Pose {
 /// A stamp in seconds; refused when `nanosec` is out of range (≥ 1e9: not a builtin_interfaces/Time)
 /// or the stamp is zero (the header was never set).
 fn stamp_s(t: &Time) -> Result<f64, String> {
-    if t.nanosec >= 1_000_000_000 {
+    if !t.is_normalised() {
         return Err(format!(
             "stamp {} s + {} ns: nanosec must be below 1e9",
             t.sec, t.nanosec
