@@ -172,14 +172,18 @@ pub fn check_topic_name(name: &str) -> Result<(), ArgsError> {
     if body.is_empty() {
         return Err(bad("must not be empty"));
     }
+    check_tokens(body, bad)
+}
+
+/// Checks the `/`-separated tokens of a name's body (after its leading `/` or `~/`): letters,
+/// digits and `_`, not starting with a digit, none empty.
+fn check_tokens(body: &str, bad: impl Fn(&'static str) -> ArgsError) -> Result<(), ArgsError> {
     for tok in body.split('/') {
         if tok.is_empty() {
             return Err(bad("must not contain '//' or end with '/'"));
         }
         if !tok.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-            return Err(bad(
-                "only letters, digits, '_' and '/' are allowed (and a leading '~/')",
-            ));
+            return Err(bad("only letters, digits, '_' and '/' are allowed"));
         }
         if tok.starts_with(|c: char| c.is_ascii_digit()) {
             return Err(bad("a token must not start with a digit"));
@@ -206,17 +210,7 @@ pub fn normalise_namespace(ns: &str) -> Result<String, ArgsError> {
     if body.is_empty() {
         return Ok("/".into());
     }
-    for tok in body.split('/') {
-        if tok.is_empty() {
-            return Err(bad("must not contain '//'"));
-        }
-        if !tok.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-            return Err(bad("only letters, digits, '_' and '/' are allowed"));
-        }
-        if tok.starts_with(|c: char| c.is_ascii_digit()) {
-            return Err(bad("a token must not start with a digit"));
-        }
-    }
+    check_tokens(body, bad)?;
     Ok(format!("/{body}"))
 }
 

@@ -157,7 +157,7 @@ impl<P: NodeParams> FtsNode<P> {
 
     /// The current (validated) parameters.
     pub fn params(&self) -> P {
-        self.keep_use_sim_time(self.use_sim_time());
+        self.keep_use_sim_time();
         self.shared
             .lock()
             .unwrap_or_else(|e| e.into_inner())
@@ -190,7 +190,8 @@ impl<P: NodeParams> FtsNode<P> {
     }
 
     /// Puts back a run-time change of `use_sim_time` (see [`FtsNode::use_sim_time`]).
-    fn keep_use_sim_time(&self, fixed: bool) {
+    fn keep_use_sim_time(&self) {
+        let fixed = self.use_sim_time();
         let now = self.node.get_parameter("use_sim_time");
         if now == Some(ParameterValue::Boolean(fixed)) {
             return;
@@ -215,9 +216,8 @@ impl<P: NodeParams> FtsNode<P> {
     /// Current ROS time: the latest `/clock` when `use_sim_time` is true (zero before the first
     /// clock message, as rclcpp), else the system clock.
     pub fn now(&self) -> Time {
-        let sim = self.use_sim_time();
-        self.keep_use_sim_time(sim);
-        if sim {
+        self.keep_use_sim_time();
+        if self.use_sim_time() {
             Time::from_nanos(
                 self.sim_time_ns
                     .load(std::sync::atomic::Ordering::SeqCst)
@@ -247,7 +247,7 @@ impl<P: NodeParams> FtsNode<P> {
     /// `/diagnostics` as `unsubscribed.<topic>` (as a refused message is as
     /// `dropped.publish.<topic>`).
     pub fn has_subscribers<M: RosMessage>(&self, publisher: &Publisher<M>) -> bool {
-        self.keep_use_sim_time(self.use_sim_time());
+        self.keep_use_sim_time();
         let wanted = self.subscription_count(publisher) > 0;
         if !wanted {
             self.diagnostics
@@ -612,17 +612,14 @@ where
         println!("{}", usage(default_name));
         return ExitCode::SUCCESS;
     }
+    let name = args.node_name(default_name);
+    let namespace = args.namespace(default_name, DEFAULT_NAMESPACE);
     crate::logging::init(
-        args.node_log_level(
-            &args.node_name(default_name),
-            &args.namespace(default_name, DEFAULT_NAMESPACE),
-        ),
+        args.node_log_level(&name, &namespace),
         &args.logger_levels,
         !args.disable_stdout,
     );
     // Parameter problems are found before any DDS traffic.
-    let name = args.node_name(default_name);
-    let namespace = args.namespace(default_name, DEFAULT_NAMESPACE);
     match load_params::<P>(&args, &name, &namespace) {
         Err(e) => {
             eprintln!("{name}: error: {e}");
