@@ -39,6 +39,9 @@ pub struct AssemblerCounters {
     pub duplicates: u64,
     /// Frames completed.
     pub completed: u64,
+    /// Incomplete frames dropped since the last completed one (0 after each completion): a run
+    /// of them means the parts of a frame never match (stamps that differ, a topic missing).
+    pub dropped_since_completed: u64,
     /// Stamps that jumped back by more than [`FrameAssembler::STAMP_JUMP_S`] from the last
     /// completed frame (a clock reset, a rosbag loop, a publisher restarted, or one frame
     /// stamped in the future before): matching restarted from that message.
@@ -106,6 +109,7 @@ impl FrameAssembler {
             // The clock jumped back: what is pending belongs to the old time line.
             self.counters.stamp_jumps += 1;
             self.counters.dropped_incomplete += self.pending.len() as u64;
+            self.counters.dropped_since_completed += self.pending.len() as u64;
             self.pending.clear();
             self.last_completed = None;
         }
@@ -129,12 +133,14 @@ impl FrameAssembler {
             }
             self.last_completed = Some(key);
             self.counters.completed += 1;
+            self.counters.dropped_since_completed = 0;
             return frame;
         }
         while self.pending.len() > self.max_pending {
             if let Some((&k, _)) = self.pending.iter().next() {
                 self.pending.remove(&k);
                 self.counters.dropped_incomplete += 1;
+                self.counters.dropped_since_completed += 1;
             }
         }
         None
@@ -188,6 +194,14 @@ mod tests {
         assert!(a.push(TopicMessage::ScanInfo(Box::new(info(4)))).is_some());
         assert_eq!(a.counters.dropped_incomplete, 2);
         assert_eq!(a.pending(), 0);
+        // Evictions without a completion in between run up; a completion resets the run.
+        assert_eq!(a.counters.dropped_since_completed, 0);
+        for sec in 10..14 {
+            a.push(TopicMessage::Range(img(sec)));
+        }
+        assert_eq!(a.counters.dropped_since_completed, 2);
+        assert!(frame(&mut a, 14).is_some());
+        assert_eq!(a.counters.dropped_since_completed, 0);
     }
 
     fn frame(a: &mut FrameAssembler, sec: i32) -> Option<FrameMessages> {

@@ -84,7 +84,6 @@ fn main() -> ExitCode {
         let diagnostics = node.diagnostics();
         let mut assembler = FrameAssembler::new(node.params().0.max_pending_frames as usize);
         let mut reported = assembler.counters;
-        let mut incomplete_in_a_row = 0u64;
         // Keeps the per-frame buffers of both phases between frames (~1.5 ms of allocation and
         // zeroing per 256x256 frame otherwise).
         let mut segmenter = Segmenter::new(node.params().0)?;
@@ -110,24 +109,17 @@ fn main() -> ExitCode {
                 c.duplicates - reported.duplicates,
             );
             // Parts that never make a frame (their stamps differ by a little, or one topic is
-            // missing): counted above; said in words once no frame completes for a while.
-            if c.completed > reported.completed {
-                incomplete_in_a_row = 0;
-            }
-            let evicted = c.dropped_incomplete - reported.dropped_incomplete;
-            if evicted > 0 && c.completed == reported.completed {
-                incomplete_in_a_row += evicted;
-                if incomplete_in_a_row >= 5 {
-                    diagnostics.warn(
-                        "frames.never_complete",
-                        format!(
-                            "{incomplete_in_a_row} incomplete frames dropped since the last complete \
-                             one: do range, range_sigma, reflectance and scan_info of a frame all \
-                             arrive, with exactly the same header.stamp?"
-                        ),
-                    );
-                    incomplete_in_a_row = 0;
-                }
+            // missing): counted above; said in words at every 5 dropped since the last complete.
+            if c.dropped_since_completed / 5 > reported.dropped_since_completed / 5 {
+                diagnostics.warn(
+                    "frames.never_complete",
+                    format!(
+                        "{} incomplete frames dropped since the last complete one: do range, \
+                         range_sigma, reflectance and scan_info of a frame all arrive, with \
+                         exactly the same header.stamp?",
+                        c.dropped_since_completed
+                    ),
+                );
             }
             if c.stamp_jumps > reported.stamp_jumps {
                 let why = format!(
