@@ -159,6 +159,61 @@ def test_use_sim_time_stamps_start_at_the_clock(ros_node, probe):
     assert n.output().count("waiting for /clock") == 1, n.output()[-2000:]
 
 
+def test_use_sim_time_frames_follow_the_clock_rate_and_restart_when_it_goes_back(ros_node, probe):
+    """With use_sim_time the frame schedule runs on /clock, not on the wall clock: a /clock at a
+    quarter of the wall rate gives a quarter of the frames, 1 / frame_rate_hz apart in /clock
+    time and never stamped ahead of it. When /clock goes back (a simulation reset) the schedule
+    restarts from the new time (clock.jump_back, WARN), instead of waiting for the old time."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    ros_node("scanner_driver", *ARGS, "-p", "use_sim_time:=true",
+             wait_for=("scanner_driver", "/fts"), probe=probe)
+    got, diags = [], []
+    probe.node.create_subscription(Image, "/fts/scanner/range", lambda m: got.append((sim["t"], m)),
+                                   QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT))
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    clock = probe.publisher("/clock", Clock)
+    SLOW = 0.25
+    sim = {"base": 1000.0, "wall0": time.monotonic(), "t": 1000.0}
+
+    def tick():
+        t = sim["base"] + SLOW * (time.monotonic() - sim["wall0"])
+        sim["t"] = t
+        c = Clock()
+        c.clock.sec, c.clock.nanosec = int(t), int((t % 1.0) * 1e9)
+        clock.publish(c)
+
+    probe.node.create_timer(0.01, tick)
+    probe.spin_until(lambda: len(got) >= 5, 40, "5 range images on the slow /clock")
+    wall = time.monotonic() - sim["wall0"]
+    s = [stamp(m) for _, m in got]
+    d = [b - a for a, b in zip(s, s[1:])]
+    # Stamps 1 / RATE apart on /clock (the wall schedule gave 4x as many frames, 1 / RATE apart
+    # on the wall clock, stamped ahead of /clock).
+    assert all(abs(x - 1.0 / RATE) < 0.25 / RATE for x in d), d
+    assert all(st <= t_clock + 0.02 for t_clock, st in ((t, stamp(m)) for t, m in got)), \
+        [(t, stamp(m)) for t, m in got]
+    assert len(got) <= SLOW * wall * RATE + 2, (len(got), wall)
+
+    # Reset the simulation to 100 s.
+    n_before = len(got)
+    sim["base"], sim["wall0"] = 100.0, time.monotonic()
+
+    def status():
+        for arr in reversed(diags):
+            for st in arr.status:
+                if "scanner_driver" in st.name:
+                    return {kv.key: kv.value for kv in st.values}
+        return {}
+
+    probe.spin_until(lambda: len(got) >= n_before + 3, 40, "3 range images after /clock went back")
+    after = [stamp(m) for _, m in got[n_before:]]
+    assert all(100.0 <= x <= 100.0 + SLOW * (time.monotonic() - sim["wall0"]) + 0.02 for x in after), after
+    probe.spin_until(lambda: int(status().get("clock.jump_back", 0)) == 1, 10, "clock.jump_back = 1")
+
+
 def test_use_sim_time_without_clock_still_shuts_down(ros_node, probe):
     n = ros_node("scanner_driver", *ARGS, "-p", "use_sim_time:=true",
                  wait_for=("scanner_driver", "/fts"), probe=probe)

@@ -6,6 +6,7 @@
 //! * [`motion`]: target translation (linear, glideslope, Clohessy–Wiltshire), tumble, platform attitude.
 //! * [`scenario`]: scenario files `config/scenarios/*.yaml` with the object models of `config/models/`.
 //! * [`raster`]: the two-mirror raster: angles and per-pixel times.
+//! * [`pacing`]: which frame is due when, on the wall clock or `/clock`.
 //! * [`sim`]: ray casting and the measurement model; [`sim::Frame`] is one frame.
 //! * [`messages`]: `Frame` → sensor_msgs / nav_msgs / fts_msgs messages.
 //! * [`params`]: every parameter with its default and validation.
@@ -16,6 +17,7 @@ pub mod backend;
 mod error;
 pub mod messages;
 pub mod motion;
+pub mod pacing;
 pub mod params;
 pub mod raster;
 pub mod scenario;

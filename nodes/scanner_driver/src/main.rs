@@ -9,8 +9,9 @@
 //! scanner_optical_frame` on /tf_static). With `attitude_source: imu` the platform attitude comes
 //! from sensor_msgs/Imu on `imu_topic` (extrapolated for at most `imu_timeout_s` past the last
 //! sample, then held: `imu.stale`; a jump back of the Imu clock by more than `imu_clock_jump_s`
-//! restarts the attitude track: `imu.track_reset`). With `use_sim_time` the frame clock starts at
-//! the first `/clock` message (the node waits for it).
+//! restarts the attitude track: `imu.track_reset`). With `use_sim_time` the frame schedule runs on
+//! `/clock` from its first message (the node waits for it) and restarts when `/clock` goes back
+//! (`clock.jump_back`, see [`scanner_driver::pacing`]).
 //!
 //! Large images over Fast DDS need bigger socket buffers on the receiving side (see
 //! `/work/shared/reference/ros2-interop.md`): `FASTDDS_BUILTIN_TRANSPORTS="DEFAULT?sockets_size=4MB"`.
@@ -20,11 +21,12 @@ use fts_msgs::builtin_interfaces::Time;
 use fts_msgs::msg::ScanInfo;
 use fts_msgs::nav_msgs::Odometry;
 use fts_msgs::sensor_msgs::{Image, Imu, PointCloud2};
-use fts_node::{NodeParams, Qos};
+use fts_node::{FtsNode, NodeParams, Qos};
 use scanner_driver::ScannerParams;
 use scanner_driver::backend::{ScannerBackend, SimulatedScanner};
 use scanner_driver::messages::{frame_messages, point_cloud, static_transforms};
 use scanner_driver::motion::AttitudePush;
+use scanner_driver::pacing::{CLOCK_JUMP_BACK_S, Due, FramePacer};
 use scanner_driver::scenario::Scenario;
 use scanner_driver::sim::Simulator;
 use serde::{Deserialize, Serialize};
@@ -65,6 +67,61 @@ fn resolve_scenario(path: &str) -> PathBuf {
     }
     let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../..")).join(&p);
     if root.exists() { root } else { p }
+}
+
+/// The frame clock: seconds since the schedule's start on the wall clock, or on `/clock` under
+/// `use_sim_time`.
+enum FrameClock {
+    Wall(Instant),
+    /// The `/clock` time of the start \[ns\].
+    Sim(i64),
+}
+
+impl FrameClock {
+    fn start(node: &FtsNode<Params>) -> Self {
+        if node.use_sim_time() {
+            Self::Sim(node.now().as_nanos())
+        } else {
+            Self::Wall(Instant::now())
+        }
+    }
+
+    fn elapsed_s(&self, node: &FtsNode<Params>) -> f64 {
+        match self {
+            Self::Wall(start) => start.elapsed().as_secs_f64(),
+            Self::Sim(start_ns) => (node.now().as_nanos() - start_ns) as f64 * 1e-9,
+        }
+    }
+
+    /// Until the clock reads `t_s`, or (`/clock` only) reads below `floor_s`, a jump back.
+    async fn sleep_until(&self, node: &FtsNode<Params>, t_s: f64, floor_s: f64) {
+        match self {
+            Self::Wall(start) => {
+                // tokio's timer fires up to a millisecond late (a millisecond wheel): it wakes
+                // `EARLY` before and the rest is slept on the thread, so that a frame goes out
+                // when its scan ends (measured lateness 0.8 ms median before).
+                const EARLY: Duration = Duration::from_millis(2);
+                let at = *start + Duration::from_secs_f64(t_s.max(0.0));
+                let wake = at.checked_sub(EARLY).unwrap_or(at);
+                tokio::time::sleep_until(tokio::time::Instant::from_std(wake)).await;
+                tokio::task::block_in_place(|| {
+                    let now = Instant::now();
+                    if at > now {
+                        std::thread::sleep(at - now);
+                    }
+                });
+            }
+            // /clock arrives as messages: polled, as the node's time is an atomic that its
+            // /clock reader sets.
+            Self::Sim(_) => loop {
+                let now_s = self.elapsed_s(node);
+                if now_s >= t_s || now_s < floor_s {
+                    return;
+                }
+                tokio::time::sleep(Duration::from_millis(1)).await;
+            },
+        }
+    }
 }
 
 fn add(t: Time, secs: f64) -> Time {
@@ -139,7 +196,7 @@ fn main() -> ExitCode {
         diagnostics.set("backend", backend.name());
         diagnostics.set("attitude_source", &p.attitude_source);
 
-        // The simulator clock starts now; ROS stamps are start + simulator time. With
+        // The frame clock starts now; ROS stamps are start + simulator time. With
         // use_sim_time, `now()` is 0 until the first /clock message: wait for it, so that stamps
         // start at the /clock time (the body is dropped on SIGINT/SIGTERM while it waits).
         if node.use_sim_time() {
@@ -154,8 +211,8 @@ fn main() -> ExitCode {
             }
             diagnostics.set("clock", "/clock");
         }
-        let start_ros = node.now();
-        let start = Instant::now();
+        let mut start_ros = node.now();
+        let mut clock = FrameClock::start(&node);
         // Latched static TF; the publisher lives as long as the loop below.
         let tf_static = if p.publish_tf {
             Some(node.tf_static_publisher()?)
@@ -172,19 +229,10 @@ fn main() -> ExitCode {
                 [r[0], r[1], r[2]],
             ))?;
         }
-        let period = Duration::from_secs_f64(1.0 / p.frame_rate_hz);
-        // Frame k's scan starts at k / frame_rate_hz on the simulator clock and is published when
-        // it has finished: the first at start + scan duration.
-        // tokio's timer fires up to a millisecond late (a millisecond wheel): the tick wakes
-        // `early` before each scan end and the rest is slept on the thread, so that a frame goes
-        // out when its scan ends (measured lateness 0.8 ms median before).
-        let early = Duration::from_millis(2);
-        let first_end = start + Duration::from_secs_f64(scan_duration);
-        let mut tick = tokio::time::interval_at(
-            tokio::time::Instant::from_std(first_end.checked_sub(early).unwrap_or(first_end)),
-            period,
-        );
-        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        let period_s = 1.0 / p.frame_rate_hz;
+        // Frame k's scan starts at k / frame_rate_hz on the frame clock and the frame is
+        // published when its scan has ended: the first at start + scan duration.
+        let mut pacer = FramePacer::new(p.frame_rate_hz, scan_duration);
         // A real scanner's image is complete the moment its scan ends (rows stream out as they are
         // measured). The simulator renders a whole frame at once, so when the platform attitude
         // comes from the scenario (not from an Imu still to arrive) it renders frame k + 1 during
@@ -198,32 +246,37 @@ fn main() -> ExitCode {
         // real sensor's latency; on two cores it slowed segmentation 6.8 -> 10.6 ms median in the
         // docking demo), but later in the period, leaving three render times before the next scan
         // end (immediately when the render takes more than a third of the period).
-        let mut render_next: Option<(u64, tokio::time::Instant)> = None;
+        let mut render_next: Option<(u64, f64)> = None;
         let mut render_s = 0.0f64;
-        let mut last_k: Option<u64> = None;
         loop {
             tokio::select! {
-                _ = tick.tick() => {
-                    let woke_s = start.elapsed().as_secs_f64() + early.as_secs_f64();
-                    let k = ((woke_s - scan_duration) * p.frame_rate_hz).round().max(0.0) as u64;
-                    if let Some(prev) = last_k {
-                        if k <= prev {
+                _ = clock.sleep_until(&node, pacer.next_end_s(), pacer.jump_floor_s()) => {
+                    let (k, skipped) = match pacer.due(clock.elapsed_s(&node)) {
+                        Due::Frame { k, skipped } => (k, skipped),
+                        Due::Wait { .. } => continue,
+                        Due::JumpedBack { by_s } => {
+                            // Only /clock goes back (a simulation reset, a looping bag): the
+                            // schedule, the scenario time and the stamps restart from its time.
+                            let why = format!(
+                                "/clock went back {by_s:.3} s behind the last frame's scan end \
+                                 (more than {CLOCK_JUMP_BACK_S} s): frame schedule restarted at {:.3} s",
+                                node.now().as_secs_f64()
+                            );
+                            tracing::warn!("{why}");
+                            diagnostics.warn("clock.jump_back", why);
+                            start_ros = node.now();
+                            clock = FrameClock::start(&node);
+                            pacer = FramePacer::new(p.frame_rate_hz, scan_duration);
+                            ready = None;
+                            render_next = None;
                             continue;
                         }
-                        if k > prev + 1 {
-                            diagnostics.add("frames.skipped_overrun", k - prev - 1);
-                        }
+                    };
+                    if skipped > 0 {
+                        diagnostics.add("frames.skipped_overrun", skipped);
                     }
-                    last_k = Some(k);
-                    let t_start = k as f64 / p.frame_rate_hz;
-                    let scan_end = start + Duration::from_secs_f64(t_start + scan_duration);
-                    tokio::task::block_in_place(|| {
-                        let now = Instant::now();
-                        if scan_end > now {
-                            std::thread::sleep(scan_end - now);
-                        }
-                    });
-                    let scan_end_s = start.elapsed().as_secs_f64();
+                    let t_start = pacer.start_s(k);
+                    let scan_end_s = clock.elapsed_s(&node);
                     let t0 = Instant::now();
                     let frame = match ready.take() {
                         Some((kk, f)) if kk == k => f,
@@ -299,20 +352,19 @@ fn main() -> ExitCode {
                         ));
                     }
                     if render_ahead {
-                        let delay_s = (period.as_secs_f64() - 3.0 * render_s).clamp(0.0, 0.5 * period.as_secs_f64());
-                        let at = tokio::time::Instant::from_std(start + Duration::from_secs_f64(t_start + scan_duration + delay_s));
-                        render_next = Some((k + 1, at));
+                        let delay_s = (period_s - 3.0 * render_s).clamp(0.0, 0.5 * period_s);
+                        render_next = Some((k + 1, t_start + scan_duration + delay_s));
                     }
                 }
                 _ = async {
                     match render_next {
-                        Some((_, at)) => tokio::time::sleep_until(at).await,
+                        Some((_, at_s)) => clock.sleep_until(&node, at_s, f64::NEG_INFINITY).await,
                         None => std::future::pending().await,
                     }
                 } => {
                     let Some((next, _)) = render_next.take() else { continue };
                     let t0 = Instant::now();
-                    match tokio::task::block_in_place(|| backend.acquire(next as f64 / p.frame_rate_hz)) {
+                    match tokio::task::block_in_place(|| backend.acquire(pacer.start_s(next))) {
                         Ok(f) => ready = Some((next, f)),
                         Err(e) => diagnostics.error("backend", e.to_string()),
                     }
