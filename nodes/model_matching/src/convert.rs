@@ -1,6 +1,8 @@
 //! Conversions between the `fts_msgs` messages and the matcher's types, with input checks: a malformed
-//! surface (NaN, wrong parameter count, non-unit normal, negative area) is skipped and counted, never
-//! trusted; a malformed message (duplicate ids, image size or encoding mismatch) is an error.
+//! surface (NaN, wrong parameter count, non-unit normal, a normal that disagrees with the surface's
+//! parameters, a parameter covariance of the wrong size or not symmetric positive semi-definite,
+//! negative area) is skipped and counted, never trusted; a malformed message (duplicate ids, image size
+//! or encoding mismatch) is an error.
 
 use crate::matcher::MatchOutcome;
 use crate::scene::{
@@ -61,9 +63,78 @@ fn finite_vec(v: &fts_msgs::geometry_msgs::Vector3) -> Option<Vector3<f64>> {
     q.iter().all(|c| c.is_finite()).then_some(q)
 }
 
+/// Tolerance of a unit vector's norm, and of the agreement of two unit directions (chord length,
+/// ≈ the angle in rad): 1e-3, the suite's unit-normal and unit-quaternion tolerance. Segmentation
+/// publishes these vectors normalised in f64 (errors ~1e-16), so 1e-3 only refuses real
+/// inconsistencies (a flipped normal is 2 away, one 1° off is 0.017).
+const UNIT_TOLERANCE: f64 = 1e-3;
+
+/// Relative tolerance of a parameter covariance's symmetry and positive semi-definiteness, against
+/// its largest diagonal entry. Segmentation computes the covariances in f64 (ε = 2.2e-16); on the
+/// recorded docking frames the asymmetry is ≤ 4e-17 and the smallest eigenvalue ≥ −3e-16 of the
+/// largest variance (a plane's covariance is rank 3, so its smallest eigenvalue is rounding noise
+/// about 0). 1e-9 leaves six orders of magnitude for ill-conditioned fits while any negative
+/// variance that means something is refused.
+const COVARIANCE_RELATIVE_TOLERANCE: f64 = 1e-9;
+
 fn unit(v: Vector3<f64>) -> Option<Vector3<f64>> {
     let n = v.norm();
-    ((n - 1.0).abs() < 1e-3).then(|| v / n)
+    ((n - 1.0).abs() < UNIT_TOLERANCE).then(|| v / n)
+}
+
+/// The `k`×`k` parameter covariance of a surface as `Surface.msg` documents it (row-major,
+/// `len = len(parameters)²`, a covariance: finite, symmetric, positive semi-definite), or why not.
+fn parameter_covariance(s: &Surface, k: usize) -> Result<DMatrix<f64>, String> {
+    let c = &s.parameter_covariance;
+    if c.len() != k * k {
+        return Err(format!(
+            "parameter_covariance has {} entries, {k} parameters need {}",
+            c.len(),
+            k * k
+        ));
+    }
+    if !c.iter().all(|x| x.is_finite()) {
+        return Err("non-finite parameter covariance".into());
+    }
+    let m = DMatrix::from_row_slice(k, k, c);
+    let scale = m.diagonal().amax();
+    let tol = COVARIANCE_RELATIVE_TOLERANCE * scale;
+    if let Some(i) = (0..k).find(|&i| m[(i, i)] < -tol) {
+        return Err(format!(
+            "parameter covariance has a negative variance ({} at [{i}][{i}])",
+            m[(i, i)]
+        ));
+    }
+    let asymmetry = (&m - m.transpose()).abs().max();
+    if asymmetry > tol {
+        return Err(format!(
+            "parameter covariance is not symmetric (|C - Cᵀ| up to {asymmetry:e}, largest variance {scale:e})"
+        ));
+    }
+    let min_eigenvalue = ((&m + m.transpose()) * 0.5).symmetric_eigenvalues().min();
+    if min_eigenvalue < -tol {
+        return Err(format!(
+            "parameter covariance is not positive semi-definite (eigenvalue {min_eigenvalue:e}, largest variance {scale:e})"
+        ));
+    }
+    Ok(m)
+}
+
+/// `normal` and `expected` (both unit) agree to [`UNIT_TOLERANCE`], or why not.
+fn same_direction(
+    normal: &Vector3<f64>,
+    expected: &Vector3<f64>,
+    what: &str,
+) -> Result<(), String> {
+    let off = (normal - expected).norm();
+    if off <= UNIT_TOLERANCE {
+        Ok(())
+    } else {
+        Err(format!(
+            "normal ({:.4}, {:.4}, {:.4}) disagrees with {what} ({:.4}, {:.4}, {:.4})",
+            normal.x, normal.y, normal.z, expected.x, expected.y, expected.z
+        ))
+    }
 }
 
 /// One surface, or why it is unusable.
@@ -100,36 +171,23 @@ fn surface(s: &Surface) -> Result<SceneSurface, String> {
             p.len()
         ));
     }
-    let cov = (s.parameter_covariance.len() == need * need
-        && s.parameter_covariance.iter().all(|x| x.is_finite()))
-    .then(|| DMatrix::from_row_slice(need, need, &s.parameter_covariance));
+    let c = parameter_covariance(s, need)?;
     let (kind, normal_sigma_rad, offset_sigma_m) = match s.r#type {
         Surface::TYPE_PLANE => {
             let n = unit(Vector3::new(p[0], p[1], p[2])).ok_or("plane normal is not unit")?;
-            let (sn, sd) = match &cov {
-                Some(c) => {
-                    let tr = c[(0, 0)] + c[(1, 1)] + c[(2, 2)];
-                    let j = nalgebra::DVector::from_vec(vec![
-                        -centroid.x,
-                        -centroid.y,
-                        -centroid.z,
-                        1.0,
-                    ]);
-                    let var_d = (j.transpose() * c * &j)[(0, 0)];
-                    ((tr.max(0.0) / 2.0).sqrt(), var_d.max(0.0).sqrt())
-                }
-                None => (
-                    0.0,
-                    s.fit_rms_m.max(0.0) / (f64::from(s.pixel_count.max(1))).sqrt(),
-                ),
-            };
+            // Surface.msg: for planes `normal` is the plane normal (n of the parameters, towards
+            // the sensor).
+            same_direction(&normal, &n, "the plane normal of the parameters")?;
+            let tr = c[(0, 0)] + c[(1, 1)] + c[(2, 2)];
+            let j = nalgebra::DVector::from_vec(vec![-centroid.x, -centroid.y, -centroid.z, 1.0]);
+            let var_d = (j.transpose() * &c * &j)[(0, 0)];
             (
                 SurfaceKind::Plane {
                     normal: n,
                     offset_m: p[3],
                 },
-                sn,
-                sd,
+                (tr.max(0.0) / 2.0).sqrt(),
+                var_d.max(0.0).sqrt(),
             )
         }
         Surface::TYPE_CYLINDER => {
@@ -137,37 +195,48 @@ fn surface(s: &Surface) -> Result<SceneSurface, String> {
             if p[6] <= 0.0 {
                 return Err(format!("cylinder radius {} <= 0", p[6]));
             }
-            let (sn, sd) = match &cov {
-                Some(c) => (
-                    ((c[(0, 0)] + c[(1, 1)] + c[(2, 2)]).max(0.0) / 2.0).sqrt(),
-                    ((c[(3, 3)] + c[(4, 4)] + c[(5, 5)]).max(0.0) / 2.0).sqrt(),
-                ),
-                None => (0.0, 0.0),
-            };
+            let point = Point3::new(p[3], p[4], p[5]);
+            // The outward normal at the centroid points away from the axis, across it.
+            let w = centroid - point;
+            let radial = (w - a * w.dot(&a))
+                .try_normalize(1e-12)
+                .ok_or("cylinder centroid is on the axis")?;
+            same_direction(
+                &normal,
+                &radial,
+                "the cylinder's radial direction at the centroid",
+            )?;
             (
                 SurfaceKind::Cylinder {
                     axis: a,
-                    point: Point3::new(p[3], p[4], p[5]),
+                    point,
                     radius_m: p[6],
                 },
-                sn,
-                sd,
+                ((c[(0, 0)] + c[(1, 1)] + c[(2, 2)]).max(0.0) / 2.0).sqrt(),
+                ((c[(3, 3)] + c[(4, 4)] + c[(5, 5)]).max(0.0) / 2.0).sqrt(),
             )
         }
         _ => {
             if p[3] <= 0.0 {
                 return Err(format!("sphere radius {} <= 0", p[3]));
             }
-            let sd = cov.as_ref().map_or(0.0, |c| {
-                ((c[(0, 0)] + c[(1, 1)] + c[(2, 2)]).max(0.0) / 3.0).sqrt()
-            });
+            let center = Point3::new(p[0], p[1], p[2]);
+            // The outward normal at the centroid points away from the centre.
+            let radial = (centroid - center)
+                .try_normalize(1e-12)
+                .ok_or("sphere centroid is at the centre")?;
+            same_direction(
+                &normal,
+                &radial,
+                "the sphere's radial direction at the centroid",
+            )?;
             (
                 SurfaceKind::Sphere {
-                    center: Point3::new(p[0], p[1], p[2]),
+                    center,
                     radius_m: p[3],
                 },
                 0.0,
-                sd,
+                ((c[(0, 0)] + c[(1, 1)] + c[(2, 2)]).max(0.0) / 3.0).sqrt(),
             )
         }
     };

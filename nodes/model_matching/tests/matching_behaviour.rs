@@ -254,6 +254,174 @@ fn malformed_surfaces_are_skipped_and_counted() {
     assert!(scene_from_feature_map(&map).is_err());
 }
 
+/// The reasons of the surfaces `scene_from_feature_map` skipped, after checking that exactly the
+/// surface with `id` was skipped (the rest of the map is kept).
+fn skipped_only(map: &fts_msgs::msg::FeatureMap, id: u32) -> String {
+    let (scene, report) = scene_from_feature_map(map).unwrap();
+    assert_eq!(
+        report
+            .skipped_surfaces
+            .iter()
+            .map(|s| s.0)
+            .collect::<Vec<_>>(),
+        vec![id],
+        "{:?}",
+        report.skipped_surfaces
+    );
+    assert_eq!(scene.surfaces.len(), map.surfaces.len() - 1);
+    assert!(scene.surfaces.iter().all(|s| s.id != id));
+    report.skipped_surfaces[0].1.clone()
+}
+
+fn vector3(v: &Vector3<f64>) -> fts_msgs::geometry_msgs::Vector3 {
+    fts_msgs::geometry_msgs::Vector3 {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    }
+}
+
+#[test]
+fn a_normal_that_disagrees_with_the_surface_parameters_is_skipped_and_counted() {
+    use fts_msgs::msg::Surface;
+    // Surface.msg: `normal` is the unit outward normal at the centroid, for planes the plane normal
+    // of the parameters; for a cylinder it is radial (across the axis), for a sphere it points away
+    // from the centre. Within 1e-3 (the unit-vector tolerance) it is the same direction.
+    let good = box_satellite_map(10);
+    let (_, report) = scene_from_feature_map(&good).unwrap();
+    assert!(
+        report.skipped_surfaces.is_empty(),
+        "{:?}",
+        report.skipped_surfaces
+    );
+    let s0 = good.surfaces[0].clone();
+    assert_eq!(s0.r#type, Surface::TYPE_PLANE);
+    let n = Vector3::new(s0.parameters[0], s0.parameters[1], s0.parameters[2]);
+    let c = Vector3::new(s0.centroid.x, s0.centroid.y, s0.centroid.z);
+    let across = n.cross(&Vector3::x()).normalize();
+    let turned = |angle_rad: f64| n * angle_rad.cos() + across * angle_rad.sin();
+
+    // Plane: the normal flipped (the audit's case), or 10° off; 0.5 mrad off is within tolerance.
+    for bad in [-n, turned(10f64.to_radians())] {
+        let mut map = good.clone();
+        map.surfaces[0].normal = vector3(&bad);
+        let why = skipped_only(&map, s0.id);
+        assert!(why.contains("disagrees with the plane normal"), "{why}");
+    }
+    let mut map = good.clone();
+    map.surfaces[0].normal = vector3(&turned(5e-4));
+    assert!(
+        scene_from_feature_map(&map)
+            .unwrap()
+            .1
+            .skipped_surfaces
+            .is_empty()
+    );
+
+    // Cylinder of radius 1 m through the centroid, axis across n: the radial normal there is n.
+    let mut cyl = s0.clone();
+    let p = c - n;
+    cyl.r#type = Surface::TYPE_CYLINDER;
+    cyl.parameters = vec![across.x, across.y, across.z, p.x, p.y, p.z, 1.0];
+    cyl.parameter_covariance = (0..49)
+        .map(|i| if i % 8 == 0 { 1e-6 } else { 0.0 })
+        .collect();
+    let mut map = good.clone();
+    map.surfaces[0] = cyl.clone();
+    assert!(
+        scene_from_feature_map(&map)
+            .unwrap()
+            .1
+            .skipped_surfaces
+            .is_empty()
+    );
+    for bad in [across, -n] {
+        map.surfaces[0].normal = vector3(&bad);
+        let why = skipped_only(&map, s0.id);
+        assert!(
+            why.contains("disagrees with the cylinder's radial direction"),
+            "{why}"
+        );
+    }
+
+    // Sphere of radius 1 m centred behind the centroid: the outward normal there is n.
+    let mut sph = s0.clone();
+    sph.r#type = Surface::TYPE_SPHERE;
+    sph.parameters = vec![p.x, p.y, p.z, 1.0];
+    sph.parameter_covariance = (0..16)
+        .map(|i| if i % 5 == 0 { 1e-6 } else { 0.0 })
+        .collect();
+    let mut map = good.clone();
+    map.surfaces[0] = sph;
+    assert!(
+        scene_from_feature_map(&map)
+            .unwrap()
+            .1
+            .skipped_surfaces
+            .is_empty()
+    );
+    map.surfaces[0].normal = vector3(&-n);
+    let why = skipped_only(&map, s0.id);
+    assert!(
+        why.contains("disagrees with the sphere's radial direction"),
+        "{why}"
+    );
+}
+
+#[test]
+fn a_parameter_covariance_that_is_no_covariance_is_skipped_and_counted() {
+    // Surface.msg: `parameter_covariance` is the row-major covariance of the parameters, len =
+    // len(parameters)²; a covariance is symmetric positive semi-definite.
+    let good = box_satellite_map(11);
+    let (_, report) = scene_from_feature_map(&good).unwrap();
+    assert!(
+        report.skipped_surfaces.is_empty(),
+        "{:?}",
+        report.skipped_surfaces
+    );
+    let s0 = good.surfaces[0].clone();
+    assert_eq!(s0.parameters.len(), 4);
+    let diagonal = |v: f64| {
+        (0..16)
+            .map(|i| if i % 5 == 0 { v } else { 0.0 })
+            .collect::<Vec<_>>()
+    };
+    let mut asymmetric = diagonal(1e-6);
+    asymmetric[1] = 5e-7;
+    let mut indefinite = diagonal(1e-6);
+    (indefinite[1], indefinite[4]) = (1e-5, 1e-5);
+    let mut nan = s0.parameter_covariance.clone();
+    nan[3] = f64::NAN;
+    for (cov, named) in [
+        (vec![-1.0; 3], "has 3 entries, 4 parameters need 16"),
+        (vec![], "has 0 entries"),
+        (vec![1e-6; 17], "has 17 entries"),
+        (nan, "non-finite parameter covariance"),
+        (diagonal(-1e6), "negative variance"),
+        (asymmetric, "not symmetric"),
+        (indefinite, "not positive semi-definite"),
+    ] {
+        let mut map = good.clone();
+        map.surfaces[0].parameter_covariance = cov.clone();
+        let why = skipped_only(&map, s0.id);
+        assert!(why.contains(named), "{cov:?}: {why}");
+    }
+    // Rounding noise is no reason: a rank-3 covariance (a plane's is) whose zero variance came out
+    // 1e-16 of the largest one below zero, with an asymmetry at that level, is kept.
+    let mut map = good.clone();
+    let mut rank3 = diagonal(1e-6);
+    rank3[15] = -1e-22;
+    rank3[1] = 1e-22;
+    map.surfaces[0].parameter_covariance = rank3;
+    assert!(
+        scene_from_feature_map(&map)
+            .unwrap()
+            .1
+            .skipped_surfaces
+            .is_empty()
+    );
+}
+
 #[test]
 fn an_edge_from_a_surface_to_itself_is_skipped_and_counted() {
     let mut map = box_satellite_map(9);
