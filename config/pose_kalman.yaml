@@ -80,6 +80,11 @@ pose_kalman:
     min_position_variance_m2: 1.0e-8
     # Floor for zero/negative/tiny rotation variances of a measurement [rad^2] (counted). Default 1e-10.
     min_rotation_variance_rad2: 1.0e-10
+    # A measurement whose position 1-sigma exceeds this in every direction carries no information: it is
+    # rejected and counted (rejected.uninformative_covariance, WARN) and does not keep the track alive; so
+    # is a full pose whose attitude 1-sigma exceeds pi rad in every direction [m]. Default 1000 (10x the
+    # 100 m docking approach; the matcher's coarse centroid at 100 m is ~1 m). Range (0, 1e6].
+    max_measurement_std_m: 1000.0
     # Late measurements up to this much older than the newest are re-filtered in stamp order; older ones
     # are rejected and counted [s]. 0 disables. Default 1.0. Range [0, 60].
     history_s: 1.0

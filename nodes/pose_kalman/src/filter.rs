@@ -10,7 +10,10 @@
 //!   symmetrisation.
 //! * Input checks (robot_localization style): non-finite stamps, poses or covariances and degenerate
 //!   quaternions are rejected; variances below the floors (zero, negative) are raised and counted; a
-//!   covariance that is not positive definite after that has its correlations dropped (counted).
+//!   covariance that is not positive definite after that has its correlations dropped (counted). A
+//!   covariance that carries no information — position 1σ above [`Params::max_measurement_std_m`] in every
+//!   direction, or, for a full pose, attitude 1σ above π rad in every direction — is rejected
+//!   ([`Rejection::Uninformative`], counted): fusing it would change nothing but keep the track "valid".
 //! * Mahalanobis gate at [`Params::mahalanobis_gate_chi2`] (6 degrees of freedom).
 //! * Symmetry: a measurement may carry the model's symmetry-equivalent poses; the one nearest the prediction
 //!   (smallest Mahalanobis distance) is used, so the estimate never flips between them. The measurement
@@ -163,6 +166,9 @@ pub enum Rejection {
     /// The innovation covariance or the updated covariance was not positive definite.
     #[error("numerical failure: {0}")]
     Numerical(&'static str),
+    /// The covariance says the measurement tells nothing (see the module documentation: input checks).
+    #[error("uninformative covariance: {0}")]
+    Uninformative(String),
 }
 
 /// How a measurement was used.
@@ -193,6 +199,8 @@ pub struct Counters {
     pub accepted: u64,
     /// Rejected as non-finite or degenerate.
     pub rejected_invalid: u64,
+    /// Rejected as carrying no information ([`Rejection::Uninformative`]).
+    pub rejected_uninformative: u64,
     /// Rejected by the Mahalanobis gate.
     pub rejected_outlier: u64,
     /// Rejected as older than the re-filtering window.
@@ -436,8 +444,9 @@ impl PoseFilter {
         let clean = match self.sanitise(m) {
             Ok(c) => c,
             Err(e) => {
-                self.counters.rejected_invalid += 1;
-                return Err(e);
+                let r = Err(e);
+                self.count(&r);
+                return r;
             }
         };
         let now_s = if now_s.is_finite() {
@@ -552,6 +561,7 @@ impl PoseFilter {
                 }
             }
             Err(Rejection::Invalid(_)) => c.rejected_invalid += 1,
+            Err(Rejection::Uninformative(_)) => c.rejected_uninformative += 1,
             Err(Rejection::Gated { .. }) => c.rejected_outlier += 1,
             Err(Rejection::TooOld { .. }) => c.rejected_late += 1,
             Err(Rejection::Duplicate { .. }) => c.duplicates += 1,
@@ -1224,6 +1234,8 @@ impl PoseFilter {
             }
         }
         let position_only = (3..6).all(|i| r[(i, i)] >= UNMEASURED_ROTATION_VARIANCE_RAD2);
+        uninformative(&r, position_only, self.params.max_measurement_std_m)
+            .map_err(Rejection::Uninformative)?;
         if position_only {
             // The attitude is not measured: its orientation, equivalents and correlations mean nothing.
             candidates.truncate(1);
@@ -1343,6 +1355,32 @@ fn inject(s: &mut State, dx: &nalgebra::SVector<f64, 12>, mut p: Cov12) -> Resul
         ));
     }
     s.p = p;
+    Ok(())
+}
+
+/// Why the (symmetric, floored) measurement covariance `r` carries no usable information, if it does
+/// not: the position 1σ exceeds `max_std_m` in every direction (the smallest eigenvalue of the position
+/// block), or a full pose (`!position_only`) has its attitude 1σ above π rad in every direction — an
+/// attitude error beyond π is no attitude (rotations wrap at π), yet it is not marked unmeasured.
+fn uninformative(r: &Matrix6<f64>, position_only: bool, max_std_m: f64) -> Result<(), String> {
+    let smallest = |offset: usize| {
+        let block: Matrix3<f64> = r.fixed_view::<3, 3>(offset, offset).into_owned();
+        block.symmetric_eigenvalues().min().max(0.0).sqrt()
+    };
+    let position_sigma_m = smallest(0);
+    if position_sigma_m > max_std_m {
+        return Err(format!(
+            "position 1-sigma is at least {position_sigma_m:e} m in every direction, above max_measurement_std_m = {max_std_m} m"
+        ));
+    }
+    if !position_only {
+        let attitude_sigma_rad = smallest(3);
+        if attitude_sigma_rad > std::f64::consts::PI {
+            return Err(format!(
+                "attitude 1-sigma is at least {attitude_sigma_rad:e} rad in every direction, above pi (rotation variances of {UNMEASURED_ROTATION_VARIANCE_RAD2:e} rad^2 or more on all axes mark the attitude unmeasured)"
+            ));
+        }
+    }
     Ok(())
 }
 

@@ -77,6 +77,7 @@ impl NodeParams for NodeConfig {
             "mahalanobis_gate_chi2",
             "min_position_variance_m2",
             "min_rotation_variance_rad2",
+            "max_measurement_std_m",
             "history_s",
             "coasting_after_s",
             "reinit_timeout_s",
@@ -566,6 +567,7 @@ fn handle(
         Err(e) => {
             let key = match e {
                 Rejection::Invalid(_) => "rejected.invalid",
+                Rejection::Uninformative(_) => "rejected.uninformative_covariance",
                 Rejection::Gated { .. } => "rejected.outlier",
                 Rejection::TooOld { .. } => "rejected.late",
                 Rejection::StampJump { .. } => "rejected.stamp_jump",
@@ -585,6 +587,7 @@ fn report(diag: &Diagnostics, filter: &PoseFilter, est: Option<&Estimate>) {
         received,
         accepted,
         rejected_invalid,
+        rejected_uninformative,
         rejected_outlier,
         rejected_late,
         duplicates,
@@ -610,6 +613,7 @@ fn report(diag: &Diagnostics, filter: &PoseFilter, est: Option<&Estimate>) {
         ("filter.received", received),
         ("filter.accepted", accepted),
         ("filter.rejected_invalid", rejected_invalid),
+        ("filter.rejected_uninformative", rejected_uninformative),
         ("filter.rejected_outlier", rejected_outlier),
         ("filter.rejected_late", rejected_late),
         ("filter.duplicates", duplicates),
@@ -1075,6 +1079,40 @@ mod tests {
         assert_eq!(filter.counters().reinitialisations, 2);
         assert_eq!(diag.counter("reinitialised.stamp_jump"), 1);
         assert_eq!(diag.counter("rejected.stamp_jump"), 3);
+    }
+
+    /// A pose whose covariance carries no information (1e30 on every variance) is refused under
+    /// `rejected.uninformative_covariance` (a WARN), is not accepted, and so neither publishes nor keeps
+    /// the track's time of the newest accepted measurement going.
+    #[test]
+    fn an_uninformative_covariance_is_refused_under_its_key() {
+        let diag = Diagnostics::new("pose_kalman");
+        let mut throttle = Throttle(Default::default());
+        let mut filter = PoseFilter::new(&Params::default()).unwrap();
+        let m = pose_msg(10.0, UnitQuaternion::identity());
+        assert!(handle(
+            &mut filter,
+            &diag,
+            &mut throttle,
+            "pose",
+            measurement(&m.header, &m.pose, &[]),
+            10.0
+        ));
+        let mut m = pose_msg(10.1, UnitQuaternion::identity());
+        for i in 0..6 {
+            m.pose.covariance[7 * i] = 1e30;
+        }
+        assert!(!handle(
+            &mut filter,
+            &diag,
+            &mut throttle,
+            "pose",
+            measurement(&m.header, &m.pose, &[]),
+            10.1
+        ));
+        assert_eq!(diag.counter("rejected.uninformative_covariance"), 1);
+        assert_eq!(filter.counters().rejected_uninformative, 1);
+        assert_eq!(filter.last_accepted_s(), Some(10.0));
     }
 
     #[test]

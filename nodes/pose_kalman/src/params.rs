@@ -147,6 +147,15 @@ pub struct Params {
     /// Floor for zero/negative rotation variances in a measurement [rad^2]; counted. Default 1e-10
     /// (1e-5 rad). Range (0, 1].
     pub min_rotation_variance_rad2: f64,
+    /// A measurement whose position 1σ exceeds this in every direction (the square root of the smallest
+    /// eigenvalue of its position covariance) carries no usable position information and is rejected and
+    /// counted (`rejected.uninformative_covariance`) instead of being fused and keeping the track alive
+    /// \[m\]. Likewise, whatever this value, a full pose measurement (rotation variances not all at the
+    /// "unmeasured" 1e3 rad² of a centroid measurement) whose attitude 1σ exceeds π rad in every direction.
+    /// Default 1000: ten times the 100 m from which the paper's docking approach starts, and hundreds of
+    /// times the worst 1σ the matcher reports (its coarse centroid at 100 m: about 1 m; a direction its fit
+    /// leaves unobservable: 100 m, and never all three). Range (0, 1e6].
+    pub max_measurement_std_m: f64,
     /// Out-of-order policy: measurements up to this much older than the newest one are inserted in stamp
     /// order and the filter is re-run from the stored state before them \[s\]; older ones are rejected and
     /// counted. 0 disables re-filtering (every late measurement is rejected). Default 1.0. Range [0, 60].
@@ -241,6 +250,7 @@ impl Default for Params {
             attitude_max_extrapolation_s: 0.3,
             min_position_variance_m2: 1e-8,
             min_rotation_variance_rad2: 1e-10,
+            max_measurement_std_m: 1000.0,
             history_s: 1.0,
             coasting_after_s: 0.5,
             reinit_timeout_s: 5.0,
@@ -422,6 +432,8 @@ impl Params {
             v > 0.0 && v <= 1.0,
             "(0, 1]",
         )?;
+        let v = self.max_measurement_std_m;
+        check("max_measurement_std_m", v, v > 0.0 && v <= 1e6, "(0, 1e6]")?;
         let v = self.history_s;
         check("history_s", v, (0.0..=60.0).contains(&v), "[0, 60]")?;
         let v = self.reinit_timeout_s;

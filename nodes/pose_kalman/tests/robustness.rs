@@ -270,6 +270,107 @@ fn invalid_inputs_are_rejected_or_floored_and_counted() {
     assert_eq!(f.counters().dropped_equivalent_poses, 1);
 }
 
+/// Law: a measurement whose covariance carries no information — position 1σ above
+/// `max_measurement_std_m` in every direction, or a full pose with attitude 1σ above π in every direction
+/// — is rejected and counted (`rejected_uninformative`) and changes nothing: not the state, and not the
+/// time of the newest accepted measurement, so the track goes `lost` after `reinit_timeout_s` as if
+/// nothing had arrived. Measurements informative in some direction, and the centroid contract (rotation
+/// variance ≥ 1e3 on all axes: attitude unmeasured), are still used.
+#[test]
+fn a_covariance_without_information_is_rejected_and_does_not_keep_the_track_alive() {
+    use common::diagonal_pose_covariance;
+    let params = Params::default();
+    assert_eq!(params.max_measurement_std_m, 1000.0);
+    let mut f = PoseFilter::new(&params).unwrap();
+    for k in 0..10 {
+        f.process(&good(0.1 * k as f64)).unwrap();
+    }
+    let untouched = f.clone();
+    let before = *f.counters();
+    let last = f.last_accepted_s().unwrap();
+    // The audit's stream: 1e30 on every variance, a position 1 km off, for longer than reinit_timeout_s.
+    for k in 0..80 {
+        let mut m = good(1.0 + 0.1 * k as f64);
+        m.pose.position_m = Vector3::new(1000.0, 0.0, 20.0);
+        m.covariance = [0.0; 36];
+        for i in 0..6 {
+            m.covariance[i * 7] = 1e30;
+        }
+        let e = f.process(&m).unwrap_err();
+        assert!(matches!(e, Rejection::Uninformative(_)), "{e}");
+        assert!(e.to_string().contains("max_measurement_std_m"), "{e}");
+    }
+    let c = *f.counters();
+    assert_eq!(c.rejected_uninformative, 80);
+    assert_eq!(
+        (c.accepted, c.rejected_invalid),
+        (before.accepted, before.rejected_invalid)
+    );
+    assert_eq!(f.last_accepted_s(), Some(last));
+    let e = f.estimate(9.0).unwrap();
+    assert_eq!(e.status, Status::Lost);
+    let u = untouched.estimate(9.0).unwrap();
+    assert_eq!((e.state, e.covariance), (u.state, u.covariance));
+
+    // The bounds, each way (a fresh track each time, all within 1 s: never lost).
+    let case = |pos_var: [f64; 3], rot_var: [f64; 3]| {
+        let mut f = PoseFilter::new(&params).unwrap();
+        f.process(&good(0.0)).unwrap();
+        let mut m = good(0.1);
+        m.covariance = [0.0; 36];
+        for i in 0..3 {
+            m.covariance[i * 7] = pos_var[i];
+            m.covariance[(i + 3) * 7] = rot_var[i];
+        }
+        f.process(&m)
+    };
+    let over = 1.01e3 * 1.01e3;
+    let under = 0.99e3 * 0.99e3;
+    let pi2 = std::f64::consts::PI.powi(2);
+    for (pos, rot) in [
+        ([over; 3], [1e-6; 3]),       // no position information, whatever the attitude
+        ([over; 3], [1e6; 3]),        // a centroid measurement without position information
+        ([1e-4; 3], [pi2 * 1.02; 3]), // a full pose whose attitude is no attitude
+    ] {
+        let r = case(pos, rot);
+        assert!(
+            matches!(r, Err(Rejection::Uninformative(_))),
+            "{pos:?} {rot:?}: {r:?}"
+        );
+    }
+    for (pos, rot) in [
+        ([under; 3], [1e-6; 3]),              // just within the bound
+        ([1e-4, 1e-4, 1e8], [1e-6; 3]),       // informative across the line of sight
+        ([1e-4; 3], [1e6; 3]),                // the centroid contract: attitude unmeasured
+        ([1e-4; 3], [1e-6, 1e-6, pi2 * 4.0]), // attitude measured about two axes
+        ([1e-4; 3], [pi2 * 0.98; 3]),         // just within π
+    ] {
+        let r = case(pos, rot);
+        assert!(r.is_ok(), "{pos:?} {rot:?}: {r:?}");
+    }
+    // A correlated covariance is judged by its eigenvalues, not its diagonal: variances 2e6 m² on x and y
+    // with correlation 0.9999 leave x - y known to 14 m.
+    let mut f = PoseFilter::new(&params).unwrap();
+    f.process(&good(0.0)).unwrap();
+    let mut m = good(0.1);
+    m.covariance = diagonal_pose_covariance(0.0, 1e-3);
+    m.covariance[0] = 2e6;
+    m.covariance[7] = 2e6;
+    m.covariance[14] = 2e6;
+    (m.covariance[1], m.covariance[6]) = (0.9999 * 2e6, 0.9999 * 2e6);
+    let r = f.process(&m);
+    assert!(!matches!(r, Err(Rejection::Uninformative(_))), "{r:?}");
+    // The bound is a parameter with a checked range.
+    for bad in [0.0, -1.0, f64::NAN, 2e6] {
+        let p = Params {
+            max_measurement_std_m: bad,
+            ..Params::default()
+        };
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("max_measurement_std_m"), "{e}");
+    }
+}
+
 /// Law: measurements delivered out of order within the history window give the same estimate as in order.
 #[test]
 fn out_of_order_measurements_are_refiltered_to_the_in_order_result() {
