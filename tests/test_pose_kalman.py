@@ -49,16 +49,17 @@ class _PoseKalmanDriver:
         probe.spin_until(lambda: self.pose_pub.get_subscription_count() > 0, 30,
                          "pose_kalman's matching/pose subscription")
 
-    def pose(self, stamp, z: float = 20.0):
+    def pose(self, stamp, z: float = 20.0, x: float = 0.5, covariance=None):
         from geometry_msgs.msg import PoseWithCovarianceStamped
 
         m = PoseWithCovarianceStamped()
         m.header.stamp = stamp
         m.header.frame_id = "scanner_optical_frame"
-        m.pose.pose.position.x = 0.5
+        m.pose.pose.position.x = x
         m.pose.pose.position.z = z
         m.pose.pose.orientation.w = 1.0
-        m.pose.covariance = [1e-4 if i in (0, 7, 14) else 1e-5 if i in (21, 28, 35) else 0.0 for i in range(36)]
+        m.pose.covariance = covariance if covariance is not None else \
+            [1e-4 if i in (0, 7, 14) else 1e-5 if i in (21, 28, 35) else 0.0 for i in range(36)]
         self.pose_pub.publish(m)
 
     def values(self) -> dict:
@@ -127,6 +128,33 @@ def test_outlier_and_invalid_stamps_are_counted_and_the_track_survives(ros_node,
     v = d.values()
     assert v.get("filter.reinitialisations") == "1", v
     assert v.get("rejected.stamp_jump") == "3", v
+
+
+def test_an_uninformative_covariance_is_refused_and_does_not_keep_the_track_alive(ros_node, probe):
+    """The audit's stream: after a tracked second, poses 1 km off with 1e30 on every variance (nothing
+    known) for longer than reinit_timeout_s. Each is refused under rejected.uninformative_covariance, with a
+    WARN in /diagnostics naming it, and none refreshes the track: it goes lost as if nothing had arrived."""
+    ros_node("pose_kalman", "--ros-args", "-p", "platform_frame:=''", "-p", "use_equivalent_poses:=false",
+             "-p", "reinit_timeout_s:=2.0", wait_for=("pose_kalman", "/fts"), probe=probe, timeout=60)
+    d = _PoseKalmanDriver(probe)
+    t0 = _now(probe)
+    d.spin_and_publish([(_time(t0 + 0.1 * k), 20.0) for k in range(10)])
+    d.wait_counter("filter.accepted", 10)
+    accepted = d.counter("filter.accepted")
+    nothing_known = [1e30 if i % 7 == 0 else 0.0 for i in range(36)]
+    t1 = _now(probe)
+    for k in range(30):  # 3 s at 10 Hz, beyond reinit_timeout_s = 2 s
+        d.pose(_time(t1 + 0.1 * k), z=20.0, x=1000.0, covariance=nothing_known)
+        probe.spin_for(0.1)
+    d.wait_counter("rejected.uninformative_covariance", 30)
+    d.wait_counter("filter.rejected_uninformative", 30)
+    probe.spin_until(lambda: d.values().get("status") == "lost", 10, "status lost")
+    v = d.values()
+    assert d.counter("filter.accepted") == accepted, v
+    assert float(v["time_since_measurement_s"]) > 2.0, v
+    warned = [s.message for a in d.diagnostics for s in a.status
+              if "pose_kalman" in s.name and s.level == b"\x01" and "uninformative covariance" in s.message]
+    assert warned and "max_measurement_std_m" in warned[-1], warned[-3:]
 
 
 def test_history_s_set_at_run_time_resizes_the_platform_tf_buffer(ros_node, probe):
