@@ -23,6 +23,7 @@ pub mod joint_state;
 pub mod occupancy;
 pub mod params;
 pub mod robot;
+pub mod urdf_xml;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

@@ -247,8 +247,6 @@ pub struct RobotModel {
     joint_index: HashMap<String, usize>,
 }
 
-const KNOWN_GEOMETRY: [&str; 5] = ["box", "cylinder", "sphere", "mesh", "capsule"];
-
 impl RobotModel {
     /// Loads a URDF file, resolving meshes with `resolver` (see [`MeshResolver::for_urdf_file`]).
     pub fn load(path: &Path, resolver: &MeshResolver) -> Result<Self> {
@@ -269,15 +267,7 @@ impl RobotModel {
         if let Some(element) = find_xacro(text) {
             return Err(Error::UnexpandedXacro { element });
         }
-        if let Some((link, tag)) = find_unknown_geometry(text) {
-            return Err(Error::UnsupportedGeometry {
-                link,
-                element: format!("<{tag}>"),
-                reason: format!(
-                    "geometry element <{tag}> is not one of box, cylinder, sphere, mesh, capsule"
-                ),
-            });
-        }
+        crate::urdf_xml::check(text)?;
         let robot = urdf_rs::read_from_string(text).map_err(|e| Error::UrdfSyntax {
             message: e.to_string(),
         })?;
@@ -577,56 +567,6 @@ fn find_xacro(text: &str) -> Option<String> {
     if let Some(pos) = text.find("${") {
         let expr: String = text[pos..].chars().take_while(|c| *c != '}').collect();
         return Some(format!("substitution {expr}}}"));
-    }
-    None
-}
-
-/// Finds `<geometry>` whose first child element is not a known geometry, with its enclosing link.
-fn find_unknown_geometry(text: &str) -> Option<(String, String)> {
-    let mut search = 0;
-    while let Some(off) = text[search..].find("<geometry") {
-        let start = search + off;
-        search = start + 9;
-        let after = &text[start + 9..];
-        // must be exactly the <geometry> tag
-        if !after.starts_with('>') && !after.starts_with(char::is_whitespace) {
-            continue;
-        }
-        let Some(close) = after.find('>') else { break };
-        let mut body = &after[close + 1..];
-        // skip comments and whitespace
-        loop {
-            body = body.trim_start();
-            if let Some(rest) = body.strip_prefix("<!--") {
-                match rest.find("-->") {
-                    Some(e) => body = &rest[e + 3..],
-                    None => return None,
-                }
-            } else {
-                break;
-            }
-        }
-        let Some(rest) = body.strip_prefix('<') else {
-            continue;
-        };
-        let tag: String = rest
-            .chars()
-            .take_while(|c| !c.is_whitespace() && *c != '>' && *c != '/')
-            .collect();
-        if tag.is_empty() || KNOWN_GEOMETRY.contains(&tag.as_str()) {
-            continue;
-        }
-        let link = text[..start]
-            .rfind("<link")
-            .and_then(|p| {
-                let s = &text[p..];
-                let n = s.find("name=")?;
-                let q = s[n + 5..].chars().next()?;
-                let v = &s[n + 6..];
-                v.find(q).map(|e| v[..e].to_owned())
-            })
-            .unwrap_or_else(|| "?".into());
-        return Some((link, tag));
     }
     None
 }
