@@ -17,7 +17,17 @@ pub enum SegmentationError {
         /// Encoding required.
         expected: &'static str,
     },
-    /// Image sizes disagree with each other or with ScanInfo, or are zero.
+    /// An image without pixels (a zero width or height).
+    #[error("image `{image}` is {width}x{height}: it has no pixels")]
+    Empty {
+        /// Which image.
+        image: &'static str,
+        /// Width found [px].
+        width: u32,
+        /// Height found [px].
+        height: u32,
+    },
+    /// Image sizes disagree with each other or with ScanInfo.
     #[error("image `{image}` is {width}x{height}, expected {expected_width}x{expected_height}")]
     Size {
         /// Which image.

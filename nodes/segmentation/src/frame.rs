@@ -58,12 +58,10 @@ impl RangeFrame {
         frame_id: String,
     ) -> Result<Self, SegmentationError> {
         if width == 0 || height == 0 {
-            return Err(SegmentationError::Size {
+            return Err(SegmentationError::Empty {
                 image: "range",
                 width: width as u32,
                 height: height as u32,
-                expected_width: width.max(1) as u32,
-                expected_height: height.max(1) as u32,
             });
         }
         let n = width * height;

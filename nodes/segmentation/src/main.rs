@@ -42,7 +42,7 @@ impl NodeParams for Params {
 fn rejection_key(e: &SegmentationError) -> &'static str {
     match e {
         SegmentationError::Encoding { .. } => "rejected.encoding",
-        SegmentationError::Size { .. } => "rejected.size",
+        SegmentationError::Size { .. } | SegmentationError::Empty { .. } => "rejected.size",
         SegmentationError::Layout { .. } => "rejected.layout",
         SegmentationError::StampMismatch { .. } => "rejected.stamp_mismatch",
         SegmentationError::FrameIdMismatch { .. } => "rejected.frame_id_mismatch",

@@ -160,12 +160,10 @@ impl RangeFrame {
     ) -> Result<(RangeFrame, usize), SegmentationError> {
         let (w, h) = (range.width, range.height);
         if w == 0 || h == 0 {
-            return Err(SegmentationError::Size {
+            return Err(SegmentationError::Empty {
                 image: "range",
                 width: w,
                 height: h,
-                expected_width: scan_info.width,
-                expected_height: scan_info.height,
             });
         }
         let stamp = range.header.stamp;

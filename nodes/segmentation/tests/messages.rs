@@ -95,6 +95,20 @@ fn malformed_inputs_are_named() {
     let mut bad = info.clone();
     bad.width = 10;
     check(&r, &s, &refl, &bad, "scan_info");
+    // An image without pixels says so (not "0x0, expected 0x0" when ScanInfo is empty too).
+    let (mut r0, mut info0) = (r.clone(), info.clone());
+    (r0.width, r0.data) = (0, vec![]);
+    (info0.width, info0.height) = (0, 0);
+    assert!(matches!(
+        check(
+            &r0,
+            &s,
+            &refl,
+            &info0,
+            "image `range` is 0x48: it has no pixels"
+        ),
+        SegmentationError::Empty { .. }
+    ));
 }
 
 #[test]
