@@ -1,8 +1,12 @@
-//! Conversions between the `fts_msgs` messages and the matcher's types, with input checks: a malformed
-//! surface (NaN, wrong parameter count, non-unit normal, a normal that disagrees with the surface's
-//! parameters, a parameter covariance of the wrong size or not symmetric positive semi-definite,
-//! negative area) is skipped and counted, never trusted; a malformed message (duplicate ids, image size
-//! or encoding mismatch) is an error.
+//! Conversions between the `fts_msgs` messages and the matcher's types, with input checks against the
+//! documentation of `msgs/fts_msgs/msg/`: a malformed surface (NaN, wrong parameter count, non-unit
+//! normal, a normal that disagrees with the surface's parameters, a parameter covariance of the wrong
+//! size or not symmetric positive semi-definite, no pixels or more than the map's valid pixels, an area
+//! that is negative or larger than any surface within the scanner's range, a cylinder or sphere radius
+//! that disagrees with the centroid's distance from the axis or centre, a fit RMS that is not a finite
+//! non-negative length) is skipped and counted with the reason, never trusted. A malformed message
+//! (duplicate ids, no image size for a map with content, more valid pixels than the image has; image
+//! size or encoding mismatch of a range frame) is an error.
 
 use crate::matcher::MatchOutcome;
 use crate::scene::{
@@ -22,6 +26,10 @@ pub enum InputError {
     /// Two surfaces share an id.
     #[error("feature map: surface id {0} appears twice")]
     DuplicateSurfaceId(u32),
+    /// The feature map's image size (`image_width` × `image_height`, the size of the range image it
+    /// was segmented from) cannot hold its content.
+    #[error("feature map: {0}")]
+    ImageSize(String),
     /// The range image cannot be read.
     #[error("range image: {0}")]
     Image(String),
@@ -77,6 +85,41 @@ const UNIT_TOLERANCE: f64 = 1e-3;
 /// variance that means something is refused.
 const COVARIANCE_RELATIVE_TOLERANCE: f64 = 1e-9;
 
+/// Farthest range at which a surface can have been measured \[m\]: 10 km, the default
+/// `max_range_m` of `config/scanner_driver.yaml` (the scanner's farthest return, above the 5 mi = 8 km
+/// of the paper's Table 1) and the reach of [`crate::synthetic`]'s ray cast. Every pixel of a surface
+/// is a return, so its visible region lies in the ball of this radius about the scanner (a scanner
+/// configured to reach farther needs this raised with it).
+pub const MAX_RANGE_M: f64 = 1.0e4;
+
+/// Largest visible area of a surface \[m²\]: `4π MAX_RANGE_M²` (1.3e9 m²), the area of the sphere
+/// that bounds the scanner's reach. A plane, cylinder or sphere is the boundary of a convex body `K`
+/// (half-space, solid cylinder, ball); its part inside the ball `B` of radius [`MAX_RANGE_M`] is part
+/// of the boundary of the convex body `K ∩ B ⊆ B`, and the surface area of convex bodies is monotone
+/// under inclusion, so no surface the scanner saw has more area than `∂B`.
+pub const MAX_SURFACE_AREA_M2: f64 = 4.0 * std::f64::consts::PI * MAX_RANGE_M * MAX_RANGE_M;
+
+/// The radius `r` of a cylinder or sphere agrees with `d`, its centroid's distance from the axis
+/// (centre), or why not. `Surface.msg`'s centroid is that of the visible region, the points of which
+/// are within their residual of the surface: `d ≤ r + tol` (the distance from an axis or a centre is
+/// convex, so the centroid is no farther than the points' mean distance). Seen from one point outside
+/// it, the visible part of a cylinder spans less than half its circumference and that of a sphere is
+/// less than a hemisphere, which puts the centroid at least `2r/π` (cylinder) or `r/2` (sphere) from
+/// the axis or centre, more when its pixels thin out towards grazing incidence; `r/2` is taken for
+/// both. `tol` is the fit RMS plus 3σ of the radius and of the axis point (centre) from the parameter
+/// covariance. A radius of 1e300 on a surface a few metres across fails the lower bound.
+fn radius_agrees(r: f64, d: f64, tol: f64, what: &str) -> Result<(), String> {
+    let (lo, hi) = (0.5 * (r - tol), r + tol);
+    if (lo..=hi).contains(&d) {
+        Ok(())
+    } else {
+        Err(format!(
+            "{what} radius {r} m disagrees with the centroid's distance {d} m from the {} (expected {lo:.4} to {hi:.4} m)",
+            if what == "cylinder" { "axis" } else { "centre" }
+        ))
+    }
+}
+
 fn unit(v: Vector3<f64>) -> Option<Vector3<f64>> {
     let n = v.norm();
     ((n - 1.0).abs() < UNIT_TOLERANCE).then(|| v / n)
@@ -93,28 +136,34 @@ fn parameter_covariance(s: &Surface, k: usize) -> Result<DMatrix<f64>, String> {
             k * k
         ));
     }
+    covariance(c, k, "parameter covariance")
+}
+
+/// The row-major `k`×`k` covariance `c` (`c.len() == k²`) if it is one: finite, symmetric and positive
+/// semi-definite to [`COVARIANCE_RELATIVE_TOLERANCE`]; or why not, naming it `what`.
+fn covariance(c: &[f64], k: usize, what: &str) -> Result<DMatrix<f64>, String> {
     if !c.iter().all(|x| x.is_finite()) {
-        return Err("non-finite parameter covariance".into());
+        return Err(format!("non-finite {what}"));
     }
     let m = DMatrix::from_row_slice(k, k, c);
     let scale = m.diagonal().amax();
     let tol = COVARIANCE_RELATIVE_TOLERANCE * scale;
     if let Some(i) = (0..k).find(|&i| m[(i, i)] < -tol) {
         return Err(format!(
-            "parameter covariance has a negative variance ({} at [{i}][{i}])",
+            "{what} has a negative variance ({} at [{i}][{i}])",
             m[(i, i)]
         ));
     }
     let asymmetry = (&m - m.transpose()).abs().max();
     if asymmetry > tol {
         return Err(format!(
-            "parameter covariance is not symmetric (|C - Cᵀ| up to {asymmetry:e}, largest variance {scale:e})"
+            "{what} is not symmetric (|C - Cᵀ| up to {asymmetry:e}, largest variance {scale:e})"
         ));
     }
     let min_eigenvalue = ((&m + m.transpose()) * 0.5).symmetric_eigenvalues().min();
     if min_eigenvalue < -tol {
         return Err(format!(
-            "parameter covariance is not positive semi-definite (eigenvalue {min_eigenvalue:e}, largest variance {scale:e})"
+            "{what} is not positive semi-definite (eigenvalue {min_eigenvalue:e}, largest variance {scale:e})"
         ));
     }
     Ok(m)
@@ -149,6 +198,23 @@ fn surface(s: &Surface) -> Result<SceneSurface, String> {
         .ok_or("normal is not a finite unit vector")?;
     if !(s.area_m2.is_finite() && s.area_m2 >= 0.0) {
         return Err(format!("area_m2 = {} is not finite and >= 0", s.area_m2));
+    }
+    if s.area_m2 > MAX_SURFACE_AREA_M2 {
+        return Err(format!(
+            "area_m2 = {:e} is more than any surface within the scanner's {MAX_RANGE_M} m range can have ({MAX_SURFACE_AREA_M2:.3e})",
+            s.area_m2
+        ));
+    }
+    // A surface is a region of pixels (its centroid, area and fit are of those pixels).
+    if s.pixel_count == 0 {
+        return Err("pixel_count = 0: a surface of no pixels".into());
+    }
+    // Surface.msg: the RMS of the point-to-surface residual [m], a non-negative length.
+    if !(s.fit_rms_m.is_finite() && s.fit_rms_m >= 0.0) {
+        return Err(format!(
+            "fit_rms_m = {} is not a finite length >= 0",
+            s.fit_rms_m
+        ));
     }
     let need = match s.r#type {
         Surface::TYPE_PLANE => 4,
@@ -206,6 +272,12 @@ fn surface(s: &Surface) -> Result<SceneSurface, String> {
                 &radial,
                 "the cylinder's radial direction at the centroid",
             )?;
+            let tol = s.fit_rms_m
+                + 3.0
+                    * (c[(6, 6)] + c[(3, 3)] + c[(4, 4)] + c[(5, 5)])
+                        .max(0.0)
+                        .sqrt();
+            radius_agrees(p[6], (w - a * w.dot(&a)).norm(), tol, "cylinder")?;
             (
                 SurfaceKind::Cylinder {
                     axis: a,
@@ -230,6 +302,12 @@ fn surface(s: &Surface) -> Result<SceneSurface, String> {
                 &radial,
                 "the sphere's radial direction at the centroid",
             )?;
+            let tol = s.fit_rms_m
+                + 3.0
+                    * (c[(3, 3)] + c[(0, 0)] + c[(1, 1)] + c[(2, 2)])
+                        .max(0.0)
+                        .sqrt();
+            radius_agrees(p[3], (centroid - center).norm(), tol, "sphere")?;
             (
                 SurfaceKind::Sphere {
                     center,
@@ -247,21 +325,39 @@ fn surface(s: &Surface) -> Result<SceneSurface, String> {
         centroid,
         area_m2: s.area_m2,
         pixel_count: s.pixel_count,
-        fit_rms_m: if s.fit_rms_m.is_finite() {
-            s.fit_rms_m.max(0.0)
-        } else {
-            0.0
-        },
+        fit_rms_m: s.fit_rms_m,
         normal_sigma_rad,
         offset_sigma_m,
         adjacent: s.adjacent_surface_ids.clone(),
     })
 }
 
+/// The feature map's image size holds its content, or why not. `image_width` × `image_height` is the
+/// size of the range image the map was segmented from (segmentation copies `ScanInfo`'s), and its
+/// surfaces and noise regions are regions of that image's `valid_pixels` (pixels with a return).
+fn image_size(map: &FeatureMap) -> Result<(), InputError> {
+    let (w, h) = (map.image_width, map.image_height);
+    let image_pixels = u64::from(w) * u64::from(h);
+    if image_pixels == 0 && !(map.surfaces.is_empty() && map.valid_pixels == 0) {
+        return Err(InputError::ImageSize(format!(
+            "image_width × image_height = {w}×{h} holds no pixels, but the map has {} surfaces and {} valid pixels",
+            map.surfaces.len(),
+            map.valid_pixels
+        )));
+    }
+    if u64::from(map.valid_pixels) > image_pixels {
+        return Err(InputError::ImageSize(format!(
+            "valid_pixels = {} is more than the {w}×{h} image has",
+            map.valid_pixels
+        )));
+    }
+    Ok(())
+}
+
 /// Convert a feature map.
 ///
 /// # Errors
-/// [`InputError::DuplicateSurfaceId`].
+/// [`InputError::DuplicateSurfaceId`], [`InputError::ImageSize`].
 pub fn scene_from_feature_map(map: &FeatureMap) -> Result<(Scene, InputReport), InputError> {
     let mut report = InputReport::default();
     let mut scene = Scene::default();
@@ -270,6 +366,7 @@ pub fn scene_from_feature_map(map: &FeatureMap) -> Result<(Scene, InputReport), 
     if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
         return Err(InputError::DuplicateSurfaceId(w[0]));
     }
+    image_size(map)?;
     for s in &map.surfaces {
         if s.r#type == Surface::TYPE_QUADRIC
             && s.parameters.len() == 10
@@ -278,7 +375,15 @@ pub fn scene_from_feature_map(map: &FeatureMap) -> Result<(Scene, InputReport), 
             report.ignored_quadrics.push(s.id);
             continue;
         }
-        match surface(s) {
+        let checked = if s.pixel_count > map.valid_pixels {
+            Err(format!(
+                "pixel_count = {} is more than the map's valid_pixels = {}",
+                s.pixel_count, map.valid_pixels
+            ))
+        } else {
+            surface(s)
+        };
+        match checked {
             Ok(x) => scene.surfaces.push(x),
             Err(reason) => report.skipped_surfaces.push((s.id, reason)),
         }

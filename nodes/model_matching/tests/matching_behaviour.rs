@@ -422,6 +422,165 @@ fn a_parameter_covariance_that_is_no_covariance_is_skipped_and_counted() {
     );
 }
 
+/// The reason of the one surface skipped when `edit` is applied to surface 0 of a good map.
+fn reason_when(seed: u64, edit: impl FnOnce(&mut fts_msgs::msg::Surface)) -> String {
+    let mut map = box_satellite_map(seed);
+    edit(&mut map.surfaces[0]);
+    let id = map.surfaces[0].id;
+    skipped_only(&map, id)
+}
+
+/// `edit` applied to surface 0 of a good map leaves every surface in.
+fn kept_when(seed: u64, edit: impl FnOnce(&mut fts_msgs::msg::Surface)) -> bool {
+    let mut map = box_satellite_map(seed);
+    edit(&mut map.surfaces[0]);
+    let (scene, report) = scene_from_feature_map(&map).unwrap();
+    report.skipped_surfaces.is_empty() && scene.surfaces.len() == map.surfaces.len()
+}
+
+#[test]
+fn a_surface_of_no_pixels_or_of_an_impossible_area_is_skipped_and_counted() {
+    use model_matching::convert::{MAX_RANGE_M, MAX_SURFACE_AREA_M2};
+    // Surface.msg: a surface is a region of pixels (pixel_count) of visible area area_m2 [m²]; the
+    // pixels are returns, within the scanner's range, and among the map's valid_pixels.
+    assert!(kept_when(12, |_| ()));
+    // The audit's case: 1e300 m² on no pixels (either alone is refused).
+    let why = reason_when(12, |s| (s.area_m2, s.pixel_count) = (1e300, 0));
+    assert!(
+        why.contains("area_m2 = 1e300 is more than any surface"),
+        "{why}"
+    );
+    let why = reason_when(12, |s| s.area_m2 = 1e300);
+    assert!(why.contains("within the scanner's 10000 m range"), "{why}");
+    let why = reason_when(12, |s| s.pixel_count = 0);
+    assert!(
+        why.contains("pixel_count = 0: a surface of no pixels"),
+        "{why}"
+    );
+    for bad in [f64::INFINITY, f64::NAN, -1.0] {
+        let why = reason_when(12, |s| s.area_m2 = bad);
+        assert!(why.contains("is not finite and >= 0"), "{bad}: {why}");
+    }
+    // The bound is the sphere of the scanner's reach (4π R², R = 10 km): up to it an area is kept.
+    assert_eq!(MAX_RANGE_M, 1e4);
+    assert!((MAX_SURFACE_AREA_M2 - 1.2566e9).abs() < 1e5);
+    assert!(kept_when(12, |s| s.area_m2 = MAX_SURFACE_AREA_M2));
+    let why = reason_when(12, |s| s.area_m2 = MAX_SURFACE_AREA_M2 * 1.001);
+    assert!(why.contains("more than any surface"), "{why}");
+    // More pixels than the map has returns.
+    let valid = box_satellite_map(12).valid_pixels;
+    let why = reason_when(12, |s| s.pixel_count = valid + 1);
+    assert!(
+        why.contains(&format!(
+            "pixel_count = {} is more than the map's valid_pixels = {valid}",
+            valid + 1
+        )),
+        "{why}"
+    );
+}
+
+#[test]
+fn a_fit_rms_that_is_no_length_is_skipped_and_counted() {
+    // Surface.msg: fit_rms_m is the RMS of the point-to-surface residual [m]: finite and >= 0.
+    for bad in [f64::NAN, -1e-3, f64::INFINITY, f64::NEG_INFINITY] {
+        let why = reason_when(13, |s| s.fit_rms_m = bad);
+        assert!(
+            why.contains("fit_rms_m = ") && why.contains("is not a finite length >= 0"),
+            "{bad}: {why}"
+        );
+    }
+    assert!(kept_when(13, |s| s.fit_rms_m = 0.0));
+    // The value is passed on as published, not clamped.
+    let mut map = box_satellite_map(13);
+    map.surfaces[0].fit_rms_m = 0.004;
+    let (scene, _) = scene_from_feature_map(&map).unwrap();
+    assert_eq!(scene.surfaces[0].fit_rms_m, 0.004);
+}
+
+#[test]
+fn a_radius_that_disagrees_with_the_centroid_is_skipped_and_counted() {
+    use fts_msgs::msg::Surface;
+    // Surface.msg: the centroid is that of the visible region, on the cylinder (sphere) of radius r:
+    // no farther than r (plus the fit's tolerance) from the axis (centre), and, the visible part facing
+    // the scanner, at least r/2 from it. Surfaces as in the normal test: a cylinder and a sphere of
+    // radius 1 m through the centroid of a face, whose radial direction there is the face's normal.
+    let s0 = box_satellite_map(14).surfaces[0].clone();
+    let n = Vector3::new(s0.parameters[0], s0.parameters[1], s0.parameters[2]);
+    let c = Vector3::new(s0.centroid.x, s0.centroid.y, s0.centroid.z);
+    let across = n.cross(&Vector3::x()).normalize();
+    let p = c - n;
+    let cylinder = |r: f64| {
+        move |s: &mut Surface| {
+            s.r#type = Surface::TYPE_CYLINDER;
+            s.parameters = vec![across.x, across.y, across.z, p.x, p.y, p.z, r];
+            s.parameter_covariance = (0..49)
+                .map(|i| if i % 8 == 0 { 1e-6 } else { 0.0 })
+                .collect();
+        }
+    };
+    let sphere = |r: f64| {
+        move |s: &mut Surface| {
+            s.r#type = Surface::TYPE_SPHERE;
+            s.parameters = vec![p.x, p.y, p.z, r];
+            s.parameter_covariance = (0..16)
+                .map(|i| if i % 5 == 0 { 1e-6 } else { 0.0 })
+                .collect();
+        }
+    };
+    // Within the fit RMS and 3σ of the parameters, and anywhere up to 2r, the radius is kept.
+    for r in [1.0, 1.0 - s0.fit_rms_m, 1.5, 1.9] {
+        assert!(kept_when(14, cylinder(r)), "cylinder {r}");
+        assert!(kept_when(14, sphere(r)), "sphere {r}");
+    }
+    // The audit's 1e300 m, and radii the centroid's 1 m cannot be on.
+    for r in [1e300, 3.0, 0.5] {
+        let why = reason_when(14, cylinder(r));
+        assert!(
+            why.contains(&format!("cylinder radius {r} m disagrees"))
+                && why.contains("distance 1")
+                && why.contains("from the axis"),
+            "{r}: {why}"
+        );
+        let why = reason_when(14, sphere(r));
+        assert!(
+            why.contains(&format!("sphere radius {r} m disagrees"))
+                && why.contains("from the centre"),
+            "{r}: {why}"
+        );
+    }
+}
+
+#[test]
+fn a_feature_map_whose_image_size_cannot_hold_its_content_is_refused() {
+    use model_matching::convert::InputError;
+    // FeatureMap.msg: image_width × image_height is the range image the map was segmented from; its
+    // surfaces and noise are regions of the image's valid_pixels.
+    let good = box_satellite_map(15);
+    assert!(good.image_width > 0 && good.image_height > 0);
+    assert!(scene_from_feature_map(&good).is_ok());
+    for (w, h) in [(0, 0), (0, good.image_height), (good.image_width, 0)] {
+        let mut map = good.clone();
+        (map.image_width, map.image_height) = (w, h);
+        let e = scene_from_feature_map(&map).unwrap_err();
+        assert!(matches!(e, InputError::ImageSize(_)), "{e:?}");
+        assert!(
+            e.to_string().contains(&format!(
+                "image_width × image_height = {w}×{h} holds no pixels"
+            )),
+            "{e}"
+        );
+    }
+    let mut map = good.clone();
+    map.valid_pixels = map.image_width * map.image_height + 1;
+    let e = scene_from_feature_map(&map).unwrap_err();
+    assert!(e.to_string().contains("is more than the"), "{e}");
+    // A map of nothing (no surfaces, no returns) needs no image.
+    let mut empty = fts_msgs::msg::FeatureMap::default();
+    assert!(scene_from_feature_map(&empty).is_ok());
+    empty.valid_pixels = 1;
+    assert!(scene_from_feature_map(&empty).is_err());
+}
+
 #[test]
 fn an_edge_from_a_surface_to_itself_is_skipped_and_counted() {
     let mut map = box_satellite_map(9);
