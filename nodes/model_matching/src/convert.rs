@@ -114,9 +114,22 @@ fn radius_agrees(r: f64, d: f64, tol: f64, what: &str) -> Result<(), String> {
         Ok(())
     } else {
         Err(format!(
-            "{what} radius {r} m disagrees with the centroid's distance {d} m from the {} (expected {lo:.4} to {hi:.4} m)",
-            if what == "cylinder" { "axis" } else { "centre" }
+            "{what} radius {} m disagrees with the centroid's distance {} m from the {} (expected {} to {} m)",
+            length(r),
+            length(d),
+            if what == "cylinder" { "axis" } else { "centre" },
+            length(lo),
+            length(hi)
         ))
+    }
+}
+
+/// A length for a message: 4 decimals from 0.1 mm to 100 km, in exponent notation beyond.
+fn length(x: f64) -> String {
+    if x == 0.0 || (1e-4..1e5).contains(&x.abs()) {
+        format!("{x:.4}")
+    } else {
+        format!("{x:e}")
     }
 }
 

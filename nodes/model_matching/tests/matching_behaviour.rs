@@ -533,18 +533,19 @@ fn a_radius_that_disagrees_with_the_centroid_is_skipped_and_counted() {
         assert!(kept_when(14, sphere(r)), "sphere {r}");
     }
     // The audit's 1e300 m, and radii the centroid's 1 m cannot be on.
-    for r in [1e300, 3.0, 0.5] {
+    for (r, named) in [(1e300, "1e300"), (3.0, "3.0000"), (0.5, "0.5000")] {
         let why = reason_when(14, cylinder(r));
         assert!(
-            why.contains(&format!("cylinder radius {r} m disagrees"))
-                && why.contains("distance 1")
-                && why.contains("from the axis"),
+            why.contains(&format!(
+                "cylinder radius {named} m disagrees with the centroid's distance 1.0000 m from the axis"
+            )),
             "{r}: {why}"
         );
         let why = reason_when(14, sphere(r));
         assert!(
-            why.contains(&format!("sphere radius {r} m disagrees"))
-                && why.contains("from the centre"),
+            why.contains(&format!(
+                "sphere radius {named} m disagrees with the centroid's distance 1.0000 m from the centre"
+            )),
             "{r}: {why}"
         );
     }
