@@ -4,9 +4,10 @@
 //! size or not symmetric positive semi-definite, no pixels or more than the map's valid pixels, an area
 //! that is negative or larger than any surface within the scanner's range, a cylinder or sphere radius
 //! that disagrees with the centroid's distance from the axis or centre, a fit RMS that is not a finite
-//! non-negative length) is skipped and counted with the reason, never trusted. A malformed message
-//! (duplicate ids, no image size for a map with content, more valid pixels than the image has; image
-//! size or encoding mismatch of a range frame) is an error.
+//! non-negative length) is skipped and counted with the reason, never trusted; so is a vertex whose
+//! position is not finite or whose position covariance is not finite, symmetric and positive
+//! semi-definite. A malformed message (duplicate ids, no image size for a map with content, more valid
+//! pixels than the image has; image size or encoding mismatch of a range frame) is an error.
 
 use crate::matcher::MatchOutcome;
 use crate::scene::{
@@ -57,8 +58,8 @@ pub struct InputReport {
     pub ignored_quadrics: Vec<u32>,
     /// Edges skipped (unknown type or surface, or a surface joined to itself).
     pub skipped_edges: usize,
-    /// Vertices skipped (non-finite).
-    pub skipped_vertices: usize,
+    /// Vertices skipped, with the reason.
+    pub skipped_vertices: Vec<(u32, String)>,
 }
 
 fn finite_point(p: &fts_msgs::geometry_msgs::Point) -> Option<Point3<f64>> {
@@ -423,16 +424,23 @@ pub fn scene_from_feature_map(map: &FeatureMap) -> Result<(Scene, InputReport), 
             surface_b: e.surface_b,
         });
     }
+    // Vertex.msg: a position and its row-major 3×3 covariance [m²].
     for v in &map.vertices {
-        match finite_point(&v.position) {
-            Some(p) if v.position_covariance.iter().all(|x| x.is_finite()) => {
-                scene.vertices.push(SceneVertex {
-                    position: p,
-                    covariance: Matrix3::from_row_slice(&v.position_covariance),
-                    surface_ids: v.surface_ids.clone(),
-                })
-            }
-            _ => report.skipped_vertices += 1,
+        let checked = finite_point(&v.position)
+            .ok_or_else(|| "non-finite position".to_string())
+            .and_then(|p| {
+                Ok((
+                    p,
+                    covariance(&v.position_covariance, 3, "position covariance")?,
+                ))
+            });
+        match checked {
+            Ok((position, _)) => scene.vertices.push(SceneVertex {
+                position,
+                covariance: Matrix3::from_row_slice(&v.position_covariance),
+                surface_ids: v.surface_ids.clone(),
+            }),
+            Err(reason) => report.skipped_vertices.push((v.id, reason)),
         }
     }
     Ok((scene, report))

@@ -170,7 +170,12 @@ fn main() -> ExitCode {
                                 }
                                 diagnostics.add("ignored.quadric_surfaces", report.ignored_quadrics.len() as u64);
                                 diagnostics.add("rejected.edges", report.skipped_edges as u64);
-                                diagnostics.add("rejected.vertices", report.skipped_vertices as u64);
+                                diagnostics.add("rejected.vertices", report.skipped_vertices.len() as u64);
+                                if !report.skipped_vertices.is_empty() {
+                                    let last: Vec<String> = report.skipped_vertices.iter().map(|(id, why)| format!("vertex {id}: {why}")).collect();
+                                    diagnostics.set("rejected.vertices.last", last.join("; "));
+                                    diagnostics.warn("rejected.vertices.frames", last.join("; "));
+                                }
                                 let stamp_s = seconds(&header.stamp);
                                 let prediction = match (&last_odometry, &tracked_model) {
                                     (Some(o), Some(id)) if attitude_measured(o) => {

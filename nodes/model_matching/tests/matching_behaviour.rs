@@ -583,6 +583,70 @@ fn a_feature_map_whose_image_size_cannot_hold_its_content_is_refused() {
 }
 
 #[test]
+fn a_vertex_whose_covariance_is_no_covariance_is_skipped_and_counted() {
+    use fts_msgs::msg::Vertex;
+    // Vertex.msg: a position and its row-major 3×3 covariance [m²] (finite, symmetric, positive
+    // semi-definite: the check of the surfaces' parameter covariances).
+    let mut map = box_satellite_map(16);
+    let diagonal = |v: f64| {
+        let mut c = [0.0; 9];
+        (c[0], c[4], c[8]) = (v, v, v);
+        c
+    };
+    let vertex = |id: u32, position_covariance: [f64; 9]| Vertex {
+        id,
+        position: map.surfaces[0].centroid,
+        position_covariance,
+        surface_ids: map.surfaces.iter().take(3).map(|s| s.id).collect(),
+        edge_ids: Vec::new(),
+    };
+    let mut asymmetric = diagonal(1e-4);
+    asymmetric[1] = 5e-5;
+    let mut indefinite = diagonal(1e-4);
+    (indefinite[1], indefinite[3]) = (1e-3, 1e-3);
+    let mut nan = diagonal(1e-4);
+    nan[5] = f64::NAN;
+    let mut rank2 = diagonal(1e-4);
+    rank2[8] = -1e-20;
+    let mut nowhere = vertex(7, diagonal(1e-4));
+    nowhere.position.y = f64::INFINITY;
+    let vertices = vec![
+        vertex(1, diagonal(1e-4)),
+        vertex(2, diagonal(-1.0)),
+        vertex(3, nan),
+        vertex(4, asymmetric),
+        vertex(5, indefinite),
+        vertex(6, rank2),
+        nowhere,
+    ];
+    map.vertices = vertices;
+    let (scene, report) = scene_from_feature_map(&map).unwrap();
+    assert!(report.skipped_surfaces.is_empty());
+    assert_eq!(scene.vertices.len(), 2, "{:?}", report.skipped_vertices);
+    assert_eq!(scene.vertices[0].covariance[(0, 0)], 1e-4);
+    let reasons: Vec<(u32, &str)> = report
+        .skipped_vertices
+        .iter()
+        .map(|(id, why)| (*id, why.as_str()))
+        .collect();
+    let expected = [
+        (
+            2,
+            "position covariance has a negative variance (-1 at [0][0])",
+        ),
+        (3, "non-finite position covariance"),
+        (4, "position covariance is not symmetric"),
+        (5, "position covariance is not positive semi-definite"),
+        (7, "non-finite position"),
+    ];
+    assert_eq!(reasons.len(), expected.len(), "{reasons:?}");
+    for ((id, why), (want_id, want)) in reasons.iter().zip(expected) {
+        assert_eq!(*id, want_id, "{reasons:?}");
+        assert!(why.contains(want), "{id}: {why}");
+    }
+}
+
+#[test]
 fn an_edge_from_a_surface_to_itself_is_skipped_and_counted() {
     let mut map = box_satellite_map(9);
     assert!(!map.edges.is_empty());
