@@ -266,10 +266,9 @@ def test_use_sim_time_stamps_follow_clock(demo, probe):
     probe.spin_until(stamped_from_clock, 15, "a pose stamped with the /clock time 1234.5 s")
 
 
-def test_use_sim_time_set_at_run_time_is_put_back_and_reported(demo, probe):
-    """use_sim_time is chosen at start-up. ros2-client's parameter service answers a run-time
-    set itself (successful), so the node puts the value back, warns in /diagnostics, and keeps
-    the system clock: `ros2 param get` shows the clock the node really uses."""
+def test_use_sim_time_is_read_only_at_run_time(demo, probe):
+    """use_sim_time is chosen at start-up: a run-time set is refused as read-only, with a reason,
+    and the node keeps the system clock (ros2 param get shows the clock it really uses)."""
     import time
 
     from rosgraph_msgs.msg import Clock
@@ -283,21 +282,11 @@ def test_use_sim_time_set_at_run_time_is_put_back_and_reported(demo, probe):
         return [m.header.stamp.sec for m in probe.collect("/fts/demo/pose", PoseStamped, n=1)]
 
     assert all(abs(s - time.time()) < 60 for s in stamps()), "system time before the set"
-    probe.set_parameters(FQ, {"use_sim_time": True})
-    probe.spin_until(lambda: probe.get_parameters(FQ, ["use_sim_time"]) == {"use_sim_time": False},
-                     15, "use_sim_time put back to false")
-    from diagnostic_msgs.msg import DiagnosticArray
-
-    def refusal():
-        for a in probe.collect("/diagnostics", DiagnosticArray, n=1, timeout=20):
-            for st in a.status:
-                counted = any(kv.key == "use_sim_time" and int(kv.value) >= 1 for kv in st.values)
-                if "demo_node" in st.name and counted:
-                    return st.message
-        return None
-
-    probe.spin_until(lambda: refusal() is not None, 20, "use_sim_time counted in /diagnostics")
-    assert "restart it with -p use_sim_time:=true" in refusal()
+    ((ok, reason),) = probe.set_parameters(FQ, {"use_sim_time": True}).values()
+    assert not ok and "read-only" in reason and "-p use_sim_time:=" in reason, reason
+    assert probe.get_parameters(FQ, ["use_sim_time"]) == {"use_sim_time": False}
+    (d,) = probe.describe_parameters(FQ, ["use_sim_time"])
+    assert d.read_only
     for _ in range(3):
         clock.publish(sim)
         assert all(abs(s - time.time()) < 60 for s in stamps()), "still the system clock"
@@ -330,6 +319,30 @@ def test_parameter_descriptors_have_the_right_types(demo, probe):
         "position.x": T.PARAMETER_DOUBLE,
         "tags": T.PARAMETER_STRING_ARRAY,
     }
+    # The description is the field's doc comment; read-only unless the node changes it at run time.
+    assert d["rate_hz"].description == "Publication rate [Hz], in (0, 1000]. Read-only."
+    assert d["position.x"].description.startswith("East")
+    assert {n: x.read_only for n, x in d.items()} == {
+        "rate_hz": True, "frame_id": True, "position.x": False, "tags": True}
+    # An unknown name: no descriptors (rclpy answers so too).
+    assert list(probe.describe_parameters(FQ, ["rate_hz", "no_such_parameter"])) == []
+
+
+def test_list_parameters_gives_rcl_prefixes_and_depth(demo, probe):
+    from rcl_interfaces.srv import ListParameters
+
+    demo()
+
+    def listed(prefixes, depth):
+        r = probe.call(ListParameters, f"{FQ}/list_parameters",
+                       ListParameters.Request(prefixes=prefixes, depth=depth)).result
+        return sorted(r.names), sorted(r.prefixes)
+
+    names, prefixes = listed([], 0)
+    assert "position.x" in names and "rate_hz" in names and "position" in prefixes, (names, prefixes)
+    names, prefixes = listed([], 1)
+    assert "rate_hz" in names and not [n for n in names if "." in n], names
+    assert listed(["position"], 1) == (["position.x", "position.y", "position.z"], [])
 
 
 def test_rosout_carries_the_node_log(demo, probe):

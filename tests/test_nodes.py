@@ -54,6 +54,18 @@ def test_node_is_visible_with_its_parameters(ros_node, probe, node):
     missing = documented - set(names)
     assert not missing, f"documented in config/{node}.yaml but not declared: {sorted(missing)}"
 
+    # `ros2 param describe`: every parameter has its type and a description (the doc comment of
+    # its field), and the read-only ones say so (use_sim_time and the QoS overrides always).
+    descriptors = probe.describe_parameters(f"/fts/{node}", names)
+    assert [d.name for d in descriptors] == names
+    undescribed = [d.name for d in descriptors if len(d.description) < 10]
+    assert not undescribed, f"parameters without a description: {undescribed}"
+    assert all(d.type != 0 for d in descriptors), [(d.name, d.type) for d in descriptors]
+    by_name = {d.name: d for d in descriptors}
+    assert by_name["use_sim_time"].read_only
+    assert all(d.read_only for n, d in by_name.items() if n.startswith("qos_overrides.")), by_name.keys()
+    assert "[" not in by_name["use_sim_time"].description and "\\" not in "".join(d.description for d in descriptors)
+
 
 @pytest.mark.parametrize("node", NODES)
 def test_unknown_parameter_is_one_error_line(run_node, node):
@@ -206,15 +218,24 @@ def test_a_refused_atomic_set_leaves_the_parameters_as_they_were(ros_node, probe
         Parameter("reinit_timeout_s", value=3.0).to_parameter_msg(),
     ])
     r = probe.call(SetParametersAtomically, f"{fq}/set_parameters_atomically", req)
-    assert not r.result.successful
+    assert not r.result.successful and "reinit_timeout_s" in r.result.reason, r.result.reason
+    # Neither value was applied.
+    assert probe.get_parameters(fq, ["coasting_after_s", "reinit_timeout_s"]) == before
     # An unrelated set must not be refused because of a value the node never took.
     ((ok, reason),) = probe.set_parameters(fq, {"mahalanobis_gate_chi2": 25.0}).values()
     assert ok, reason
-    # And the refused pair's second value is not in the node's own map.
     ((ok, reason),) = probe.set_parameters(fq, {"coasting_after_s": 4.5}).values()
-    after = probe.get_parameters(fq, ["coasting_after_s", "reinit_timeout_s"])
-    assert after["reinit_timeout_s"] == 5.0, after
-    assert ok == (after["coasting_after_s"] == 4.5), (ok, reason, after)
+    assert ok, reason
+    # Two values valid only together (7 <= 8, while 7 alone is above reinit 5 and 8 alone is
+    # fine): one atomic set takes both.
+    req = SetParametersAtomically.Request(parameters=[
+        Parameter("coasting_after_s", value=7.0).to_parameter_msg(),
+        Parameter("reinit_timeout_s", value=8.0).to_parameter_msg(),
+    ])
+    r = probe.call(SetParametersAtomically, f"{fq}/set_parameters_atomically", req)
+    assert r.result.successful, r.result.reason
+    assert probe.get_parameters(fq, ["coasting_after_s", "reinit_timeout_s"]) == {
+        "coasting_after_s": 7.0, "reinit_timeout_s": 8.0}
 
 
 def test_model_matching_does_not_mix_a_feature_map_and_range_frame_of_two_frames(ros_node, probe):

@@ -52,7 +52,9 @@ pub enum NodeParamsError {
 }
 
 /// A library parameter struct with its validation, as a [`NodeParams`] for the loader.
-pub trait Checked: Serialize + DeserializeOwned + Default + Clone + Send + Sync + 'static {
+pub trait Checked:
+    Serialize + DeserializeOwned + schemars::JsonSchema + Default + Clone + Send + Sync + 'static
+{
     /// The library's own validation, as text.
     fn check(&self) -> Result<(), String>;
 }
@@ -74,7 +76,7 @@ checked!(
     obstacle_avoidance::Params
 );
 
-#[derive(Clone, Default, Serialize, Deserialize)]
+#[derive(Clone, Default, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(transparent)]
 struct Wrap<T>(T);
 

@@ -12,7 +12,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 /// Parameters of the demo node.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 struct DemoParams {
     /// Publication rate [Hz], in (0, 1000]. Read-only.
@@ -26,11 +26,14 @@ struct DemoParams {
 }
 
 /// A position [m].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 struct PositionParams {
+    /// East [m]; can be changed at run time.
     x: f64,
+    /// North [m].
     y: f64,
+    /// Up [m].
     z: f64,
 }
 

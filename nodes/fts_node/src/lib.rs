@@ -36,6 +36,7 @@ pub mod args;
 pub mod diagnostics;
 mod logging;
 mod node;
+mod param_service;
 pub mod params;
 pub mod qos;
 

@@ -2,6 +2,7 @@
 
 use crate::args::{ParamSource, RosArgs, parse_ros_args};
 use crate::diagnostics::Diagnostics;
+use crate::param_service::{ParamState, Shared};
 use crate::params::{self, NodeParams, ParamError, ParamMap, coerce, type_name};
 use crate::qos::{self, Endpoint, Qos};
 use anyhow::Context as _;
@@ -108,11 +109,6 @@ pub fn resolve_topic(name: &str, namespace: &str, node_name: &str) -> String {
     }
 }
 
-struct Shared<P> {
-    map: ParamMap,
-    typed: P,
-}
-
 /// A running fts_sensing node: the ros2-client node plus typed parameters, remaps and
 /// diagnostics.
 pub struct FtsNode<P: NodeParams> {
@@ -157,7 +153,6 @@ impl<P: NodeParams> FtsNode<P> {
 
     /// The current (validated) parameters.
     pub fn params(&self) -> P {
-        self.keep_use_sim_time();
         self.shared
             .lock()
             .unwrap_or_else(|e| e.into_inner())
@@ -176,11 +171,7 @@ impl<P: NodeParams> FtsNode<P> {
     }
 
     /// Whether the `use_sim_time` parameter is true. It is fixed at start-up (the `/clock`
-    /// subscription is made then). ros2-client's parameter service handles `use_sim_time`
-    /// itself and accepts a set at run time; [`FtsNode::now`], [`FtsNode::params`] and
-    /// [`FtsNode::has_subscribers`] (which the nodes call per frame) put such a change back
-    /// and say so in the log and in `/diagnostics` (`use_sim_time`), so that `ros2 param get`
-    /// shows the clock the node really uses.
+    /// subscription is made then): a run-time set is refused as read-only.
     pub fn use_sim_time(&self) -> bool {
         let s = self.shared.lock().unwrap_or_else(|e| e.into_inner());
         matches!(
@@ -189,34 +180,9 @@ impl<P: NodeParams> FtsNode<P> {
         )
     }
 
-    /// Puts back a run-time change of `use_sim_time` (see [`FtsNode::use_sim_time`]).
-    fn keep_use_sim_time(&self) {
-        let fixed = self.use_sim_time();
-        let now = self.node.get_parameter("use_sim_time");
-        if now == Some(ParameterValue::Boolean(fixed)) {
-            return;
-        }
-        let why = format!(
-            "use_sim_time was set to {} at run time: refused (put back to {fixed}); the node \
-             chooses its clock at start-up, restart it with -p use_sim_time:={}",
-            now.as_ref()
-                .map_or_else(|| "(not set)".to_string(), params::display_value),
-            !fixed
-        );
-        tracing::warn!("{why}");
-        self.diagnostics.warn("use_sim_time", why);
-        if let Err(e) = self
-            .node
-            .set_parameter("use_sim_time", ParameterValue::Boolean(fixed))
-        {
-            tracing::warn!("could not put use_sim_time back: {e}");
-        }
-    }
-
     /// Current ROS time: the latest `/clock` when `use_sim_time` is true (zero before the first
     /// clock message, as rclcpp), else the system clock.
     pub fn now(&self) -> Time {
-        self.keep_use_sim_time();
         if self.use_sim_time() {
             Time::from_nanos(
                 self.sim_time_ns
@@ -247,7 +213,6 @@ impl<P: NodeParams> FtsNode<P> {
     /// `/diagnostics` as `unsubscribed.<topic>` (as a refused message is as
     /// `dropped.publish.<topic>`).
     pub fn has_subscribers<M: RosMessage>(&self, publisher: &Publisher<M>) -> bool {
-        self.keep_use_sim_time();
         let wanted = self.subscription_count(publisher) > 0;
         if !wanted {
             self.diagnostics
@@ -444,6 +409,8 @@ pub fn load_params<P: NodeParams>(
         }
     }
     let typed = params::unflatten::<P>(&map)?;
+    // Every ROS node has use_sim_time (false unless given).
+    map.insert("use_sim_time".into(), ParameterValue::Boolean(false));
     map.extend(extra);
     Ok((map, typed))
 }
@@ -513,69 +480,28 @@ fn build_node<P: NodeParams>(
         .map(|(k, v)| (k.clone(), v.clone()))
         .collect();
 
+    // The parameter services are ours (`param_service`): ros2-client's store would give every
+    // parameter a default descriptor, apply an atomic set value by value and list no prefixes.
+    // Its store holds the start-up values only.
     let mut options = NodeOptions::new()
         .enable_rosout(!args.disable_rosout)
-        .start_parameter_services(true)
-        // Our validator below checks names and types itself (with integer → double coercion
-        // and typed empty arrays); the store's own same-type rule would be stricter than ROS's.
+        .start_parameter_services(false)
         .allow_undeclared_parameters(true);
     for (k, v) in &map {
         options = options.declare_parameter(k, v.clone());
     }
-    let dynamic: &'static [&'static str] = P::dynamic_parameters();
-    let validator_state = Arc::clone(&shared);
-    options = options.parameter_validator(Box::new(move |pname: &str, value: &ParameterValue| {
-        let s = validator_state.lock().unwrap_or_else(|e| e.into_inner());
-        let Some(current) = s.map.get(pname) else {
-            return Err(format!("parameter '{pname}' is not declared by this node"));
-        };
-        if current == value {
-            return Ok(()); // initial declaration, or a set to the same value
-        }
-        if matches!(value, ParameterValue::NotSet) {
-            return Err(format!("parameter '{pname}' cannot be undeclared"));
-        }
-        if !dynamic.contains(&pname) {
-            return Err(format!(
-                "parameter '{pname}' is read-only while the node runs; restart with -p {pname}:=VALUE"
-            ));
-        }
-        if std::mem::discriminant(current) != std::mem::discriminant(value) {
-            return Err(format!("parameter '{pname}' is {}, got {}", type_name(current), type_name(value)));
-        }
-        let mut candidate = s.map.clone();
-        candidate.insert(pname.to_string(), value.clone());
-        candidate.retain(|k, _| k != "use_sim_time" && !k.starts_with("qos_overrides."));
-        params::unflatten::<P>(&candidate).map(|_| ()).map_err(|e| e.to_string())
-    }));
-    let action_state = Arc::clone(&shared);
-    options = options.parameter_set_action(Box::new(move |pname: &str, value: &ParameterValue| {
-        let mut s = action_state.lock().unwrap_or_else(|e| e.into_inner());
-        if s.map.get(pname) == Some(value) {
-            return Ok(());
-        }
-        // The map changes only if the whole struct accepts the value: a refused set (the second
-        // of an atomic pair whose two values conflict) leaves the node's map as ROS shows it.
-        let mut typed_map = s.map.clone();
-        typed_map.insert(pname.to_string(), value.clone());
-        typed_map.retain(|k, _| k != "use_sim_time" && !k.starts_with("qos_overrides."));
-        match params::unflatten::<P>(&typed_map) {
-            Ok(p) => {
-                s.map.insert(pname.to_string(), value.clone());
-                s.typed = p.clone();
-                let _ = tx.send(p);
-                tracing::info!("parameter {pname} set to {}", params::display_value(value));
-                Ok(())
-            }
-            Err(e) => Err(e.to_string()),
-        }
-    }));
     let node_name = NodeName::new(&namespace, &name)
         .map_err(|e| anyhow::anyhow!("invalid node name {namespace}/{name}: {e:?}"))?;
-    let node = context
+    let mut node = context
         .new_node(node_name, options)
         .context("creating the ROS node")?;
     let fqn = resolve_topic(&name, &namespace, &name);
+    crate::param_service::start(
+        context,
+        &mut node,
+        &fqn,
+        Arc::new(ParamState::new(Arc::clone(&shared), tx)),
+    )?;
     let diagnostics = Diagnostics::new(fqn.clone());
     Ok(FtsNode {
         node,
@@ -779,7 +705,7 @@ mod tests {
     use crate::args::parse_ros_args;
     use serde::{Deserialize, Serialize};
 
-    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
     #[serde(default, deny_unknown_fields)]
     struct P {
         rate_hz: f64,

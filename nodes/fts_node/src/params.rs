@@ -18,8 +18,11 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// A node's typed parameters.
+///
+/// The struct's JSON schema (`#[derive(schemars::JsonSchema)]`) gives `ros2 param describe` each
+/// parameter's description: the doc comment of its field.
 pub trait NodeParams:
-    Serialize + DeserializeOwned + Default + Clone + Send + Sync + 'static
+    Serialize + DeserializeOwned + schemars::JsonSchema + Default + Clone + Send + Sync + 'static
 {
     /// Checks ranges and consistency. The error names the parameter, its value and the allowed
     /// range, e.g. `"frame_rate_hz = -1: must be in (0, 1000]"`.
@@ -465,13 +468,13 @@ mod tests {
     use super::*;
     use serde::{Deserialize, Serialize};
 
-    #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+    #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
     #[serde(default, deny_unknown_fields)]
     struct Inner {
         gain: f64,
         modes: Vec<String>,
     }
-    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
     #[serde(default, deny_unknown_fields)]
     struct P {
         rate_hz: f64,

@@ -39,7 +39,7 @@ use crate::scene::RangeFrame;
 use nalgebra::{Matrix3, Vector3};
 
 /// Parameters of the coarse centroid measurement (the node's `coarse.*` ROS parameters).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct CoarseParams {
     /// Fewest pixels in the target blob, >= 1. Default 1.

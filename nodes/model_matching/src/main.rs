@@ -31,7 +31,7 @@ use std::collections::VecDeque;
 use std::process::ExitCode;
 
 /// The node's parameters: exactly [`MatchParams`] (the same struct `ros2 param` shows).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(transparent)]
 struct Params(MatchParams);
 

@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Every parameter of the model matcher. Angles in radians, lengths in metres.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct MatchParams {
     /// Model library: files `*.yaml` in this directory are loaded (relative paths are resolved against the

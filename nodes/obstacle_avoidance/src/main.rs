@@ -34,7 +34,7 @@ use obstacle_avoidance::{
 use serde::{Deserialize, Serialize};
 
 /// The library's parameter struct, declared to `ros2 param` through fts_node.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(transparent)]
 struct NodeConfig(Params);
 

@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 use crate::occupancy::OccupancyConfig;
 
 /// Every parameter, with its unit and default. The same struct is what `ros2 param` shows.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct Params {
     /// Robot URDF file (expanded, not xacro). Relative paths are taken from the working directory,

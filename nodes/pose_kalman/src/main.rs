@@ -48,7 +48,7 @@ use pose_kalman::{
 use serde::{Deserialize, Serialize};
 
 /// The library's parameters, as the node's ROS parameters (same names, same defaults).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(transparent)]
 struct NodeConfig(Params);
 

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::Error;
 
 /// Which process model propagates the relative translational state.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum ProcessModel {
     /// Open space: constant relative velocity (the reference frame is taken as inertial).
@@ -34,7 +34,7 @@ impl<'de> Deserialize<'de> for ProcessModel {
 }
 
 /// All parameters of pose_kalman. Units are in the names; defaults in each comment.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct Params {
     /// Reference frame of the state and of every output (`header.frame_id`). Default `scanner_optical_frame`.

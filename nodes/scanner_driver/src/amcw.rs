@@ -218,7 +218,7 @@ impl ModeSelector {
 }
 
 /// Link-budget and detector parameters (documented with defaults in `config/scanner_driver.yaml`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct Radiometry {
     /// Mean modulated laser power leaving the scanner \[W\].

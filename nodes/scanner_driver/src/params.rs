@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 /// The programmable modulation table as parallel arrays (one entry per mode; ROS parameters cannot
 /// hold lists of structs).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct ModulationParams {
     /// `auto` (select by range band from the previous frame's median range) or one of `names`.
@@ -56,7 +56,7 @@ impl ModulationParams {
 }
 
 /// Frame names (REP-105, `docs/architecture.md`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct FrameParams {
     /// Local frame of the chaser.
@@ -84,7 +84,7 @@ impl Default for FrameParams {
 }
 
 /// Every parameter of the scanner driver.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct ScannerParams {
     /// Scenario file; a relative path is taken from the working directory, then from the workspace root.

@@ -29,7 +29,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 /// The library's parameters, as the node declares them (`ros2 param list /fts/segmentation`).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(transparent)]
 struct Params(SegmentationParams);
 

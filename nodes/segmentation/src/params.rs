@@ -5,7 +5,7 @@ use crate::SegmentationError;
 use serde::{Deserialize, Serialize};
 
 /// Every tunable of VISTA phases 1 and 2. Defaults are those of `config/segmentation.yaml`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct SegmentationParams {
     /// Half size of the local plane-fit window [px]: the window is (2h+1)x(2h+1). Default 2.
