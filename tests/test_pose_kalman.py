@@ -139,7 +139,10 @@ def test_an_uninformative_covariance_is_refused_and_does_not_keep_the_track_aliv
     d = _PoseKalmanDriver(probe)
     t0 = _now(probe)
     d.spin_and_publish([(_time(t0 + 0.1 * k), 20.0) for k in range(10)])
-    d.wait_counter("filter.accepted", 10)
+    # A live track; the first pose can go out before the node's reader has matched the writer
+    # (seen once in 380 runs: 9 of 10 received), so not all ten are required.
+    d.wait_counter("filter.accepted", 8)
+    probe.spin_for(1.5)  # /diagnostics comes at 1 Hz: the next one counts every good pose
     accepted = d.counter("filter.accepted")
     nothing_known = [1e30 if i % 7 == 0 else 0.0 for i in range(36)]
     t1 = _now(probe)
