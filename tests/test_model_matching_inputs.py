@@ -25,6 +25,15 @@ def _plane(sid: int, normal, d: float, covariance=None):
     return s
 
 
+def _matching_values(diagnostics) -> dict:
+    """model_matching's key/values in the newest /diagnostics array that has its status."""
+    for a in reversed(diagnostics):
+        for s in a.status:
+            if "model_matching" in s.name:
+                return {kv.key: kv.value for kv in s.values}
+    return {}
+
+
 def test_surfaces_inconsistent_with_their_documentation_are_refused_and_named(ros_node, probe):
     """Four planes facing the scanner (normal towards it, -z, at 20 m): one as segmentation publishes it,
     one whose normal field is flipped against its parameters, one with a 3-entry parameter covariance (a
@@ -54,11 +63,7 @@ def test_surfaces_inconsistent_with_their_documentation_are_refused_and_named(ro
     ]
 
     def values():
-        for a in reversed(diagnostics):
-            for s in a.status:
-                if "model_matching" in s.name:
-                    return {kv.key: kv.value for kv in s.values}
-        return {}
+        return _matching_values(diagnostics)
 
     def refused():
         pub.publish(m)
@@ -113,11 +118,7 @@ def test_surfaces_vertices_and_image_sizes_that_cannot_be_are_refused_and_named(
     ]
 
     def values():
-        for a in reversed(diagnostics):
-            for s in a.status:
-                if "model_matching" in s.name:
-                    return {kv.key: kv.value for kv in s.values}
-        return {}
+        return _matching_values(diagnostics)
 
     def published(done):
         def check():
