@@ -368,6 +368,24 @@ fn image_size(map: &FeatureMap) -> Result<(), InputError> {
     Ok(())
 }
 
+/// A vertex's `surface_ids`: three or more distinct surfaces (Vertex.msg), each a surface of the
+/// map (`in_map`), or why not.
+fn vertex_surfaces(ids: &[u32], in_map: impl Fn(u32) -> bool) -> Result<(), String> {
+    let mut distinct = ids.to_vec();
+    distinct.sort_unstable();
+    distinct.dedup();
+    if distinct.len() < 3 {
+        return Err(format!(
+            "a vertex joins three or more surfaces, this one names {} ({ids:?})",
+            distinct.len()
+        ));
+    }
+    match distinct.into_iter().find(|&id| !in_map(id)) {
+        Some(id) => Err(format!("surface {id} is not in the map")),
+        None => Ok(()),
+    }
+}
+
 /// Convert a feature map.
 ///
 /// # Errors
@@ -424,10 +442,15 @@ pub fn scene_from_feature_map(map: &FeatureMap) -> Result<(Scene, InputReport), 
             surface_b: e.surface_b,
         });
     }
-    // Vertex.msg: a position and its row-major 3×3 covariance [m²].
+    // Vertex.msg: a point where three or more surfaces meet (surfaces of the map: one that is
+    // skipped or ignored here leaves the vertex a vertex), its position and its row-major 3×3
+    // covariance [m²].
+    let in_map = |id: u32| ids.binary_search(&id).is_ok();
     for v in &map.vertices {
-        let checked = finite_point(&v.position)
-            .ok_or_else(|| "non-finite position".to_string())
+        let checked = vertex_surfaces(&v.surface_ids, in_map)
+            .and_then(|()| {
+                finite_point(&v.position).ok_or_else(|| "non-finite position".to_string())
+            })
             .and_then(|p| {
                 Ok((
                     p,

@@ -666,3 +666,44 @@ fn unknown_model_ids_are_rejected() {
         "{e}"
     );
 }
+
+#[test]
+fn a_vertex_of_fewer_than_three_or_of_unknown_surfaces_is_skipped_and_counted() {
+    use fts_msgs::msg::Vertex;
+    // Vertex.msg: "a point where three or more surfaces meet"; its surfaces are the map's.
+    let mut map = box_satellite_map(17);
+    let ids: Vec<u32> = map.surfaces.iter().map(|s| s.id).collect();
+    assert!(ids.len() >= 3);
+    let unknown = ids.iter().max().copied().unwrap_or(0) + 100;
+    let mut c = [0.0; 9];
+    (c[0], c[4], c[8]) = (1e-4, 1e-4, 1e-4);
+    let vertex = |id: u32, surface_ids: Vec<u32>| Vertex {
+        id,
+        position: map.surfaces[0].centroid,
+        position_covariance: c,
+        surface_ids,
+        edge_ids: Vec::new(),
+    };
+    map.vertices = vec![
+        vertex(1, ids[..3].to_vec()),
+        vertex(2, ids[..2].to_vec()),
+        vertex(3, vec![ids[0], ids[1], ids[1]]),
+        vertex(4, vec![ids[0], ids[1], unknown]),
+    ];
+    let (scene, report) = scene_from_feature_map(&map).unwrap();
+    assert_eq!(scene.vertices.len(), 1, "{:?}", report.skipped_vertices);
+    let reasons: Vec<(u32, String)> = report.skipped_vertices.clone();
+    assert_eq!(reasons.len(), 3);
+    assert!(
+        reasons[0].0 == 2 && reasons[0].1.contains("names 2"),
+        "{reasons:?}"
+    );
+    assert!(
+        reasons[1].0 == 3 && reasons[1].1.contains("names 2"),
+        "{reasons:?}"
+    );
+    assert_eq!(
+        reasons[2],
+        (4, format!("surface {unknown} is not in the map"))
+    );
+}

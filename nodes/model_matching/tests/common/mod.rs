@@ -54,7 +54,17 @@ pub fn segmented_frame(
     let map = segmentation::segment(&seg_frame, &segmentation::SegmentationParams::default())
         .map(|s| s.to_feature_map())
         .unwrap_or_default();
-    let (scene, _) = model_matching::convert::scene_from_feature_map(&map).unwrap();
+    let (scene, report) = model_matching::convert::scene_from_feature_map(&map).unwrap();
+    // Segmentation's own maps pass every input check of the conversion.
+    assert!(
+        report.skipped_surfaces.is_empty()
+            && report.skipped_vertices.is_empty()
+            && report.skipped_edges == 0,
+        "segmentation's map at t = {t_s} s refused in part: {:?} {:?} {} edges",
+        report.skipped_surfaces,
+        report.skipped_vertices,
+        report.skipped_edges
+    );
     let range = model_matching::convert::range_frame_from_msgs(&msg.range, &msg.scan_info).unwrap();
     (frame, range, scene)
 }
