@@ -214,6 +214,19 @@ fn partial_occlusion_still_matches() {
     }
 }
 
+/// [`box_satellite_map`], checked to convert without a refused surface, and its first surface.
+fn clean_box_satellite_map(seed: u64) -> (fts_msgs::msg::FeatureMap, fts_msgs::msg::Surface) {
+    let map = box_satellite_map(seed);
+    let (_, report) = scene_from_feature_map(&map).unwrap();
+    assert!(
+        report.skipped_surfaces.is_empty(),
+        "{:?}",
+        report.skipped_surfaces
+    );
+    let first = map.surfaces[0].clone();
+    (map, first)
+}
+
 /// The feature map of the box satellite at 30 m in a random attitude (noise seeded with `seed`).
 fn box_satellite_map(seed: u64) -> fts_msgs::msg::FeatureMap {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -287,14 +300,7 @@ fn a_normal_that_disagrees_with_the_surface_parameters_is_skipped_and_counted() 
     // Surface.msg: `normal` is the unit outward normal at the centroid, for planes the plane normal
     // of the parameters; for a cylinder it is radial (across the axis), for a sphere it points away
     // from the centre. Within 1e-3 (the unit-vector tolerance) it is the same direction.
-    let good = box_satellite_map(10);
-    let (_, report) = scene_from_feature_map(&good).unwrap();
-    assert!(
-        report.skipped_surfaces.is_empty(),
-        "{:?}",
-        report.skipped_surfaces
-    );
-    let s0 = good.surfaces[0].clone();
+    let (good, s0) = clean_box_satellite_map(10);
     assert_eq!(s0.r#type, Surface::TYPE_PLANE);
     let n = Vector3::new(s0.parameters[0], s0.parameters[1], s0.parameters[2]);
     let c = Vector3::new(s0.centroid.x, s0.centroid.y, s0.centroid.z);
@@ -372,14 +378,7 @@ fn a_normal_that_disagrees_with_the_surface_parameters_is_skipped_and_counted() 
 fn a_parameter_covariance_that_is_no_covariance_is_skipped_and_counted() {
     // Surface.msg: `parameter_covariance` is the row-major covariance of the parameters, len =
     // len(parameters)²; a covariance is symmetric positive semi-definite.
-    let good = box_satellite_map(11);
-    let (_, report) = scene_from_feature_map(&good).unwrap();
-    assert!(
-        report.skipped_surfaces.is_empty(),
-        "{:?}",
-        report.skipped_surfaces
-    );
-    let s0 = good.surfaces[0].clone();
+    let (good, s0) = clean_box_satellite_map(11);
     assert_eq!(s0.parameters.len(), 4);
     let diagonal = |v: f64| {
         (0..16)
