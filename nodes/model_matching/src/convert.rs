@@ -213,6 +213,12 @@ fn surface(s: &Surface) -> Result<SceneSurface, String> {
     if !(s.area_m2.is_finite() && s.area_m2 >= 0.0) {
         return Err(format!("area_m2 = {} is not finite and >= 0", s.area_m2));
     }
+    if s.area_m2 == 0.0 && s.pixel_count > 0 {
+        return Err(format!(
+            "area_m2 = 0 for a surface of {} pixels (each pixel has a footprint)",
+            s.pixel_count
+        ));
+    }
     if s.area_m2 > MAX_SURFACE_AREA_M2 {
         return Err(format!(
             "area_m2 = {:e} is more than any surface within the scanner's {MAX_RANGE_M} m range can have ({MAX_SURFACE_AREA_M2:.3e})",
@@ -365,6 +371,19 @@ fn image_size(map: &FeatureMap) -> Result<(), InputError> {
             map.valid_pixels
         )));
     }
+    // Surfaces and noise regions are disjoint regions of the valid pixels.
+    let regions: u64 = map
+        .surfaces
+        .iter()
+        .map(|s| u64::from(s.pixel_count))
+        .sum::<u64>()
+        + u64::from(map.noise_pixels);
+    if regions > u64::from(map.valid_pixels) {
+        return Err(InputError::ImageSize(format!(
+            "the surfaces' pixel_count and noise_pixels add up to {regions}, more than valid_pixels = {}",
+            map.valid_pixels
+        )));
+    }
     Ok(())
 }
 
@@ -407,15 +426,9 @@ pub fn scene_from_feature_map(map: &FeatureMap) -> Result<(Scene, InputReport), 
             report.ignored_quadrics.push(s.id);
             continue;
         }
-        let checked = if s.pixel_count > map.valid_pixels {
-            Err(format!(
-                "pixel_count = {} is more than the map's valid_pixels = {}",
-                s.pixel_count, map.valid_pixels
-            ))
-        } else {
-            surface(s)
-        };
-        match checked {
+        // (That the pixels are among the map's valid pixels is checked for all surfaces
+        // together, by `image_size`.)
+        match surface(s) {
             Ok(x) => scene.surfaces.push(x),
             Err(reason) => report.skipped_surfaces.push((s.id, reason)),
         }

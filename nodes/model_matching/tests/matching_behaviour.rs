@@ -466,15 +466,14 @@ fn a_surface_of_no_pixels_or_of_an_impossible_area_is_skipped_and_counted() {
     assert!(kept_when(12, |s| s.area_m2 = MAX_SURFACE_AREA_M2));
     let why = reason_when(12, |s| s.area_m2 = MAX_SURFACE_AREA_M2 * 1.001);
     assert!(why.contains("more than any surface"), "{why}");
-    // More pixels than the map has returns.
-    let valid = box_satellite_map(12).valid_pixels;
-    let why = reason_when(12, |s| s.pixel_count = valid + 1);
+    // More pixels than the map has returns: the map's counts do not add up, and it is refused
+    // whole (which surface is wrong cannot be told).
+    let mut map = box_satellite_map(12);
+    map.surfaces[0].pixel_count = map.valid_pixels + 1;
+    let e = scene_from_feature_map(&map).unwrap_err();
     assert!(
-        why.contains(&format!(
-            "pixel_count = {} is more than the map's valid_pixels = {valid}",
-            valid + 1
-        )),
-        "{why}"
+        matches!(e, model_matching::convert::InputError::ImageSize(_)),
+        "{e:?}"
     );
 }
 
@@ -574,6 +573,20 @@ fn a_feature_map_whose_image_size_cannot_hold_its_content_is_refused() {
     map.valid_pixels = map.image_width * map.image_height + 1;
     let e = scene_from_feature_map(&map).unwrap_err();
     assert!(e.to_string().contains("is more than the"), "{e}");
+    // Surfaces and noise regions are disjoint regions of the valid pixels: their pixels cannot
+    // outnumber them.
+    let held: u32 = good.surfaces.iter().map(|s| s.pixel_count).sum::<u32>() + good.noise_pixels;
+    assert!(held <= good.valid_pixels);
+    let mut map = good.clone();
+    map.noise_pixels += good.valid_pixels - held + 1;
+    let e = scene_from_feature_map(&map).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("the surfaces' pixel_count and noise_pixels add up to"),
+        "{e}"
+    );
+    map.noise_pixels -= 1;
+    assert!(scene_from_feature_map(&map).is_ok());
     // A map of nothing (no surfaces, no returns) needs no image.
     let mut empty = fts_msgs::msg::FeatureMap::default();
     assert!(scene_from_feature_map(&empty).is_ok());
@@ -704,5 +717,25 @@ fn a_vertex_of_fewer_than_three_or_of_unknown_surfaces_is_skipped_and_counted() 
     assert_eq!(
         reasons[2],
         (4, format!("surface {unknown} is not in the map"))
+    );
+}
+
+#[test]
+fn a_surface_of_pixels_without_area_is_skipped_and_counted() {
+    // Surface.msg: area_m2 is the surface's area, the sum of its pixels' footprints: a surface of
+    // pixels has one.
+    let (mut map, s0) = clean_box_satellite_map(18);
+    assert!(s0.area_m2 > 0.0 && s0.pixel_count > 0);
+    map.surfaces[0].area_m2 = 0.0;
+    let (_, report) = scene_from_feature_map(&map).unwrap();
+    assert_eq!(
+        report.skipped_surfaces,
+        vec![(
+            s0.id,
+            format!(
+                "area_m2 = 0 for a surface of {} pixels (each pixel has a footprint)",
+                s0.pixel_count
+            )
+        )]
     );
 }
